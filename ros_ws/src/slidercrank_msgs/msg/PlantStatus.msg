@@ -1,0 +1,42 @@
+# Low-rate status of the plant (emulator or rig driver): lifecycle, faults, timing, command counters.
+
+# stamp: when the status was published, on the plant's clock [s, ns].
+std_msgs/Header header
+
+# Lifecycle state id, as lifecycle_msgs/State (1 unconfigured, 2 inactive, 3 active, 4 finalized) [-].
+uint8 lifecycle_state
+
+# Clock of the plant: "realtime" (wall clock, 1 kHz deadlines) or "lockstep" (simulated time on /clock) [-].
+string clock_mode
+
+uint8 FAULT_NONE = 0
+uint8 FAULT_COMMAND_TIMEOUT = 1   # no fresh command within command_timeout while active
+uint8 FAULT_STATE_OUT_OF_RANGE = 2  # the mechanism left its physical range (speed limit exceeded)
+uint8 FAULT_NON_FINITE_STATE = 3    # the integrator produced a non-finite state
+# Latched fault (FAULT_NONE when clear); actuation stays at 0 N until the clear_fault service [-].
+uint8 fault
+# Human-readable description of the latched fault; empty when clear [-].
+string fault_message
+
+# Force applied to the slider over the last step [N], the last valid command, and the force limit [N].
+float64 applied_force
+float64 commanded_force
+float64 force_limit
+
+# Sample rate achieved over the last status window [Hz] and the nominal rate [Hz].
+float64 achieved_rate
+float64 nominal_rate
+
+# Period jitter over the last status window: |actual period - nominal period|, p50, p99, max [s].
+float64 period_jitter_p50
+float64 period_jitter_p99
+float64 period_jitter_max
+
+# Totals since start [-]: samples published, deadlines missed (realtime), commands received, rejected
+# (non-finite), clamped (beyond the force limit), command timeouts (watchdog trips).
+uint64 samples_published
+uint64 deadline_misses
+uint64 commands_received
+uint64 commands_rejected
+uint64 commands_clamped
+uint64 command_timeouts

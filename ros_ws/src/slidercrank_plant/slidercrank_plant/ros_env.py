@@ -1,0 +1,42 @@
+"""Network isolation defaults shared by every node and script of the project.
+
+Fast DDS multicasts on the machine's network interface by default, so an emulator left running
+would accept commands from any machine on the LAN. Every entry point of the project calls
+:func:`apply_isolation_defaults` before ``rclpy.init``: discovery stays on this host unless the
+user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (e.g. ``SUBNET`` for the real rig's network) and the
+domain id comes from ``ROS_DOMAIN_ID`` as usual.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+from collections.abc import MutableMapping
+
+DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
+
+
+def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) -> None:
+    """Set localhost-only discovery unless the caller chose a discovery range.
+
+    :param environ: the environment to change (``os.environ`` by default); values already set win.
+    """
+    env = os.environ if environ is None else environ
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_RANGE_DEFAULT)
+
+
+def isolated_env(
+    base: MutableMapping[str, str] | None = None, domain_id: int | None = None
+) -> dict[str, str]:
+    """Return a copy of the environment for a private test graph.
+
+    Localhost-only discovery and a random (or the given) domain id in 1..101, so concurrent test
+    runs on one machine never see each other's topics.
+
+    :param base: the environment to copy (``os.environ`` by default).
+    :param domain_id: the ROS domain id to use; random when ``None``.
+    """
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(random.randint(1, 101) if domain_id is None else domain_id)
+    return env

@@ -1,0 +1,93 @@
+"""Helpers for tests that start OS processes and wait on the ROS graph (never on sleeps)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+VENV_BIN = Path(sys.executable).parent
+
+MATCH_TIMEOUT_S = 10.0
+# Discovery takes 0.05-0.2 s here, but about one run in ten waits for the next announcement (~3 s).
+
+
+def wait_until(
+    predicate: Callable[[], bool],
+    timeout: float,
+    step: Callable[[], None] | None = None,
+    what: str = "condition",
+) -> None:
+    """Poll ``predicate`` (calling ``step`` between polls, e.g. a spin) until true or time out.
+
+    :raises AssertionError: naming ``what`` when ``timeout`` seconds pass.
+    """
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:.1f} s waiting for {what}")
+        if step is not None:
+            step()
+        else:
+            time.sleep(0.01)
+
+
+class Process:
+    """A child process of a test, killed (whole process group) when the test ends."""
+
+    def __init__(
+        self,
+        argv: Sequence[str],
+        env: dict[str, str] | None = None,
+        cwd: Path | None = None,
+        *,
+        log: Path,
+    ) -> None:
+        # Output goes to a file, never a pipe: an unread pipe fills and blocks a 1 kHz node.
+        self.argv = list(argv)
+        self.log = log
+        with open(log, "wb") as out:
+            self.popen = subprocess.Popen(
+                self.argv,
+                env=env if env is not None else dict(os.environ),
+                cwd=cwd,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def send_signal(self, sig: int) -> None:
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, sig)
+
+    def wait(self, timeout: float) -> int:
+        return self.popen.wait(timeout=timeout)
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
+        """Send ``sig``, wait up to ``timeout``, then SIGKILL; return the exit code."""
+        if self.popen.poll() is None:
+            self.send_signal(sig)
+            try:
+                self.popen.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.send_signal(signal.SIGKILL)
+                self.popen.wait(timeout=10)
+        return self.popen.returncode
+
+    def output(self) -> str:
+        """Everything the process printed so far (stdout and stderr)."""
+        return self.log.read_text(errors="replace")
+
+
+def console_script(name: str) -> str:
+    """Path of a console script installed in the project's venv."""
+    return str(VENV_BIN / name)
