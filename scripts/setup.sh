@@ -39,9 +39,9 @@ stamp_set() { mkdir -p "$stamps"; printf '%s' "$2" >"$stamps/$1"; }
 # --- 0. the interpreter ------------------------------------------------------------------------
 # The ROS 2 Jazzy wheels are built for CPython 3.11 only (tag cp311-cp311-manylinux_2_28_x86_64).
 find_python() {
-  local c
-  for c in "${SLIDERCRANK_PYTHON:-}" python3.11 python3; do
-    [ -n "$c" ] || continue
+  local c candidates=(python3.11 python3)
+  [ -n "${SLIDERCRANK_PYTHON:-}" ] && candidates=("$SLIDERCRANK_PYTHON")
+  for c in "${candidates[@]}"; do
     if command -v "$c" >/dev/null 2>&1 \
       && "$c" -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' 2>/dev/null; then
       command -v "$c"
@@ -75,9 +75,10 @@ if [ "$check_only" = 1 ]; then
 fi
 
 py="$(find_python)" || {
-  found="$(command -v python3 >/dev/null 2>&1 && python3 -c 'import sys; print(sys.version.split()[0])' || echo none)"
+  probe="${SLIDERCRANK_PYTHON:-python3}"
+  found="$("$probe" -c 'import sys; print(sys.version.split()[0])' 2>/dev/null || echo none)"
   die "Python 3.11 is required (the ROS 2 Jazzy wheels on PyPI are built for CPython 3.11 only); \
-found python3 = $found. Install python3.11 or point SLIDERCRANK_PYTHON at a 3.11 interpreter."
+found $probe = $found. Install python3.11 or point SLIDERCRANK_PYTHON at a 3.11 interpreter."
 }
 [ "$(uname -m)" = x86_64 ] || die "the ROS 2 Jazzy wheels exist for x86_64 only; this machine is $(uname -m)."
 command -v cmake >/dev/null 2>&1 || die "cmake is required to build slidercrank_msgs (apt-get install cmake)."
