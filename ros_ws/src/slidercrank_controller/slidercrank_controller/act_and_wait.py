@@ -1,0 +1,114 @@
+"""The act-and-wait (bang-bang) force profile of paper section 2.2, Fig. 4.
+
+Over one cycle the actuator force on the slider is
+
+* a constant positive pulse (``launch``) from each BDC-side turning point until mid-stroke,
+* nothing (``wait``, inertial motion) until the TDC-side turning point,
+* a constant negative pulse from there until mid-stroke,
+* nothing until the next BDC-side turning point,
+
+both while the crank still oscillates and once it rotates. The paper fixes mid-stroke by the crank
+angle ("from BDC to 90° crank angle and ... from TDC to -90°"); an oscillating crank never reaches
+those angles, so mid-stroke is the piston position there, x_mid = x_p(90°) = √(l² - r²) - l
+(-1.94 mm with Table 1). That is the same switching point once the crank rotates, in either
+direction (x_p(θ) = x_p(-θ)), and it is *not* the spring's rest position (x_p = 0), which keeps
+the launch and coast parts at the same axial positions as the paper wants.
+
+The pulse width is therefore set by geometry, the heights are the control variables. A launch
+that starts on the far side of mid-stroke (a small oscillation whose BDC-side end lies above
+x_mid) ends at once; a launch ends at the first sample past x_mid and stays ended until the next
+turning point, so noise on x_p around x_mid cannot switch the pulse on again.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+from slidercrank_controller.turning_points import Side
+
+
+class Phase(IntEnum):
+    """Profile phase; the values match ``slidercrank_msgs/ControllerStatus.PHASE_*``."""
+
+    WAIT = 0
+    """No actuation (coasting), also before the first turning point."""
+    LAUNCH_POSITIVE = 1
+    """Positive pulse: BDC-side turning point -> mid-stroke."""
+    LAUNCH_NEGATIVE = 2
+    """Negative pulse: TDC-side turning point -> mid-stroke."""
+
+
+@dataclass(frozen=True, slots=True)
+class PulseHeights:
+    """The two pulse heights, signed as the force they command [N]."""
+
+    positive: float
+    """Height of the launch from the BDC side [N], >= 0."""
+    negative: float
+    """Height of the launch from the TDC side [N], <= 0."""
+
+    def __post_init__(self) -> None:
+        if not (self.positive >= 0.0 and math.isfinite(self.positive)):
+            raise ValueError(f"positive pulse height {self.positive!r} must be >= 0 and finite")
+        if not (self.negative <= 0.0 and math.isfinite(self.negative)):
+            raise ValueError(f"negative pulse height {self.negative!r} must be <= 0 and finite")
+
+    def launched_at(self, side: Side) -> float:
+        """The height of the pulse that starts at a turning point of ``side`` [N]."""
+        return self.positive if side is Side.BDC else self.negative
+
+
+class ActAndWaitProfile:
+    """Phase logic of the profile: which pulse (if any) is on at each sample.
+
+    :param x_mid: mid-stroke piston position x_p(90°) where each launch ends [m].
+    """
+
+    def __init__(self, x_mid: float) -> None:
+        if not math.isfinite(x_mid):
+            raise ValueError(f"x_mid = {x_mid!r} must be finite")
+        self._x_mid = x_mid
+        self.reset()
+
+    @property
+    def x_mid(self) -> float:
+        """Mid-stroke position where the launches end [m]."""
+        return self._x_mid
+
+    @property
+    def phase(self) -> Phase:
+        """Phase after the last update."""
+        return self._phase
+
+    def reset(self) -> None:
+        """Back to waiting for the first turning point."""
+        self._phase = Phase.WAIT
+
+    def update(self, x_p: float, turning_point: Side | None) -> Phase:
+        """Advance the phase by one sample.
+
+        :param x_p: piston position of the sample [m].
+        :param turning_point: side of the turning point confirmed at this sample, if any.
+        :returns: the phase that holds over the step that follows this sample.
+        """
+        if turning_point is Side.BDC:
+            self._phase = Phase.LAUNCH_POSITIVE
+        elif turning_point is Side.TDC:
+            self._phase = Phase.LAUNCH_NEGATIVE
+        ended = (self._phase is Phase.LAUNCH_POSITIVE and x_p >= self._x_mid) or (
+            self._phase is Phase.LAUNCH_NEGATIVE and x_p <= self._x_mid
+        )
+        if ended:
+            self._phase = Phase.WAIT
+        return self._phase
+
+    @staticmethod
+    def force(phase: Phase, heights: PulseHeights) -> float:
+        """Actuator force for ``phase`` with the given pulse heights [N]."""
+        if phase is Phase.LAUNCH_POSITIVE:
+            return heights.positive
+        if phase is Phase.LAUNCH_NEGATIVE:
+            return heights.negative
+        return 0.0

@@ -1,0 +1,215 @@
+"""Pulse-height laws of the act-and-wait controller (paper section 2.2, Fig. 5).
+
+At every turning point a law may change one pulse height. Loop 1, the position (transient)
+controller, raises it from the position error against the dead centre (the piston stopping short
+of -r or +r while the crank still oscillates); loop 2, the rod-load controller, acts on the rod
+load measured at the turning point. Heights are handled as magnitudes here (the positive pulse
+``+|F|``, the negative one ``-|F|``) and clipped to ``[pulse_min, pulse_max]``.
+
+``paper`` -- the law as printed
+    At a turning point of side s the pulse launched there (BDC side: the positive pulse, TDC side:
+    the negative one; "determines the pulse height in the next cycle") becomes
+
+        |F| <- |F| + k_position e - k_load (|R| - R_ref)
+
+    with e >= 0 the shortfall against the dead centre, |R| the rod load magnitude there and R_ref
+    the reference rod load. Both loops always act; loop 1 "dominates" through its higher gain
+    while e > 0, loop 2 acts alone once e = 0 (rotation).
+
+    Why it stalls: loop 2 assumes that a lower pulse gives a lower rod load. Once rotating, the
+    turning-point load is, on the piston (v_p = 0 and x_p'' known exactly at a dead centre),
+
+        R_x = m_p x_p''(θ) θ̇² + k x_p     (x_p'' = -r (1 + r/l) at TDC, +r (1 - r/l) at BDC)
+
+    so |R| is large when the crank is slow (the spring load k r is not balanced by inertia),
+    falls to ~0 near the resonance (θ̇² = k / (m_p (1 ± r/l))) and rises again beyond it. Rotation
+    begins on the slow branch: there a smaller pulse means a slower crank and a *larger* |R|.
+    Loop 2 therefore lowers the pulse further, the crank slows until it no longer passes a dead
+    centre, loop 1 raises the pulse again, and the controller hunts around the edge of rotation
+    with the nominal k r load instead of settling at a low load.
+
+``resonance`` -- the default
+    The same two loops, with two changes that make loop 2 converge on both branches:
+
+    1. Loop 2 uses the *signed* axial load, s = +R_x at TDC and -R_x at BDC, i.e. the part of the
+       spring load k r that the crank has to supply because the piston arrives too slowly
+       (s > 0: below resonance; s < 0: above it). s falls monotonically with the crank speed at
+       the dead centre, so ``|F| <- |F| + k_load (s - s_ref)`` raises the pulse on the slow branch
+       and lowers it on the fast one: an integral controller with a sign that is right on both
+       sides of the minimum, settling where s = s_ref (default 0: the dead centre is passed on
+       inertia alone, the "resonance" of the paper's Fig. 9).
+    2. Each turning point adjusts the pulse that *drives the piston towards it*: the TDC-side
+       error and load set the positive pulse (launched at BDC, it decides how fast the piston
+       reaches TDC), the BDC-side ones the negative pulse. With independent heights both
+       dead-centre loads can then reach s_ref, which one common speed could not (their
+       resonances differ by the factor (1 + r/l)/(1 - r/l)).
+
+    Loop 2 acts only while the crank rotates (during the oscillation R is just the spring load
+    and says nothing about the speed at a dead centre), loop 1 only while it does not, with a
+    small positive margin on the shortfall so the pulses keep rising until the separatrix is
+    crossed instead of creeping towards it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.turning_points import Side, TurningPoint
+
+#: Names of the selectable laws (the ``law`` parameter), the default first.
+LAW_NAMES: tuple[str, ...] = ("resonance", "paper")
+
+
+@dataclass(frozen=True, slots=True)
+class LawStep:
+    """What a law did at one turning point."""
+
+    heights: PulseHeights
+    """The pulse heights after the update [N]."""
+    pulse: Side | None
+    """Which pulse changed: ``Side.BDC`` the positive one (launched at BDC), ``Side.TDC`` the
+    negative one; ``None`` when the law changes nothing (open loop)."""
+    position_term: float
+    """Change of that pulse's magnitude due to loop 1 (position), before clipping [N]."""
+    load_term: float
+    """Change of that pulse's magnitude due to loop 2 (rod load), before clipping [N]."""
+    load_signal: float
+    """The rod-load quantity loop 2 compared with its reference [N] (|R| or the signed s)."""
+
+
+class PulseLaw(Protocol):
+    """A rule that updates the pulse heights at a turning point."""
+
+    name: str
+
+    def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
+        """Return the heights to use from this turning point on.
+
+        :param heights: heights in force before this turning point [N].
+        :param tp: the turning point just found.
+        :param rotating: whether the crank rotates continuously at this turning point.
+        """
+        ...
+
+
+def signed_axial_load(tp: TurningPoint) -> float:
+    """s: the axial rod load at a turning point, positive when the crank must hold the spring.
+
+    s = +R_x on the TDC side, -R_x on the BDC side [N]. At a dead centre
+    R_x = m_p x_p'' θ̇² + k x_p, so s = k r - m_p |x_p''| θ̇²: positive below the dead centre's
+    resonance speed, negative above it.
+    """
+    return tp.rod_load_x if tp.side is Side.TDC else -tp.rod_load_x
+
+
+def _with_magnitude(heights: PulseHeights, pulse: Side, magnitude: float) -> PulseHeights:
+    if pulse is Side.BDC:
+        return PulseHeights(positive=magnitude, negative=heights.negative)
+    return PulseHeights(positive=heights.positive, negative=-magnitude)
+
+
+def _magnitude(heights: PulseHeights, pulse: Side) -> float:
+    return heights.positive if pulse is Side.BDC else -heights.negative
+
+
+def _clip(value: float, lo: float, hi: float) -> float:
+    return min(hi, max(lo, value))
+
+
+def _check_limits(pulse_min: float, pulse_max: float) -> None:
+    if not (0.0 <= pulse_min <= pulse_max and math.isfinite(pulse_max)):
+        raise ValueError(
+            f"pulse limits must satisfy 0 <= pulse_min <= pulse_max < inf, got "
+            f"pulse_min = {pulse_min!r} N, pulse_max = {pulse_max!r} N"
+        )
+
+
+class OpenLoop:
+    """Fixed pulse heights (paper section 3, Fig. 9 sweeps)."""
+
+    name = "open_loop"
+
+    def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
+        """Keep the heights; see :meth:`PulseLaw.update`."""
+        return LawStep(heights, None, 0.0, 0.0, tp.rod_load)
+
+
+@dataclass(frozen=True, slots=True)
+class PaperLaw:
+    """The paper's two loops as printed (see the module docstring).
+
+    :param k_position: loop 1 gain [N/m]: pulse increase per metre of shortfall, per turning point.
+    :param k_load: loop 2 gain [-]: pulse decrease per newton of rod load above the reference.
+    :param reference_load: reference rod load magnitude R_ref [N].
+    :param pulse_min: lower limit of each pulse magnitude [N].
+    :param pulse_max: upper limit of each pulse magnitude [N].
+    """
+
+    k_position: float
+    k_load: float
+    reference_load: float
+    pulse_min: float
+    pulse_max: float
+    name: str = "paper"
+
+    def __post_init__(self) -> None:
+        _check_limits(self.pulse_min, self.pulse_max)
+
+    def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
+        """|F| <- |F| + k_position e - k_load (|R| - R_ref) for the pulse launched at ``tp``."""
+        pulse = tp.side
+        position_term = self.k_position * tp.shortfall
+        load_term = -self.k_load * (tp.rod_load - self.reference_load)
+        magnitude = _clip(
+            _magnitude(heights, pulse) + position_term + load_term, self.pulse_min, self.pulse_max
+        )
+        return LawStep(
+            _with_magnitude(heights, pulse, magnitude), pulse, position_term, load_term, tp.rod_load
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class ResonanceLaw:
+    """The default law: signed dead-centre load, pulse paired with the side it drives towards.
+
+    :param k_position: loop 1 gain [N/m], acting while the crank does not rotate.
+    :param k_load: loop 2 gain [-], acting while the crank rotates.
+    :param reference_load: reference of the signed axial load s [N] (0: pass the dead centres on
+        inertia alone).
+    :param position_margin: added to the shortfall in loop 1 [m], so the pulses keep rising until
+        the crank rotates.
+    :param pulse_min: lower limit of each pulse magnitude [N].
+    :param pulse_max: upper limit of each pulse magnitude [N].
+    """
+
+    k_position: float
+    k_load: float
+    reference_load: float
+    position_margin: float
+    pulse_min: float
+    pulse_max: float
+    name: str = "resonance"
+
+    def __post_init__(self) -> None:
+        _check_limits(self.pulse_min, self.pulse_max)
+
+    def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
+        """Loop 1 (not rotating) or loop 2 (rotating) on the pulse that drives towards ``tp``."""
+        # The positive pulse (launched at BDC) decides the arrival at TDC and vice versa.
+        pulse = Side.BDC if tp.side is Side.TDC else Side.TDC
+        s = signed_axial_load(tp)
+        if rotating:
+            position_term = 0.0
+            load_term = self.k_load * (s - self.reference_load)
+        else:
+            position_term = self.k_position * (tp.shortfall + self.position_margin)
+            load_term = 0.0
+        magnitude = _clip(
+            _magnitude(heights, pulse) + position_term + load_term, self.pulse_min, self.pulse_max
+        )
+        return LawStep(
+            _with_magnitude(heights, pulse, magnitude), pulse, position_term, load_term, s
+        )
