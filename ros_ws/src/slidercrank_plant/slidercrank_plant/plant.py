@@ -1,0 +1,131 @@
+"""The plant core: the mechanism stepped at a fixed rate with a zero-order-hold force.
+
+Plain Python; the ROS node, the offline loops and the tests all drive this one object::
+
+    plant = PlantCore(PlantParams(), theta0=math.radians(10.0))
+    sample = plant.sample()            # t = 0
+    for _ in range(n):
+        sample = plant.step(force)     # force held over [t, t + dt], sample at t + dt
+
+Exactly deterministic: the same parameters, initial state and force sequence give bit-identical
+samples (no wall clock, no unseeded randomness, time counted as k·dt).
+"""
+
+from __future__ import annotations
+
+import math
+
+from slidercrank_plant import dynamics
+from slidercrank_plant.integrator import make_acceleration, make_stepper
+from slidercrank_plant.params import PlantParams
+from slidercrank_plant.rig import Rig, RigParams
+from slidercrank_plant.rod_load import make_pin_state
+from slidercrank_plant.sample import Sample
+
+
+class PlantCore:
+    """Slider crank of Table 1 integrated with fixed steps of ``dt`` [s].
+
+    :param params: mechanism parameters.
+    :param theta0: initial crank angle [rad] (0 = TDC).
+    :param theta_dot0: initial crank angular velocity [rad/s].
+    :param dt: step [s]; 1 ms is the rate the accuracy requirements are stated for.
+    :param rig: optional sensor/actuator imperfection (``None`` = perfect rig).
+    """
+
+    def __init__(
+        self,
+        params: PlantParams,
+        theta0: float,
+        theta_dot0: float = 0.0,
+        dt: float = 1e-3,
+        rig: RigParams | None = None,
+    ) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt = {dt!r} s must be a positive finite number")
+        self.params = params
+        self.dt = float(dt)
+        self._stepper = make_stepper(params, self.dt)
+        self._acceleration = make_acceleration(params)
+        self._pin_state = make_pin_state(params)
+        self._rig = None if rig is None or rig.is_perfect else Rig(rig, self.dt)
+        self.reset(theta0, theta_dot0)
+
+    def reset(self, theta0: float, theta_dot0: float = 0.0) -> Sample:
+        """Put the mechanism at (θ0 [rad], θ̇0 [rad/s]), t = 0, no force; return that sample."""
+        if not (math.isfinite(theta0) and math.isfinite(theta_dot0)):
+            raise ValueError(
+                f"initial state theta0={theta0!r} rad, theta_dot0={theta_dot0!r} rad/s "
+                "must be finite"
+            )
+        self._k = 0
+        self._theta = float(theta0)
+        self._theta_dot = float(theta_dot0)
+        if self._rig is not None:
+            self._rig.reset()
+        theta_ddot = self._acceleration(self._theta, self._theta_dot, 0.0)
+        self._sample = self._make_sample(theta_ddot, 0.0)
+        return self._sample
+
+    def sample(self) -> Sample:
+        """The sample at the current instant (as measured, if a rig is set)."""
+        return self._sample
+
+    def step(self, force: float) -> Sample:
+        """Apply ``force`` [N] on the slider (+x) over one step, advance, return the new sample.
+
+        The returned sample's ``force`` is the force actually applied during the step (after
+        the rig's delay and lag, if any); its rod load is evaluated at the new state with that
+        force still acting (the end of the held interval).
+
+        :raises ValueError: ``force`` is not finite (the state is unchanged).
+        :raises NonFiniteStateError: the state would become non-finite (state unchanged).
+        """
+        if not math.isfinite(force):
+            raise ValueError(f"force = {force!r} N is not finite; not applied")
+        applied = float(force) if self._rig is None else self._rig.actuate(float(force))
+        theta, theta_dot, theta_ddot = self._stepper(self._theta, self._theta_dot, applied)
+        self._k += 1
+        self._theta = theta
+        self._theta_dot = theta_dot
+        self._sample = self._make_sample(theta_ddot, applied)
+        return self._sample
+
+    def _make_sample(self, theta_ddot: float, force: float) -> Sample:
+        th, w = self._theta, self._theta_dot
+        x_p, v_p, r_x, r_y = self._pin_state(th, w, theta_ddot, force)
+        true = Sample(
+            t=self._k * self.dt,
+            theta=th,
+            theta_dot=w,
+            x_p=x_p,
+            v_p=v_p,
+            rod_load_x=r_x,
+            rod_load_y=r_y,
+            force=force,
+        )
+        return true if self._rig is None else self._rig.measure(true)
+
+    @property
+    def t(self) -> float:
+        """Time since the last reset [s], k·dt."""
+        return self._k * self.dt
+
+    @property
+    def steps(self) -> int:
+        """Steps taken since the last reset."""
+        return self._k
+
+    @property
+    def theta(self) -> float:
+        """True crank angle [rad] (unwrapped; not affected by the rig's sensors)."""
+        return self._theta
+
+    @property
+    def theta_dot(self) -> float:
+        """True crank angular velocity [rad/s]."""
+        return self._theta_dot
+
+    def energy(self) -> float:
+        """Mechanical energy T + V of the true state [J] (Eq. 1)."""
+        return float(dynamics.energy(self._theta, self._theta_dot, self.params))
