@@ -614,6 +614,23 @@ class McapFileWriter:
         )
         return self.channels[topic.name]
 
+    def add_schema_raw(self, name: str, encoding: str, data: bytes) -> int:
+        """Register a schema record as found in another file (recovery keeps it verbatim)."""
+        return self._writer.register_schema(name=name, encoding=encoding, data=data)
+
+    def add_channel_raw(
+        self, topic: str, message_encoding: str, schema_id: int, metadata: Mapping[str, str]
+    ) -> int:
+        """Register a channel record as found in another file (recovery keeps it verbatim)."""
+        channel_id = self._writer.register_channel(
+            topic=topic,
+            message_encoding=message_encoding,
+            schema_id=schema_id,
+            metadata=dict(metadata),
+        )
+        self.channels[topic] = channel_id
+        return channel_id
+
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
