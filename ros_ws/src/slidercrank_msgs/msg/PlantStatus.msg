@@ -32,6 +32,12 @@ float64 period_jitter_p50
 float64 period_jitter_p99
 float64 period_jitter_max
 
+# Sample-to-command latency over the last status window: wall time from publishing a sample to
+# receiving the command that answers it (ActuatorCommand.sample_stamp), p50, p99, max [s].
+float64 command_latency_p50
+float64 command_latency_p99
+float64 command_latency_max
+
 # Totals since start [-]: samples published, deadlines missed (realtime), commands received, rejected
 # (non-finite), clamped (beyond the force limit), command timeouts (watchdog trips).
 uint64 samples_published

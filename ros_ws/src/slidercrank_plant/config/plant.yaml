@@ -14,3 +14,26 @@
     g: 9.81          # gravity in the mechanism plane, along -y [m/s^2]
     l_0: 0.050       # natural spring length at half stroke [m] (enters no equation)
     inertia_convention: paper   # 'paper' (Eq. 2 as printed) or 'consistent' (centroidal I_l)
+    # --- the node: hardware behaviour and clocks (slidercrank_plant.plant_config.PlantNodeParams)
+    clock_mode: realtime          # 'realtime' (wall clock, 1 ms deadlines) or 'lockstep' (/clock)
+    rate_hz: 1000.0               # sample rate [Hz]
+    status_rate_hz: 10.0          # plant_status and /diagnostics rate [Hz]
+    force_limit: 5.0              # actuator force limit [N]; commands beyond are clamped
+    command_timeout: 0.1          # watchdog [s]: no fresh command -> 0 N and a latched fault
+    lockstep_wait_timeout: 2.0    # lockstep: wall time to wait for each answer [s]
+    lockstep_min_subscribers: 1   # lockstep: subscribers per sensor topic before sample 0
+    autostart: true               # configure + activate on start-up
+    start_from_rest: true         # start at the resting angle + rest_offset ...
+    rest_offset: 0.05             # ... [rad]
+    theta0: 1.5                   # otherwise at theta0 [rad]
+    theta_dot0: 0.0               # initial crank speed [rad/s]
+    max_speed: 500.0              # physical range of the crank speed [rad/s]
+    # --- rig imperfection (slidercrank_plant.rig.RigParams); all 0 = a perfect rig
+    seed: 0
+    theta_resolution: 0.0         # [rad]
+    theta_noise_std: 0.0          # [rad]
+    x_p_resolution: 0.0           # [m]
+    x_p_noise_std: 0.0            # [m]
+    rod_load_noise_std: 0.0       # [N]
+    actuator_time_constant: 0.0   # [s]
+    actuator_delay_steps: 0       # [samples]

@@ -27,9 +27,9 @@ class ParameterError(ValueError):
     """A plant parameter is missing, unknown, of the wrong type or out of its admissible range."""
 
 
-def _meta(
+def field_meta(
     description: str,
-    unit: str,
+    unit: str = "",
     minimum: float | None = None,
     maximum: float | None = None,
     *,
@@ -37,6 +37,16 @@ def _meta(
     read_only: bool = True,
     choices: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
+    """Metadata of one parameter-table field (pass as ``dataclasses.field(metadata=...)``).
+
+    :param description: what the parameter is, for humans and the ROS parameter descriptor.
+    :param unit: SI unit ("" for dimensionless, boolean or text).
+    :param minimum: lower limit (None: unbounded).
+    :param maximum: upper limit (None: unbounded).
+    :param min_inclusive: whether ``minimum`` itself is admissible.
+    :param read_only: whether a running node may change it.
+    :param choices: admissible values of a text parameter.
+    """
     return {
         "description": description,
         "unit": unit,
@@ -59,7 +69,7 @@ class PlantParams:
 
     r: float = field(
         default=0.0221,
-        metadata=_meta(
+        metadata=field_meta(
             "crank radius, pivot to crank pin (Table 1: 22.1 mm)",
             "m",
             0.0,
@@ -69,7 +79,7 @@ class PlantParams:
     )
     l: float = field(
         default=0.127,
-        metadata=_meta(
+        metadata=field_meta(
             "connecting rod length, pin to pin (Table 1: 127 mm)",
             "m",
             0.0,
@@ -78,27 +88,27 @@ class PlantParams:
         ),
     )
     k: float = field(
-        default=760.0, metadata=_meta("spring stiffness on the slider (Table 1)", "N/m", 0.0, 1.0e7)
+        default=760.0, metadata=field_meta("spring stiffness on the slider (Table 1)", "N/m", 0.0, 1.0e7)
     )
     c: float = field(
         default=1.0,
-        metadata=_meta("damping coefficient on the slider, C (Table 1)", "N s/m", 0.0, 1.0e5),
+        metadata=field_meta("damping coefficient on the slider, C (Table 1)", "N s/m", 0.0, 1.0e5),
     )
     m_r: float = field(
         default=0.017,
-        metadata=_meta("crank rod mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False),
+        metadata=field_meta("crank rod mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False),
     )
     m_l: float = field(
         default=0.099,
-        metadata=_meta("connecting rod mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False),
+        metadata=field_meta("connecting rod mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False),
     )
     m_p: float = field(
         default=0.72,
-        metadata=_meta("piston (slider) mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False),
+        metadata=field_meta("piston (slider) mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False),
     )
     I_r: float = field(
         default=2.94e-6,
-        metadata=_meta(
+        metadata=field_meta(
             "crank polar inertia about the pivot (Table 1: 2.94 kg mm^2)",
             "kg m^2",
             0.0,
@@ -108,7 +118,7 @@ class PlantParams:
     )
     I_l: float = field(
         default=533e-6,
-        metadata=_meta(
+        metadata=field_meta(
             "connecting rod polar inertia as in Table 1 (533 kg mm^2 = m_l l^2/3, about the rod's "
             "end); see inertia_convention",
             "kg m^2",
@@ -119,7 +129,7 @@ class PlantParams:
     )
     g: float = field(
         default=9.81,
-        metadata=_meta(
+        metadata=field_meta(
             "gravitational acceleration in the mechanism plane, along -y (0 allowed)",
             "m/s^2",
             0.0,
@@ -128,7 +138,7 @@ class PlantParams:
     )
     l_0: float = field(
         default=0.050,
-        metadata=_meta(
+        metadata=field_meta(
             "natural spring length at half stroke (Table 1; enters no "
             "equation, kept for completeness)",
             "m",
@@ -138,7 +148,7 @@ class PlantParams:
     )
     inertia_convention: str = field(
         default="paper",
-        metadata=_meta(
+        metadata=field_meta(
             "connecting rod inertia: 'paper' uses I_l as printed in Eq. 2 (double counts the "
             "rod, reproduces the paper), 'consistent' uses the centroidal I_l - m_l (l/2)^2",
             "",
@@ -238,7 +248,7 @@ class ParamSpec:
     choices: tuple[str, ...] | None
 
 
-_TYPES: dict[str, type] = {"float": float, "str": str, "int": int}
+_TYPES: dict[str, type] = {"float": float, "str": str, "int": int, "bool": bool}
 
 
 def _field_type(f: Any) -> type:
@@ -368,6 +378,13 @@ def _check_field(name: str, value: Any, md: Mapping[str, Any], ftype: type) -> N
             raise ParameterError(
                 f"parameter {name!r} = {value!r} is not one of "
                 f"{', '.join(map(repr, md['choices']))}"
+            )
+        return
+    if ftype in (bool, str):
+        if not isinstance(value, ftype):
+            raise ParameterError(
+                f"parameter {name!r} = {value!r} has type {type(value).__name__}, expected "
+                f"{ftype.__name__}"
             )
         return
     allowed = int if ftype is int else (int, float)

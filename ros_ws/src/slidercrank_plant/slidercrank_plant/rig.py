@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slidercrank_plant.params import _meta, check_fields
+from slidercrank_plant.params import check_fields, field_meta
 from slidercrank_plant.sample import Sample
 
 
@@ -33,30 +33,30 @@ from slidercrank_plant.sample import Sample
 class RigParams:
     """Rig imperfection parameters, SI units; all zero = a perfect rig."""
 
-    seed: int = field(default=0, metadata=_meta("seed of the noise generator", "", 0, 2**63 - 1))
+    seed: int = field(default=0, metadata=field_meta("seed of the noise generator", "", 0, 2**63 - 1))
     theta_resolution: float = field(
-        default=0.0, metadata=_meta("crank encoder quantisation step (0 = off)", "rad", 0.0, 1.0)
+        default=0.0, metadata=field_meta("crank encoder quantisation step (0 = off)", "rad", 0.0, 1.0)
     )
     theta_noise_std: float = field(
-        default=0.0, metadata=_meta("crank encoder Gaussian noise, std", "rad", 0.0, 1.0)
+        default=0.0, metadata=field_meta("crank encoder Gaussian noise, std", "rad", 0.0, 1.0)
     )
     x_p_resolution: float = field(
-        default=0.0, metadata=_meta("piston encoder quantisation step (0 = off)", "m", 0.0, 0.1)
+        default=0.0, metadata=field_meta("piston encoder quantisation step (0 = off)", "m", 0.0, 0.1)
     )
     x_p_noise_std: float = field(
-        default=0.0, metadata=_meta("piston encoder Gaussian noise, std", "m", 0.0, 0.1)
+        default=0.0, metadata=field_meta("piston encoder Gaussian noise, std", "m", 0.0, 0.1)
     )
     rod_load_noise_std: float = field(
         default=0.0,
-        metadata=_meta("load cell Gaussian noise on each component, std", "N", 0.0, 1.0e4),
+        metadata=field_meta("load cell Gaussian noise on each component, std", "N", 0.0, 1.0e4),
     )
     actuator_time_constant: float = field(
         default=0.0,
-        metadata=_meta("actuator first-order lag time constant (0 = off)", "s", 0.0, 10.0),
+        metadata=field_meta("actuator first-order lag time constant (0 = off)", "s", 0.0, 10.0),
     )
     actuator_delay_steps: int = field(
         default=0,
-        metadata=_meta("actuator transport delay in samples (1 sample = dt)", "samples", 0, 10_000),
+        metadata=field_meta("actuator transport delay in samples (1 sample = dt)", "samples", 0, 10_000),
     )
 
     def __post_init__(self) -> None:

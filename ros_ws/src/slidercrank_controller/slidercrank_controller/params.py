@@ -1,0 +1,328 @@
+"""Parameters of the act-and-wait controller as one frozen, validated table (SI units).
+
+Same pattern as :class:`slidercrank_plant.params.PlantParams`, through the generic table helpers
+that module provides (one place for both packages): each field's metadata carries its description, unit,
+admissible range and whether a running node may change it, so the controller node declares the
+ROS parameters generically (:func:`parameter_specs`) and offline scripts load the same YAML file
+(``config/controller.yaml``, ``/**: ros__parameters:``) with :meth:`ControllerParams.from_ros_yaml`.
+
+The defaults are the tuned values of the default law (see :mod:`slidercrank_controller.laws` and
+``docs/controller.md``); the geometry defaults are Table 1's r and l.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Iterator, Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from slidercrank_controller.laws import LAW_NAMES
+from slidercrank_plant.params import (
+    ParameterError,
+    ParamSpec,
+    check_fields,
+    coerce_mapping,
+    load_ros_params_yaml,
+)
+from slidercrank_plant.params import field_meta
+from slidercrank_plant.params import parameter_specs as _table_specs
+
+#: Control modes (the ``mode`` parameter).
+MODES: tuple[str, ...] = ("closed_loop", "open_loop")
+
+#: Node name whose section of a ROS parameter file holds the controller's parameters.
+NODE_NAME = "slidercrank_controller"
+
+__all__ = [
+    "MODES",
+    "NODE_NAME",
+    "ControllerParams",
+    "ParameterError",
+    "parameter_specs",
+]
+
+
+def _m(
+    description: str,
+    unit: str = "",
+    minimum: float | None = None,
+    maximum: float | None = None,
+    *,
+    min_inclusive: bool = True,
+    read_only: bool = False,
+    choices: tuple[str, ...] | None = None,
+) -> dict[str, Any]:
+    # The metadata layout is the plant's (slidercrank_plant.params), so one generic
+    # declaration routine in the nodes serves both tables.
+    return field_meta(
+        description,
+        unit,
+        minimum,
+        maximum,
+        min_inclusive=min_inclusive,
+        read_only=read_only,
+        choices=choices,
+    )
+
+
+# Gains, references and limits may change while running (they only shape the next pulse);
+# geometry, mode, law and the detectors' settings are read-only: changing them mid-run would
+# invalidate the detectors' history, so they need a restart (or a reset of the core).
+@dataclass(frozen=True, slots=True)
+class ControllerParams:
+    """Act-and-wait controller settings, SI units; validated once at construction."""
+
+    mode: str = field(
+        default="closed_loop",
+        metadata=_m(
+            "'closed_loop': the pulse heights follow the law; 'open_loop': they stay at "
+            "pulse_positive / pulse_negative",
+            choices=MODES,
+            read_only=True,
+        ),
+    )
+    law: str = field(
+        default="resonance",
+        metadata=_m(
+            "closed-loop law: 'resonance' (default, converges: signed dead-centre rod load, "
+            "pulse paired with the side it drives towards) or 'paper' (as printed, section 2.2)",
+            choices=LAW_NAMES,
+            read_only=True,
+        ),
+    )
+    pulse_positive: float = field(
+        default=0.5,
+        metadata=_m(
+            "positive pulse height (launch from the BDC side): fixed in open loop, initial "
+            "value in closed loop",
+            "N",
+            0.0,
+            1000.0,
+            read_only=True,
+        ),
+    )
+    pulse_negative: float = field(
+        default=-0.5,
+        metadata=_m(
+            "negative pulse height (launch from the TDC side): fixed in open loop, initial "
+            "value in closed loop",
+            "N",
+            -1000.0,
+            0.0,
+            read_only=True,
+        ),
+    )
+    pulse_min: float = field(
+        default=0.0,
+        metadata=_m("lower limit of each pulse magnitude in closed loop", "N", 0.0, 1000.0),
+    )
+    pulse_max: float = field(
+        default=5.0,
+        metadata=_m("upper limit of each pulse magnitude in closed loop", "N", 0.0, 1000.0),
+    )
+    k_position: float = field(
+        default=2.0,
+        metadata=_m(
+            "loop 1 (position) gain: pulse increase per metre of shortfall against the dead "
+            "centre, per turning point",
+            "N/m",
+            0.0,
+            1.0e5,
+        ),
+    )
+    k_load: float = field(
+        default=0.05,
+        metadata=_m(
+            "loop 2 (rod load) gain: pulse change per newton of rod-load error, per turning point",
+            "",
+            0.0,
+            10.0,
+        ),
+    )
+    reference_load: float = field(
+        default=1.5,
+        metadata=_m(
+            "law 'paper': reference rod load magnitude at the turning points (the paper reaches "
+            "1.5 N)",
+            "N",
+            0.0,
+            1000.0,
+        ),
+    )
+    reference_axial_load: float = field(
+        default=0.0,
+        metadata=_m(
+            "law 'resonance': reference of the signed axial rod load at the dead centres "
+            "(0: they are passed on inertia alone)",
+            "N",
+            -1000.0,
+            1000.0,
+        ),
+    )
+    position_margin: float = field(
+        default=1.0e-3,
+        metadata=_m(
+            "law 'resonance': margin added to the shortfall in loop 1, so the pulses keep "
+            "rising until the crank rotates",
+            "m",
+            0.0,
+            1.0,
+        ),
+    )
+    max_pulse_step: float = field(
+        default=0.05,
+        metadata=_m(
+            "law 'resonance': largest change of a pulse height at one turning point",
+            "N",
+            0.0,
+            1000.0,
+            min_inclusive=False,
+        ),
+    )
+    tp_velocity_hysteresis: float = field(
+        default=0.0,
+        metadata=_m(
+            "turning points: |v_p| below this does not count as reversed (0: exact sign test; "
+            "raise with velocity noise)",
+            "m/s",
+            0.0,
+            10.0,
+            read_only=True,
+        ),
+    )
+    tp_position_hysteresis: float = field(
+        default=0.0,
+        metadata=_m(
+            "turning points: retreat of x_p from its extreme needed to confirm a reversal "
+            "(0: none; a few noise standard deviations with encoder noise)",
+            "m",
+            0.0,
+            1.0,
+            read_only=True,
+        ),
+    )
+    tp_min_interval: float = field(
+        default=0.02,
+        metadata=_m(
+            "turning points: minimum time between two of them (no double detections)",
+            "s",
+            0.0,
+            10.0,
+            read_only=True,
+        ),
+    )
+    rotation_angle_hysteresis: float = field(
+        default=0.0,
+        metadata=_m(
+            "rotation: a dead centre counts as passed this far beyond it, and a retreat of this "
+            "much counts as turning back (0: exact; raise with encoder noise)",
+            "rad",
+            0.0,
+            1.0,
+            read_only=True,
+        ),
+    )
+    rotation_timeout: float = field(
+        default=1.0,
+        metadata=_m(
+            "rotation: longest time between dead-centre passages that still counts as rotating",
+            "s",
+            0.0,
+            100.0,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+    r: float = field(
+        default=0.0221,
+        metadata=_m(
+            "crank radius (Table 1: 22.1 mm): dead centres at x_p = -r and +r",
+            "m",
+            0.0,
+            10.0,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+    l: float = field(
+        default=0.127,
+        metadata=_m(
+            "connecting rod length (Table 1: 127 mm): mid-stroke x_p(90°) = sqrt(l² - r²) - l",
+            "m",
+            0.0,
+            10.0,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if not self.r < self.l:
+            raise ParameterError(
+                f"parameter 'r' = {self.r!r} m must be below the connecting rod length "
+                f"'l' = {self.l!r} m"
+            )
+        if self.pulse_min > self.pulse_max:
+            raise ParameterError(
+                f"parameter 'pulse_min' = {self.pulse_min!r} N is above the limit "
+                f"'pulse_max' = {self.pulse_max!r} N"
+            )
+        if self.mode == "closed_loop":
+            for name, magnitude in (
+                ("pulse_positive", self.pulse_positive),
+                ("pulse_negative", -self.pulse_negative),
+            ):
+                if not self.pulse_min <= magnitude <= self.pulse_max:
+                    raise ParameterError(
+                        f"parameter {name!r} = {getattr(self, name)!r} N: its magnitude must lie "
+                        f"within the limits pulse_min = {self.pulse_min!r} N and "
+                        f"pulse_max = {self.pulse_max!r} N in closed loop"
+                    )
+
+    @classmethod
+    def from_mapping(
+        cls, mapping: Mapping[str, Any], *, ignore_unknown: Collection[str] = frozenset()
+    ) -> ControllerParams:
+        """Build from ``{name: value}``; missing names keep their defaults.
+
+        :param ignore_unknown: keys that belong to the node, not to the core.
+        :raises ParameterError: unknown key, wrong type or failed validation.
+        """
+        return cls(**coerce_mapping(cls, mapping, ignore_unknown=ignore_unknown))
+
+    @classmethod
+    def from_ros_yaml(
+        cls,
+        path: str | Path,
+        node_name: str = NODE_NAME,
+        *,
+        ignore_unknown: Collection[str] | None = None,
+    ) -> ControllerParams:
+        """Load from a ROS 2 parameter file (``/**`` and the node's section).
+
+        :param ignore_unknown: node keys to skip; ``None`` skips every key that is not a core
+            parameter (at the price of not catching a misspelt core key).
+        :raises ParameterError: unreadable file, unknown key, wrong type or failed validation.
+        """
+        raw = load_ros_params_yaml(path, node_name)
+        if ignore_unknown is None:
+            ignore_unknown = frozenset(raw) - CORE_KEYS
+        return cls.from_mapping(raw, ignore_unknown=ignore_unknown)
+
+    def to_mapping(self) -> dict[str, Any]:
+        """``{name: value}`` of every field (the inverse of :meth:`from_mapping`)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def parameter_specs() -> Iterator[ParamSpec]:
+    """Iterate over the fields of :class:`ControllerParams` with their metadata, in order."""
+    return _table_specs(ControllerParams)
+
+
+#: Names of all core parameters (the keys of the controller YAML that the core owns).
+CORE_KEYS: frozenset[str] = frozenset(f.name for f in fields(ControllerParams))
+
+#: The controller's default parameter file in the source tree.
+DEFAULT_YAML = Path(__file__).resolve().parents[1] / "config" / "controller.yaml"

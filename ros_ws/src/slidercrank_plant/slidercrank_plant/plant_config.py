@@ -1,0 +1,126 @@
+"""The plant node's own parameters (hardware behaviour, clocks, start state) as one table.
+
+The physics parameters are :class:`slidercrank_plant.params.PlantParams` (Table 1) and the rig
+imperfections :class:`slidercrank_plant.rig.RigParams`; this table holds what a rig driver must
+expose as well (docs/contract.md): force limit, command timeout, rates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from slidercrank_plant.params import check_fields, field_meta
+
+CLOCK_MODES = ("realtime", "lockstep")
+
+
+@dataclass(frozen=True, slots=True)
+class PlantNodeParams:
+    """Parameters of the plant node, SI units; validated once at construction."""
+
+    clock_mode: str = field(
+        default="realtime",
+        metadata=field_meta(
+            "realtime: wall clock, samples on absolute 1 ms deadlines; lockstep: simulated time on "
+            "/clock, each step waits for the command answering the previous sample",
+            choices=CLOCK_MODES,
+        ),
+    )
+    rate_hz: float = field(
+        default=1000.0,
+        metadata=field_meta(
+            "sample rate of the plant (integration step 1/rate_hz)", "Hz", 10.0, 10000.0
+        ),
+    )
+    status_rate_hz: float = field(
+        default=10.0,
+        metadata=field_meta("rate of plant_status and /diagnostics", "Hz", 0.1, 100.0),
+    )
+    force_limit: float = field(
+        default=5.0,
+        metadata=field_meta(
+            "largest actuator force magnitude; commands beyond are clamped",
+            "N",
+            0.0,
+            1000.0,
+            read_only=False,
+        ),
+    )
+    command_timeout: float = field(
+        default=0.1,
+        metadata=field_meta(
+            "longest time without a fresh command while active before the force drops to 0 N "
+            "and a fault is latched (plant clock)",
+            "s",
+            0.0,
+            60.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    lockstep_wait_timeout: float = field(
+        default=2.0,
+        metadata=field_meta(
+            "lockstep: longest wall time to wait for the command answering a sample before the "
+            "command-timeout fault is latched and the plant runs on at the nominal rate",
+            "s",
+            0.0,
+            600.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    lockstep_min_subscribers: int = field(
+        default=1,
+        metadata=field_meta(
+            "lockstep: subscribers each sensor topic must have (controller, recorder ...) before "
+            "the first sample is published",
+            "",
+            0,
+            100,
+        ),
+    )
+    autostart: bool = field(
+        default=True,
+        metadata=field_meta(
+            "configure and activate on start-up (there is no ros2 lifecycle CLI "
+            "here); false: stay unconfigured until a lifecycle transition"
+        ),
+    )
+    start_from_rest: bool = field(
+        default=True,
+        metadata=field_meta("start at the resting angle plus rest_offset (true) or at theta0"),
+    )
+    rest_offset: float = field(
+        default=0.05,
+        metadata=field_meta("offset from the resting angle when start_from_rest", "rad", -3.2, 3.2),
+    )
+    theta0: float = field(
+        default=1.5,
+        metadata=field_meta(
+            "initial crank angle when not start_from_rest (0 at TDC)", "rad", -1.0e6, 1.0e6
+        ),
+    )
+    theta_dot0: float = field(
+        default=0.0,
+        metadata=field_meta("initial crank angular velocity", "rad/s", -1000.0, 1000.0),
+    )
+    max_speed: float = field(
+        default=500.0,
+        metadata=field_meta(
+            "physical range of the crank speed; beyond it a state fault is latched and "
+            "actuation stops",
+            "rad/s",
+            0.0,
+            1.0e5,
+            min_inclusive=False,
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+    @property
+    def dt(self) -> float:
+        """Integration step and sample period [s]."""
+        return 1.0 / self.rate_hz

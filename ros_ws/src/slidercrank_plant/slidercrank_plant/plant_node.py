@@ -1,0 +1,505 @@
+"""The plant node: the slider-crank emulator behind the contract of docs/contract.md.
+
+A lifecycle node (ros2_control hardware semantics): *unconfigured* → *inactive* (states
+published, commands ignored, force 0 N) → *active* (commands applied). With ``autostart`` it
+configures and activates itself, since there is no lifecycle CLI here.
+
+Samples come from a dedicated loop thread, not an rclpy timer (a wall timer reached only ~965 Hz
+here because rcl drops missed periods):
+
+* ``realtime``: the thread sleeps to absolute 1 ms deadlines; a sample more than one period late
+  counts as a deadline miss; stamps are the sample instants on the wall clock, exactly 1 ms apart.
+* ``lockstep``: simulated time, published on ``/clock``; the thread publishes sample k, waits for
+  the command answering k, applies it over the next step. Nothing else paces it, so a run is as
+  fast as the round trip and bit-for-bit repeatable.
+
+The executor thread serves commands, services and lifecycle transitions; both threads share the
+core under one lock. All physics and hardware behaviour is in the functional core
+(:mod:`slidercrank_plant.plant`, :mod:`slidercrank_plant.hardware`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+import traceback
+from collections import deque
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from lifecycle_msgs.msg import State as LifecycleStateMsg
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
+from slidercrank_msgs.srv import ClearFault, ResetPlant
+from slidercrank_plant import interface as itf
+from slidercrank_plant.convert import ns_from_time, sample_to_msgs, time_from_ns
+from slidercrank_plant.hardware import ActuatorGuard, ActuatorLimits, Fault
+from slidercrank_plant.oscillation import rest_angle
+from slidercrank_plant.params import ParameterError, PlantParams
+from slidercrank_plant.plant import PlantCore
+from slidercrank_plant.plant_config import PlantNodeParams
+from slidercrank_plant.rig import RigParams
+from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
+from slidercrank_plant.sample import Sample
+
+_TABLES = (PlantParams, RigParams, PlantNodeParams)
+
+
+class _TimingWindow:
+    """Publish-time statistics of the current status window (wall clock)."""
+
+    def __init__(self) -> None:
+        self.intervals: list[float] = []
+        self.latencies: list[float] = []
+        self.last_publish: float | None = None
+        self.window_start = time.monotonic()
+        self.samples = 0
+
+    def published(self, now: float) -> None:
+        if self.last_publish is not None:
+            self.intervals.append(now - self.last_publish)
+        self.last_publish = now
+        self.samples += 1
+
+    def close(self, now: float, period: float) -> dict[str, float]:
+        span = now - self.window_start
+        jitter = np.abs(np.asarray(self.intervals) - period) if self.intervals else np.zeros(1)
+        lat = np.asarray(self.latencies) if self.latencies else np.zeros(1)
+        stats = {
+            "achieved_rate": self.samples / span if span > 0 else 0.0,
+            "period_jitter_p50": float(np.percentile(jitter, 50)),
+            "period_jitter_p99": float(np.percentile(jitter, 99)),
+            "period_jitter_max": float(jitter.max()),
+            "command_latency_p50": float(np.percentile(lat, 50)),
+            "command_latency_p99": float(np.percentile(lat, 99)),
+            "command_latency_max": float(lat.max()),
+        }
+        self.intervals.clear()
+        self.latencies.clear()
+        self.window_start = now
+        self.samples = 0
+        return stats
+
+
+class PlantNode(LifecycleNode):
+    """Emulated slider-crank actuator hardware (see the module docstring)."""
+
+    def __init__(self, **kwargs: object) -> None:
+        """:param kwargs: passed on to the node (``context``, ``parameter_overrides`` ...)."""
+        kwargs.setdefault("namespace", itf.DEFAULT_NAMESPACE)
+        super().__init__(itf.PLANT_NODE_NAME, **kwargs)
+        check_unknown(self, _TABLES)
+        self.physics = declare_table(self, PlantParams)
+        self.rig = declare_table(self, RigParams)
+        self.cfg = declare_table(self, PlantNodeParams)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._dt_ns = round(1e9 / self.cfg.rate_hz)
+        self._lock = threading.Lock()
+        self._answered = threading.Condition(self._lock)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._core: PlantCore | None = None
+        self.guard = ActuatorGuard(ActuatorLimits(self.cfg.force_limit, self.cfg.command_timeout))
+        self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_UNCONFIGURED
+        self._k = 0  # index of the last published sample
+        self._stamp_base_ns = 0
+        self._t0_wall = 0.0
+        self._answer_k = -1  # index of the newest sample answered by a command (lockstep)
+        self._publish_wall: deque[tuple[int, float]] = deque(maxlen=4096)
+        self._timing = _TimingWindow()
+        self._samples_published = 0
+        self._deadline_misses = 0
+        self._last_good: Sample | None = None
+        self.crashed = False
+        if self.cfg.autostart:
+            self._autostart_timer = self.create_timer(0.0, self._autostart)
+
+    # --- lifecycle -----------------------------------------------------------------------------
+    def _autostart(self) -> None:
+        self.destroy_timer(self._autostart_timer)
+        self.trigger_configure()
+        self.trigger_activate()
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Build the core, create the interfaces and start publishing states (inactive)."""
+        theta0 = (
+            rest_angle(self.physics) + self.cfg.rest_offset
+            if self.cfg.start_from_rest
+            else self.cfg.theta0
+        )
+        self._core = PlantCore(
+            self.physics, theta0, self.cfg.theta_dot0, dt=self.cfg.dt, rig=self.rig
+        )
+        self._pub_js = self.create_publisher(JointState, itf.TOPIC_JOINT_STATES, itf.SENSOR_QOS)
+        self._pub_rod = self.create_publisher(WrenchStamped, itf.TOPIC_ROD_LOAD, itf.SENSOR_QOS)
+        self._pub_status = self.create_publisher(
+            PlantStatus, itf.TOPIC_PLANT_STATUS, itf.STATUS_QOS
+        )
+        self._pub_diag = self.create_publisher(
+            DiagnosticArray, itf.TOPIC_DIAGNOSTICS, itf.DIAGNOSTICS_QOS
+        )
+        self._pub_clock = (
+            self.create_publisher(Clock, itf.TOPIC_CLOCK, itf.CLOCK_QOS) if self._lockstep else None
+        )
+        self._sub_cmd = self.create_subscription(
+            ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, self._on_command, itf.COMMAND_QOS
+        )
+        self._srv_reset = self.create_service(ResetPlant, itf.SERVICE_RESET, self._on_reset)
+        self._srv_clear = self.create_service(
+            ClearFault, itf.SERVICE_CLEAR_FAULT, self._on_clear_fault
+        )
+        self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_INACTIVE
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="plant-loop", daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f"configured: {self.cfg.clock_mode} at {self.cfg.rate_hz:g} Hz, theta0 = "
+            f"{theta0:.4f} rad, inertia convention {self.physics.inertia_convention!r}"
+        )
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Commands are applied from now on; the watchdog starts."""
+        with self._lock:
+            self.guard.set_active(True, self._plant_now())
+            self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_ACTIVE
+        self.get_logger().info("active: commands are applied")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Commands are ignored and the force is 0 N; states are still published."""
+        with self._lock:
+            self.guard.set_active(False, self._plant_now())
+            self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_INACTIVE
+            self._answered.notify_all()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop the loop and remove the interfaces."""
+        self._stop_loop()
+        for pub in (self._pub_js, self._pub_rod, self._pub_status, self._pub_diag):
+            self.destroy_publisher(pub)
+        if self._pub_clock is not None:
+            self.destroy_publisher(self._pub_clock)
+        self.destroy_subscription(self._sub_cmd)
+        self.destroy_service(self._srv_reset)
+        self.destroy_service(self._srv_clear)
+        self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_UNCONFIGURED
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop the loop (the force is 0 N from here on)."""
+        self._stop_loop()
+        self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_FINALIZED
+        return TransitionCallbackReturn.SUCCESS
+
+    def destroy_node(self) -> None:
+        """Stop the loop thread before the node's handles go."""
+        self._stop_loop()
+        super().destroy_node()
+
+    def _stop_loop(self) -> None:
+        self._stop.set()
+        with self._lock:
+            self.guard.set_active(False, self._plant_now())
+            self._answered.notify_all()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+        self._thread = None
+
+    # --- parameters ----------------------------------------------------------------------------
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in params}
+        try:
+            cfg = updated_table(self.cfg, changes)
+            limits = ActuatorLimits(cfg.force_limit, cfg.command_timeout)
+        except (ParameterError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        with self._lock:
+            self.cfg = cfg
+            self.guard.limits = limits
+        return SetParametersResult(successful=True)
+
+    # --- clocks --------------------------------------------------------------------------------
+    @property
+    def _lockstep(self) -> bool:
+        return self.cfg.clock_mode == "lockstep"
+
+    def _plant_now(self) -> float:
+        """Plant time [s]: simulated time of the last sample (lockstep) or wall time since start."""
+        if self._lockstep:
+            return self._k * self._dt_ns / 1e9
+        return time.monotonic() - self._t0_wall
+
+    # --- callbacks (executor thread) -------------------------------------------------------------
+    def _on_command(self, msg: ActuatorCommand) -> None:
+        now_wall = time.monotonic()
+        answered_ns = ns_from_time(msg.sample_stamp)
+        with self._lock:
+            k_answered = (answered_ns - self._stamp_base_ns) / self._dt_ns
+            now = self._plant_now()
+            age = now - k_answered * self._dt_ns / 1e9
+            if self._lockstep and k_answered != self._k:
+                age = float("nan")  # lockstep: only the answer to the current sample counts
+            self.guard.command(msg.force, now, age)
+            for k, t_pub in reversed(self._publish_wall):
+                if k == k_answered:
+                    self._timing.latencies.append(now_wall - t_pub)
+                    break
+            if self._lockstep and k_answered == self._k:
+                self._answer_k = self._k
+                self._answered.notify_all()
+
+    def _on_reset(self, req: ResetPlant.Request, res: ResetPlant.Response) -> ResetPlant.Response:
+        if not (math.isfinite(req.theta0) and math.isfinite(req.theta_dot0)):
+            res.success, res.message = False, "theta0 and theta_dot0 must be finite"
+        elif abs(req.theta_dot0) > self.cfg.max_speed:
+            res.success = False
+            res.message = (
+                f"theta_dot0 = {req.theta_dot0} rad/s is beyond max_speed "
+                f"{self.cfg.max_speed} rad/s"
+            )
+        elif self._core is None:
+            res.success, res.message = False, "the plant is not configured"
+        else:
+            with self._lock:
+                self._core.reset(req.theta0, req.theta_dot0)
+                self.guard.set_active(self.guard.active, self._plant_now())
+            res.success = True
+            res.message = f"reset to theta0 = {req.theta0} rad, theta_dot0 = {req.theta_dot0} rad/s"
+        return res
+
+    def _on_clear_fault(
+        self, req: ClearFault.Request, res: ClearFault.Response
+    ) -> ClearFault.Response:
+        with self._lock:
+            message = self.guard.fault_message
+            cleared = self.guard.clear_fault(self._plant_now())
+            self._answered.notify_all()
+        res.success = True
+        res.cleared_fault = int(cleared)
+        res.message = f"cleared: {message}" if cleared is not Fault.NONE else "no fault was latched"
+        return res
+
+    # --- the sample loop (its own thread) --------------------------------------------------------
+    def _wait_for_graph(self) -> bool:
+        """Lockstep: wait until the controller and the required subscribers are matched."""
+        need = self.cfg.lockstep_min_subscribers
+        while not self._stop.is_set():
+            if (
+                self._pub_js.get_subscription_count() >= need
+                and self._pub_rod.get_subscription_count() >= need
+                and self._sub_cmd.get_publisher_count() >= 1
+            ):
+                return True
+            self._stop.wait(0.01)
+        return False
+
+    def _publish(self, sample: Sample) -> None:
+        stamp_ns = self._stamp_base_ns + self._k * self._dt_ns
+        if self._pub_clock is not None:
+            self._pub_clock.publish(Clock(clock=time_from_ns(stamp_ns)))
+        js, wrench = sample_to_msgs(sample, stamp_ns)
+        self._pub_js.publish(js)
+        self._pub_rod.publish(wrench)
+        now = time.monotonic()
+        self._publish_wall.append((self._k, now))
+        self._timing.published(now)
+        self._samples_published += 1
+        every = max(1, round(self.cfg.rate_hz / self.cfg.status_rate_hz))
+        if self._k % every == 0:
+            self._publish_status(stamp_ns, sample, now)
+
+    def _run(self) -> None:
+        try:
+            self._loop()
+        except Exception:  # a dead loop must take the process down, not leave a silent node
+            self.get_logger().fatal(f"plant loop failed:\n{traceback.format_exc()}")
+            self.crashed = True
+            self.context.try_shutdown()
+
+    def _loop(self) -> None:
+        assert self._core is not None
+        dt = self._dt_ns / 1e9
+        if self._lockstep:
+            self._stamp_base_ns = 0
+            if not self._wait_for_graph():
+                return
+        else:
+            self._stamp_base_ns = time.time_ns()
+        self._t0_wall = time.monotonic()
+        with self._lock:
+            self._k = 0
+            self.guard.set_active(self.guard.active, self._plant_now())
+            sample = self._core.sample()
+            self._last_good = sample
+            self._publish(sample)
+        starved = False  # lockstep: the last answer did not come in time
+        while not self._stop.is_set():
+            if self._lockstep:
+                with self._lock:
+                    wait = dt if starved else self.cfg.lockstep_wait_timeout
+                    got = self._answered.wait_for(
+                        lambda: (
+                            self._answer_k >= self._k
+                            or self._stop.is_set()
+                            or not self.guard.active
+                            or self.guard.fault is not Fault.NONE
+                        ),
+                        timeout=wait,
+                    )
+                    if self._stop.is_set():
+                        break
+                    answered = self._answer_k >= self._k
+                    if not got and self.guard.active and self.guard.fault is Fault.NONE:
+                        self.guard.latch(
+                            Fault.COMMAND_TIMEOUT,
+                            f"lockstep: no command answered sample {self._k} within "
+                            f"{self.cfg.lockstep_wait_timeout:g} s; force set to 0 N",
+                        )
+                        self.guard.counters.timeouts += 1
+                    starved = not answered
+                    if starved and (not self.guard.active or self.guard.fault is not Fault.NONE):
+                        # Not waiting on anyone: run on at the nominal rate.
+                        self._answered.wait(timeout=dt)
+            else:
+                deadline = self._t0_wall + (self._k + 1) * dt
+                delay = deadline - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                elif -delay > dt:
+                    self._deadline_misses += 1
+            with self._lock:
+                self._step_once()
+
+    def _step_once(self) -> None:
+        """Advance one step with the guarded force and publish the new sample (lock held)."""
+        assert self._core is not None
+        force = self.guard.force_at(self._plant_now())
+        sample = self._core.step(force)
+        self._k += 1
+        if not all(
+            math.isfinite(v)
+            for v in (
+                sample.theta,
+                sample.theta_dot,
+                sample.x_p,
+                sample.v_p,
+                sample.rod_load_x,
+                sample.rod_load_y,
+            )
+        ):
+            last = self._last_good
+            assert last is not None
+            self.guard.latch(
+                Fault.NON_FINITE_STATE,
+                f"non-finite state after step {self._k}; held at theta = {last.theta:.6f} rad "
+                "with zero speed and actuation stopped",
+            )
+            self._core.reset(last.theta, 0.0)
+            sample = self._core.sample()
+        elif abs(sample.theta_dot) > self.cfg.max_speed:
+            self.guard.latch(
+                Fault.STATE_OUT_OF_RANGE,
+                f"crank speed {sample.theta_dot:.1f} rad/s beyond max_speed "
+                f"{self.cfg.max_speed:g} rad/s; actuation stopped",
+            )
+        self._last_good = sample
+        self._publish(sample)
+
+    # --- status ----------------------------------------------------------------------------------
+    def _publish_status(self, stamp_ns: int, sample: Sample, now: float) -> None:
+        stats = self._timing.close(now, self._dt_ns / 1e9)
+        c = self.guard.counters
+        st = PlantStatus()
+        st.header.stamp = time_from_ns(stamp_ns)
+        st.lifecycle_state = self._lifecycle_id
+        st.clock_mode = self.cfg.clock_mode
+        st.fault = int(self.guard.fault)
+        st.fault_message = self.guard.fault_message
+        st.applied_force = sample.force
+        st.commanded_force = self.guard.commanded_force
+        st.force_limit = self.guard.limits.force_limit
+        st.nominal_rate = self.cfg.rate_hz
+        for key, value in stats.items():
+            setattr(st, key, value)
+        st.samples_published = self._samples_published
+        st.deadline_misses = self._deadline_misses
+        st.commands_received = c.received
+        st.commands_rejected = c.rejected
+        st.commands_clamped = c.clamped
+        st.command_timeouts = c.timeouts
+        self._pub_status.publish(st)
+
+        diag = DiagnosticStatus()
+        diag.name = f"{self.get_fully_qualified_name()}: slider-crank actuator"
+        diag.hardware_id = "slidercrank-emulator"
+        if self.guard.fault is not Fault.NONE:
+            diag.level, diag.message = DiagnosticStatus.ERROR, self.guard.fault_message
+        elif self._lifecycle_id != LifecycleStateMsg.PRIMARY_STATE_ACTIVE:
+            diag.level, diag.message = DiagnosticStatus.WARN, "inactive: commands ignored"
+        else:
+            diag.level, diag.message = DiagnosticStatus.OK, "active"
+        values = {
+            "fault": self.guard.fault.name,
+            "clock_mode": self.cfg.clock_mode,
+            "applied_force [N]": sample.force,
+            "force_limit [N]": self.guard.limits.force_limit,
+            "command_timeout [s]": self.guard.limits.command_timeout,
+            "nominal_rate [Hz]": self.cfg.rate_hz,
+            "achieved_rate [Hz]": stats["achieved_rate"],
+            "period_jitter_p50 [s]": stats["period_jitter_p50"],
+            "period_jitter_p99 [s]": stats["period_jitter_p99"],
+            "period_jitter_max [s]": stats["period_jitter_max"],
+            "deadline_misses": self._deadline_misses,
+            "samples_published": self._samples_published,
+            "commands_received": c.received,
+            "commands_rejected": c.rejected,
+            "commands_clamped": c.clamped,
+            "command_timeouts": c.timeouts,
+        }
+        diag.values = [
+            KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v))
+            for k, v in values.items()
+        ]
+        arr = DiagnosticArray()
+        arr.header.stamp = st.header.stamp
+        arr.status = [diag]
+        self._pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the plant node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
+    apply_isolation_defaults()
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlantNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except ParameterError as exc:
+        print(f"slidercrank-plant: invalid parameters: {exc}", file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 1 if node is not None and node.crashed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""Declare parameter tables (frozen dataclasses with field metadata) as ROS 2 parameters.
+
+The one place where a parameter table (:func:`slidercrank_plant.params.parameter_specs`) meets
+rclpy: every field becomes a parameter with a descriptor (description with unit, range,
+read-only flag), declared once. Overrides from ``--params-file`` / ``-p`` are validated by the
+table itself *before* declaration, so a bad file fails with the table's message (key, value,
+limit) rather than an rclpy exception, and keys that no table knows (typos) are errors too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+from typing import Any, TypeVar
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+
+from slidercrank_plant.params import ParameterError, ParamSpec, coerce_mapping, parameter_specs
+
+T = TypeVar("T")
+
+# Parameters every rclpy node may carry without declaring them.
+_IMPLICIT = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    unit = f" [{spec.unit}]" if spec.unit else ""
+    choices = f" (one of: {', '.join(spec.choices)})" if spec.choices else ""
+    desc = ParameterDescriptor(
+        description=f"{spec.description}{unit}{choices}", read_only=spec.read_only
+    )
+    if spec.type is float and spec.min is not None and spec.max is not None:
+        desc.floating_point_range = [
+            FloatingPointRange(from_value=float(spec.min), to_value=float(spec.max), step=0.0)
+        ]
+    elif spec.type is int and spec.min is not None and spec.max is not None:
+        desc.integer_range = [
+            IntegerRange(from_value=int(spec.min), to_value=int(spec.max), step=1)
+        ]
+    return desc
+
+
+def overrides_of(node: Node) -> dict[str, Any]:
+    """The parameter overrides given to ``node`` (``--params-file``, ``-p``), as plain values."""
+    # rclpy keeps the overrides it parsed from the node's arguments here; there is no public
+    # accessor in Jazzy, and re-parsing argv would miss overrides passed programmatically.
+    return {name: p.value for name, p in node._parameter_overrides.items()}
+
+
+def check_unknown(node: Node, tables: Iterable[type]) -> None:
+    """Fail on override keys that none of ``tables`` declares (a typo must not pass silently).
+
+    :raises ParameterError: naming the unknown key and its value.
+    """
+    known = set(_IMPLICIT)
+    for cls in tables:
+        known.update(s.name for s in parameter_specs(cls))
+    for key, value in sorted(overrides_of(node).items()):
+        if key not in known:
+            raise ParameterError(
+                f"unknown parameter {key!r} (= {value!r}) for node {node.get_name()!r}; "
+                f"known: {', '.join(sorted(known - _IMPLICIT))}"
+            )
+
+
+def declare_table(node: Node, cls: type[T]) -> T:
+    """Declare every field of ``cls`` on ``node`` and return the validated table.
+
+    :raises ParameterError: an override of the wrong type or outside its limits.
+    """
+    specs = list(parameter_specs(cls))
+    given = overrides_of(node)
+    names = {s.name for s in specs}
+    mine = {k: v for k, v in given.items() if k in names}
+    table = cls(**coerce_mapping(cls, mine))  # validates with the table's own messages
+    for spec in specs:
+        node.declare_parameter(
+            spec.name, getattr(table, spec.name), _descriptor(spec), ignore_override=True
+        )
+    return table
+
+
+def updated_table(table: T, changes: dict[str, Any]) -> T:
+    """``table`` with ``changes`` applied and validated (for on-set-parameters callbacks).
+
+    :raises ParameterError: a changed value of the wrong type or outside its limits.
+    """
+    names = {s.name for s in parameter_specs(type(table))}
+    mine = {k: v for k, v in changes.items() if k in names}
+    return dataclasses.replace(table, **coerce_mapping(type(table), mine))  # type: ignore[type-var]
