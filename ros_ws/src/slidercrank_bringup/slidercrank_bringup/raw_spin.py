@@ -1,0 +1,101 @@
+"""A spin loop for nodes that only subscribe: wait once, then take every queued message.
+
+Why not an rclpy executor (measured here, rclpy 7.1.6, 2 topics x 1 kHz of JointState +
+WrenchStamped from another process, raw subscriptions with empty callbacks, 5 s)::
+
+    SingleThreadedExecutor, callback(msg, info)   40.6 % of a core
+    EventsExecutor,          callback(msg)         11.9 % of a core
+    EventsExecutor,          callback(msg, info)   SystemError: null argument to internal routine
+    this loop,               callback(msg, info)   12.8 % of a core
+
+A recorder needs the message info (the send time is its ``source_timestamp``), which rclpy
+7.1.6's EventsExecutor cannot deliver; the SingleThreadedExecutor costs a third of a core per
+2 kHz because it returns to the wait set for every single message. This loop waits on all
+subscriptions of the node, then drains each ready one (``take_message`` until empty) and calls
+its callback with the message info when the callback takes two arguments - what
+``rclpy.wait_for_message`` does for one message, done for all. Only subscriptions are served:
+the node must not have timers or services that need spinning (create it with
+``start_parameter_services=False``); periodic work goes into ``on_tick``. The /clock
+subscription of ``use_sim_time`` is a subscription like any other and is served too.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from collections.abc import Callable
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+MAX_TAKE_PER_WAKE = 1000
+"""Messages taken from one subscription per wake-up, so one busy topic cannot starve others."""
+
+
+def _wants_info(callback: Callable[..., object]) -> bool:
+    try:
+        inspect.signature(callback).bind(object())
+        return False
+    except TypeError:
+        return True
+
+
+def spin_draining(
+    node: Node,
+    should_stop: Callable[[], bool],
+    on_tick: Callable[[], None] | None = None,
+    tick_s: float = 0.05,
+) -> None:
+    """Serve ``node``'s subscriptions until ``should_stop()`` returns true.
+
+    :param node: the node whose subscriptions (present and future) are served.
+    :param should_stop: checked after every wake-up (at least every ``tick_s``).
+    :param on_tick: called about every ``tick_s`` seconds, on this thread (it may create
+        subscriptions: the wait set is rebuilt when their number changes).
+    :param tick_s: period of ``on_tick`` and longest wait [s].
+    """
+    context = node.context
+    wait_set = None
+    size = -1
+    wants_info: dict[int, bool] = {}
+    next_tick = time.monotonic()
+    while not should_stop() and context.ok():
+        now = time.monotonic()
+        if now >= next_tick:
+            if on_tick is not None:
+                on_tick()
+            next_tick = now + tick_s
+        subs: list[Subscription] = list(node.subscriptions)
+        if not subs:
+            time.sleep(max(0.0, min(tick_s, next_tick - time.monotonic())))
+            continue
+        if len(subs) != size:
+            size = len(subs)
+            wait_set = _rclpy.WaitSet(size, 0, 0, 0, 0, 0, context.handle)
+        assert wait_set is not None
+        wait_set.clear_entities()
+        for sub in subs:
+            wait_set.add_subscription(sub.handle)
+        timeout_ns = max(0, int((next_tick - time.monotonic()) * 1e9))
+        wait_set.wait(timeout_ns)
+        ready = wait_set.get_ready_entities("subscription")
+        if not ready:
+            continue
+        for sub in subs:
+            if sub.handle.pointer not in ready:
+                continue
+            key = id(sub)
+            if key not in wants_info:
+                wants_info[key] = _wants_info(sub.callback)
+            with_info = wants_info[key]
+            callback = sub.callback
+            with sub.handle:
+                for _ in range(MAX_TAKE_PER_WAKE):
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    if with_info:
+                        callback(taken[0], taken[1])
+                    else:
+                        callback(taken[0])

@@ -1,0 +1,408 @@
+"""Recorder node: every selected topic, serialized, into a rosbag2 MCAP bag.
+
+``slidercrank-record`` is the project's ``ros2 bag record -s mcap``::
+
+    slidercrank-record -a -o runs/x/bag                 # all topics (hidden ones excluded)
+    slidercrank-record /slidercrank/joint_states /slidercrank/rod_load -o bag
+    slidercrank-record -e '^/slidercrank/' -x 'status$' --max-bag-duration 60
+    slidercrank-record --ros-args --params-file recorder.yaml
+
+Each option is a ROS parameter of the same name (underscores), so a YAML file works as well.
+
+Behaviour, and where it follows rosbag2 Jazzy:
+
+- Topics are found by polling the graph every ``polling_interval`` s, also those that appear
+  after the start. A topic is subscribed once it has a publisher (its offered QoS is needed);
+  its type must be importable (``pkg.msg``), otherwise it is skipped with a warning.
+- Subscriptions are raw (serialized CDR in, written as is). Their QoS adapts to the offers
+  (rosbag2's ``adapt_request_to_offers``): reliable when every publisher is reliable, else best
+  effort; transient-local when every publisher is, else volatile. History keep-last with
+  ``subscription_depth`` (rosbag2 uses 10; deeper so that a scheduling hiccup of the recorder
+  does not overwrite messages). The offered profiles go into the bag.
+- Times, as rosbag2's recorder: ``publish_time`` = the publisher's ``source_timestamp``;
+  ``log_time`` = the middleware's ``received_timestamp`` (wall clock), or the node's clock when
+  ``use_sim_time`` is true - in a lockstep run (the plant publishes ``/clock``) log times are then
+  simulated time, as ``ros2 bag record --use-sim-time`` writes them (they lag by the /clock
+  message that was processed last; the messages' header stamps carry the exact sample time).
+- Status: a ``diagnostic_msgs/DiagnosticArray`` on ``status_topic`` every ``status_period`` s
+  with the per-topic counts (received, written, dropped, gaps, missed at start); WARN once
+  anything was lost, ERROR when the bag cannot be written. On exit a table of the same.
+- SIGINT/SIGTERM: the bag is finished (summary, metadata.yaml) and the process exits 0.
+  An unwritable output, a full disk or any write error: a message naming the file and the
+  reason, exit code 1; the bag keeps what was written (``slidercrank-bag-recover``). Nothing of
+  this touches other processes.
+- Spinning: :func:`~slidercrank_bringup.raw_spin.spin_draining` (see there for the executor
+  measurements); a writer thread takes the disk
+  (:class:`~slidercrank_bringup.recording.RecordingSink`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from slidercrank_bringup import bag_format
+from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
+from slidercrank_bringup.provenance import run_info
+from slidercrank_bringup.raw_spin import spin_draining
+from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
+from slidercrank_plant.ros_env import apply_isolation_defaults
+
+NODE_NAME = "slidercrank_recorder"
+
+# name: (default, type, description); each is a ROS parameter and a command-line option.
+PARAMETERS: dict[str, tuple[Any, int, str]] = {
+    "output": ("", ParameterType.PARAMETER_STRING, "bag directory (default rosbag2_<date-time>)"),
+    "all": (False, ParameterType.PARAMETER_BOOL, "record every topic"),
+    "topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "topics to record"),
+    "regex": ("", ParameterType.PARAMETER_STRING, "record topics matching this regex"),
+    "exclude_topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "topics not to record"),
+    "exclude_regex": ("", ParameterType.PARAMETER_STRING, "do not record topics matching this"),
+    "include_hidden_topics": (False, ParameterType.PARAMETER_BOOL, "also record hidden topics"),
+    "polling_interval": (0.2, ParameterType.PARAMETER_DOUBLE, "graph poll period [s]"),
+    "max_bag_size": (0, ParameterType.PARAMETER_INTEGER, "split at this file size [B], 0 = no"),
+    "max_bag_duration": (0.0, ParameterType.PARAMETER_DOUBLE, "split at this span [s], 0 = no"),
+    "chunk_compression": ("zstd", ParameterType.PARAMETER_STRING, "zstd, lz4 or none"),
+    "chunk_size": (bag_format.DEFAULT_CHUNK_SIZE, ParameterType.PARAMETER_INTEGER, "[B]"),
+    "chunk_interval": (
+        bag_format.DEFAULT_CHUNK_INTERVAL_S,
+        ParameterType.PARAMETER_DOUBLE,
+        "longest time a chunk stays open, what a kill can lose [s]",
+    ),
+    "queue_limit": (100_000, ParameterType.PARAMETER_INTEGER, "writer queue [messages]"),
+    "subscription_depth": (1000, ParameterType.PARAMETER_INTEGER, "keep-last depth [messages]"),
+    "status_period": (1.0, ParameterType.PARAMETER_DOUBLE, "status publication period [s]"),
+    "status_topic": ("/diagnostics", ParameterType.PARAMETER_STRING, "'' = no status"),
+    "custom_data": ([], ParameterType.PARAMETER_STRING_ARRAY, "KEY=VALUE entries for the bag"),
+    "run_config_files": (
+        [],
+        ParameterType.PARAMETER_STRING_ARRAY,
+        "files (e.g. the run's YAML) attached to the bag and copied into custom_data",
+    ),
+}
+
+
+def message_class(type_name: str) -> type:
+    """Import the Python class of ``pkg/msg/Type``.
+
+    :raises ImportError: when the package or the type is not installed.
+    """
+    pkg, kind, name = bag_format.split_type_name(type_name)
+    module = importlib.import_module(f"{pkg}.{kind}")
+    try:
+        return getattr(module, name)
+    except AttributeError as exc:
+        raise ImportError(f"{pkg}.{kind} has no type {name}") from exc
+
+
+def qos_record(profile: QoSProfile) -> QosProfile:
+    """rclpy's view of an offered profile -> what the bag stores."""
+
+    def ns(d: Any) -> int:
+        return int(d.nanoseconds)
+
+    return QosProfile(
+        history=int(profile.history),
+        depth=int(profile.depth),
+        reliability=int(profile.reliability),
+        durability=int(profile.durability),
+        deadline_ns=ns(profile.deadline),
+        lifespan_ns=ns(profile.lifespan),
+        liveliness=int(profile.liveliness),
+        liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def adapted_request(offers: Sequence[QoSProfile], depth: int) -> QoSProfile:
+    """rosbag2's adapt_request_to_offers: the profile that matches every offer."""
+    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    transient = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the selected topics and feeds a :class:`RecordingSink`."""
+
+    def __init__(self, parameter_overrides: list[Parameter] | None = None) -> None:
+        super().__init__(
+            NODE_NAME,
+            parameter_overrides=parameter_overrides or [],
+            start_parameter_services=False,  # served by nothing: spin_draining serves subscriptions
+        )
+        for name, (default, ptype, text) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(type=ptype, description=text))
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self.selection = TopicSelection(
+            all=p["all"],
+            topics=tuple(p["topics"] or ()),
+            regex=p["regex"],
+            exclude_topics=tuple(p["exclude_topics"] or ()),
+            exclude_regex=p["exclude_regex"],
+            include_hidden=p["include_hidden_topics"],
+        )
+        for name in ("polling_interval", "status_period"):
+            if p[name] <= 0.0:
+                raise ValueError(f"{name} = {p[name]} s must be > 0")
+        if p["subscription_depth"] < 1:
+            raise ValueError(f"subscription_depth = {p['subscription_depth']} must be >= 1")
+        self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._depth = int(p["subscription_depth"])
+        self._poll_s = float(p["polling_interval"])
+        self._status_s = float(p["status_period"])
+        custom = run_info()
+        custom["slidercrank.recorder_parameters"] = repr(p)
+        custom["slidercrank.use_sim_time"] = str(self._use_sim_time).lower()
+        for entry in p["custom_data"] or ():
+            key, sep, value = entry.partition("=")
+            if not sep or not key:
+                raise ValueError(f"custom_data entry {entry!r} is not KEY=VALUE")
+            custom[key] = value
+        attachments: list[tuple[str, bytes]] = []
+        for file_name in p["run_config_files"] or ():
+            path = Path(file_name)
+            try:
+                data = path.read_bytes()
+            except OSError as exc:
+                raise ValueError(f"run_config_files: cannot read '{path}': {exc.strerror}") from exc
+            attachments.append((path.name, data))
+            custom[f"slidercrank.config.{path.name}"] = data.decode("utf-8", errors="replace")
+        output = p["output"] or bag_format.default_bag_name()
+        bag = BagWriter(
+            output,
+            compression=p["chunk_compression"],
+            chunk_size=int(p["chunk_size"]),
+            chunk_interval_s=float(p["chunk_interval"]),
+            max_bagfile_size=int(p["max_bag_size"]),
+            max_bagfile_duration_s=float(p["max_bag_duration"]),
+            custom_data=custom,
+        )
+        self.sink = RecordingSink(bag, queue_limit=int(p["queue_limit"]))
+        self.sink.start()  # raises BagError with the path and the reason
+        for name, data in attachments:
+            media = "application/yaml" if name.endswith((".yaml", ".yml")) else "text/plain"
+            bag.add_attachment(name, media, data)
+        self._subscribed: dict[str, TopicStats] = {}
+        self._skipped: set[str] = set()
+        self._status_pub = (
+            self.create_publisher(DiagnosticArray, p["status_topic"], 10)
+            if p["status_topic"]
+            else None
+        )
+        self._next_poll = 0.0
+        self._next_status = time.monotonic() + self._status_s
+        self.get_logger().info(f"recording into '{bag.bag_dir}'")
+
+    # -- graph -----------------------------------------------------------------------------
+    def poll_graph(self) -> None:
+        """Subscribe to newly seen selected topics; refresh publisher counts."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subscribed:
+                self._subscribed[name].publishers = len(self.get_publishers_info_by_topic(name))
+                continue
+            if name in self._skipped or not self.selection.matches(name):
+                continue
+            if len(types) != 1:
+                self._skip(name, f"it has {len(types)} types {types}")
+                continue
+            endpoints = self.get_publishers_info_by_topic(name)
+            if not endpoints:
+                continue  # no offer to adapt to yet; look again at the next poll
+            type_name = types[0]
+            try:
+                msg_type = message_class(type_name)
+            except (ImportError, ValueError) as exc:
+                self._skip(name, f"its type {type_name} is not installed ({exc})")
+                continue
+            offers = [e.qos_profile for e in endpoints]
+            hashes = {str(e.topic_type_hash) for e in endpoints} - {"", "None"}
+            stats = self.sink.add_topic(
+                name,
+                type_name,
+                [qos_record(q) for q in offers],
+                type_description_hash=hashes.pop() if len(hashes) == 1 else None,
+            )
+            self._subscribed[name] = stats
+            self.create_subscription(
+                msg_type,
+                name,
+                self._callback(stats),
+                adapted_request(offers, self._depth),
+                raw=True,
+            )
+            self.get_logger().info(f"subscribed to {name} [{type_name}]")
+
+    def _skip(self, name: str, why: str) -> None:
+        self._skipped.add(name)
+        self.get_logger().warning(f"not recording {name}: {why}")
+
+    def _callback(self, stats: TopicStats) -> Any:
+        push = self.sink.push
+        if self._use_sim_time:
+            clock = self.get_clock()
+
+            def on_message_sim(data: bytes, info: dict[str, Any]) -> None:
+                push(
+                    stats,
+                    data,
+                    clock.now().nanoseconds,
+                    info["source_timestamp"],
+                    info.get("publication_sequence_number"),
+                )
+
+            return on_message_sim
+
+        def on_message(data: bytes, info: dict[str, Any]) -> None:
+            push(
+                stats,
+                data,
+                info["received_timestamp"],
+                info["source_timestamp"],
+                info.get("publication_sequence_number"),
+            )
+
+        return on_message
+
+    # -- status ----------------------------------------------------------------------------
+    def publish_status(self) -> None:
+        if self._status_pub is None:
+            return
+        totals = self.sink.totals()
+        lost = totals["dropped"] + totals["gaps"]
+        if self.sink.error:
+            level, text = DiagnosticStatus.ERROR, f"bag write failed: {self.sink.error}"
+        elif lost:
+            level, text = DiagnosticStatus.WARN, f"{lost} messages lost"
+        else:
+            level, text = DiagnosticStatus.OK, f"recording {len(self._subscribed)} topics"
+        values = [
+            KeyValue(key="bag", value=str(self.sink.bag.bag_dir)),
+            *(KeyValue(key=f"total/{k}", value=str(v)) for k, v in totals.items()),
+        ]
+        for st in self.sink.stats.values():
+            for key in ("received", "written", "dropped", "gaps", "missed_at_start"):
+                values.append(KeyValue(key=f"{st.topic}/{key}", value=str(getattr(st, key))))
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [
+            DiagnosticStatus(
+                level=level, name=f"{NODE_NAME}: recording", message=text, values=values
+            )
+        ]
+        self._status_pub.publish(msg)
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_poll:
+            self.poll_graph()
+            self._next_poll = now + self._poll_s
+        if now >= self._next_status:
+            self.publish_status()
+            self._next_status = now + self._status_s
+
+    # -- run -------------------------------------------------------------------------------
+    def record(self, stop: threading.Event) -> int:
+        """Record until ``stop`` is set or the bag fails; finish the bag; return the exit code."""
+        spin_draining(self, lambda: stop.is_set() or self.sink.error is not None, self._tick)
+        for sub in list(self.subscriptions):
+            if sub.raw:
+                self.destroy_subscription(sub)
+        summary = self.sink.close()
+        if self._status_pub is not None:
+            self.publish_status()
+        print(format_summary(summary), flush=True)
+        if summary["error"]:
+            self.get_logger().error(f"recording failed: {summary['error']}")
+            return 1
+        return 0
+
+
+def _parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[Parameter]]:
+    parser = argparse.ArgumentParser(
+        prog="slidercrank-record",
+        description="Record topics into a rosbag2 MCAP bag (ros2 bag record -s mcap).",
+        epilog="Every option is also a ROS parameter: --ros-args --params-file FILE / -p name:=v.",
+    )
+    parser.add_argument("topics", nargs="*", help="topics to record")
+    parser.add_argument("-a", "--all", action="store_true", default=None)
+    parser.add_argument("-e", "--regex")
+    parser.add_argument("-x", "--exclude-regex")
+    parser.add_argument("--exclude-topics", nargs="+")
+    parser.add_argument("--include-hidden-topics", action="store_true", default=None)
+    parser.add_argument("-o", "--output")
+    parser.add_argument("-b", "--max-bag-size", type=int, help="[bytes]")
+    parser.add_argument("-d", "--max-bag-duration", type=float, help="[s]")
+    parser.add_argument("-p", "--polling-interval", type=float, help="[s]")
+    parser.add_argument("--chunk-compression", choices=["zstd", "lz4", "none"])
+    parser.add_argument("--chunk-size", type=int, help="[bytes]")
+    parser.add_argument("--chunk-interval", type=float, help="[s]")
+    parser.add_argument("--queue-limit", type=int)
+    parser.add_argument("--subscription-depth", type=int)
+    parser.add_argument("--status-period", type=float, help="[s]")
+    parser.add_argument("--status-topic")
+    parser.add_argument("--custom-data", nargs="+", metavar="KEY=VALUE")
+    parser.add_argument("--run-config", dest="run_config_files", nargs="+", metavar="FILE")
+    parser.add_argument("--use-sim-time", action="store_true", default=None)
+    args = parser.parse_args(argv)
+    overrides: list[Parameter] = []
+    for name in PARAMETERS:
+        value = getattr(args, name, None)
+        if value is None or (name == "topics" and not value):
+            continue
+        overrides.append(Parameter(name, value=list(value) if isinstance(value, list) else value))
+    if args.use_sim_time:
+        overrides.append(Parameter("use_sim_time", value=True))
+    return args, overrides
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point ``slidercrank-record``."""
+    argv = list(sys.argv if argv is None else argv)
+    _, overrides = _parse_args(remove_ros_args(argv)[1:])
+    apply_isolation_defaults()
+    # Own handlers: SIGINT and SIGTERM both mean "finish the bag" (rclpy's would only raise).
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    node = None
+    try:
+        node = RecorderNode(overrides)
+        return node.record(stop)
+    except (BagError, ValueError) as exc:
+        print(f"slidercrank-record: {exc}", file=sys.stderr, flush=True)
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
