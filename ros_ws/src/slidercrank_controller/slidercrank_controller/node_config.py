@@ -1,0 +1,37 @@
+"""The controller node's own parameters (beyond the control law's :mod:`.params`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from slidercrank_plant.params import check_fields, field_meta
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerNodeParams:
+    """Parameters of the controller node, SI units; validated once at construction."""
+
+    status_rate_hz: float = field(
+        default=10.0,
+        metadata=field_meta("rate of controller_status", "Hz", 0.1, 100.0),
+    )
+    sample_timeout: float = field(
+        default=0.5,
+        metadata=field_meta(
+            "wall time without a sample after which the plant counts as lost (status "
+            "samples_stale; the next sample restarts the controller from its initial state)",
+            "s",
+            0.0,
+            60.0,
+            min_inclusive=False,
+        ),
+    )
+    max_unpaired: int = field(
+        default=64,
+        metadata=field_meta(
+            "sensor messages kept while waiting for the other half of their sample", "", 1, 10000
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
