@@ -131,6 +131,15 @@ def make_stepper(p: PlantParams, dt: float = 1e-3) -> Stepper:
     cache = [math.nan, math.nan, 0.0, 0.0]
 
     def step(th: float, w: float, force: float) -> tuple[float, float, float]:
+        try:
+            return _step(th, w, force)
+        except (ValueError, OverflowError) as exc:  # math.sin(inf), math.sqrt(nan) … raise
+            raise NonFiniteStateError(
+                f"state became non-finite ({exc}) stepping from theta={th!r} rad, "
+                f"theta_dot={w!r} rad/s with force={force!r} N, dt={h!r} s"
+            ) from exc
+
+    def _step(th: float, w: float, force: float) -> tuple[float, float, float]:
         if th == cache[0] and w == cache[1]:
             al, ga = cache[2], cache[3]
         else:
@@ -218,8 +227,13 @@ def make_batch_stepper(
     def step(
         th: FloatArray, w: FloatArray, force: FloatArray | float
     ) -> tuple[FloatArray, FloatArray]:
-        th = np.asarray(th, dtype=np.float64)
-        w = np.asarray(w, dtype=np.float64)
+        # Overflow is reported once, as NonFiniteStateError below, not as numpy warnings.
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _step(np.asarray(th, dtype=np.float64), np.asarray(w, dtype=np.float64), force)
+
+    def _step(
+        th: FloatArray, w: FloatArray, force: FloatArray | float
+    ) -> tuple[FloatArray, FloatArray]:
         w1 = w
         k1 = acc(th, w, force)
         w2 = w + h * _A21 * k1

@@ -88,7 +88,8 @@ class PlantParams:
         ),
     )
     k: float = field(
-        default=760.0, metadata=field_meta("spring stiffness on the slider (Table 1)", "N/m", 0.0, 1.0e7)
+        default=760.0,
+        metadata=field_meta("spring stiffness on the slider (Table 1)", "N/m", 0.0, 1.0e7),
     )
     c: float = field(
         default=1.0,
@@ -104,7 +105,9 @@ class PlantParams:
     )
     m_p: float = field(
         default=0.72,
-        metadata=field_meta("piston (slider) mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False),
+        metadata=field_meta(
+            "piston (slider) mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False
+        ),
     )
     I_r: float = field(
         default=2.94e-6,

@@ -33,15 +33,19 @@ from slidercrank_plant.sample import Sample
 class RigParams:
     """Rig imperfection parameters, SI units; all zero = a perfect rig."""
 
-    seed: int = field(default=0, metadata=field_meta("seed of the noise generator", "", 0, 2**63 - 1))
+    seed: int = field(
+        default=0, metadata=field_meta("seed of the noise generator", "", 0, 2**63 - 1)
+    )
     theta_resolution: float = field(
-        default=0.0, metadata=field_meta("crank encoder quantisation step (0 = off)", "rad", 0.0, 1.0)
+        default=0.0,
+        metadata=field_meta("crank encoder quantisation step (0 = off)", "rad", 0.0, 1.0),
     )
     theta_noise_std: float = field(
         default=0.0, metadata=field_meta("crank encoder Gaussian noise, std", "rad", 0.0, 1.0)
     )
     x_p_resolution: float = field(
-        default=0.0, metadata=field_meta("piston encoder quantisation step (0 = off)", "m", 0.0, 0.1)
+        default=0.0,
+        metadata=field_meta("piston encoder quantisation step (0 = off)", "m", 0.0, 0.1),
     )
     x_p_noise_std: float = field(
         default=0.0, metadata=field_meta("piston encoder Gaussian noise, std", "m", 0.0, 0.1)
@@ -56,7 +60,9 @@ class RigParams:
     )
     actuator_delay_steps: int = field(
         default=0,
-        metadata=field_meta("actuator transport delay in samples (1 sample = dt)", "samples", 0, 10_000),
+        metadata=field_meta(
+            "actuator transport delay in samples (1 sample = dt)", "samples", 0, 10_000
+        ),
     )
 
     def __post_init__(self) -> None:
