@@ -51,6 +51,7 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -147,6 +148,27 @@ def adapted_request(offers: Sequence[QoSProfile], depth: int) -> QoSProfile:
     )
 
 
+def declare_table(node: Node, table: dict[str, tuple[Any, int, str]]) -> dict[str, Any]:
+    """Declare the parameters of ``table`` (name: default, type, description); return values.
+
+    An empty-list default is declared by its type only: rclpy 7.1.6 infers ``[]`` as a byte
+    array and would then reject a string-array override.
+    """
+    values: dict[str, Any] = {}
+    for name, (default, ptype, text) in table.items():
+        descriptor = ParameterDescriptor(type=ptype, description=text)
+        if isinstance(default, list) and not default:
+            node.declare_parameter(name, Parameter.Type(ptype), descriptor)
+            try:
+                values[name] = list(node.get_parameter(name).value)
+            except ParameterUninitializedException:
+                values[name] = []
+        else:
+            node.declare_parameter(name, default, descriptor)
+            values[name] = node.get_parameter(name).value
+    return values
+
+
 class RecorderNode(Node):
     """Subscribes raw to the selected topics and feeds a :class:`RecordingSink`."""
 
@@ -156,9 +178,7 @@ class RecorderNode(Node):
             parameter_overrides=parameter_overrides or [],
             start_parameter_services=False,  # served by nothing: spin_draining serves subscriptions
         )
-        for name, (default, ptype, text) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(type=ptype, description=text))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = declare_table(self, PARAMETERS)
         self.selection = TopicSelection(
             all=p["all"],
             topics=tuple(p["topics"] or ()),

@@ -1,0 +1,191 @@
+"""The replay's core without rclpy: a bag's topics and messages in recorded order, and timing.
+
+``ros2 bag play`` semantics: messages come out in log-time (receive-time) order across all files
+of the bag; message *i* is due at ``t0 + (log_time_i - start) / rate`` on the monotonic clock,
+where ``start`` = the bag's first log time + ``start_offset``. With ``rate`` = 2 the bag plays
+twice as fast; the intervals between messages shrink by 2, the order never changes.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from slidercrank_bringup.bag_format import BagError, QosProfile, read_metadata_yaml
+from slidercrank_bringup.recording import TopicSelection
+from slidercrank_bringup.recover import bag_files, is_complete, summarize_complete_file
+
+
+@dataclass(frozen=True, slots=True)
+class BagTopic:
+    """A topic of a bag with what replaying it needs."""
+
+    name: str
+    type: str
+    offered_qos_profiles: tuple[QosProfile, ...]
+    message_count: int
+
+
+@dataclass(frozen=True, slots=True)
+class BagMessage:
+    topic: str
+    data: bytes
+    log_time: int
+    publish_time: int
+    sequence: int
+
+
+def bag_mcap_files(path: Path) -> list[Path]:
+    """The MCAP files of a bag: the given file, or a directory's files (metadata.yaml order).
+
+    :raises BagError: when there is none, or a file is unfinished (``slidercrank-bag-recover``).
+    """
+    path = Path(path)
+    if path.is_file():
+        files = [path]
+    elif (path / "metadata.yaml").is_file():
+        meta = read_metadata_yaml(path)
+        files = [path / p for p in meta.get("relative_file_paths", [])]
+    else:
+        files = bag_files(path) if path.is_dir() else []
+    if not files:
+        raise BagError(f"no MCAP file found at '{path}'")
+    for f in files:
+        if not f.is_file():
+            raise BagError(f"bag file '{f}' is missing")
+        if not is_complete(f):
+            raise BagError(f"'{f}' is unfinished (recorder killed?): run slidercrank-bag-recover")
+    return files
+
+
+def bag_topics(files: Sequence[Path]) -> dict[str, BagTopic]:
+    """Topics over all files (type and offered QoS of the first file that has them)."""
+    out: dict[str, BagTopic] = {}
+    counts: dict[str, int] = {}
+    for f in files:
+        content = summarize_complete_file(f)
+        for name, t in content.topics.items():
+            counts[name] = counts.get(name, 0) + t.message_count
+            if name not in out:
+                out[name] = BagTopic(name, t.type, tuple(t.offered_qos_profiles), 0)
+    return {n: BagTopic(t.name, t.type, t.offered_qos_profiles, counts[n]) for n, t in out.items()}
+
+
+def bag_start_time(files: Sequence[Path]) -> int:
+    """The first log time of the bag [ns since the epoch]."""
+    starts = [
+        c.info.starting_time_ns
+        for c in (summarize_complete_file(f) for f in files)
+        if c.info.message_count
+    ]
+    if not starts:
+        raise BagError("the bag has no messages")
+    return min(starts)
+
+
+def iter_bag_messages(
+    files: Sequence[Path], topics: set[str] | None = None, start_time: int = 0
+) -> Iterator[BagMessage]:
+    """Messages of the chosen topics with ``log_time >= start_time``, in log-time order.
+
+    Files are merged by log time, so overlapping files (not written by this project's
+    recorder) still come out in order. Ties keep the order within a file.
+    """
+    with ExitStack() as stack:
+        streams = []
+        for f in files:
+            fh = stack.enter_context(open(f, "rb"))
+            reader = make_reader(fh)
+            streams.append(
+                BagMessage(ch.topic, m.data, m.log_time, m.publish_time, m.sequence)
+                for _, ch, m in reader.iter_messages(
+                    topics=list(topics) if topics is not None else None,
+                    start_time=start_time,
+                    log_time_order=True,
+                )
+            )
+        yield from heapq.merge(*streams, key=lambda m: m.log_time)
+
+
+def parse_remaps(entries: Sequence[str]) -> dict[str, str]:
+    """``["/a:=/b", ...]`` -> ``{"/a": "/b"}``.
+
+    :raises ValueError: for an entry without ``:=`` or with an empty side.
+    """
+    out: dict[str, str] = {}
+    for entry in entries:
+        src, sep, dst = entry.partition(":=")
+        if not sep or not src or not dst:
+            raise ValueError(f"remap {entry!r} is not FROM:=TO")
+        out[_absolute(src)] = _absolute(dst)
+    return out
+
+
+def _absolute(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
+
+
+@dataclass(frozen=True)
+class PlaybackSchedule:
+    """Bag time <-> monotonic time for a rate and a start point.
+
+    :param start_time: the bag time that plays at ``t0`` [ns].
+    :param t0: monotonic time at which ``start_time`` plays [s].
+    :param rate: playback speed factor (> 0).
+    """
+
+    start_time: int
+    t0: float
+    rate: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.rate > 0.0:
+            raise ValueError(f"rate = {self.rate} must be > 0")
+
+    def due(self, log_time: int) -> float:
+        """Monotonic time at which a message of ``log_time`` is due [s]."""
+        return self.t0 + (log_time - self.start_time) * 1e-9 / self.rate
+
+    def bag_time(self, monotonic_now: float) -> int:
+        """Bag time playing at ``monotonic_now`` (the replayed /clock) [ns]."""
+        return self.start_time + int((monotonic_now - self.t0) * self.rate * 1e9)
+
+
+@dataclass(slots=True)
+class PlaybackStats:
+    """What a replay did, per topic, and how late it published."""
+
+    published: dict[str, int] = field(default_factory=dict)
+    lateness_s: list[float] = field(default_factory=list)
+    clock_messages: int = 0
+
+    def summary(self) -> dict[str, object]:
+        late = sorted(self.lateness_s)
+
+        def pct(q: float) -> float:
+            return late[min(len(late) - 1, int(q * len(late)))] if late else 0.0
+
+        return {
+            "published": dict(self.published),
+            "total": sum(self.published.values()),
+            "clock_messages": self.clock_messages,
+            "lateness_ms": {
+                "p50": 1e3 * pct(0.50),
+                "p99": 1e3 * pct(0.99),
+                "max": 1e3 * (late[-1] if late else 0.0),
+            },
+        }
+
+
+def select_topics(
+    topics: Mapping[str, BagTopic], selection: TopicSelection | None
+) -> dict[str, BagTopic]:
+    """The bag's topics that ``selection`` takes (all of them when ``None``)."""
+    if selection is None:
+        return dict(topics)
+    return {n: t for n, t in topics.items() if selection.matches(n)}

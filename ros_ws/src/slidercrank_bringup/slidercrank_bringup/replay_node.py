@@ -1,0 +1,264 @@
+"""Replay node: a bag back onto the graph with its recorded timing (``ros2 bag play``).
+
+``slidercrank-replay``::
+
+    slidercrank-replay runs/x/bag                         # everything, recorded timing
+    slidercrank-replay bag -r 2.0 --start-offset 5        # twice as fast, from 5 s in
+    slidercrank-replay bag --topics /slidercrank/joint_states /slidercrank/rod_load \\
+        --remap /slidercrank/joint_states:=/replay/joint_states --clock 100
+    slidercrank-replay bag --wait-for-subscribers 10      # start once every topic has a reader
+
+Each option is a ROS parameter of the same name (underscores) as well.
+
+- Order and timing: log-time (receive-time) order over all files; each message is published at
+  its due time (:class:`~slidercrank_bringup.playback.PlaybackSchedule`) by sleeping to absolute
+  deadlines on the monotonic clock (an rclpy timer drops periods at 1 kHz here). The summary
+  says how late publications were (p50/p99/max).
+- Data: the bag's CDR bytes are published as they are (``Publisher.publish(bytes)``), nothing
+  is decoded.
+- QoS: reliability and durability as recorded when all recorded offers agree (rosbag2's
+  ``adapt_offer_to_recorded_offers``), else reliable/volatile; keep-last history with
+  ``publisher_depth`` (rosbag2: 10; deeper so that a 1 kHz reliable replay never overwrites
+  samples not yet acknowledged). Deadline and liveliness are left unspecified: compatible with
+  every subscriber.
+- ``clock`` > 0: ``rosgraph_msgs/Clock`` on ``/clock`` at that rate [Hz] carrying the bag time
+  being played (for nodes with ``use_sim_time``).
+- At the end it waits (up to 5 s) until reliable subscribers acknowledged everything, prints the
+  summary and exits 0; SIGINT/SIGTERM stop it early (exit 0); a bad bag or option exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
+
+from slidercrank_bringup.bag_format import BagError, QosProfile
+from slidercrank_bringup.playback import (
+    BagTopic,
+    PlaybackSchedule,
+    PlaybackStats,
+    bag_mcap_files,
+    bag_start_time,
+    bag_topics,
+    iter_bag_messages,
+    parse_remaps,
+    select_topics,
+)
+from slidercrank_bringup.recorder_node import declare_table, message_class
+from slidercrank_bringup.recording import TopicSelection
+from slidercrank_plant.ros_env import apply_isolation_defaults
+
+NODE_NAME = "slidercrank_replay"
+MAX_SLEEP_S = 0.1
+"""Longest single sleep, so that a stop request is seen within this time [s]."""
+
+PARAMETERS: dict[str, tuple[Any, int, str]] = {
+    "bag": ("", ParameterType.PARAMETER_STRING, "bag directory or .mcap file"),
+    "rate": (1.0, ParameterType.PARAMETER_DOUBLE, "playback speed factor"),
+    "start_offset": (0.0, ParameterType.PARAMETER_DOUBLE, "skip this much bag time [s]"),
+    "topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "only these topics"),
+    "regex": ("", ParameterType.PARAMETER_STRING, "only topics matching this"),
+    "exclude_topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "not these topics"),
+    "exclude_regex": ("", ParameterType.PARAMETER_STRING, "not topics matching this"),
+    "remap": ([], ParameterType.PARAMETER_STRING_ARRAY, "FROM:=TO topic renames"),
+    "clock": (0.0, ParameterType.PARAMETER_DOUBLE, "publish /clock at this rate [Hz], 0 = no"),
+    "delay": (0.0, ParameterType.PARAMETER_DOUBLE, "wait before playing [s]"),
+    "wait_for_subscribers": (
+        0.0,
+        ParameterType.PARAMETER_DOUBLE,
+        "wait up to this long until every topic has a subscriber [s]",
+    ),
+    "publisher_depth": (1000, ParameterType.PARAMETER_INTEGER, "keep-last depth [messages]"),
+}
+
+
+def replay_qos(offers: tuple[QosProfile, ...], depth: int) -> QoSProfile:
+    """The profile to offer for a topic recorded with ``offers``."""
+    same = len({(o.reliability, o.durability) for o in offers}) == 1
+    reliable = not same or offers[0].reliability != "best_effort"
+    transient = same and offers[0].durability == "transient_local"
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+class ReplayNode(Node):
+    """Publishes a bag's messages at their recorded times."""
+
+    def __init__(self, parameter_overrides: list[Parameter] | None = None) -> None:
+        super().__init__(
+            NODE_NAME,
+            parameter_overrides=parameter_overrides or [],
+            start_parameter_services=False,  # the play loop does not spin
+        )
+        p = declare_table(self, PARAMETERS)
+        if not p["bag"]:
+            raise ValueError("no bag given")
+        if not p["rate"] > 0.0:
+            raise ValueError(f"rate = {p['rate']} must be > 0")
+        for name in ("start_offset", "clock", "delay", "wait_for_subscribers"):
+            if p[name] < 0.0:
+                raise ValueError(f"{name} = {p[name]} must be >= 0")
+        if p["publisher_depth"] < 1:
+            raise ValueError(f"publisher_depth = {p['publisher_depth']} must be >= 1")
+        self.p = p
+        self.files = bag_mcap_files(p["bag"])
+        selected = bool(p["topics"] or p["regex"])
+        selection = (
+            TopicSelection(
+                all=not selected,
+                topics=tuple(p["topics"] or ()),
+                regex=p["regex"],
+                exclude_topics=tuple(p["exclude_topics"] or ()),
+                exclude_regex=p["exclude_regex"],
+                include_hidden=True,
+            )
+            if selected or p["exclude_topics"] or p["exclude_regex"]
+            else None
+        )
+        self.topics: dict[str, BagTopic] = select_topics(bag_topics(self.files), selection)
+        if not self.topics:
+            raise ValueError(f"no topic of '{p['bag']}' is selected")
+        self.remap = parse_remaps(p["remap"] or ())
+        self.topic_publishers: dict[str, Any] = {}
+        for name, topic in self.topics.items():
+            try:
+                msg_type = message_class(topic.type)
+            except (ImportError, ValueError) as exc:
+                raise ValueError(f"cannot replay {name}: type {topic.type} ({exc})") from exc
+            self.topic_publishers[name] = self.create_publisher(
+                msg_type,
+                self.remap.get(name, name),
+                replay_qos(topic.offered_qos_profiles, int(p["publisher_depth"])),
+            )
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if p["clock"] > 0 else None
+        self.stats = PlaybackStats(published=dict.fromkeys(self.topics, 0))
+
+    def _sleep_until(self, deadline: float, stop: threading.Event) -> bool:
+        """Sleep to ``deadline`` (monotonic) in slices; False when stopped meanwhile."""
+        while True:
+            if stop.is_set():
+                return False
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return True
+            time.sleep(min(left, MAX_SLEEP_S))
+
+    def _publish_clock(self, schedule: PlaybackSchedule, now: float) -> None:
+        assert self.clock_pub is not None
+        t = schedule.bag_time(now)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t, 1_000_000_000)
+        self.clock_pub.publish(msg)
+        self.stats.clock_messages += 1
+
+    def play(self, stop: threading.Event) -> int:
+        """Play the bag once; return the exit code."""
+        p = self.p
+        if p["wait_for_subscribers"] > 0:
+            deadline = time.monotonic() + p["wait_for_subscribers"]
+            while time.monotonic() < deadline and not stop.is_set():
+                if all(pub.get_subscription_count() > 0 for pub in self.topic_publishers.values()):
+                    break
+                time.sleep(0.01)
+            missing = [
+                n for n, pub in self.topic_publishers.items() if pub.get_subscription_count() == 0
+            ]
+            if missing:
+                self.get_logger().warning(f"playing without subscribers on {missing}")
+        start = bag_start_time(self.files) + int(p["start_offset"] * 1e9)
+        schedule = PlaybackSchedule(start, time.monotonic() + p["delay"], float(p["rate"]))
+        clock_period = 1.0 / p["clock"] if p["clock"] > 0 else 0.0
+        next_clock = schedule.t0
+        published = self.stats.published
+        lateness = self.stats.lateness_s
+        for msg in iter_bag_messages(self.files, set(self.topics), start):
+            due = schedule.due(msg.log_time)
+            while clock_period and next_clock < due:
+                if not self._sleep_until(next_clock, stop):
+                    break
+                self._publish_clock(schedule, max(next_clock, schedule.t0))
+                next_clock += clock_period
+            if not self._sleep_until(due, stop):
+                break
+            self.topic_publishers[msg.topic].publish(msg.data)
+            lateness.append(time.monotonic() - due)
+            published[msg.topic] += 1
+        for name, pub in self.topic_publishers.items():
+            if not pub.wait_for_all_acked(Duration(seconds=5)):
+                self.get_logger().warning(f"{name}: not every subscriber acknowledged in 5 s")
+        summary = self.stats.summary()
+        summary["bag"] = str(p["bag"])
+        summary["rate"] = p["rate"]
+        print(json.dumps(summary, indent=1, sort_keys=True), flush=True)
+        return 0
+
+
+def _parse_args(argv: list[str]) -> list[Parameter]:
+    parser = argparse.ArgumentParser(
+        prog="slidercrank-replay",
+        description="Play a rosbag2 MCAP bag onto the graph (ros2 bag play).",
+        epilog="Every option is also a ROS parameter: --ros-args --params-file FILE / -p name:=v.",
+    )
+    parser.add_argument("bag", nargs="?", help="bag directory or .mcap file")
+    parser.add_argument("-r", "--rate", type=float)
+    parser.add_argument("--start-offset", type=float, help="[s]")
+    parser.add_argument("--topics", nargs="+")
+    parser.add_argument("-e", "--regex")
+    parser.add_argument("--exclude-topics", nargs="+")
+    parser.add_argument("-x", "--exclude-regex")
+    parser.add_argument("--remap", nargs="+", metavar="FROM:=TO")
+    parser.add_argument("--clock", type=float, help="publish /clock at this rate [Hz]")
+    parser.add_argument("-d", "--delay", type=float, help="[s]")
+    parser.add_argument("--wait-for-subscribers", type=float, metavar="TIMEOUT", help="[s]")
+    parser.add_argument("--publisher-depth", type=int)
+    args = parser.parse_args(argv)
+    return [
+        Parameter(name, value=getattr(args, name))
+        for name in PARAMETERS
+        if getattr(args, name, None) is not None
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point ``slidercrank-replay``."""
+    argv = list(sys.argv if argv is None else argv)
+    overrides = _parse_args(remove_ros_args(argv)[1:])
+    apply_isolation_defaults()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    node = None
+    try:
+        node = ReplayNode(overrides)
+        return node.play(stop)
+    except (BagError, ValueError) as exc:
+        print(f"slidercrank-replay: {exc}", file=sys.stderr, flush=True)
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
