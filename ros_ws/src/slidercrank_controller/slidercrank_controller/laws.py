@@ -65,17 +65,18 @@ LAW_NAMES: tuple[str, ...] = ("resonance", "paper")
 
 @dataclass(frozen=True, slots=True)
 class LawStep:
-    """What a law did at one turning point."""
+    """What a law did at one turning point (changes of the pulse magnitudes, before clipping)."""
 
     heights: PulseHeights
     """The pulse heights after the update [N]."""
-    pulse: Side | None
-    """Which pulse changed: ``Side.BDC`` the positive one (launched at BDC), ``Side.TDC`` the
-    negative one; ``None`` when the law changes nothing (open loop)."""
-    position_term: float
-    """Change of that pulse's magnitude due to loop 1 (position), before clipping [N]."""
-    load_term: float
-    """Change of that pulse's magnitude due to loop 2 (rod load), before clipping [N]."""
+    position_term_positive: float
+    """Loop 1's change of the positive pulse's magnitude [N]."""
+    position_term_negative: float
+    """Loop 1's change of the negative pulse's magnitude [N]."""
+    load_term_positive: float
+    """Loop 2's change of the positive pulse's magnitude [N]."""
+    load_term_negative: float
+    """Loop 2's change of the negative pulse's magnitude [N]."""
     load_signal: float
     """The rod-load quantity loop 2 compared with its reference [N] (|R| or the signed s)."""
 
@@ -105,14 +106,17 @@ def signed_axial_load(tp: TurningPoint) -> float:
     return tp.rod_load_x if tp.side is Side.TDC else -tp.rod_load_x
 
 
-def _with_magnitude(heights: PulseHeights, pulse: Side, magnitude: float) -> PulseHeights:
-    if pulse is Side.BDC:
-        return PulseHeights(positive=magnitude, negative=heights.negative)
-    return PulseHeights(positive=heights.positive, negative=-magnitude)
-
-
-def _magnitude(heights: PulseHeights, pulse: Side) -> float:
-    return heights.positive if pulse is Side.BDC else -heights.negative
+def _apply(
+    heights: PulseHeights,
+    d_positive: float,
+    d_negative: float,
+    pulse_min: float,
+    pulse_max: float,
+) -> PulseHeights:
+    """Add magnitude changes to both pulses and clip each magnitude to the limits."""
+    positive = min(pulse_max, max(pulse_min, heights.positive + d_positive))
+    negative = min(pulse_max, max(pulse_min, -heights.negative + d_negative))
+    return PulseHeights(positive=positive, negative=-negative)
 
 
 def _clip(value: float, lo: float, hi: float) -> float:
@@ -134,7 +138,7 @@ class OpenLoop:
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """Keep the heights; see :meth:`PulseLaw.update`."""
-        return LawStep(heights, None, 0.0, 0.0, tp.rod_load)
+        return LawStep(heights, 0.0, 0.0, 0.0, 0.0, tp.rod_load)
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,20 +164,19 @@ class PaperLaw:
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """|F| <- |F| + k_position e - k_load (|R| - R_ref) for the pulse launched at ``tp``."""
-        pulse = tp.side
         position_term = self.k_position * tp.shortfall
         load_term = -self.k_load * (tp.rod_load - self.reference_load)
-        magnitude = _clip(
-            _magnitude(heights, pulse) + position_term + load_term, self.pulse_min, self.pulse_max
-        )
-        return LawStep(
-            _with_magnitude(heights, pulse, magnitude), pulse, position_term, load_term, tp.rod_load
-        )
+        own = position_term + load_term
+        if tp.side is Side.BDC:  # the positive pulse starts here
+            new = _apply(heights, own, 0.0, self.pulse_min, self.pulse_max)
+            return LawStep(new, position_term, 0.0, load_term, 0.0, tp.rod_load)
+        new = _apply(heights, 0.0, own, self.pulse_min, self.pulse_max)
+        return LawStep(new, 0.0, position_term, 0.0, load_term, tp.rod_load)
 
 
 @dataclass(frozen=True, slots=True)
 class ResonanceLaw:
-    """The default law: signed dead-centre load, pulse paired with the side it drives towards.
+    """The default law (see the module docstring).
 
     :param k_position: loop 1 gain [N/m], acting while the crank does not rotate.
     :param k_load: loop 2 gain [-], acting while the crank rotates.
@@ -181,6 +184,7 @@ class ResonanceLaw:
         inertia alone).
     :param position_margin: added to the shortfall in loop 1 [m], so the pulses keep rising until
         the crank rotates.
+    :param max_step: largest change of a pulse magnitude at one turning point [N].
     :param pulse_min: lower limit of each pulse magnitude [N].
     :param pulse_max: upper limit of each pulse magnitude [N].
     """
@@ -189,17 +193,18 @@ class ResonanceLaw:
     k_load: float
     reference_load: float
     position_margin: float
+    max_step: float
     pulse_min: float
     pulse_max: float
     name: str = "resonance"
 
     def __post_init__(self) -> None:
         _check_limits(self.pulse_min, self.pulse_max)
+        if not (self.max_step > 0.0 and math.isfinite(self.max_step)):
+            raise ValueError(f"max_step = {self.max_step!r} N must be positive and finite")
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """Loop 1 (not rotating) or loop 2 (rotating) on the pulse that drives towards ``tp``."""
-        # The positive pulse (launched at BDC) decides the arrival at TDC and vice versa.
-        pulse = Side.BDC if tp.side is Side.TDC else Side.TDC
         s = signed_axial_load(tp)
         if rotating:
             position_term = 0.0
@@ -207,9 +212,13 @@ class ResonanceLaw:
         else:
             position_term = self.k_position * (tp.shortfall + self.position_margin)
             load_term = 0.0
-        magnitude = _clip(
-            _magnitude(heights, pulse) + position_term + load_term, self.pulse_min, self.pulse_max
-        )
-        return LawStep(
-            _with_magnitude(heights, pulse, magnitude), pulse, position_term, load_term, s
-        )
+        # The loads grow with the square of the crank speed, so far from resonance the local
+        # loop gain is many times the tuned one; the step limit keeps a large excursion (a
+        # disturbance, the first rotating cycles) from overshooting into the opposite branch.
+        change = _clip(position_term + load_term, -self.max_step, self.max_step)
+        # The positive pulse (launched at BDC) decides the arrival at TDC and vice versa.
+        if tp.side is Side.TDC:
+            new = _apply(heights, change, 0.0, self.pulse_min, self.pulse_max)
+            return LawStep(new, position_term, 0.0, load_term, 0.0, s)
+        new = _apply(heights, 0.0, change, self.pulse_min, self.pulse_max)
+        return LawStep(new, 0.0, position_term, 0.0, load_term, s)

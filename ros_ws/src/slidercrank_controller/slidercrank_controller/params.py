@@ -1,10 +1,11 @@
 """Parameters of the act-and-wait controller as one frozen, validated table (SI units).
 
-Same pattern as :class:`slidercrank_plant.params.PlantParams`, through the generic table helpers
-that module provides (one place for both packages): each field's metadata carries its description, unit,
-admissible range and whether a running node may change it, so the controller node declares the
-ROS parameters generically (:func:`parameter_specs`) and offline scripts load the same YAML file
-(``config/controller.yaml``, ``/**: ros__parameters:``) with :meth:`ControllerParams.from_ros_yaml`.
+Same pattern as :class:`slidercrank_plant.params.PlantParams`, through the generic table
+helpers that module provides (one place for both packages): each field's metadata carries its
+description, unit, admissible range and whether a running node may change it, so the controller
+node declares the ROS parameters generically (:func:`parameter_specs`) and offline scripts load
+the same YAML file (``config/controller.yaml``, ``/**: ros__parameters:``) with
+:meth:`ControllerParams.from_ros_yaml`.
 
 The defaults are the tuned values of the default law (see :mod:`slidercrank_controller.laws` and
 ``docs/controller.md``); the geometry defaults are Table 1's r and l.
@@ -23,16 +24,16 @@ from slidercrank_plant.params import (
     ParamSpec,
     check_fields,
     coerce_mapping,
+    field_meta,
     load_ros_params_yaml,
 )
-from slidercrank_plant.params import field_meta
 from slidercrank_plant.params import parameter_specs as _table_specs
 
 #: Control modes (the ``mode`` parameter).
 MODES: tuple[str, ...] = ("closed_loop", "open_loop")
 
 #: Node name whose section of a ROS parameter file holds the controller's parameters.
-NODE_NAME = "slidercrank_controller"
+NODE_NAME = "controller"
 
 __all__ = [
     "MODES",
@@ -121,56 +122,48 @@ class ControllerParams:
         default=5.0,
         metadata=_m("upper limit of each pulse magnitude in closed loop", "N", 0.0, 1000.0),
     )
-    k_position: float = field(
+    # ---- law 'resonance' (the default) --------------------------------------------------------
+    resonance_k_position: float = field(
         default=2.0,
         metadata=_m(
-            "loop 1 (position) gain: pulse increase per metre of shortfall against the dead "
-            "centre, per turning point",
+            "law 'resonance', loop 1: pulse increase per metre of shortfall (+ margin) against "
+            "the dead centre, per turning point, while the crank does not rotate",
             "N/m",
             0.0,
             1.0e5,
         ),
     )
-    k_load: float = field(
-        default=0.05,
-        metadata=_m(
-            "loop 2 (rod load) gain: pulse change per newton of rod-load error, per turning point",
-            "",
-            0.0,
-            10.0,
-        ),
-    )
-    reference_load: float = field(
-        default=1.5,
-        metadata=_m(
-            "law 'paper': reference rod load magnitude at the turning points (the paper reaches "
-            "1.5 N)",
-            "N",
-            0.0,
-            1000.0,
-        ),
-    )
-    reference_axial_load: float = field(
-        default=0.0,
-        metadata=_m(
-            "law 'resonance': reference of the signed axial rod load at the dead centres "
-            "(0: they are passed on inertia alone)",
-            "N",
-            -1000.0,
-            1000.0,
-        ),
-    )
-    position_margin: float = field(
+    resonance_position_margin: float = field(
         default=1.0e-3,
         metadata=_m(
-            "law 'resonance': margin added to the shortfall in loop 1, so the pulses keep "
-            "rising until the crank rotates",
+            "law 'resonance', loop 1: margin added to the shortfall, so the pulses keep rising "
+            "until the crank rotates instead of creeping towards the separatrix",
             "m",
             0.0,
             1.0,
         ),
     )
-    max_pulse_step: float = field(
+    resonance_k_load: float = field(
+        default=0.002,
+        metadata=_m(
+            "law 'resonance', loop 2: pulse change per newton of signed axial rod-load error at "
+            "a dead centre, per turning point, while the crank rotates",
+            "",
+            0.0,
+            10.0,
+        ),
+    )
+    resonance_reference_load: float = field(
+        default=0.0,
+        metadata=_m(
+            "law 'resonance', loop 2: reference of the signed axial rod load at the dead "
+            "centres (0: they are passed on inertia alone, the resonance)",
+            "N",
+            -1000.0,
+            1000.0,
+        ),
+    )
+    resonance_max_step: float = field(
         default=0.05,
         metadata=_m(
             "law 'resonance': largest change of a pulse height at one turning point",
@@ -180,6 +173,38 @@ class ControllerParams:
             min_inclusive=False,
         ),
     )
+    # ---- law 'paper' (section 2.2 as printed) -------------------------------------------------
+    paper_k_position: float = field(
+        default=3.0,
+        metadata=_m(
+            "law 'paper', loop 1: pulse increase per metre of shortfall against the dead "
+            "centre, per turning point",
+            "N/m",
+            0.0,
+            1.0e5,
+        ),
+    )
+    paper_k_load: float = field(
+        default=1.0e-4,
+        metadata=_m(
+            "law 'paper', loop 2: pulse decrease per newton of rod load above the reference, "
+            "per turning point",
+            "",
+            0.0,
+            10.0,
+        ),
+    )
+    paper_reference_load: float = field(
+        default=1.0,
+        metadata=_m(
+            "law 'paper', loop 2: reference rod load magnitude at the turning points ('as low "
+            "as possible'; the paper reaches 1.5 N)",
+            "N",
+            0.0,
+            1000.0,
+        ),
+    )
+    # ---- detection ----------------------------------------------------------------------------
     tp_velocity_hysteresis: float = field(
         default=0.0,
         metadata=_m(
@@ -213,10 +238,11 @@ class ControllerParams:
         ),
     )
     rotation_angle_hysteresis: float = field(
-        default=0.0,
+        default=0.01,
         metadata=_m(
             "rotation: a dead centre counts as passed this far beyond it, and a retreat of this "
-            "much counts as turning back (0: exact; raise with encoder noise)",
+            "much counts as turning back (0.01 rad: well under one 1 ms sample of a rotating "
+            "crank, several times the encoder noise the rig model offers)",
             "rad",
             0.0,
             1.0,
@@ -302,13 +328,16 @@ class ControllerParams:
     ) -> ControllerParams:
         """Load from a ROS 2 parameter file (``/**`` and the node's section).
 
-        :param ignore_unknown: node keys to skip; ``None`` skips every key that is not a core
-            parameter (at the price of not catching a misspelt core key).
+        :param ignore_unknown: keys to skip; ``None``: the controller node's own keys
+            (:class:`~slidercrank_controller.node_config.ControllerNodeParams`), so a misspelt
+            key is still an error.
         :raises ParameterError: unreadable file, unknown key, wrong type or failed validation.
         """
         raw = load_ros_params_yaml(path, node_name)
         if ignore_unknown is None:
-            ignore_unknown = frozenset(raw) - CORE_KEYS
+            from slidercrank_controller.node_config import ControllerNodeParams
+
+            ignore_unknown = frozenset(f.name for f in fields(ControllerNodeParams))
         return cls.from_mapping(raw, ignore_unknown=ignore_unknown)
 
     def to_mapping(self) -> dict[str, Any]:

@@ -1,0 +1,284 @@
+"""The act-and-wait controller core: one sample in, one actuator force out.
+
+:class:`ActAndWaitController` chains the pieces of this package for one
+:class:`~slidercrank_plant.sample.Sample` at a time:
+
+1. :class:`~.turning_points.RotationDetector` (dead-centre passages: rotating, direction),
+2. :class:`~.turning_points.TurningPointDetector` (velocity sign change of the piston),
+3. at a turning point, the pulse law (:mod:`.laws`; fixed heights in open loop),
+4. :class:`~.act_and_wait.ActAndWaitProfile` (launch / wait phase) -> the force [N] to hold over
+   the next step (zero-order hold at the plant).
+
+It is plain Python (no rclpy) and deterministic: the same samples give the same forces and
+events, which is what lets an offline run and a lockstep run through the ROS graph be compared
+sample for sample. The events and the status are plain frozen dataclasses for the node to turn
+into ``slidercrank_msgs`` messages.
+
+Offline loop::
+
+    controller = ActAndWaitController(ControllerParams())
+    sample = plant.sample()
+    for _ in range(n):
+        force = controller.step(sample)
+        sample = plant.step(force)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
+from slidercrank_controller.laws import LawStep, OpenLoop, PaperLaw, PulseLaw, ResonanceLaw
+from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.turning_points import (
+    DeadCentrePassage,
+    RotationDetector,
+    Side,
+    TurningPoint,
+    TurningPointDetector,
+)
+from slidercrank_plant.kinematics import x_p as piston_position
+from slidercrank_plant.sample import Sample
+
+
+@dataclass(frozen=True, slots=True)
+class TurningPointEvent:
+    """A turning point and the controller's decision there (msg ``TurningPoint``)."""
+
+    turning_point: TurningPoint
+    """Where and when (position, angle, rod load, position error, period, frequency)."""
+    pulse_height_positive: float
+    """Positive pulse height chosen for the next launches [N]."""
+    pulse_height_negative: float
+    """Negative pulse height chosen for the next launches [N]."""
+    rotating: bool
+    """Whether the crank rotated continuously at this turning point."""
+    direction: int
+    """+1 counter-clockwise, -1 clockwise, 0 not rotating."""
+    law_step: LawStep
+    """What the law did here: loop 1 and loop 2 changes of each pulse magnitude [N]."""
+    load_signal: float
+    """The rod-load quantity loop 2 compared with its reference [N]."""
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerStatus:
+    """Snapshot of the controller (``slidercrank_msgs/ControllerStatus`` minus node counters)."""
+
+    t: float
+    """Time of the last sample [s] (NaN before the first)."""
+    mode: str
+    """'closed_loop' or 'open_loop'."""
+    law: str
+    """Closed-loop law name; '' in open loop."""
+    phase: Phase
+    """Profile phase holding after the last sample."""
+    rotating: bool
+    """True while the crank rotates continuously."""
+    direction: int
+    """+1 counter-clockwise, -1 clockwise, 0 not rotating."""
+    pulse_height_positive: float
+    """Current positive pulse height [N]."""
+    pulse_height_negative: float
+    """Current negative pulse height [N]."""
+    position_error_bdc: float
+    """Position error at the last BDC-side turning point, x_p + r [m] (NaN: none yet)."""
+    position_error_tdc: float
+    """Position error at the last TDC-side turning point, x_p - r [m] (NaN: none yet)."""
+    rod_load_bdc: float
+    """Rod load magnitude at the last BDC-side turning point [N] (NaN: none yet)."""
+    rod_load_tdc: float
+    """Rod load magnitude at the last TDC-side turning point [N] (NaN: none yet)."""
+    frequency: float
+    """Frequency of the last complete cycle [Hz]; 0 when unknown."""
+    force: float
+    """Last force returned [N]."""
+    turning_points: int
+    """Turning points found since start or reset."""
+    samples: int
+    """Samples processed since start or reset."""
+
+
+def make_law(params: ControllerParams) -> PulseLaw:
+    """The pulse law selected by ``params`` (open loop: fixed heights)."""
+    if params.mode == "open_loop":
+        return OpenLoop()
+    if params.law == "paper":
+        return PaperLaw(
+            k_position=params.paper_k_position,
+            k_load=params.paper_k_load,
+            reference_load=params.paper_reference_load,
+            pulse_min=params.pulse_min,
+            pulse_max=params.pulse_max,
+        )
+    return ResonanceLaw(
+        k_position=params.resonance_k_position,
+        k_load=params.resonance_k_load,
+        reference_load=params.resonance_reference_load,
+        position_margin=params.resonance_position_margin,
+        max_step=params.resonance_max_step,
+        pulse_min=params.pulse_min,
+        pulse_max=params.pulse_max,
+    )
+
+
+class ActAndWaitController:
+    """Act-and-wait controller of paper section 2.2 for one mechanism.
+
+    :param params: validated controller parameters.
+    """
+
+    def __init__(self, params: ControllerParams) -> None:
+        self._params = params
+        self._x_mid = float(piston_position(0.5 * math.pi, params))
+        self._law = make_law(params)
+        self._rotation = RotationDetector(
+            angle_hysteresis=params.rotation_angle_hysteresis, timeout=params.rotation_timeout
+        )
+        self._turning = TurningPointDetector(
+            r=params.r,
+            velocity_hysteresis=params.tp_velocity_hysteresis,
+            position_hysteresis=params.tp_position_hysteresis,
+            min_interval=params.tp_min_interval,
+        )
+        self._profile = ActAndWaitProfile(self._x_mid)
+        self.reset()
+
+    # ---- configuration ------------------------------------------------------------------------
+
+    @property
+    def params(self) -> ControllerParams:
+        """The parameters in use."""
+        return self._params
+
+    @property
+    def x_mid(self) -> float:
+        """Mid-stroke x_p(90°) where each launch ends [m]."""
+        return self._x_mid
+
+    def update_params(self, params: ControllerParams) -> None:
+        """Switch to new gains, references or limits without losing the controller's state.
+
+        Only the fields that are not read-only (see :mod:`.params`) may differ; the current pulse
+        heights are kept (clipped to the new limits in closed loop).
+
+        :raises ValueError: a read-only field differs.
+        """
+        from slidercrank_controller.params import parameter_specs
+
+        changed = [
+            s.name
+            for s in parameter_specs()
+            if s.read_only and getattr(params, s.name) != getattr(self._params, s.name)
+        ]
+        if changed:
+            raise ValueError(
+                f"read-only controller parameters cannot change while running: {', '.join(changed)}"
+            )
+        self._params = params
+        self._law = make_law(params)
+        if params.mode == "closed_loop":
+            lo, hi = params.pulse_min, params.pulse_max
+            self._heights = PulseHeights(
+                positive=min(hi, max(lo, self._heights.positive)),
+                negative=-min(hi, max(lo, -self._heights.negative)),
+            )
+
+    def reset(self) -> None:
+        """Back to the state after construction (initial pulse heights, no history)."""
+        self._rotation.reset()
+        self._turning.reset()
+        self._profile.reset()
+        self._heights = PulseHeights(self._params.pulse_positive, self._params.pulse_negative)
+        self._last_events: tuple[TurningPointEvent, ...] = ()
+        self._last_passage: DeadCentrePassage | None = None
+        self._last_tp: dict[Side, TurningPoint] = {}
+        self._frequency = 0.0
+        self._force = 0.0
+        self._t = math.nan
+        self._samples = 0
+
+    # ---- running ------------------------------------------------------------------------------
+
+    def step(self, sample: Sample) -> float:
+        """Process one sample and return the actuator force to hold until the next one [N].
+
+        The turning-point events this sample produced are in :attr:`last_events` afterwards.
+        """
+        self._samples += 1
+        self._t = sample.t
+        self._last_passage = self._rotation.update(sample)
+        tp = self._turning.update(sample)
+        events: tuple[TurningPointEvent, ...] = ()
+        if tp is not None:
+            rotating = self._rotation.rotating
+            step: LawStep = self._law.update(self._heights, tp, rotating)
+            self._heights = step.heights
+            self._last_tp[tp.side] = tp
+            if tp.frequency > 0.0:
+                self._frequency = tp.frequency
+            events = (
+                TurningPointEvent(
+                    turning_point=tp,
+                    pulse_height_positive=self._heights.positive,
+                    pulse_height_negative=self._heights.negative,
+                    rotating=rotating,
+                    direction=self._rotation.direction,
+                    law_step=step,
+                    load_signal=step.load_signal,
+                ),
+            )
+        self._last_events = events
+        phase = self._profile.update(sample.x_p, tp.side if tp is not None else None)
+        self._force = ActAndWaitProfile.force(phase, self._heights)
+        return self._force
+
+    @property
+    def last_events(self) -> tuple[TurningPointEvent, ...]:
+        """Turning-point events produced by the most recent :meth:`step` (zero or one)."""
+        return self._last_events
+
+    @property
+    def last_passage(self) -> DeadCentrePassage | None:
+        """Dead-centre passage confirmed by the most recent :meth:`step`, if any."""
+        return self._last_passage
+
+    @property
+    def heights(self) -> PulseHeights:
+        """Current pulse heights [N]."""
+        return self._heights
+
+    @property
+    def phase(self) -> Phase:
+        """Profile phase holding after the last sample."""
+        return self._profile.phase
+
+    @property
+    def rotating(self) -> bool:
+        """True while the crank rotates continuously."""
+        return self._rotation.rotating
+
+    def status(self) -> ControllerStatus:
+        """A snapshot for the status message."""
+        bdc = self._last_tp.get(Side.BDC)
+        tdc = self._last_tp.get(Side.TDC)
+        closed = self._params.mode == "closed_loop"
+        return ControllerStatus(
+            t=self._t,
+            mode=self._params.mode,
+            law=self._params.law if closed else "",
+            phase=self._profile.phase,
+            rotating=self._rotation.rotating,
+            direction=self._rotation.direction,
+            pulse_height_positive=self._heights.positive,
+            pulse_height_negative=self._heights.negative,
+            position_error_bdc=bdc.position_error if bdc else math.nan,
+            position_error_tdc=tdc.position_error if tdc else math.nan,
+            rod_load_bdc=bdc.rod_load if bdc else math.nan,
+            rod_load_tdc=tdc.rod_load if tdc else math.nan,
+            frequency=self._frequency,
+            force=self._force,
+            turning_points=self._turning.count,
+            samples=self._samples,
+        )
