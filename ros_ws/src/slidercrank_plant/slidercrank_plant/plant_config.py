@@ -70,11 +70,12 @@ class PlantNodeParams:
             read_only=False,
         ),
     )
-    lockstep_min_subscribers: int = field(
+    wait_for_subscribers: int = field(
         default=1,
         metadata=field_meta(
-            "lockstep: subscribers each sensor topic must have (controller, recorder ...) before "
-            "the first sample is published",
+            "subscribers each sensor topic must have (controller, recorder ...) before the "
+            "first sample is published, so a recording starts with sample 0; lockstep also "
+            "waits for a command publisher",
             "",
             0,
             100,

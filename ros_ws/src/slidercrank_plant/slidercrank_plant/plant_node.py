@@ -122,7 +122,11 @@ class PlantNode(LifecycleNode):
         self._deadline_misses = 0
         self._last_good: Sample | None = None
         self.crashed = False
+        # With autostart, sample 0 waits until both transitions are done, so a lockstep run
+        # starts active whatever the thread timing (the first answer is never ignored).
+        self._autostart_pending = threading.Event()
         if self.cfg.autostart:
+            self._autostart_pending.set()
             self._autostart_timer = self.create_timer(0.0, self._autostart)
 
     # --- lifecycle -----------------------------------------------------------------------------
@@ -130,6 +134,7 @@ class PlantNode(LifecycleNode):
         self.destroy_timer(self._autostart_timer)
         self.trigger_configure()
         self.trigger_activate()
+        self._autostart_pending.clear()
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Build the core, create the interfaces and start publishing states (inactive)."""
@@ -294,13 +299,14 @@ class PlantNode(LifecycleNode):
 
     # --- the sample loop (its own thread) --------------------------------------------------------
     def _wait_for_graph(self) -> bool:
-        """Lockstep: wait until the controller and the required subscribers are matched."""
-        need = self.cfg.lockstep_min_subscribers
+        """Wait until the required subscribers (and, in lockstep, a commander) are matched."""
+        need = self.cfg.wait_for_subscribers
         while not self._stop.is_set():
             if (
-                self._pub_js.get_subscription_count() >= need
+                not self._autostart_pending.is_set()
+                and self._pub_js.get_subscription_count() >= need
                 and self._pub_rod.get_subscription_count() >= need
-                and self._sub_cmd.get_publisher_count() >= 1
+                and (self._sub_cmd.get_publisher_count() >= 1 or not self._lockstep)
             ):
                 return True
             self._stop.wait(0.01)
@@ -332,12 +338,9 @@ class PlantNode(LifecycleNode):
     def _loop(self) -> None:
         assert self._core is not None
         dt = self._dt_ns / 1e9
-        if self._lockstep:
-            self._stamp_base_ns = 0
-            if not self._wait_for_graph():
-                return
-        else:
-            self._stamp_base_ns = time.time_ns()
+        if not self._wait_for_graph():
+            return
+        self._stamp_base_ns = 0 if self._lockstep else time.time_ns()
         self._t0_wall = time.monotonic()
         with self._lock:
             self._k = 0
