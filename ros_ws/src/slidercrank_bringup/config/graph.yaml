@@ -1,0 +1,29 @@
+# The slidercrank graph as the runner (slidercrank-run, the project's stand-in for ros2 launch)
+# starts it: one entry per node, each a separate OS process.
+#
+#   executable    console script (on the venv's PATH) or absolute path
+#   name          node name (remapped with __node)            namespace  node namespace (__ns)
+#   params_files  --params-file arguments; "pkg://<package>/<path>" is a file of a package
+#   parameters    -p overrides                                 remaps     -r from:=to
+#   args          plain arguments before --ros-args
+#
+# Swapping the rig's driver in for the emulator is one setting: nodes.plant.executable (plus its
+# own params_files). The controller and the recorder stay as they are. See docs/rig-driver.md.
+
+namespace: /slidercrank
+
+nodes:
+  recorder:
+    executable: slidercrank-record
+    name: recorder
+    args: ["--all", "--include-hidden-topics"]
+
+  controller:
+    executable: slidercrank-controller
+    name: controller
+    params_files: ["pkg://slidercrank_controller/config/controller.yaml"]
+
+  plant:
+    executable: slidercrank-plant
+    name: plant
+    params_files: ["pkg://slidercrank_plant/config/plant.yaml"]

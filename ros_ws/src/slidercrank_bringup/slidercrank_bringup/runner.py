@@ -1,0 +1,308 @@
+"""``slidercrank-run``: start the graph as separate processes; the main job records a full run.
+
+* ``slidercrank-run main [--lockstep] [--duration 40]``: recorder, controller and plant from the
+  graph file, the paper's closed-loop start-up from rest for ``duration`` seconds of mechanism
+  time, live progress, clean shutdown (Ctrl-C or any node failing stops them all), then the
+  report: ``runs/<timestamp>/`` holds ``bag/``, ``report.md``, ``summary.json``, figures and logs.
+* ``slidercrank-run graph [--lockstep]``: the same graph without the time limit or the report,
+  until Ctrl-C.
+
+Discovery stays on this host and, unless ``ROS_DOMAIN_ID`` is set, the run picks a private
+random domain id (printed), so two runs on one machine never mix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import json
+import os
+import random
+import signal
+import sys
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+
+from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, GraphConfigError, load_graph
+from slidercrank_plant.ros_env import apply_isolation_defaults
+
+STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
+
+
+def _env(domain_id: int | None) -> dict[str, str]:
+    apply_isolation_defaults()
+    env = dict(os.environ)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    elif "ROS_DOMAIN_ID" not in env:
+        env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+    os.environ.update(env)  # the monitor node (this process) joins the same graph
+    return env
+
+
+class _Monitor:
+    """An rclpy node in the runner's process that follows the statuses for progress and stop."""
+
+    def __init__(self, namespace: str) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        from slidercrank_msgs.msg import ControllerStatus, PlantStatus
+        from slidercrank_plant import interface as itf
+
+        self._rclpy = rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node("run_monitor", namespace=namespace)
+        self.plant: PlantStatus | None = None
+        self.controller: ControllerStatus | None = None
+        self.node.create_subscription(
+            PlantStatus, itf.TOPIC_PLANT_STATUS, self._on_plant, itf.STATUS_QOS
+        )
+        self.node.create_subscription(
+            ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, self._on_ctrl, itf.STATUS_QOS
+        )
+        self.ns = namespace.rstrip("/")
+        self.itf = itf
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        # Shutting the executor down while it spins ends the monitor; nothing to report.
+        with contextlib.suppress(Exception):
+            self.executor.spin()
+
+    def _on_plant(self, msg: object) -> None:
+        self.plant = msg  # type: ignore[assignment]
+
+    def _on_ctrl(self, msg: object) -> None:
+        self.controller = msg  # type: ignore[assignment]
+
+    def subscribers(self, topic: str) -> int:
+        """Subscribers of a topic of the graph's namespace."""
+        return self.node.count_subscribers(f"{self.ns}/{topic}")
+
+    def mechanism_time(self) -> float:
+        """Seconds of mechanism time published by the plant so far."""
+        p = self.plant
+        return 0.0 if p is None or p.nominal_rate <= 0 else p.samples_published / p.nominal_rate
+
+    def progress(self) -> str:
+        """One line of live progress."""
+        p, c = self.plant, self.controller
+        parts = [f"[{self.mechanism_time():7.2f} s]"]
+        if c is not None:
+            parts.append("rotating   " if c.rotating else "oscillating")
+            parts.append(f"f={c.frequency:5.2f} Hz")
+            parts.append(f"pulses {c.pulse_height_positive:+.3f}/{c.pulse_height_negative:+.3f} N")
+            parts.append(f"rod load BDC {c.rod_load_bdc:5.2f} N TDC {c.rod_load_tdc:5.2f} N")
+        if p is not None:
+            parts.append(f"plant {p.achieved_rate:6.0f} Hz")
+            if p.fault:
+                parts.append(f"FAULT {p.fault_message}")
+        return "  ".join(parts)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown()
+
+
+def _wait(cond: object, timeout: float, graph: Graph, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not cond():  # type: ignore[operator]
+        dead = graph.failed()
+        if dead is not None:
+            raise RuntimeError(
+                f"{dead.spec.key} exited with {dead.returncode} while waiting for {what}:\n"
+                f"{dead.tail()}"
+            )
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(0.05)
+
+
+def run_main(args: argparse.Namespace) -> int:
+    """The main job: a recorded closed-loop start-up and its report."""
+    specs = load_graph(args.graph)
+    missing = [k for k in ("plant", "controller", "recorder") if k not in specs]
+    if missing:
+        raise GraphConfigError(f"the graph file lacks the node(s) {missing}")
+    run_dir = Path(args.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir.mkdir(parents=True, exist_ok=False)
+    bag_dir = run_dir / "bag"
+    env = _env(args.domain_id)
+    clock = "lockstep" if args.lockstep else "realtime"
+    print(
+        f"slidercrank main job: {clock}, {args.duration:g} s of mechanism time, "
+        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, output {run_dir}",
+        flush=True,
+    )
+    rec, ctrl, plant = specs["recorder"], specs["controller"], specs["plant"]
+    configs = [str(args.graph), *(str(f) for s in (plant, ctrl) for f in s.params_files)]
+    rec.args += [
+        "-o",
+        str(bag_dir),
+        "--run-config",
+        *configs,
+        "--custom-data",
+        f"clock_mode={clock}",
+        f"duration_s={args.duration:g}",
+        "job=main",
+    ]
+    plant.parameters.update(clock_mode=clock, wait_for_subscribers=2)
+    if args.lockstep:
+        rec.args.append("--use-sim-time")
+        ctrl.parameters["use_sim_time"] = True
+
+    graph = Graph(env, run_dir / "logs")
+    monitor = _Monitor(plant.namespace or "/")
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    failure: str | None = None
+    try:
+        graph.start(rec)
+        graph.start(ctrl)
+        # The recorder must hold the controller's topics before the first sample exists.
+        _wait(
+            lambda: monitor.subscribers(monitor.itf.TOPIC_ACTUATOR_COMMAND) >= 1,
+            30.0,
+            graph,
+            "the recorder to subscribe to the controller's commands",
+        )
+        graph.start(plant)
+        next_print = 0.0
+        while not stop.is_set() and monitor.mechanism_time() < args.duration:
+            dead = graph.failed()
+            if dead is not None:
+                failure = f"{dead.spec.key} exited with {dead.returncode}:\n{dead.tail()}"
+                break
+            now = time.monotonic()
+            if now >= next_print and not args.quiet:
+                print(monitor.progress(), flush=True)
+                next_print = now + 1.0
+            time.sleep(0.02)
+        if stop.is_set():
+            failure = "interrupted"
+        if not args.quiet:
+            print(monitor.progress(), flush=True)
+    except RuntimeError as exc:
+        failure = str(exc)
+    finally:
+        codes = graph.stop(STOP_ORDER)
+        monitor.close()
+    print(f"stopped: {', '.join(f'{k} exit {v}' for k, v in codes.items())}", flush=True)
+    if codes.get("recorder") != 0:
+        failure = failure or f"the recorder exited with {codes.get('recorder')}"
+    if failure is not None:
+        print(f"slidercrank main job FAILED: {failure}", file=sys.stderr, flush=True)
+        print(f"logs: {run_dir / 'logs'}", file=sys.stderr)
+        return 1
+
+    from slidercrank_bringup.report import write_report
+
+    summary = write_report(bag_dir, run_dir)
+    (run_dir / "run.json").write_text(
+        json.dumps(
+            {
+                "clock_mode": clock,
+                "duration_s": args.duration,
+                "graph": [dataclasses.asdict(s) for s in specs.values()],
+            },
+            indent=2,
+            default=str,
+        ),
+        encoding="utf-8",
+    )
+    print(f"report: {run_dir / 'report.md'}", flush=True)
+    if not summary.get("rotation_reached"):
+        print("slidercrank main job: rotation was NOT reached", file=sys.stderr)
+        return 3
+    return 0
+
+
+def run_graph(args: argparse.Namespace) -> int:
+    """Start the graph file's nodes and keep them running until Ctrl-C or a node fails."""
+    specs = load_graph(args.graph)
+    env = _env(args.domain_id)
+    if args.lockstep:
+        for s in specs.values():
+            if s.key == "plant":
+                s.parameters["clock_mode"] = "lockstep"
+    run_dir = Path(args.out) / datetime.now().strftime("graph-%Y%m%d-%H%M%S")
+    graph = Graph(env, run_dir / "logs")
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    print(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs in {run_dir / 'logs'}", flush=True)
+    for spec in specs.values():
+        graph.start(spec)
+    rc = 0
+    while not stop.is_set():
+        dead = graph.failed()
+        if dead is not None:
+            print(f"{dead.spec.key} exited with {dead.returncode}:\n{dead.tail()}", file=sys.stderr)
+            rc = 1
+            break
+        time.sleep(0.1)
+    graph.stop(STOP_ORDER)
+    return rc
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point ``slidercrank-run``."""
+    parser = argparse.ArgumentParser(
+        prog="slidercrank-run",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, helptext in (
+        ("main", "the main job: a recorded run and its report"),
+        ("graph", "start the graph until Ctrl-C"),
+    ):
+        p = sub.add_parser(name, help=helptext)
+        p.add_argument(
+            "--graph",
+            type=Path,
+            default=DEFAULT_GRAPH,
+            help="graph file (default: slidercrank_bringup/config/graph.yaml)",
+        )
+        p.add_argument(
+            "--lockstep",
+            action="store_true",
+            help="simulated time, each step waits for the controller's answer",
+        )
+        p.add_argument("--out", default="runs", help="parent directory of the run (default runs)")
+        p.add_argument(
+            "--domain-id",
+            type=int,
+            default=None,
+            help="ROS domain id (default: $ROS_DOMAIN_ID or a random private one)",
+        )
+        if name == "main":
+            p.add_argument(
+                "--duration",
+                type=float,
+                default=40.0,
+                help="mechanism time to run [s] (default 40, as the paper's Fig. 7)",
+            )
+            p.add_argument("--quiet", action="store_true", help="no live progress lines")
+    args = parser.parse_args(argv)
+    try:
+        return run_main(args) if args.command == "main" else run_graph(args)
+    except GraphConfigError as exc:
+        print(f"slidercrank-run: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
