@@ -105,7 +105,7 @@ def iter_bag_messages(
                 BagMessage(ch.topic, m.data, m.log_time, m.publish_time, m.sequence)
                 for _, ch, m in reader.iter_messages(
                     topics=list(topics) if topics is not None else None,
-                    start_time=start_time,
+                    starting_at=start_time,
                     log_time_order=True,
                 )
             )

@@ -1,0 +1,81 @@
+"""Test publisher process: JointState + WrenchStamped at a fixed rate, numbered.
+
+Message i carries ``position[0] = i`` (JointState) and ``wrench.force.x = i`` (WrenchStamped),
+so a recording can be checked for holes. It waits until every topic has a subscriber (never a
+sleep), publishes ``--count`` messages per topic to absolute deadlines, prints one JSON line
+``{"published": {...}, "start_ns": ..., "end_ns": ...}`` and waits until reliable delivery is
+acknowledged. Prints ``matched`` when it starts publishing.
+
+    python tests/graph/bag_publisher.py --count 2000 --rate 1000 --prefix /t
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.duration import Duration
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--count", type=int, required=True)
+    parser.add_argument("--rate", type=float, default=1000.0)
+    parser.add_argument("--prefix", default="/t")
+    parser.add_argument("--match-timeout", type=float, default=30.0)
+    args = parser.parse_args()
+    rclpy.init()
+    node = Node("bag_test_publisher")
+    js_pub = node.create_publisher(JointState, f"{args.prefix}/joint_states", 10)
+    w_pub = node.create_publisher(WrenchStamped, f"{args.prefix}/rod_load", 10)
+    try:
+        deadline = time.monotonic() + args.match_timeout
+        while js_pub.get_subscription_count() < 1 or w_pub.get_subscription_count() < 1:
+            if time.monotonic() > deadline:
+                print("no subscriber matched", flush=True)
+                return 2
+            time.sleep(0.01)
+        print("matched", flush=True)
+        js = JointState()
+        js.name = ["crank", "slider"]
+        w = WrenchStamped()
+        period = 1.0 / args.rate
+        start_ns = time.time_ns()
+        t = time.monotonic()
+        for i in range(args.count):
+            stamp = node.get_clock().now().to_msg()
+            js.header.stamp = stamp
+            w.header.stamp = stamp
+            js.position = [float(i), 0.5 * i]
+            js.velocity = [1.0, 2.0]
+            w.wrench.force.x = float(i)
+            js_pub.publish(js)
+            w_pub.publish(w)
+            t += period
+            left = t - time.monotonic()
+            if left > 0:
+                time.sleep(left)
+        end_ns = time.time_ns()
+        js_pub.wait_for_all_acked(Duration(seconds=10))
+        w_pub.wait_for_all_acked(Duration(seconds=10))
+        published = {
+            f"{args.prefix}/joint_states": args.count,
+            f"{args.prefix}/rod_load": args.count,
+        }
+        print(
+            json.dumps({"published": published, "start_ns": start_ns, "end_ns": end_ns}), flush=True
+        )
+        return 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
