@@ -44,6 +44,7 @@ from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import ns_from_time, sample_to_msgs, time_from_ns
 from slidercrank_plant.hardware import ActuatorGuard, ActuatorLimits, Fault
+from slidercrank_plant.integrator import NonFiniteStateError
 from slidercrank_plant.oscillation import rest_angle
 from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
@@ -120,7 +121,6 @@ class PlantNode(LifecycleNode):
         self._timing = _TimingWindow()
         self._samples_published = 0
         self._deadline_misses = 0
-        self._last_good: Sample | None = None
         self.crashed = False
         # With autostart, sample 0 waits until both transitions are done, so a lockstep run
         # starts active whatever the thread timing (the first answer is never ignored).
@@ -346,7 +346,6 @@ class PlantNode(LifecycleNode):
             self._k = 0
             self.guard.set_active(self.guard.active, self._plant_now())
             sample = self._core.sample()
-            self._last_good = sample
             self._publish(sample)
         starved = False  # lockstep: the last answer did not come in time
         while not self._stop.is_set():
@@ -390,35 +389,24 @@ class PlantNode(LifecycleNode):
         """Advance one step with the guarded force and publish the new sample (lock held)."""
         assert self._core is not None
         force = self.guard.force_at(self._plant_now())
-        sample = self._core.step(force)
-        self._k += 1
-        if not all(
-            math.isfinite(v)
-            for v in (
-                sample.theta,
-                sample.theta_dot,
-                sample.x_p,
-                sample.v_p,
-                sample.rod_load_x,
-                sample.rod_load_y,
-            )
-        ):
-            last = self._last_good
-            assert last is not None
+        try:
+            sample = self._core.step(force)
+        except NonFiniteStateError as exc:
+            # The core refused the step (state unchanged): stop actuation and hold still.
             self.guard.latch(
                 Fault.NON_FINITE_STATE,
-                f"non-finite state after step {self._k}; held at theta = {last.theta:.6f} rad "
-                "with zero speed and actuation stopped",
+                f"non-finite state at step {self._k + 1} ({exc}); held at theta = "
+                f"{self._core.theta:.6f} rad with zero speed and actuation stopped",
             )
-            self._core.reset(last.theta, 0.0)
+            self._core.reset(self._core.theta, 0.0)
             sample = self._core.sample()
-        elif abs(sample.theta_dot) > self.cfg.max_speed:
+        self._k += 1
+        if abs(sample.theta_dot) > self.cfg.max_speed:
             self.guard.latch(
                 Fault.STATE_OUT_OF_RANGE,
                 f"crank speed {sample.theta_dot:.1f} rad/s beyond max_speed "
                 f"{self.cfg.max_speed:g} rad/s; actuation stopped",
             )
-        self._last_good = sample
         self._publish(sample)
 
     # --- status ----------------------------------------------------------------------------------
