@@ -1,0 +1,310 @@
+#!/usr/bin/env python3
+"""Open-loop sweep of the act-and-wait pulse heights (paper section 3, Fig. 9).
+
+For each pair of fixed pulse heights the offline core (plant + controller, no ROS) runs
+
+* from rest (resting angle + 0.05 rad): does the crank start rotating, and when;
+* spinning (TDC at 60 rad/s): can these pulses *sustain* rotation (the branch below the pulses
+  that start it, which a start from rest never shows),
+
+and the last seconds of each run give the steady frequency, the rod load at the turning points
+and the cycle-peak rod load. Printed and written to ``--out``: ``sweep.csv`` (one row per run),
+``sweep.json`` (rows + summary: minimal pulses that rotate from rest, minimal sustaining pulses,
+minimal rotating frequency, the lowest loads and where they are) and ``sweep.png`` (rod load
+against frequency as Fig. 9, and frequency against pulse height).
+
+By default the pulses move along the paper's ratio -1.1 / 1.02 (``F- = -ratio F+``); ``--negative``
+gives a grid instead. Runs in parallel processes (``--workers``, default 2).
+
+Example::
+
+    .venv/bin/python scripts/sweep_open_loop.py --out runs/sweep
+    .venv/bin/python scripts/sweep_open_loop.py --positive 0.8:1.2:0.02 --negative -1.4:-1.0:0.02
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from slidercrank_controller.offline import (
+    PAPER_MIN_PULSES,
+    PAPER_RATIO,
+    SweepPoint,
+    best_points,
+    sweep_point,
+)
+from slidercrank_plant.params import PlantParams
+
+
+def _range(text: str) -> list[float]:
+    """'a:b:step' (inclusive of b within half a step) or a single number."""
+    parts = [float(x) for x in text.split(":")]
+    if len(parts) == 1:
+        return parts
+    if len(parts) != 3 or parts[2] == 0.0:
+        raise argparse.ArgumentTypeError(f"expected START:STOP:STEP, got {text!r}")
+    a, b, step = parts
+    n = math.floor((b - a) / step + 0.5) + 1
+    return [round(a + i * step, 10) for i in range(max(n, 0))]
+
+
+def _job(args: tuple[dict[str, object], float, float, str, float, float]) -> SweepPoint:
+    plant_kw, positive, negative, start, duration, window = args
+    return sweep_point(PlantParams(**plant_kw), positive, negative, start, duration, window)
+
+
+def _row(p: SweepPoint) -> dict[str, object]:
+    row: dict[str, object] = {
+        "pulse_positive_N": p.pulse_positive,
+        "pulse_negative_N": p.pulse_negative,
+        "start": p.start,
+        "time_to_rotation_s": p.rotation_time,
+    }
+    row.update(asdict(p.steady))
+    return row
+
+
+def summarise(points: list[SweepPoint]) -> dict[str, object]:
+    """The sweep's headline figures (see the module docstring)."""
+
+    def smallest(start: str) -> SweepPoint | None:
+        ok = [p for p in points if p.start == start and p.steady.rotating]
+        return min(ok, key=lambda p: (p.pulse_positive, -p.pulse_negative)) if ok else None
+
+    def brief(p: SweepPoint | None) -> dict[str, object] | None:
+        if p is None:
+            return None
+        return {
+            "pulse_positive_N": p.pulse_positive,
+            "pulse_negative_N": p.pulse_negative,
+            "start": p.start,
+            "time_to_rotation_s": p.rotation_time,
+            "frequency_Hz": p.steady.frequency,
+            "tp_load_mean_N": p.steady.tp_load_mean,
+            "tp_load_max_N": p.steady.tp_load_max,
+            "cycle_peak_mean_N": p.steady.cycle_peak_mean,
+            "cycle_peak_max_N": p.steady.cycle_peak_max,
+        }
+
+    rotating = [p for p in points if p.steady.rotating]
+    best = best_points(points)
+    return {
+        "paper": {
+            "min_pulses_N": list(PAPER_MIN_PULSES),
+            "min_frequency_Hz": 4.0,
+            "steady_tp_load_N": 1.5,
+        },
+        "min_rotating_from_rest": brief(smallest("rest")),
+        "min_sustaining_spinning": brief(smallest("spin")),
+        "min_rotating_frequency_Hz": min(p.steady.frequency for p in rotating)
+        if rotating
+        else None,
+        "lowest_tp_load": brief(best["tp_load"]),
+        "lowest_cycle_peak": brief(best["cycle_peak"]),
+        "runs": len(points),
+        "rotating_runs": len(rotating),
+    }
+
+
+def plot(points: list[SweepPoint], path: Path) -> None:
+    """Fig. 9 (rod load vs frequency) and frequency vs positive pulse height."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for start, marker in (("rest", "o"), ("spin", "x")):
+        rot = sorted(
+            (p for p in points if p.start == start and p.steady.rotating),
+            key=lambda p: p.steady.frequency,
+        )
+        if rot:
+            f = [p.steady.frequency for p in rot]
+            ax1.plot(
+                f,
+                [p.steady.tp_load_mean for p in rot],
+                marker,
+                ms=4,
+                label=f"at turning points, mean ({start})",
+            )
+            ax1.plot(
+                f,
+                [p.steady.cycle_peak_mean for p in rot],
+                marker,
+                ms=4,
+                mfc="none",
+                label=f"cycle peak, mean ({start})",
+            )
+        mine = sorted((p for p in points if p.start == start), key=lambda p: p.pulse_positive)
+        ax2.plot(
+            [p.pulse_positive for p in mine],
+            [p.steady.frequency if p.steady.rotating else np.nan for p in mine],
+            marker + "-",
+            ms=4,
+            label=f"rotating, from {start}",
+        )
+    ax1.set_xlabel("steady rotating frequency [Hz]")
+    ax1.set_ylabel("rod load [N]")
+    ax1.set_yscale("log")
+    ax1.set_title("Rod load vs operating frequency (paper Fig. 9)")
+    ax1.grid(True, which="both", alpha=0.3)
+    ax1.legend(fontsize=8)
+    ax2.axvline(PAPER_MIN_PULSES[0], color="grey", ls=":", label="paper minimal pulse +1.02 N")
+    ax2.set_xlabel("positive pulse height [N]")
+    ax2.set_ylabel("steady frequency [Hz]")
+    ax2.set_title("Frequency vs pulse height (open loop)")
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the arguments, run the sweep, print and write the results."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument(
+        "--positive",
+        type=_range,
+        default=_range("0.95:1.25:0.005"),
+        help="positive pulse heights START:STOP:STEP [N] (default 0.95:1.25:0.005)",
+    )
+    ap.add_argument(
+        "--ratio",
+        type=float,
+        default=PAPER_RATIO,
+        help="F- = -ratio * F+ when --negative is not given (default 1.1/1.02)",
+    )
+    ap.add_argument(
+        "--negative",
+        type=_range,
+        default=None,
+        help="negative pulse heights START:STOP:STEP [N]: sweep the grid instead",
+    )
+    ap.add_argument(
+        "--starts", default="rest,spin", help="comma-separated starts: rest, spin (default both)"
+    )
+    ap.add_argument("--duration-rest", type=float, default=40.0, help="[s] (default 40)")
+    ap.add_argument("--duration-spin", type=float, default=20.0, help="[s] (default 20)")
+    ap.add_argument("--window", type=float, default=5.0, help="steady window [s] (default 5)")
+    ap.add_argument("--workers", type=int, default=2, help="processes (default 2; 1: serial)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("runs/sweep_open_loop"),
+        help="output directory (default runs/sweep_open_loop)",
+    )
+    ap.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    args = ap.parse_args(argv)
+
+    starts = [s.strip() for s in args.starts.split(",") if s.strip()]
+    for s in starts:
+        if s not in ("rest", "spin"):
+            ap.error(f"unknown start {s!r} (rest, spin)")
+    if any(p < 0.0 for p in args.positive) or (
+        args.negative is not None and any(n > 0.0 for n in args.negative)
+    ):
+        ap.error("positive pulses must be >= 0 and negative pulses <= 0")
+    if args.negative is None:
+        pairs = [(p, -round(args.ratio * p, 10)) for p in args.positive]
+    else:
+        pairs = [(p, n) for p in args.positive for n in args.negative]
+    durations = {"rest": args.duration_rest, "spin": args.duration_spin}
+    plant_kw = PlantParams().to_mapping()
+    jobs = [(plant_kw, p, n, s, durations[s], args.window) for s in starts for (p, n) in pairs]
+    print(
+        f"sweep: {len(jobs)} runs ({len(pairs)} pulse pairs x {starts}), {args.workers} worker(s)",
+        flush=True,
+    )
+
+    t0 = time.monotonic()
+    points: list[SweepPoint] = []
+    if args.workers <= 1:
+        results = map(_job, jobs)
+        for i, pt in enumerate(results, 1):
+            points.append(pt)
+            _progress(i, len(jobs), pt, t0)
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            futures = [pool.submit(_job, j) for j in jobs]
+            for i, fut in enumerate(as_completed(futures), 1):
+                pt = fut.result()
+                points.append(pt)
+                _progress(i, len(jobs), pt, t0)
+    points.sort(key=lambda p: (p.start, p.pulse_positive, -p.pulse_negative))
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = [_row(p) for p in points]
+    with (args.out / "sweep.csv").open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    summary = summarise(points)
+    (args.out / "sweep.json").write_text(
+        json.dumps({"summary": summary, "rows": rows}, indent=2), encoding="utf-8"
+    )
+    if not args.no_plot:
+        plot(points, args.out / "sweep.png")
+    _print_summary(summary)
+    print(f"wrote {args.out}/sweep.csv, sweep.json" + ("" if args.no_plot else ", sweep.png"))
+    return 0
+
+
+def _progress(i: int, n: int, p: SweepPoint, t0: float) -> None:
+    s = p.steady
+    state = (
+        f"rotating f={s.frequency:6.3f} Hz  R_tp mean={s.tp_load_mean:7.2f} N  "
+        f"peak={s.cycle_peak_mean:7.2f} N"
+        if s.rotating
+        else "not rotating"
+    )
+    rot = f"t_rot={p.rotation_time:6.2f} s" if p.rotation_time is not None else "t_rot=   -   "
+    print(
+        f"[{i:4d}/{n}] {time.monotonic() - t0:6.1f} s  {p.start:4s} "
+        f"F+={p.pulse_positive:6.3f} F-={p.pulse_negative:7.3f}  {rot}  {state}",
+        flush=True,
+    )
+
+
+def _print_summary(summary: dict[str, object]) -> None:
+    print(
+        "\nsummary (paper: minimal pulses +1.02 N / -1.1 N, minimal frequency ~4 Hz, "
+        "steady load ~1.5 N)"
+    )
+    for key in (
+        "min_rotating_from_rest",
+        "min_sustaining_spinning",
+        "lowest_tp_load",
+        "lowest_cycle_peak",
+    ):
+        v = summary[key]
+        if v is None:
+            print(f"  {key:24s}: none")
+            continue
+        assert isinstance(v, dict)
+        print(
+            f"  {key:24s}: F+={v['pulse_positive_N']:.3f} N F-={v['pulse_negative_N']:.3f} N "
+            f"({v['start']})  f={v['frequency_Hz']:.3f} Hz  R_tp mean={v['tp_load_mean_N']:.2f} N"
+            f"  cycle peak mean={v['cycle_peak_mean_N']:.2f} N"
+        )
+    f_min = summary["min_rotating_frequency_Hz"]
+    print(
+        f"  min_rotating_frequency   : {f_min:.3f} Hz"
+        if f_min is not None
+        else "  min_rotating_frequency   : none"
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
