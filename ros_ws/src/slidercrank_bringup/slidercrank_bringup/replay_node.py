@@ -225,7 +225,7 @@ def _parse_args(argv: list[str]) -> list[Parameter]:
     parser.add_argument("-e", "--regex")
     parser.add_argument("--exclude-topics", nargs="+")
     parser.add_argument("-x", "--exclude-regex")
-    parser.add_argument("--remap", nargs="+", metavar="FROM:=TO")
+    # --remap FROM:=TO ... is taken out of argv by split_remaps() before this parser runs.
     parser.add_argument("--clock", type=float, help="publish /clock at this rate [Hz]")
     parser.add_argument("-d", "--delay", type=float, help="[s]")
     parser.add_argument("--wait-for-subscribers", type=float, metavar="TIMEOUT", help="[s]")
@@ -235,13 +235,41 @@ def _parse_args(argv: list[str]) -> list[Parameter]:
         Parameter(name, value=getattr(args, name))
         for name in PARAMETERS
         if getattr(args, name, None) is not None
-    ]
+    ]  # "remap" is never an attribute here: see split_remaps()
+
+
+def split_remaps(argv: list[str]) -> tuple[list[str], list[str]]:
+    """Take ``--remap FROM:=TO ...`` out of ``argv`` (before ``--ros-args``).
+
+    rcl reads any bare ``FROM:=TO`` argument as a (deprecated) global remapping rule and
+    ``remove_ros_args`` deletes it, so these values must leave the command line before either
+    sees it.
+    """
+    rest: list[str] = []
+    remaps: list[str] = []
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            rest += argv[i:]
+            break
+        if arg == "--remap":
+            i += 1
+            while i < len(argv) and ":=" in argv[i] and not argv[i].startswith("-"):
+                remaps.append(argv[i])
+                i += 1
+            continue
+        rest.append(arg)
+        i += 1
+    return rest, remaps
 
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``slidercrank-replay``."""
-    argv = list(sys.argv if argv is None else argv)
+    argv, remaps = split_remaps(list(sys.argv if argv is None else argv))
     overrides = _parse_args(remove_ros_args(argv)[1:])
+    if remaps:
+        overrides.append(Parameter("remap", value=remaps))
     apply_isolation_defaults()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()

@@ -1,0 +1,210 @@
+"""Recorder and replay as separate OS processes: no loss at 1 kHz, faults, replay timing.
+
+The publisher (``bag_publisher.py``) numbers its messages, so a bag can be checked for holes and
+order, not only for counts. Bounds on timing are loose on purpose (a shared 2-core machine):
+they separate "replayed at rate 2" from "at rate 1", nothing finer.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from helpers import Process, wait_until
+from slidercrank_bringup.bag_format import BagWriter, QosProfile, read_metadata_yaml
+
+pytestmark = pytest.mark.graph
+
+HERE = Path(__file__).resolve().parent
+PY = sys.executable
+JS_TOPIC, RL_TOPIC = "/t/joint_states", "/t/rod_load"
+
+
+def recorder(tmp_path: Path, bag: Path, *extra: str, name: str = "recorder", **kw) -> Process:
+    argv = [PY, "-m", "slidercrank_bringup.recorder_node", "-o", str(bag), *extra]
+    return Process(argv, log=tmp_path / f"{name}.log", **kw)
+
+
+def publisher(tmp_path: Path, count: int, rate: float = 1000.0) -> Process:
+    argv = [PY, str(HERE / "bag_publisher.py"), "--count", str(count), "--rate", str(rate)]
+    return Process(argv, log=tmp_path / "publisher.log")
+
+
+def published(pub: Process) -> dict:
+    lines = [ln for ln in pub.output().splitlines() if ln.startswith("{")]
+    assert lines, pub.output()
+    return json.loads(lines[-1])
+
+
+def numbered(bag: Path) -> dict[str, list[int]]:
+    """Message numbers per topic, decoded with mcap-ros2-support, in log-time order."""
+    out: dict[str, list[int]] = {JS_TOPIC: [], RL_TOPIC: []}
+    for f in read_metadata_yaml(bag)["relative_file_paths"]:
+        with open(bag / f, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            for _, channel, _, msg in reader.iter_decoded_messages(topics=list(out)):
+                value = msg.position[0] if channel.topic == JS_TOPIC else msg.wrench.force.x
+                out[channel.topic].append(round(value))
+    return out
+
+
+def test_recorder_keeps_every_message_at_1khz_and_finishes_on_sigint(tmp_path):
+    bag = tmp_path / "bag"
+    rec = recorder(tmp_path, bag, JS_TOPIC, RL_TOPIC, "--custom-data", "job=test")
+    pub = publisher(tmp_path, count=2000)
+    try:
+        assert pub.wait(timeout=90) == 0, pub.output()
+        sent = published(pub)["published"]
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 0, rec.output()
+    finally:
+        pub.stop()
+        rec.stop()
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+    meta = read_metadata_yaml(bag)
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+    }
+    assert counts == sent == {JS_TOPIC: 2000, RL_TOPIC: 2000}
+    for t in meta["topics_with_message_count"]:
+        (offer,) = t["topic_metadata"]["offered_qos_profiles"]
+        assert (offer["reliability"], offer["durability"]) == ("reliable", "volatile")
+        assert t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+    assert meta["custom_data"]["job"] == "test"
+    assert meta["custom_data"]["slidercrank.version.ros-rclpy"] == "7.1.6"
+    recorded = json.loads(meta["custom_data"]["slidercrank.recorder_summary"])
+    assert recorded["totals"]["dropped"] == recorded["totals"]["gaps"] == 0
+    assert numbered(bag) == {JS_TOPIC: list(range(2000)), RL_TOPIC: list(range(2000))}
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic in counts]
+        n = sum(
+            1
+            for c, _, raw in reader.messages(connections=conns)
+            if reader.deserialize(raw, c.msgtype)
+        )
+    assert n == 4000
+    with open(bag / "bag_0.mcap", "rb") as f:
+        for _, _, m in make_reader(f).iter_messages(topics=[JS_TOPIC]):
+            # receive time after send time, and not by more than a scheduling hiccup
+            assert 0 < m.log_time - m.publish_time < 500_000_000
+    assert "dropped" in rec.output() and f"{JS_TOPIC}" in rec.output()
+
+
+def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
+    bag = tmp_path / "bag"
+    chunk_interval = 0.25
+    rec = recorder(tmp_path, bag, JS_TOPIC, RL_TOPIC, "--chunk-interval", str(chunk_interval))
+    pub = publisher(tmp_path, count=4000)
+    try:
+        wait_until(lambda: "matched" in pub.output(), 60, what="the publisher to match")
+        time.sleep(1.5)  # let it record for a while: the kill must land mid-run
+        kill_ns = time.time_ns()
+        rec.send_signal(signal.SIGKILL)
+        assert rec.wait(timeout=10) == -signal.SIGKILL
+        assert pub.wait(timeout=90) == 0, pub.output()  # the publisher never noticed
+    finally:
+        pub.stop()
+        rec.stop()
+    assert not (bag / "metadata.yaml").exists()
+    from slidercrank_bringup.recover import main as recover_main
+
+    assert recover_main([str(bag)]) == 0
+    meta = read_metadata_yaml(bag)
+    got = numbered(bag)
+    for topic, numbers in got.items():
+        assert numbers == list(range(len(numbers))), f"{topic}: holes in the recovered prefix"
+    with open(bag / "bag_0.mcap", "rb") as f:
+        last_log = make_reader(f).get_summary().statistics.message_end_time
+    # Everything older than the open chunk survived: the newest recovered message is at most
+    # one chunk interval (plus scheduling slack) older than the kill.
+    assert len(got[JS_TOPIC]) > 500
+    assert 0 < kill_ns - last_log < (chunk_interval + 0.75) * 1e9
+    assert meta["message_count"] >= sum(len(v) for v in got.values())
+    assert "slidercrank.recovered" in meta["custom_data"]
+
+
+def test_replay_at_rate_two_halves_the_intervals_and_keeps_order_and_bytes(tmp_path):
+    # The source bag: 300 numbered JointStates at 200 Hz (1.495 s), written without ROS.
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    src = tmp_path / "src"
+    payloads = []
+    t0 = time.time_ns()
+    with BagWriter(src) as w:
+        w.add_topic("/src/js", "sensor_msgs/msg/JointState", [QosProfile()])
+        for i in range(300):
+            msg = JointState(name=["crank"], position=[float(i)])
+            data = serialize_message(msg)
+            payloads.append(data)
+            w.write("/src/js", data, t0 + i * 5_000_000, t0 + i * 5_000_000)
+    out = tmp_path / "out"
+    rec = recorder(tmp_path, out, "/replayed/js", "--chunk-interval", "0.1")
+    play = Process(
+        [PY, "-m", "slidercrank_bringup.replay_node", str(src), "-r", "2",
+         "--remap", "/src/js:=/replayed/js", "--wait-for-subscribers", "30"],
+        log=tmp_path / "replay.log",
+    )  # fmt: skip
+    try:
+        assert play.wait(timeout=90) == 0, play.output()
+        rec.send_signal(signal.SIGTERM)
+        assert rec.wait(timeout=30) == 0, rec.output()
+    finally:
+        play.stop()
+        rec.stop()
+    report = json.loads(play.output()[play.output().index("{") :])
+    assert report["published"] == {"/src/js": 300}
+    with open(out / "out_0.mcap", "rb") as f:
+        msgs = [m for _, _, m in make_reader(f).iter_messages(topics=["/replayed/js"])]
+    assert [m.data for m in msgs] == payloads  # same bytes, same order
+    recv = np.array([m.publish_time for m in msgs], dtype=np.int64)
+    span = (recv[-1] - recv[0]) * 1e-9
+    assert 1.495 / 2 * 0.8 < span < 1.495 / 2 * 1.3, span
+    assert 2.5e-3 * 0.6 < np.median(np.diff(recv)) * 1e-9 < 2.5e-3 * 1.4
+
+
+def _limit_file_size() -> None:
+    resource.setrlimit(resource.RLIMIT_FSIZE, (300 * 1024, resource.RLIM_INFINITY))
+
+
+def test_write_failure_exits_nonzero_with_a_message_and_spares_the_publisher(tmp_path):
+    bag = tmp_path / "bag"
+    # The size limit makes write() fail with EFBIG, as a full disk fails it with ENOSPC.
+    argv = [PY, "-m", "slidercrank_bringup.recorder_node", "-o", str(bag), JS_TOPIC, RL_TOPIC,
+            "--chunk-compression", "none"]  # fmt: skip
+    log = tmp_path / "recorder.log"
+    import subprocess
+
+    with open(log, "wb") as out:
+        rec = subprocess.Popen(
+            argv, stdout=out, stderr=subprocess.STDOUT, preexec_fn=_limit_file_size
+        )
+    pub = publisher(tmp_path, count=4000)
+    try:
+        assert rec.wait(timeout=60) == 1
+        assert pub.wait(timeout=90) == 0, pub.output()
+    finally:
+        pub.stop()
+        if rec.poll() is None:
+            rec.kill()
+            rec.wait(10)
+    text = log.read_text()
+    assert "cannot write" in text and "bag_0.mcap" in text and "File too large" in text
+
+
+def test_unwritable_output_exits_nonzero_at_once(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    rec = recorder(tmp_path, blocker / "bag", "-a")
+    assert rec.wait(timeout=30) == 1
+    assert "cannot create the bag" in rec.output()
