@@ -29,6 +29,10 @@ Butcher RK6 (this)          7 (6 + reuse)     3e-11 … 2.6e-10     passes, >300
 - Scalar stepping uses :mod:`math` on Python floats: for one degree of freedom numpy's per-call
   overhead costs more than the arithmetic. :func:`make_batch_stepper` is the numpy variant for
   sweeps over many initial states.
+
+Measured (scripts/bench_plant.py, 60 s from 10°, busy 2-core machine): frequency error against
+Eq. 5 3e-11 and energy drift 3e-11 at 1 ms; ~1.5e5 steps/s for the bare stepper, ~9e4 for
+``PlantCore.step`` with sample and rod load; at 4 ms still 5e-7.
 """
 
 from __future__ import annotations
@@ -61,34 +65,36 @@ def make_split_acceleration(p: PlantParams) -> SplitAcceleration:
     body positions (tested equal to it).
     """
     r, l = float(p.r), float(p.l)
-    r2, l2 = r * r, l * l
+    l2 = l * l
     I_r, I_t = float(p.I_r), float(p.rod_tilt_inertia)
-    m_p, m_l = float(p.m_p), float(p.m_l)
-    grav = (p.m_r + p.m_l) * p.g * 0.5 * r  # (m_r + m_l) g r/2 [N m]
+    m_p, m_l, q_l = float(p.m_p), float(p.m_l), 0.25 * p.m_l
+    grav = (p.m_r + p.m_l) * p.g * 0.5  # (m_r + m_l) g/2 [N]; × r cos θ: Eq. 2's gravity
     k, C = float(p.k), float(p.c)
     sin, cos, sqrt = math.sin, math.cos, math.sqrt
 
     def split(th: float, w: float) -> tuple[float, float]:
-        s = sin(th)
-        c = cos(th)
-        a = sqrt(l2 - r2 * s * s)  # Eq. 3
+        rs = r * sin(th)
+        rc = r * cos(th)
+        a = sqrt(l2 - rs * rs)  # Eq. 3
         ia = 1.0 / a
-        a1 = -r2 * s * c * ia  # da/dθ, Eq. 3
-        a2 = -(r2 * (c * c - s * s) + a1 * a1) * ia  # d²a/dθ²
-        xp = r * c + a - l  # x_p (Δx of Eq. 1)
-        x1 = -r * s + a1  # dx_p/dθ
-        x2 = -r * c + a2  # d²x_p/dθ²
-        f1 = r * c * ia  # dφ/dθ
-        f2 = (-r * s - f1 * a1) * ia  # d²φ/dθ²
-        u1 = r * s - 0.5 * a1  # −dx_G/dθ (rod COM)
-        u2 = r * c - 0.5 * a2  # −d²x_G/dθ²
-        y1 = 0.5 * r * c  # dy_G/dθ
+        a1 = -rs * rc * ia  # da/dθ, Eq. 3
+        a2 = -(rc * rc - rs * rs + a1 * a1) * ia  # d²a/dθ²
+        x1 = a1 - rs  # dx_p/dθ
+        x2 = a2 - rc  # d²x_p/dθ²
+        f1 = rc * ia  # dφ/dθ
+        f2 = -(rs + f1 * a1) * ia  # d²φ/dθ²
+        u1 = rs - 0.5 * a1  # −dx_G/dθ (rod COM; dy_G/dθ = rc/2)
+        u2 = rc - 0.5 * a2  # −d²x_G/dθ² (d²y_G/dθ² = −rs/2)
         # M and ½M′ of Eq. 2, terms in the paper's order: crank, rod tilt, piston, rod COM.
-        M = I_r + I_t * f1 * f1 + m_p * x1 * x1 + m_l * (u1 * u1 + y1 * y1)
-        hM1 = I_t * f1 * f2 + m_p * x1 * x2 + m_l * (u1 * u2 - y1 * 0.5 * r * s)
+        M = I_r + I_t * f1 * f1 + m_p * x1 * x1 + m_l * u1 * u1 + q_l * rc * rc
+        hM1 = I_t * f1 * f2 + m_p * x1 * x2 + m_l * u1 * u2 - q_l * rc * rs
         iM = 1.0 / M
-        # α = (Q_C − ½M′θ̇² − V′)/M, Q_C = −C x1² θ̇ (A.9), V′ = grav cos θ + k x_p x1.
-        return (-C * x1 * x1 * w - hM1 * w * w - grav * c - k * xp * x1) * iM, x1 * iM
+        # α = (Q_C − ½M′θ̇² − V′)/M with Q_C = −C x1² θ̇ (A.9), V′ = grav r cos θ + k x_p x1,
+        # x_p = r cos θ + a − l; γ = x1/M.
+        return (
+            -(C * x1 * x1 * w + hM1 * w * w + grav * rc + k * (rc + a - l) * x1) * iM,
+            x1 * iM,
+        )
 
     return split
 
@@ -127,57 +133,52 @@ def make_stepper(p: PlantParams, dt: float = 1e-3) -> Stepper:
     split = make_split_acceleration(p)
     h = float(dt)
     isfinite = math.isfinite
+    # The tableau scaled by h, as closure locals (cheaper to read than module globals).
+    a21, a32 = h * _A21, h * _A32
+    a41, a42, a43 = h * _A41, h * _A42, h * _A43
+    a51, a52, a53, a54 = h * _A51, h * _A52, h * _A53, h * _A54
+    a62, a63, a64, a65 = h * _A62, h * _A63, h * _A64, h * _A65
+    a71, a72, a73, a74, a76 = h * _A71, h * _A72, h * _A73, h * _A74, h * _A76
+    b1, b3, b4, b5, b7 = h * _B1, h * _B3, h * _B4, h * _B5, h * _B7
     # Cache of the last end-of-step evaluation: the next step starting there reuses it.
     cache = [math.nan, math.nan, 0.0, 0.0]
 
     def step(th: float, w: float, force: float) -> tuple[float, float, float]:
         try:
-            return _step(th, w, force)
+            if th == cache[0] and w == cache[1]:
+                al, ga = cache[2], cache[3]
+            else:
+                al, ga = split(th, w)
+            k1 = al + force * ga
+            w1 = w
+            w2 = w + a21 * k1
+            al, ga = split(th + a21 * w1, w2)
+            k2 = al + force * ga
+            w3 = w + a32 * k2
+            al, ga = split(th + a32 * w2, w3)
+            k3 = al + force * ga
+            w4 = w + (a41 * k1 + a42 * k2 + a43 * k3)
+            al, ga = split(th + (a41 * w1 + a42 * w2 + a43 * w3), w4)
+            k4 = al + force * ga
+            w5 = w + (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4)
+            al, ga = split(th + (a51 * w1 + a52 * w2 + a53 * w3 + a54 * w4), w5)
+            k5 = al + force * ga
+            w6 = w + (a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5)
+            al, ga = split(th + (a62 * w2 + a63 * w3 + a64 * w4 + a65 * w5), w6)
+            k6 = al + force * ga
+            w7 = w + (a71 * k1 + a72 * k2 + a73 * k3 + a74 * k4 + a76 * k6)
+            al, ga = split(th + (a71 * w1 + a72 * w2 + a73 * w3 + a74 * w4 + a76 * w6), w7)
+            k7 = al + force * ga
+            thn = th + (b1 * w1 + b3 * w3 + b4 * w4 + b5 * (w5 + w6) + b7 * w7)
+            wn = w + (b1 * k1 + b3 * k3 + b4 * k4 + b5 * (k5 + k6) + b7 * k7)
+            if not (isfinite(thn) and isfinite(wn)):
+                raise ValueError("non-finite result")
+            al, ga = split(thn, wn)
         except (ValueError, OverflowError) as exc:  # math.sin(inf), math.sqrt(nan) … raise
             raise NonFiniteStateError(
                 f"state became non-finite ({exc}) stepping from theta={th!r} rad, "
                 f"theta_dot={w!r} rad/s with force={force!r} N, dt={h!r} s"
             ) from exc
-
-    def _step(th: float, w: float, force: float) -> tuple[float, float, float]:
-        if th == cache[0] and w == cache[1]:
-            al, ga = cache[2], cache[3]
-        else:
-            al, ga = split(th, w)
-        k1 = al + force * ga
-        w1 = w
-        th2 = th + h * _A21 * w1
-        w2 = w + h * _A21 * k1
-        al, ga = split(th2, w2)
-        k2 = al + force * ga
-        th3 = th + h * _A32 * w2
-        w3 = w + h * _A32 * k2
-        al, ga = split(th3, w3)
-        k3 = al + force * ga
-        th4 = th + h * (_A41 * w1 + _A42 * w2 + _A43 * w3)
-        w4 = w + h * (_A41 * k1 + _A42 * k2 + _A43 * k3)
-        al, ga = split(th4, w4)
-        k4 = al + force * ga
-        th5 = th + h * (_A51 * w1 + _A52 * w2 + _A53 * w3 + _A54 * w4)
-        w5 = w + h * (_A51 * k1 + _A52 * k2 + _A53 * k3 + _A54 * k4)
-        al, ga = split(th5, w5)
-        k5 = al + force * ga
-        th6 = th + h * (_A62 * w2 + _A63 * w3 + _A64 * w4 + _A65 * w5)
-        w6 = w + h * (_A62 * k2 + _A63 * k3 + _A64 * k4 + _A65 * k5)
-        al, ga = split(th6, w6)
-        k6 = al + force * ga
-        th7 = th + h * (_A71 * w1 + _A72 * w2 + _A73 * w3 + _A74 * w4 + _A76 * w6)
-        w7 = w + h * (_A71 * k1 + _A72 * k2 + _A73 * k3 + _A74 * k4 + _A76 * k6)
-        al, ga = split(th7, w7)
-        k7 = al + force * ga
-        thn = th + h * (_B1 * w1 + _B3 * w3 + _B4 * w4 + _B5 * (w5 + w6) + _B7 * w7)
-        wn = w + h * (_B1 * k1 + _B3 * k3 + _B4 * k4 + _B5 * (k5 + k6) + _B7 * k7)
-        if not (isfinite(thn) and isfinite(wn)):
-            raise NonFiniteStateError(
-                f"state became non-finite (theta={thn!r}, theta_dot={wn!r}) stepping from "
-                f"theta={th!r} rad, theta_dot={w!r} rad/s with force={force!r} N, dt={h!r} s"
-            )
-        al, ga = split(thn, wn)
         cache[0], cache[1], cache[2], cache[3] = thn, wn, al, ga
         return thn, wn, al + force * ga
 
