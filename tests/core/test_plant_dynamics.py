@@ -133,7 +133,7 @@ def test_paper_and_consistent_differ_by_the_double_counted_rod_inertia():
     )
 
 
-def crank_moment_residual(theta, theta_dot, force, p: PlantParams):
+def crank_moment_residual(theta, theta_dot, force, p: PlantParams, load_p=None):
     """I_r θ̈ minus the moment about the pivot of the forces on the crank [N m].
 
     Independent of the rod-load derivation (which balances the piston and the rod about the
@@ -141,7 +141,7 @@ def crank_moment_residual(theta, theta_dot, force, p: PlantParams):
     independent body positions.
     """
     thdd = float(dyn.acceleration(theta, theta_dot, force, p))
-    r_x, r_y = rod_load(theta, theta_dot, thdd, force, p)
+    r_x, r_y = rod_load(theta, theta_dot, thdd, force, load_p or p)
     # Rod COM acceleration from the independent positions (complex step, then central FD).
     h = 1e-5
 
@@ -170,6 +170,10 @@ def test_rod_load_satisfies_crank_moment_balance(convention):
         th, w, f = rng.uniform(-4, 4), rng.uniform(-60, 60), rng.uniform(-10, 10)
         residual, scale = crank_moment_residual(th, w, f, p)
         assert abs(residual) < 1e-7 * scale + 1e-12, (th, w, f, residual, scale)
+    # The balance is sensitive: the rod load of the other convention does not satisfy it.
+    other = PlantParams(inertia_convention="paper" if convention == "consistent" else "consistent")
+    residual, scale = crank_moment_residual(0.4, 40.0, 1.0, p, load_p=other)
+    assert abs(residual) > 1e-3 * scale
 
 
 def test_rod_load_of_a_massless_rod_acts_along_the_rod():
@@ -195,7 +199,10 @@ def test_rod_load_static_weight_of_the_rod():
     assert abs(thdd) < 1e-9
     r_x, r_y = rod_load(th, 0.0, thdd, 0.0, p)
     assert r_x == pytest.approx(p.k * float(kin.x_p(th, p)), abs=1e-9)
-    assert r_y == pytest.approx(-0.5 * p.m_l * p.g, rel=2e-2)  # + small r sin θ R_x / a part
+    # Rod statics about the crank pin: a R_y + r sin θ R_x + m_l g a/2 = 0.
+    a = float(kin.a(th, p))
+    assert r_y == pytest.approx(-0.5 * p.m_l * p.g - p.r * math.sin(th) * r_x / a, rel=1e-12)
+    assert r_y == pytest.approx(-0.5 * p.m_l * p.g, rel=2e-2)  # mostly half the rod's weight
 
 
 @pytest.mark.parametrize("convention", CONVENTIONS)
