@@ -26,7 +26,13 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, GraphConfigError, load_graph
+from slidercrank_bringup.graph import (
+    DEFAULT_GRAPH,
+    Graph,
+    GraphConfigError,
+    NodeSpec,
+    load_graph,
+)
 from slidercrank_plant.ros_env import apply_isolation_defaults
 
 STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
@@ -129,45 +135,52 @@ def _wait(cond: object, timeout: float, graph: Graph, what: str) -> None:
         time.sleep(0.05)
 
 
-def run_main(args: argparse.Namespace) -> int:
-    """The main job: a recorded closed-loop start-up and its report."""
-    specs = load_graph(args.graph)
+def record_run(
+    specs: dict[str, NodeSpec],
+    run_dir: Path,
+    *,
+    lockstep: bool,
+    duration: float,
+    env: dict[str, str],
+    quiet: bool = False,
+    stop: threading.Event | None = None,
+    configs: tuple[Path, ...] = (),
+    custom_data: dict[str, str] | None = None,
+) -> str | None:
+    """Record recorder + controller + plant for ``duration`` s of mechanism time into run_dir/bag.
+
+    Start order: recorder, controller, then (once the recorder holds the controller's topics)
+    the plant, which waits for two subscribers per sensor topic, so the bag starts at sample 0.
+    Stop order: plant, controller, recorder (which then finishes the bag).
+
+    :param configs: further configuration files to store in the bag (the graph file ...).
+    :param custom_data: further key/values for the bag's metadata.
+    :returns: None on success, else what failed.
+    """
     missing = [k for k in ("plant", "controller", "recorder") if k not in specs]
     if missing:
         raise GraphConfigError(f"the graph file lacks the node(s) {missing}")
-    run_dir = Path(args.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir.mkdir(parents=True, exist_ok=False)
-    bag_dir = run_dir / "bag"
-    env = _env(args.domain_id)
-    clock = "lockstep" if args.lockstep else "realtime"
-    print(
-        f"slidercrank main job: {clock}, {args.duration:g} s of mechanism time, "
-        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, output {run_dir}",
-        flush=True,
-    )
+    clock = "lockstep" if lockstep else "realtime"
     rec, ctrl, plant = specs["recorder"], specs["controller"], specs["plant"]
-    configs = [str(args.graph), *(str(f) for s in (plant, ctrl) for f in s.params_files)]
+    configs = [str(f) for s in (plant, ctrl) for f in s.params_files]
     rec.args += [
         "-o",
-        str(bag_dir),
+        str(run_dir / "bag"),
         "--run-config",
         *configs,
         "--custom-data",
         f"clock_mode={clock}",
-        f"duration_s={args.duration:g}",
-        "job=main",
+        f"duration_s={duration:g}",
     ]
     plant.parameters.update(clock_mode=clock, wait_for_subscribers=2)
-    if args.lockstep:
+    if lockstep:
         rec.args.append("--use-sim-time")
         ctrl.parameters["use_sim_time"] = True
-
+    stop = stop or threading.Event()
     graph = Graph(env, run_dir / "logs")
     monitor = _Monitor(plant.namespace or "/")
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     failure: str | None = None
+    codes: dict[str, int] = {}
     try:
         graph.start(rec)
         graph.start(ctrl)
@@ -180,28 +193,56 @@ def run_main(args: argparse.Namespace) -> int:
         )
         graph.start(plant)
         next_print = 0.0
-        while not stop.is_set() and monitor.mechanism_time() < args.duration:
+        while not stop.is_set() and monitor.mechanism_time() < duration:
             dead = graph.failed()
             if dead is not None:
                 failure = f"{dead.spec.key} exited with {dead.returncode}:\n{dead.tail()}"
                 break
             now = time.monotonic()
-            if now >= next_print and not args.quiet:
+            if now >= next_print and not quiet:
                 print(monitor.progress(), flush=True)
                 next_print = now + 1.0
             time.sleep(0.02)
         if stop.is_set():
             failure = "interrupted"
-        if not args.quiet:
+        if not quiet:
             print(monitor.progress(), flush=True)
     except RuntimeError as exc:
         failure = str(exc)
     finally:
         codes = graph.stop(STOP_ORDER)
         monitor.close()
-    print(f"stopped: {', '.join(f'{k} exit {v}' for k, v in codes.items())}", flush=True)
-    if codes.get("recorder") != 0:
-        failure = failure or f"the recorder exited with {codes.get('recorder')}"
+    if not quiet:
+        print(f"stopped: {', '.join(f'{k} exit {v}' for k, v in codes.items())}", flush=True)
+    if failure is None and codes.get("recorder") != 0:
+        failure = f"the recorder exited with {codes.get('recorder')}"
+    return failure
+
+
+def run_main(args: argparse.Namespace) -> int:
+    """The main job: a recorded closed-loop start-up and its report."""
+    specs = load_graph(args.graph)
+    run_dir = Path(args.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir.mkdir(parents=True, exist_ok=False)
+    env = _env(args.domain_id)
+    clock = "lockstep" if args.lockstep else "realtime"
+    print(
+        f"slidercrank main job: {clock}, {args.duration:g} s of mechanism time, "
+        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, output {run_dir}",
+        flush=True,
+    )
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    failure = record_run(
+        specs,
+        run_dir,
+        lockstep=args.lockstep,
+        duration=args.duration,
+        env=env,
+        quiet=args.quiet,
+        stop=stop,
+    )
     if failure is not None:
         print(f"slidercrank main job FAILED: {failure}", file=sys.stderr, flush=True)
         print(f"logs: {run_dir / 'logs'}", file=sys.stderr)
@@ -209,7 +250,7 @@ def run_main(args: argparse.Namespace) -> int:
 
     from slidercrank_bringup.report import write_report
 
-    summary = write_report(bag_dir, run_dir)
+    summary = write_report(run_dir / "bag", run_dir)
     (run_dir / "run.json").write_text(
         json.dumps(
             {

@@ -1,0 +1,91 @@
+"""The lockstep graph's computation without ROS: plant core and controller core in one loop.
+
+A lockstep run through the graph is this loop with two serialisations in between: the plant
+publishes sample k stamped ``k · dt`` (integer nanoseconds), the controller rebuilds the sample
+from the messages (time = stamp / 1e9) and answers it, and the plant applies the answer over
+step k → k+1 through its guard (clamp, zero-order hold). :func:`run_lockstep_offline` does the same
+arithmetic in the same order, so both give bit-identical commands — the graph test proves it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TypeVar
+
+from slidercrank_controller.controller import ActAndWaitController, TurningPointEvent
+from slidercrank_controller.params import ControllerParams
+from slidercrank_plant.hardware import ActuatorGuard, ActuatorLimits
+from slidercrank_plant.oscillation import rest_angle
+from slidercrank_plant.params import PlantParams, coerce_mapping, load_ros_params_yaml
+from slidercrank_plant.plant import PlantCore
+from slidercrank_plant.plant_config import PlantNodeParams
+from slidercrank_plant.rig import RigParams
+from slidercrank_plant.sample import Sample
+
+NS_PER_S = 1_000_000_000
+T = TypeVar("T")
+
+
+@dataclass(frozen=True, slots=True)
+class OfflineRun:
+    """Result of an offline lockstep run."""
+
+    samples: list[Sample]
+    """Samples 0..n as the controller sees them (time from the stamp)."""
+    commands: list[float]
+    """The controller's answer to each sample [N]."""
+    events: list[TurningPointEvent]
+    """Turning-point events in order."""
+
+
+def plant_setup(plant_yaml: Path) -> tuple[PlantParams, RigParams, PlantNodeParams]:
+    """The plant node's three tables from its parameter file (as the node declares them)."""
+    raw = load_ros_params_yaml(plant_yaml, "plant")
+
+    def take(cls: type[T]) -> T:
+        names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        return cls(**coerce_mapping(cls, {k: v for k, v in raw.items() if k in names}))
+
+    return take(PlantParams), take(RigParams), take(PlantNodeParams)
+
+
+def run_lockstep_offline(
+    plant: PlantParams,
+    rig: RigParams,
+    node: PlantNodeParams,
+    controller: ControllerParams,
+    steps: int,
+) -> OfflineRun:
+    """Run ``steps`` lockstep steps of plant and controller as the graph does.
+
+    :param plant: physics parameters.
+    :param rig: rig imperfection (as the plant node applies it).
+    :param node: the plant node's parameters (start state, rate, force limit).
+    :param controller: the controller's parameters.
+    :param steps: number of steps; ``steps + 1`` samples result.
+    """
+    theta0 = rest_angle(plant) + node.rest_offset if node.start_from_rest else node.theta0
+    dt_ns = round(1e9 / node.rate_hz)
+    core = PlantCore(plant, theta0, node.theta_dot0, dt=node.dt, rig=rig)
+    guard = ActuatorGuard(ActuatorLimits(node.force_limit, node.command_timeout))
+    guard.set_active(True, 0.0)
+    ctrl = ActAndWaitController(controller)
+    samples: list[Sample] = []
+    commands: list[float] = []
+    events: list[TurningPointEvent] = []
+    sample = core.sample()
+    for k in range(steps + 1):
+        t_ns = k * dt_ns
+        seen = dataclasses.replace(sample, t=t_ns / NS_PER_S)
+        samples.append(seen)
+        force = ctrl.step(seen)
+        commands.append(force)
+        events.extend(ctrl.last_events)
+        if k == steps:
+            break
+        now = t_ns / 1e9
+        guard.command(force, now, 0.0)
+        sample = core.step(guard.force_at(now))
+    return OfflineRun(samples=samples, commands=commands, events=events)

@@ -1,0 +1,76 @@
+"""Graph tier: a lockstep run through ROS (three processes, recorded) equals the offline loop.
+
+Plant, controller and recorder run as separate OS processes, exactly as the main job starts them;
+the bag's commands are then compared sample for sample with the offline loop of the same cores
+(:func:`slidercrank_bringup.offline.run_lockstep_offline`): bit-identical forces, stamps and
+turning points.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from slidercrank_bringup.baglib import read_bag
+from slidercrank_bringup.graph import load_graph
+from slidercrank_bringup.offline import plant_setup, run_lockstep_offline
+from slidercrank_bringup.runner import record_run
+from slidercrank_controller.params import ControllerParams
+
+DURATION_S = 6.0  # long enough for ~50 turning points and many law updates
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("lockstep")
+    specs = load_graph()
+    failure = record_run(
+        specs, run_dir, lockstep=True, duration=DURATION_S, env=dict(os.environ), quiet=True
+    )
+    assert failure is None, failure
+    return specs, run_dir
+
+
+def test_lockstep_commands_equal_the_offline_loop(lockstep_run):
+    specs, run_dir = lockstep_run
+    arrays = read_bag(
+        run_dir / "bag",
+        topics=["/slidercrank/actuator_command", "/slidercrank/joint_states"],
+    )
+    cmd = arrays["/slidercrank/actuator_command"]
+    js = arrays["/slidercrank/joint_states"]
+    n = len(cmd)
+    assert n >= DURATION_S * 1000
+    # Commands answer samples 0, 1, 2, ... in order, each exactly once.
+    answered_ns = np.rint(np.asarray(cmd["sample_stamp"]) * 1e9).astype(np.int64)
+    assert np.array_equal(answered_ns, np.arange(n) * 1_000_000)
+    assert np.array_equal(np.asarray(cmd["sequence"]), np.arange(n))
+
+    plant, rig, node = plant_setup(specs["plant"].params_files[0])
+    ctrl = ControllerParams.from_ros_yaml(specs["controller"].params_files[0])
+    offline = run_lockstep_offline(plant, rig, node, ctrl, steps=n - 1)
+    assert np.array_equal(np.asarray(cmd["force"]), np.asarray(offline.commands))
+    m = min(len(js), n)
+    assert np.array_equal(
+        np.asarray(js["position.crank_joint"][:m]),
+        np.asarray([s.theta for s in offline.samples[:m]]),
+    )
+    assert len(offline.events) > 30  # the comparison covered many law updates
+
+
+def test_lockstep_bag_counts_equal_published(lockstep_run):
+    _, run_dir = lockstep_run
+    arrays = read_bag(
+        run_dir / "bag",
+        topics=["/slidercrank/joint_states", "/slidercrank/rod_load", "/slidercrank/plant_status"],
+    )
+    js, rod = arrays["/slidercrank/joint_states"], arrays["/slidercrank/rod_load"]
+    status = arrays["/slidercrank/plant_status"]
+    assert len(js) == len(rod)
+    # The last status counts what the plant had published by then; nothing before it is missing.
+    last_count = int(status["samples_published"][-1])
+    assert len(js) >= last_count
+    stamps_ns = np.rint(js.stamp[:last_count] * 1e9).astype(np.int64)
+    assert np.array_equal(stamps_ns, np.arange(last_count) * 1_000_000)
