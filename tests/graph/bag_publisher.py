@@ -17,9 +17,11 @@ import sys
 import time
 
 import rclpy
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 
@@ -29,11 +31,17 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--prefix", default="/t")
     parser.add_argument("--match-timeout", type=float, default=30.0)
+    parser.add_argument(
+        "--sim-clock",
+        action="store_true",
+        help="publish /clock = 1000 s + i ms before message i and stamp messages with it",
+    )
     args = parser.parse_args()
     rclpy.init()
     node = Node("bag_test_publisher")
     js_pub = node.create_publisher(JointState, f"{args.prefix}/joint_states", 10)
     w_pub = node.create_publisher(WrenchStamped, f"{args.prefix}/rod_load", 10)
+    clock_pub = node.create_publisher(Clock, "/clock", 10) if args.sim_clock else None
     try:
         deadline = time.monotonic() + args.match_timeout
         while js_pub.get_subscription_count() < 1 or w_pub.get_subscription_count() < 1:
@@ -49,7 +57,11 @@ def main() -> int:
         start_ns = time.time_ns()
         t = time.monotonic()
         for i in range(args.count):
-            stamp = node.get_clock().now().to_msg()
+            if clock_pub is not None:
+                stamp = Time(sec=1000 + i // 1000, nanosec=(i % 1000) * 1_000_000)
+                clock_pub.publish(Clock(clock=stamp))
+            else:
+                stamp = node.get_clock().now().to_msg()
             js.header.stamp = stamp
             w.header.stamp = stamp
             js.position = [float(i), 0.5 * i]

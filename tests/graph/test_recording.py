@@ -35,8 +35,8 @@ def recorder(tmp_path: Path, bag: Path, *extra: str, name: str = "recorder", **k
     return Process(argv, log=tmp_path / f"{name}.log", **kw)
 
 
-def publisher(tmp_path: Path, count: int, rate: float = 1000.0) -> Process:
-    argv = [PY, str(HERE / "bag_publisher.py"), "--count", str(count), "--rate", str(rate)]
+def publisher(tmp_path: Path, count: int, rate: float = 1000.0, *extra: str) -> Process:
+    argv = [PY, str(HERE / "bag_publisher.py"), "--count", str(count), "--rate", str(rate), *extra]
     return Process(argv, log=tmp_path / "publisher.log")
 
 
@@ -60,7 +60,10 @@ def numbered(bag: Path) -> dict[str, list[int]]:
 
 def test_recorder_keeps_every_message_at_1khz_and_finishes_on_sigint(tmp_path):
     bag = tmp_path / "bag"
-    rec = recorder(tmp_path, bag, JS_TOPIC, RL_TOPIC, "--custom-data", "job=test")
+    rec = recorder(
+        tmp_path, bag, JS_TOPIC, RL_TOPIC, "/diagnostics", "--custom-data", "job=test",
+        "--status-period", "0.5",
+    )  # fmt: skip
     pub = publisher(tmp_path, count=2000)
     try:
         assert pub.wait(timeout=90) == 0, pub.output()
@@ -75,8 +78,12 @@ def test_recorder_keeps_every_message_at_1khz_and_finishes_on_sigint(tmp_path):
     counts = {
         t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
     }
+    statuses = counts.pop("/diagnostics")
     assert counts == sent == {JS_TOPIC: 2000, RL_TOPIC: 2000}
+    assert statuses >= 2  # the recorder's own status, recorded like any topic
     for t in meta["topics_with_message_count"]:
+        if t["topic_metadata"]["name"] == "/diagnostics":
+            continue
         (offer,) = t["topic_metadata"]["offered_qos_profiles"]
         assert (offer["reliability"], offer["durability"]) == ("reliable", "volatile")
         assert t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
@@ -98,6 +105,40 @@ def test_recorder_keeps_every_message_at_1khz_and_finishes_on_sigint(tmp_path):
             # receive time after send time, and not by more than a scheduling hiccup
             assert 0 < m.log_time - m.publish_time < 500_000_000
     assert "dropped" in rec.output() and f"{JS_TOPIC}" in rec.output()
+    with open(bag / "bag_0.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        last = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/diagnostics"])][-1]
+    (status,) = last.status
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == 0 and int(values[f"{JS_TOPIC}/received"]) > 0
+    assert values[f"{JS_TOPIC}/dropped"] == "0"
+
+
+def test_use_sim_time_records_log_times_in_simulated_time(tmp_path):
+    bag = tmp_path / "bag"
+    rec = recorder(tmp_path, bag, JS_TOPIC, RL_TOPIC, "--use-sim-time")
+    pub = publisher(tmp_path, 500, 1000.0, "--sim-clock")
+    try:
+        assert pub.wait(timeout=90) == 0, pub.output()
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 0, rec.output()
+    finally:
+        pub.stop()
+        rec.stop()
+    with open(bag / "bag_0.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        rows = [
+            (m.log_time, m.publish_time, msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+            for _, _, m, msg in reader.iter_decoded_messages(topics=[JS_TOPIC])
+        ]
+    assert len(rows) == 500
+    log, send, stamp = (np.array(c, dtype=np.int64) for c in zip(*rows, strict=True))
+    # log time = the recorder's ROS clock (the last /clock it had taken), not the wall clock.
+    # /clock and the data travel on different topics, so the log time can be a step or a few
+    # off the sample's stamp either way; mostly it is the stamp itself.
+    assert np.all(np.abs(log - stamp) < 100_000_000)
+    assert np.mean(log == stamp) > 0.5
+    assert np.all(send > 10**18)  # the send time stays the publisher's wall clock
 
 
 def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):

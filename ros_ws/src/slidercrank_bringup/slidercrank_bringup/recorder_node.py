@@ -22,8 +22,10 @@ Behaviour, and where it follows rosbag2 Jazzy:
 - Times, as rosbag2's recorder: ``publish_time`` = the publisher's ``source_timestamp``;
   ``log_time`` = the middleware's ``received_timestamp`` (wall clock), or the node's clock when
   ``use_sim_time`` is true - in a lockstep run (the plant publishes ``/clock``) log times are then
-  simulated time, as ``ros2 bag record --use-sim-time`` writes them (they lag by the /clock
-  message that was processed last; the messages' header stamps carry the exact sample time).
+  simulated time, as ``ros2 bag record --use-sim-time`` writes them. They are the last /clock
+  taken before the message, which can be a step or a few off the sample's time either way
+  (/clock and the data are different topics, with no order between them); the messages' header
+  stamps carry the exact sample time.
 - Status: a ``diagnostic_msgs/DiagnosticArray`` on ``status_topic`` every ``status_period`` s
   with the per-topic counts (received, written, dropped, gaps, missed at start); WARN once
   anything was lost, ERROR when the bag cannot be written. On exit a table of the same.
