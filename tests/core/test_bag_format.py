@@ -449,3 +449,22 @@ def test_flatten_handles_times_and_indexed_arrays(store):
     flat = flatten_message(msg)
     assert flat["sequence"] == 3.0 and flat["force"] == -6.0
     assert flat["sample_stamp"] == pytest.approx((T0 + 3 * DT) * 1e-9)
+
+
+def test_prefetch_keeps_order_passes_errors_and_stops_early():
+    from slidercrank_bringup.playback import prefetch
+
+    assert list(prefetch(iter(range(1000)), maxsize=7)) == list(range(1000))
+
+    def broken():
+        yield 1
+        raise OSError("disk gone")
+
+    got = []
+    with pytest.raises(OSError, match="disk gone"):
+        for x in prefetch(broken()):
+            got.append(x)
+    assert got == [1]
+    endless = prefetch(iter(range(10**9)), maxsize=3)
+    assert next(endless) == 0
+    endless.close()  # the helper thread ends instead of reading on

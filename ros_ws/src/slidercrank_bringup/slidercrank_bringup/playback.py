@@ -9,7 +9,9 @@ twice as fast; the intervals between messages shrink by 2, the order never chang
 from __future__ import annotations
 
 import heapq
-from collections.abc import Iterator, Mapping, Sequence
+import queue
+import threading
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -110,6 +112,56 @@ def iter_bag_messages(
                 )
             )
         yield from heapq.merge(*streams, key=lambda m: m.log_time)
+
+
+_END = object()
+
+
+def prefetch(items: Iterable[BagMessage], maxsize: int = 50_000) -> Iterator[BagMessage]:
+    """Iterate ``items`` on a helper thread, ``maxsize`` ahead of the consumer.
+
+    Reading a bag decompresses and parses one chunk at a time (about 2000 messages of 256 KiB
+    here, 10-20 ms of Python): inline, every chunk made the replay late by that much. The helper
+    thread does it while the player sleeps. An exception of the reader is raised here.
+    """
+    q: queue.Queue[object] = queue.Queue(maxsize)
+    stop = threading.Event()
+    failure: list[BaseException] = []
+
+    def fill() -> None:
+        try:
+            for item in items:
+                while not stop.is_set():
+                    try:
+                        q.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+        except BaseException as exc:  # handed to the consumer
+            failure.append(exc)
+        finally:
+            while not stop.is_set():
+                try:
+                    q.put(_END, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+
+    thread = threading.Thread(target=fill, name="bag-prefetch", daemon=True)
+    thread.start()
+    try:
+        while True:
+            item = q.get()
+            if item is _END:
+                if failure:
+                    raise failure[0]
+                return
+            yield item  # type: ignore[misc]
+    finally:
+        stop.set()
+        thread.join(timeout=5)
 
 
 def parse_remaps(entries: Sequence[str]) -> dict[str, str]:

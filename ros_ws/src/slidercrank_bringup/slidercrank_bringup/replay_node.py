@@ -57,6 +57,7 @@ from slidercrank_bringup.playback import (
     bag_topics,
     iter_bag_messages,
     parse_remaps,
+    prefetch,
     select_topics,
 )
 from slidercrank_bringup.recorder_node import declare_table, message_class
@@ -190,7 +191,11 @@ class ReplayNode(Node):
         next_clock = schedule.t0
         published = self.stats.published
         lateness = self.stats.lateness_s
-        for msg in iter_bag_messages(self.files, set(self.topics), start):
+        cpu0, wall0 = time.process_time(), time.monotonic()
+        # The prefetch thread holds the GIL while it parses; hand it back to the player sooner
+        # than the default 5 ms when the player's sleep ends.
+        sys.setswitchinterval(0.0005)
+        for msg in prefetch(iter_bag_messages(self.files, set(self.topics), start)):
             due = schedule.due(msg.log_time)
             while clock_period and next_clock < due:
                 if not self._sleep_until(next_clock, stop):
@@ -205,7 +210,10 @@ class ReplayNode(Node):
         for name, pub in self.topic_publishers.items():
             if not pub.wait_for_all_acked(Duration(seconds=5)):
                 self.get_logger().warning(f"{name}: not every subscriber acknowledged in 5 s")
+        wall = time.monotonic() - wall0
         summary = self.stats.summary()
+        summary["play_wall_s"] = round(wall, 3)
+        summary["play_cpu_percent"] = round(100 * (time.process_time() - cpu0) / max(wall, 1e-9), 1)
         summary["bag"] = str(p["bag"])
         summary["rate"] = p["rate"]
         print(json.dumps(summary, indent=1, sort_keys=True), flush=True)
