@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -547,7 +547,7 @@ class RodLoadFigures:
     cycle_peak_max: float
     """Steady cycle-peak rod load: max over the last cycles."""
     startup_peak: float
-    """max |rod load| from the start to the rotation onset + margin (whole run if never)."""
+    """max |rod load| from the start until rotation is confirmed + margin (whole run if never)."""
     startup_peak_t: float
     """When the start-up peak occurred [s]."""
     overall_peak: float
@@ -564,12 +564,12 @@ def rod_load_figures(
     onset: RotationOnset,
     params: PlantParams,
     cycles: int = 10,
-    startup_margin: float = 0.5,
+    startup_margin: float = 0.25,
 ) -> RodLoadFigures:
     """Steady rod load at the turning points and per cycle peak, and the start-up peak.
 
     :param cycles: the steady state is the last ``cycles`` cycles (2 ``cycles`` turning points).
-    :param startup_margin: time after the rotation onset still counted as start-up [s].
+    :param startup_margin: start-up lasts this long after rotation is confirmed [s].
     """
     load = samples.rod_load
     n_tp = min(len(tps), 2 * cycles)
@@ -577,7 +577,7 @@ def rod_load_figures(
     peaks = cycle_peaks(samples, tps)
     n_c = min(peaks.peak.size, cycles)
     pk_last = peaks.peak[peaks.peak.size - n_c :]
-    t_stop = onset.t_onset + startup_margin if onset.reached else math.inf
+    t_stop = onset.t_confirmed + startup_margin if onset.reached else math.inf
     m = samples.t <= t_stop
     if np.any(m):
         i = int(np.argmax(np.where(m, load, -np.inf)))
@@ -766,14 +766,19 @@ class EquivalentMassSeries:
 
 
 def equivalent_mass_series(
-    samples: SampleArrays, tps: TurningPointArrays, params: PlantParams
+    samples: SampleArrays,
+    tps: TurningPointArrays,
+    params: PlantParams,
+    passages: Passages | None = None,
 ) -> EquivalentMassSeries:
     """Eq. 7 along the run, and its per-half-cycle maximum (the envelope of Fig. 11).
 
     ½ m_r,eq v_p² = ½ I_r θ̇² gives m_r,eq = I_r θ̇²/v_p² = I_r / (dx_p/dθ)², since
     v_p = (dx_p/dθ) θ̇: the angle alone fixes it, which avoids 0/0 at the turning points of an
     oscillation (θ̇ = v_p = 0 there). It is infinite at the dead centres, which a rotating crank
-    passes (the paper: "eq. 7 goes to infinity").
+    passes (the paper: "eq. 7 goes to infinity"): with ``passages``, the envelope of a half
+    cycle in which a dead centre was passed is inf, not the (finite, sampling-dependent) value
+    of the sample that happened to land nearest to the dead centre.
     """
     m = np.asarray(equivalent_crank_mass(params, samples.theta), dtype=float)
     if len(tps) < 2:
@@ -781,6 +786,10 @@ def equivalent_mass_series(
     lo = np.searchsorted(samples.t, tps.t[:-1], side="left")
     hi = np.searchsorted(samples.t, tps.t[1:], side="right")
     env = np.array([m[a:b].max() if b > a else np.nan for a, b in zip(lo, hi, strict=True)])
+    if passages is not None and len(passages):
+        first = np.searchsorted(passages.t, tps.t[:-1], side="left")
+        after = np.searchsorted(passages.t, tps.t[1:], side="right")
+        env = np.where(after > first, np.inf, env)
     return EquivalentMassSeries(samples.t, m, tps.t[1:].copy(), env)
 
 
@@ -981,7 +990,7 @@ class Analysis:
 def analyse(
     run: RunData,
     cycles: int = 10,
-    startup_margin: float = 0.5,
+    startup_margin: float = 0.25,
     position_hysteresis: float = 0.0,
     angle_hysteresis: float = 0.0,
     rotation_timeout: float = 1.0,
@@ -989,7 +998,7 @@ def analyse(
     """Every figure of merit of one run.
 
     :param cycles: the steady state is the last ``cycles`` cycles.
-    :param startup_margin: time after the rotation onset still counted as start-up [s].
+    :param startup_margin: start-up lasts this long after rotation is confirmed [s].
     :param position_hysteresis: for turning points found in the samples (noisy runs) [m].
     :param angle_hysteresis: for dead-centre passages (noisy runs) [rad].
     :param rotation_timeout: longest time between dead-centre passages of one rotation [s].
@@ -1021,7 +1030,7 @@ def analyse(
         pulses=pulses,
         pulse_figures=pulse_figures(pulses, onset, cycles),
         actuator=actuator_figures(s, run.commands, onset),
-        equivalent_mass=equivalent_mass_series(s, tps, run.params),
+        equivalent_mass=equivalent_mass_series(s, tps, run.params, passages),
         topics=topic_counts(run),
         timing=timing_figures(run.plant_status, run.controller_status),
         cycles=cycles,
@@ -1039,6 +1048,9 @@ def run_data_from_offline(
 ) -> RunData:
     """Run the offline cores for ``duration`` [s] and collect the same arrays a bag gives.
 
+    For a run that must match a lockstep graph run bit for bit, use
+    :func:`slidercrank_bringup.offline.run_lockstep_offline` and :func:`run_data_from_samples`.
+
     :param plant: a :class:`slidercrank_plant.plant.PlantCore` (stepped from its current state).
     :param controller: an :class:`slidercrank_controller.controller.ActAndWaitController`, or
         None to drive the plant with ``force`` (default 0 N).
@@ -1046,30 +1058,56 @@ def run_data_from_offline(
     """
     steps = round(duration / plant.dt)
     sample = plant.sample()
-    rows = np.empty((steps + 1, 8))
-    cmd_t = np.empty(steps + 1)
-    cmd_f = np.empty(steps + 1)
+    samples = [sample]
+    commands: list[float] = []
     events: list[Any] = []
     for k in range(steps + 1):
-        rows[k] = (
-            sample.t, sample.theta, sample.theta_dot, sample.x_p, sample.v_p, sample.force,
-            sample.rod_load_x, sample.rod_load_y,
-        )  # fmt: skip
         if controller is not None:
             f = controller.step(sample)
             events.extend(controller.last_events)
         else:
             f = force(sample) if force is not None else 0.0
-        cmd_t[k], cmd_f[k] = sample.t, f
+        commands.append(f)
         if k < steps:
             sample = plant.step(f)
-    samples = SampleArrays(*(rows[:, i].copy() for i in range(8)))
-    tps = None
-    commands = None
-    if controller is not None:
-        commands = CommandArrays(cmd_t, cmd_t.copy(), np.arange(steps + 1, dtype=np.int64), cmd_f)
-        tps = _tp_from_events(events)
-    return RunData(samples=samples, params=plant.params, turning_points=tps, commands=commands)
+            samples.append(sample)
+    if controller is None:
+        return run_data_from_samples(samples, None, None, plant.params)
+    return run_data_from_samples(samples, commands, events, plant.params)
+
+
+def run_data_from_samples(
+    samples: Sequence[Any],
+    commands: Sequence[float] | None,
+    events: Sequence[Any] | None,
+    params: PlantParams,
+) -> RunData:
+    """A :class:`RunData` from lists of samples, the answer to each and turning-point events.
+
+    :param samples: :class:`slidercrank_plant.sample.Sample` objects, time ascending.
+    :param commands: the force commanded in answer to each sample [N] (None: not known).
+    :param events: the controller's turning-point events (None: not known).
+    :param params: the mechanism parameters.
+    """
+    rows = np.array(
+        [
+            (s.t, s.theta, s.theta_dot, s.x_p, s.v_p, s.force, s.rod_load_x, s.rod_load_y)
+            for s in samples
+        ],
+        dtype=float,
+    ).reshape(-1, 8)
+    arrays = SampleArrays(*(rows[:, i].copy() for i in range(8)))
+    cmd = None
+    if commands is not None:
+        n = min(len(commands), len(arrays))
+        cmd = CommandArrays(
+            arrays.t[:n].copy(),
+            arrays.t[:n].copy(),
+            np.arange(n, dtype=np.int64),
+            np.asarray(commands[:n], dtype=float),
+        )
+    tps = _tp_from_events(list(events)) if events is not None else None
+    return RunData(samples=arrays, params=params, turning_points=tps, commands=cmd)
 
 
 def _tp_from_events(events: list[Any]) -> TurningPointArrays:
