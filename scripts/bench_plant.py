@@ -42,7 +42,7 @@ except ImportError:  # not installed into this interpreter: use the source tree
 from slidercrank_plant import dynamics as dyn
 from slidercrank_plant import kinematics as kin
 from slidercrank_plant import oscillation as osc
-from slidercrank_plant.integrator import make_batch_stepper, make_stepper
+from slidercrank_plant.integrator import MAX_STEP_ANGLE, make_batch_stepper, make_stepper
 from slidercrank_plant.params import PlantParams
 from slidercrank_plant.plant import PlantCore
 
@@ -137,10 +137,15 @@ def bench_core(problem: Problem, dt: float = 1e-3) -> Result:
     )
 
 
-def bench_core_stepper(problem: Problem, dt: float = 1e-3) -> Result:
-    """The bare RK6 stepper (what PlantCore calls), no Sample construction."""
+def bench_core_stepper(
+    problem: Problem, dt: float = 1e-3, max_angle: float = MAX_STEP_ANGLE
+) -> Result:
+    """The bare RK6 stepper (what PlantCore calls), no Sample construction.
+
+    ``max_angle`` large turns the substeps off (a plain fixed-step RK6 for the dt sweep).
+    """
     n = round(problem.duration / dt)
-    step = make_stepper(problem.params, dt)
+    step = make_stepper(problem.params, dt, max_angle)
     theta, theta_dot = np.empty(n + 1), np.empty(n + 1)
     th, w = problem.theta0, 0.0
     theta[0], theta_dot[0] = th, w
@@ -151,7 +156,8 @@ def bench_core_stepper(problem: Problem, dt: float = 1e-3) -> Result:
         theta_dot[i] = w
     wall = time.perf_counter() - t0
     fe, ee = _errors(problem, np.arange(n + 1) * dt, theta, theta_dot)
-    return Result("core RK6 stepper", dt, n, wall, problem.duration, fe, ee)
+    note = "" if max_angle == MAX_STEP_ANGLE else "substeps off"
+    return Result("core RK6 stepper", dt, n, wall, problem.duration, fe, ee, note=note)
 
 
 def batch_angles(p: PlantParams, count: int) -> np.ndarray:
@@ -432,7 +438,7 @@ def offline_benchmarks(args: argparse.Namespace) -> list[Result]:
     _try(lambda: bench_core(problem), rows)
     _try(lambda: bench_core_stepper(problem), rows)
     for dt in args.core_dt_sweep:
-        _try(lambda dt=dt: bench_core_stepper(problem, dt), rows)
+        _try(lambda dt=dt: bench_core_stepper(problem, dt, max_angle=10.0), rows)
     _try(lambda: bench_scipy(problem), rows)
     try:
         import mujoco
@@ -448,7 +454,7 @@ def offline_benchmarks(args: argparse.Namespace) -> list[Result]:
             _try(lambda s=setup: bench_mujoco(problem, s, "rollout"), rows)
         _try(lambda: bench_mujoco(problem, MujocoSetup("RK4", 1e-3), "loop"), rows)
         _try(lambda: bench_mujoco(problem, MujocoSetup("Euler", 1e-3), "loop"), rows)
-    print_table("single mechanism, 60 s free oscillation", rows)
+    print_table(f"single mechanism, {args.duration:g} s free oscillation", rows)
 
     angles = batch_angles(p, args.batch)
     batch_rows: list[Result] = []

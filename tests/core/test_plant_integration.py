@@ -12,10 +12,13 @@ from slidercrank_plant import dynamics as dyn
 from slidercrank_plant import kinematics as kin
 from slidercrank_plant import oscillation as osc
 from slidercrank_plant.integrator import (
+    MAX_STEP_ANGLE,
+    MAX_SUBSTEPS,
     NonFiniteStateError,
     make_acceleration,
     make_batch_stepper,
     make_stepper,
+    substeps_for,
 )
 from slidercrank_plant.params import PlantParams
 from slidercrank_plant.plant import PlantCore
@@ -79,6 +82,28 @@ def test_energy_conserved_over_60_s():
     assert worst / abs(e0) < 1e-6
 
 
+def test_substep_rule():
+    assert substeps_for(0.0, DT) == 1
+    assert substeps_for(MAX_STEP_ANGLE / DT, DT) == 1  # the paper's motion: one step per 1 ms
+    assert substeps_for(-MAX_STEP_ANGLE / DT * 1.01, DT) == 2
+    counts = [substeps_for(w, DT) for w in (50.0, 100.0, 200.0, 400.0, 1e6)]
+    assert counts == sorted(counts) and counts[-1] == MAX_SUBSTEPS
+
+
+@pytest.mark.parametrize("convention", ["paper", "consistent"])
+def test_energy_conserved_in_fast_rotation(convention):
+    # Crank spinning through the dead centres at up to 200 rad/s: substeps keep the drift small.
+    p = PlantParams(c=0.0, inertia_convention=convention)
+    plant = PlantCore(p, 0.0, 200.0)
+    e0 = plant.energy()
+    worst = 0.0
+    for _ in range(500):
+        plant.step(0.0)
+        worst = max(worst, abs(plant.energy() - e0))
+    assert plant.theta > 2 * math.pi * 5  # it rotates
+    assert worst / e0 < 1e-7
+
+
 def test_damped_motion_settles_at_the_rest_angle():
     p = PlantParams(c=40.0)  # heavy damping so the test is short
     plant = PlantCore(p, math.radians(150.0))
@@ -111,7 +136,7 @@ def test_integrator_is_sixth_order():
     th0, w0, f = math.radians(20.0), 3.0, 1.5
 
     def run(dt, t_end=0.4):
-        step = make_stepper(p, dt)
+        step = make_stepper(p, dt, max_angle=1.0)  # plain fixed steps: no substeps here
         th, w = th0, w0
         for _ in range(round(t_end / dt)):
             th, w, _ = step(th, w, f)
@@ -192,19 +217,34 @@ def test_exactly_deterministic_and_reset_repeats_a_fresh_run():
     assert (a.theta, a.theta_dot, a.steps) == (0.3, 2.0, 0)
 
 
-def test_batch_stepper_agrees_with_scalar_stepper():
-    p = PlantParams()
-    th = np.radians([10.0, 45.0, 120.0, 170.0])
-    w = np.array([0.0, 5.0, -20.0, 40.0])
-    f = np.array([0.0, 1.0, -2.0, 3.0])
+def _batch_vs_scalar(p, th, w, f, n):
     batch, scalar = make_batch_stepper(p), make_stepper(p)
     bt, bw = th.copy(), w.copy()
     st = [(float(a), float(b)) for a, b in zip(th, w, strict=True)]
-    for _ in range(300):
+    fastest = 0.0
+    for _ in range(n):
         bt, bw = batch(bt, bw, f)
         st = [scalar(a, b, float(ff))[:2] for (a, b), ff in zip(st, f, strict=True)]
-    np.testing.assert_allclose(bt, [s[0] for s in st], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(bw, [s[1] for s in st], rtol=0, atol=1e-9)
+        fastest = max(fastest, *(abs(s[1]) for s in st))
+    return bt, bw, np.array([s[0] for s in st]), np.array([s[1] for s in st]), fastest
+
+
+def test_batch_stepper_agrees_with_scalar_stepper():
+    p = PlantParams()
+    th = np.radians([10.0, 45.0, 120.0, 170.0])
+    w = np.array([0.0, 5.0, -20.0, 3.0])
+    f = np.array([0.0, 0.5, -0.5, 0.2])
+    # All stay below MAX_STEP_ANGLE / dt (single steps, the same arithmetic as the scalar one).
+    bt, bw, st, sw, fastest = _batch_vs_scalar(p, th, w, f, 300)
+    assert fastest < MAX_STEP_ANGLE / DT
+    np.testing.assert_allclose(bt, st, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(bw, sw, rtol=0, atol=1e-9)
+    # With a fast member the whole batch substeps: different but equally accurate steps.
+    th, w, f = np.append(th, 0.0), np.append(w, 150.0), np.append(f, 0.5)
+    bt, bw, st, sw, fastest = _batch_vs_scalar(p, th, w, f, 300)
+    assert fastest > MAX_STEP_ANGLE / DT
+    np.testing.assert_allclose(bt, st, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(bw, sw, rtol=0, atol=1e-5)
 
 
 def test_non_finite_force_and_state_are_refused():

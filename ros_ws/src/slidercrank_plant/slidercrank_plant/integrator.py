@@ -26,6 +26,8 @@ Butcher RK6 (this)          7 (6 + reuse)     3e-11 … 2.6e-10     passes, >300
   γ = (dx_p/dθ)/M, so that evaluation is stored as (α, γ) and reused with the next step's force:
   7 evaluations of the mechanism per 1 ms sample, rod load included. Every stage is formed the
   same way (α + F γ), so reuse and recomputation give bit-identical results.
+- Fast rotation (|θ̇| dt > :data:`MAX_STEP_ANGLE`) splits the 1 ms step into equal RK6
+  substeps with the same held force, so the accuracy holds up to the node's speed range.
 - Scalar stepping uses :mod:`math` on Python floats: for one degree of freedom numpy's per-call
   overhead costs more than the arithmetic. :func:`make_batch_stepper` is the numpy variant for
   sweeps over many initial states.
@@ -120,8 +122,89 @@ _A71, _A72, _A73, _A74, _A76 = 9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0
 _B1, _B3, _B4, _B5, _B7 = 11.0 / 120.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, 11.0 / 120.0
 
 
-def make_stepper(p: PlantParams, dt: float = 1e-3) -> Stepper:
-    """One fixed RK6 step of length ``dt`` [s] with the force held constant (zero-order hold).
+#: Largest crank rotation per RK6 (sub)step [rad] at moderate speed. Passing a dead centre at
+#: speed, M(θ) changes by a factor of 12 within about ±20°, which the steps must resolve; a fixed
+#: 1 ms step is accurate for the paper's motion (free oscillation peaks near 30 rad/s, rotation
+#: near 5 Hz near 35–40 rad/s) but not for fast rotation: from TDC without substeps the energy
+#: drifts 3e-9 in 10 s at 40 rad/s, 2e-6 at 80 rad/s and 2e-3 at 150 rad/s. So a step is split
+#: into equal substeps once |θ̇| dt exceeds this angle, and above :data:`SUBSTEP_SPEED` the
+#: substep angle shrinks as (SUBSTEP_SPEED/|θ̇|)^¾ (the error per angle grows with speed).
+#: Measured relative energy drift per simulated second with this rule, both conventions:
+#: ≤ 1e-9 at 30 rad/s (1 step), ≤ 9e-9 at 50–100 rad/s (2–5 substeps), ≤ 1.6e-8 at 200–500 rad/s
+#: (17–64 substeps, 50–170 µs per 1 ms step).
+MAX_STEP_ANGLE = 0.04
+#: Speed [rad/s] above which the substep angle shrinks (see :data:`MAX_STEP_ANGLE`).
+SUBSTEP_SPEED = 40.0
+#: Upper bound on substeps per step, so a runaway state cannot stall a 1 kHz loop (reached near
+#: 470 rad/s at 1 ms; beyond it accuracy degrades gracefully instead).
+MAX_SUBSTEPS = 64
+
+
+def _make_rk6(
+    split: SplitAcceleration, h: float
+) -> Callable[[float, float, float, float, float], tuple[float, float, float, float]]:
+    """One RK6 step of length ``h`` from (θ, θ̇) whose split acceleration (α, γ) is known.
+
+    Returns ``rk6(θ, θ̇, α, γ, F) -> (θ_new, θ̇_new, α_new, γ_new)``.
+    """
+    # The tableau scaled by h, as closure locals (cheaper to read than module globals).
+    a21, a32 = h * _A21, h * _A32
+    a41, a42, a43 = h * _A41, h * _A42, h * _A43
+    a51, a52, a53, a54 = h * _A51, h * _A52, h * _A53, h * _A54
+    a62, a63, a64, a65 = h * _A62, h * _A63, h * _A64, h * _A65
+    a71, a72, a73, a74, a76 = h * _A71, h * _A72, h * _A73, h * _A74, h * _A76
+    b1, b3, b4, b5, b7 = h * _B1, h * _B3, h * _B4, h * _B5, h * _B7
+
+    def rk6(
+        th: float, w: float, al: float, ga: float, force: float
+    ) -> tuple[float, float, float, float]:
+        k1 = al + force * ga
+        w1 = w
+        w2 = w + a21 * k1
+        al, ga = split(th + a21 * w1, w2)
+        k2 = al + force * ga
+        w3 = w + a32 * k2
+        al, ga = split(th + a32 * w2, w3)
+        k3 = al + force * ga
+        w4 = w + (a41 * k1 + a42 * k2 + a43 * k3)
+        al, ga = split(th + (a41 * w1 + a42 * w2 + a43 * w3), w4)
+        k4 = al + force * ga
+        w5 = w + (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4)
+        al, ga = split(th + (a51 * w1 + a52 * w2 + a53 * w3 + a54 * w4), w5)
+        k5 = al + force * ga
+        w6 = w + (a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5)
+        al, ga = split(th + (a62 * w2 + a63 * w3 + a64 * w4 + a65 * w5), w6)
+        k6 = al + force * ga
+        w7 = w + (a71 * k1 + a72 * k2 + a73 * k3 + a74 * k4 + a76 * k6)
+        al, ga = split(th + (a71 * w1 + a72 * w2 + a73 * w3 + a74 * w4 + a76 * w6), w7)
+        k7 = al + force * ga
+        thn = th + (b1 * w1 + b3 * w3 + b4 * w4 + b5 * (w5 + w6) + b7 * w7)
+        wn = w + (b1 * k1 + b3 * k3 + b4 * k4 + b5 * (k5 + k6) + b7 * k7)
+        al, ga = split(thn, wn)
+        return thn, wn, al, ga
+
+    return rk6
+
+
+def substeps_for(theta_dot: float, dt: float, max_angle: float = MAX_STEP_ANGLE) -> int:
+    """Number of equal RK6 substeps for a step of ``dt`` [s] starting at ``theta_dot`` [rad/s].
+
+    1 while |θ̇| dt ≤ ``max_angle`` [rad]; else the crank turns at most
+    ``max_angle`` · min(1, (SUBSTEP_SPEED/|θ̇|)^¾) per substep. A deterministic function of the
+    state (so stepping stays bit-for-bit reproducible).
+    """
+    speed = abs(theta_dot)
+    if speed * dt <= max_angle:
+        return 1
+    angle = max_angle * min(1.0, (SUBSTEP_SPEED / speed) ** 0.75)
+    return min(MAX_SUBSTEPS, math.ceil(speed * dt / angle))
+
+
+def make_stepper(p: PlantParams, dt: float = 1e-3, max_angle: float = MAX_STEP_ANGLE) -> Stepper:
+    """One fixed step of length ``dt`` [s] with the force held constant (zero-order hold).
+
+    The step is one RK6 step, or :func:`substeps_for` equal RK6 substeps when the crank turns
+    more than ``max_angle`` [rad] in ``dt`` (fast rotation); the force is the same throughout.
 
     Returns ``step(θ, θ̇, F) -> (θ_new, θ̇_new, θ̈_new)``; θ̈_new is evaluated at the new state
     with the same F (the acceleration at the end of the held interval, for the rod load).
@@ -130,16 +213,14 @@ def make_stepper(p: PlantParams, dt: float = 1e-3) -> Stepper:
     """
     if not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt = {dt!r} s must be a positive finite number")
+    if not (math.isfinite(max_angle) and max_angle > 0.0):
+        raise ValueError(f"max_angle = {max_angle!r} rad must be a positive finite number")
     split = make_split_acceleration(p)
     h = float(dt)
+    rk6 = _make_rk6(split, h)
+    sub_rk6: dict[int, Callable[[float, float, float, float, float], tuple[float, ...]]] = {}
     isfinite = math.isfinite
-    # The tableau scaled by h, as closure locals (cheaper to read than module globals).
-    a21, a32 = h * _A21, h * _A32
-    a41, a42, a43 = h * _A41, h * _A42, h * _A43
-    a51, a52, a53, a54 = h * _A51, h * _A52, h * _A53, h * _A54
-    a62, a63, a64, a65 = h * _A62, h * _A63, h * _A64, h * _A65
-    a71, a72, a73, a74, a76 = h * _A71, h * _A72, h * _A73, h * _A74, h * _A76
-    b1, b3, b4, b5, b7 = h * _B1, h * _B3, h * _B4, h * _B5, h * _B7
+    limit = max_angle / h  # |θ̇| [rad/s] up to which one step suffices
     # Cache of the last end-of-step evaluation: the next step starting there reuses it.
     cache = [math.nan, math.nan, 0.0, 0.0]
 
@@ -149,31 +230,18 @@ def make_stepper(p: PlantParams, dt: float = 1e-3) -> Stepper:
                 al, ga = cache[2], cache[3]
             else:
                 al, ga = split(th, w)
-            k1 = al + force * ga
-            w1 = w
-            w2 = w + a21 * k1
-            al, ga = split(th + a21 * w1, w2)
-            k2 = al + force * ga
-            w3 = w + a32 * k2
-            al, ga = split(th + a32 * w2, w3)
-            k3 = al + force * ga
-            w4 = w + (a41 * k1 + a42 * k2 + a43 * k3)
-            al, ga = split(th + (a41 * w1 + a42 * w2 + a43 * w3), w4)
-            k4 = al + force * ga
-            w5 = w + (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4)
-            al, ga = split(th + (a51 * w1 + a52 * w2 + a53 * w3 + a54 * w4), w5)
-            k5 = al + force * ga
-            w6 = w + (a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5)
-            al, ga = split(th + (a62 * w2 + a63 * w3 + a64 * w4 + a65 * w5), w6)
-            k6 = al + force * ga
-            w7 = w + (a71 * k1 + a72 * k2 + a73 * k3 + a74 * k4 + a76 * k6)
-            al, ga = split(th + (a71 * w1 + a72 * w2 + a73 * w3 + a74 * w4 + a76 * w6), w7)
-            k7 = al + force * ga
-            thn = th + (b1 * w1 + b3 * w3 + b4 * w4 + b5 * (w5 + w6) + b7 * w7)
-            wn = w + (b1 * k1 + b3 * k3 + b4 * k4 + b5 * (k5 + k6) + b7 * k7)
+            if -limit <= w <= limit:
+                thn, wn, al, ga = rk6(th, w, al, ga, force)
+            else:
+                n = substeps_for(w, h, max_angle)
+                sub = sub_rk6.get(n)
+                if sub is None:
+                    sub = sub_rk6[n] = _make_rk6(split, h / n)
+                thn, wn = th, w
+                for _ in range(n):
+                    thn, wn, al, ga = sub(thn, wn, al, ga, force)
             if not (isfinite(thn) and isfinite(wn)):
                 raise ValueError("non-finite result")
-            al, ga = split(thn, wn)
         except (ValueError, OverflowError) as exc:  # math.sin(inf), math.sqrt(nan) … raise
             raise NonFiniteStateError(
                 f"state became non-finite ({exc}) stepping from theta={th!r} rad, "
@@ -190,50 +258,64 @@ def make_batch_stepper(
 ) -> Callable[[FloatArray, FloatArray, FloatArray | float], tuple[FloatArray, FloatArray]]:
     """Vectorised RK6 step for many states of the same mechanism (sweeps).
 
-    Returns ``step(θ, θ̇, F) -> (θ_new, θ̇_new)`` on numpy arrays (F broadcasts). Same tableau
-    and same formulas as :func:`make_stepper`; results agree to rounding, not bit for bit.
+    Returns ``step(θ, θ̇, F) -> (θ_new, θ̇_new)`` on numpy arrays (F broadcasts). Same tableau,
+    formulas and substep rule as :func:`make_stepper` (the batch takes the substeps of its
+    fastest member); results agree to rounding, not bit for bit.
 
     :raises NonFiniteStateError: from ``step`` if any new state is not finite.
     """
     if not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt = {dt!r} s must be a positive finite number")
     r, l = float(p.r), float(p.l)
-    r2, l2 = r * r, l * l
+    l2 = l * l
     I_r, I_t = float(p.I_r), float(p.rod_tilt_inertia)
-    m_p, m_l = float(p.m_p), float(p.m_l)
-    grav = (p.m_r + p.m_l) * p.g * 0.5 * r
+    m_p, m_l, q_l = float(p.m_p), float(p.m_l), 0.25 * p.m_l
+    grav = (p.m_r + p.m_l) * p.g * 0.5
     k, C = float(p.k), float(p.c)
     h = float(dt)
 
     def acc(th: FloatArray, w: FloatArray, force: FloatArray | float) -> FloatArray:
-        s = np.sin(th)
-        c = np.cos(th)
-        a = np.sqrt(l2 - r2 * s * s)
+        # The scalar split() term for term, on arrays.
+        rs = r * np.sin(th)
+        rc = r * np.cos(th)
+        a = np.sqrt(l2 - rs * rs)
         ia = 1.0 / a
-        a1 = -r2 * s * c * ia
-        a2 = -(r2 * (c * c - s * s) + a1 * a1) * ia
-        xp = r * c + a - l
-        x1 = -r * s + a1
-        x2 = -r * c + a2
-        f1 = r * c * ia
-        f2 = (-r * s - f1 * a1) * ia
-        u1 = r * s - 0.5 * a1
-        u2 = r * c - 0.5 * a2
-        y1 = 0.5 * r * c
-        M = I_r + I_t * f1 * f1 + m_p * x1 * x1 + m_l * (u1 * u1 + y1 * y1)
-        hM1 = I_t * f1 * f2 + m_p * x1 * x2 + m_l * (u1 * u2 - y1 * 0.5 * r * s)
+        a1 = -rs * rc * ia
+        a2 = -(rc * rc - rs * rs + a1 * a1) * ia
+        x1 = a1 - rs
+        x2 = a2 - rc
+        f1 = rc * ia
+        f2 = -(rs + f1 * a1) * ia
+        u1 = rs - 0.5 * a1
+        u2 = rc - 0.5 * a2
+        M = I_r + I_t * f1 * f1 + m_p * x1 * x1 + m_l * u1 * u1 + q_l * rc * rc
+        hM1 = I_t * f1 * f2 + m_p * x1 * x2 + m_l * u1 * u2 - q_l * rc * rs
         iM = 1.0 / M
-        return (-C * x1 * x1 * w - hM1 * w * w - grav * c - k * xp * x1) * iM + force * x1 * iM
+        alpha = -(C * x1 * x1 * w + hM1 * w * w + grav * rc + k * (rc + a - l) * x1) * iM
+        return alpha + force * (x1 * iM)
 
     def step(
         th: FloatArray, w: FloatArray, force: FloatArray | float
     ) -> tuple[FloatArray, FloatArray]:
+        th = np.asarray(th, dtype=np.float64)
+        w = np.asarray(w, dtype=np.float64)
+        # The whole batch takes the substeps its fastest member needs (see substeps_for).
+        fastest = float(np.max(np.abs(w))) if w.size else 0.0
+        n = substeps_for(fastest, h) if math.isfinite(fastest) else 1
         # Overflow is reported once, as NonFiniteStateError below, not as numpy warnings.
         with np.errstate(over="ignore", invalid="ignore"):
-            return _step(np.asarray(th, dtype=np.float64), np.asarray(w, dtype=np.float64), force)
+            for _ in range(n):
+                th, w = _step(th, w, force, h / n)
+        bad = ~(np.isfinite(th) & np.isfinite(w))
+        if bad.any():
+            idx = np.flatnonzero(bad)
+            raise NonFiniteStateError(
+                f"{idx.size} state(s) became non-finite, first indices {idx[:5].tolist()}"
+            )
+        return th, w
 
     def _step(
-        th: FloatArray, w: FloatArray, force: FloatArray | float
+        th: FloatArray, w: FloatArray, force: FloatArray | float, h: float
     ) -> tuple[FloatArray, FloatArray]:
         w1 = w
         k1 = acc(th, w, force)
@@ -251,12 +333,6 @@ def make_batch_stepper(
         k7 = acc(th + h * (_A71 * w1 + _A72 * w2 + _A73 * w3 + _A74 * w4 + _A76 * w6), w7, force)
         thn = th + h * (_B1 * w1 + _B3 * w3 + _B4 * w4 + _B5 * (w5 + w6) + _B7 * w7)
         wn = w + h * (_B1 * k1 + _B3 * k3 + _B4 * k4 + _B5 * (k5 + k6) + _B7 * k7)
-        bad = ~(np.isfinite(thn) & np.isfinite(wn))
-        if bad.any():
-            idx = np.flatnonzero(bad)
-            raise NonFiniteStateError(
-                f"{idx.size} state(s) became non-finite, first indices {idx[:5].tolist()}"
-            )
         return thn, wn
 
     return step
