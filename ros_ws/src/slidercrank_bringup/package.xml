@@ -15,10 +15,14 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- Not in rosdep; pip, at the versions of requirements/jazzy.lock: mcap (zstandard, lz4),
+       mcap-ros2-support, rosbags. -->
 
   <test_depend>python3-pytest</test_depend>
 
