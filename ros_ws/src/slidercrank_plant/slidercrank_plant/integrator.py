@@ -1,19 +1,20 @@
 """Fixed-step integration of Eq. 2 with a zero-order hold on the actuator force.
 
 Method: Butcher's explicit 7-stage, 6th-order Runge–Kutta method (J. C. Butcher, "On Runge-Kutta
-processes of high order", J. Austral. Math. Soc. 4, 1964), one step per 1 ms sample.
+processes of high order", J. Austral. Math. Soc. 4, 1964), one step per 1 ms sample (equal
+substeps in fast rotation, see :data:`MAX_STEP_ANGLE`).
 
 Why this method (measured on the Table 1 mechanism, 60 s free oscillation, C = 0, dt = 1 ms,
 release at 10° / 170°, the hardest cases because the motion passes close to a dead centre):
 
-==========================  ================  ==================  ===========================
-method                      evaluations/step  max |ΔE|/E over 60 s  verdict
-==========================  ================  ==================  ===========================
-classical RK4               4 (3 + reuse)     2.3e-6 … 5.2e-6     fails the 1e-6 requirement
-RK4, 2 substeps             8                 7e-8 … 1.7e-7       passes, 6x margin
-Dormand–Prince 5 (fixed)    6 (FSAL)          4e-8 … 1.2e-7       passes, 10x margin
-Butcher RK6 (this)          7 (6 + reuse)     3e-11 … 2.6e-10     passes, >3000x margin
-==========================  ================  ==================  ===========================
+========================  ================  =====================  ==========================
+method                    evaluations/step  max |ΔE|/E over 60 s   verdict
+========================  ================  =====================  ==========================
+classical RK4             4 (3 + reuse)     2.3e-6 … 5.2e-6        fails the 1e-6 requirement
+RK4, 2 substeps           8                 7e-8 … 1.7e-7          passes, 6x margin
+Dormand–Prince 5 (fixed)  6 (FSAL)          4e-8 … 1.2e-7          passes, 10x margin
+Butcher RK6 (this)        7 (6 + reuse)     3e-11 … 2.6e-10        passes, >3000x margin
+========================  ================  =====================  ==========================
 
 - One-step, self-starting: the force may jump at every 1 ms boundary (zero-order hold, a
   bang-bang controller), which breaks the history that multistep methods rely on.
