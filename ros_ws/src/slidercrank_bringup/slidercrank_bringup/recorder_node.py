@@ -334,7 +334,10 @@ class RecorderNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [
             DiagnosticStatus(
-                level=level, name=f"{NODE_NAME}: recording", message=text, values=values
+                level=level,
+                name=f"{self.get_fully_qualified_name()}: recording",
+                message=text,
+                values=values,
             )
         ]
         self._status_pub.publish(msg)
