@@ -26,6 +26,7 @@ setup(
             "slidercrank-bag-recover = slidercrank_bringup.recover:main",
             "slidercrank-run = slidercrank_bringup.runner:main",
             "slidercrank-selfcheck = slidercrank_bringup.selfcheck:main",
+            "slidercrank-conformance = slidercrank_bringup.conformance:main",
         ],
     },
 )
