@@ -1,0 +1,67 @@
+#!/usr/bin/env python3
+"""The paper's figures as PNG: the model figures always, a run's figures from its bag.
+
+* always: Fig. 2 (free response θ(t), F_act = 0) and Fig. 3 (Eq. 5 frequency vs release angle,
+  with and without gravity), from the model with Table 1 (or ``--plant-params``);
+* ``--bag``: Figs. 6b, 7, 8, 10 and 11 of the recorded run;
+* ``--sweep``: Fig. 9 from the open-loop sweep's ``sweep.json`` (``scripts/sweep_open_loop.py``).
+
+See :mod:`slidercrank_bringup.figures`. Example::
+
+    .venv/bin/python scripts/paper_figures.py --out runs/figures --bag runs/x/bag \\
+        --sweep runs/sweep_open_loop/sweep.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from slidercrank_bringup import analysis, figures
+from slidercrank_plant.params import PlantParams
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the arguments and draw the figures."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, required=True, help="output directory (created)")
+    ap.add_argument("--bag", type=Path, help="bag of a run: Figs. 6b, 7, 8, 10, 11")
+    ap.add_argument("--sweep", type=Path, help="open-loop sweep.json (or its directory): Fig. 9")
+    ap.add_argument(
+        "--plant-params", type=Path, help="plant parameter file (ROS YAML) for the model figures"
+    )
+    ap.add_argument("--cycles", type=int, default=10, help="cycles of the steady state (10)")
+    args = ap.parse_args(argv)
+
+    params = (
+        PlantParams.from_ros_yaml(args.plant_params, node_name="plant")
+        if args.plant_params
+        else None
+    )
+    written: dict[str, Path] = {}
+    print("drawing Figs. 2 and 3 (model)", file=sys.stderr, flush=True)
+    written.update(figures.model_figures(args.out, params))
+    an = None
+    if args.bag is not None:
+        print(f"reading {args.bag}", file=sys.stderr, flush=True)
+        run = analysis.run_data_from_bag(
+            args.bag,
+            params=params,
+            progress=lambda done, total: print(
+                f"  {done}/{total} messages", file=sys.stderr, flush=True
+            ),
+        )
+        an = analysis.analyse(run, cycles=args.cycles)
+        written.update(figures.run_figures(args.out, run, an))
+    if args.sweep is not None:
+        rows = figures.load_sweep_rows(args.sweep)
+        path = args.out / figures.FILE_NAMES["fig9"]
+        written["fig9"] = figures.fig9_rod_load_vs_frequency(path, rows, an)
+    for key, path in written.items():
+        print(f"{key:6s} {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
