@@ -20,6 +20,7 @@ import rclpy
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -38,6 +39,7 @@ from slidercrank_plant.ros_params import check_unknown, declare_table, updated_t
 from slidercrank_plant.sample import Sample
 
 _TABLES = (ControllerParams, ControllerNodeParams)
+ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last commands
 
 
 class ControllerNode(Node):
@@ -173,6 +175,12 @@ class ControllerNode(Node):
                 stale=self._stale,
             )
         )
+
+    def destroy_node(self) -> None:
+        """Let subscribers acknowledge the last commands and events, then go."""
+        for pub in (self._pub_cmd, self._pub_tp):
+            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        super().destroy_node()
 
 
 def _finite(sample: Sample) -> bool:

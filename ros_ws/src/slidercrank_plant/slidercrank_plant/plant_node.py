@@ -33,6 +33,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import State as LifecycleStateMsg
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -55,6 +56,7 @@ from slidercrank_plant.ros_params import check_unknown, declare_table, updated_t
 from slidercrank_plant.sample import Sample
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
+ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last samples
 
 
 class _TimingWindow:
@@ -210,8 +212,13 @@ class PlantNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def destroy_node(self) -> None:
-        """Stop the loop thread before the node's handles go."""
+        """Stop the loop thread, let subscribers acknowledge what was sent, then go."""
         self._stop_loop()
+        # Without this the last sample of one topic can die with the participant while the
+        # other topic's arrived: a recorder would see one more rod load than joint states.
+        for pub in (getattr(self, n, None) for n in ("_pub_js", "_pub_rod", "_pub_clock")):
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         super().destroy_node()
 
     def _stop_loop(self) -> None:
