@@ -111,6 +111,29 @@ def plot(runs: dict[str, OfflineRun], path: Path) -> None:
     plt.close(fig)
 
 
+def best_window(res: OfflineRun, window: float) -> dict[str, float] | None:
+    """The rotating window (consecutive, ``window`` long) with the lowest mean turning-point load.
+
+    Shows how close a law came before its end state (the paper law passes near the minimum on
+    its way to stalling).
+    """
+    best: dict[str, float] | None = None
+    n = int(res.duration // window)
+    for i in range(n):
+        evs = [e for e in res.events if i * window <= e.turning_point.t < (i + 1) * window]
+        if len(evs) < 4 or not all(e.rotating for e in evs):
+            continue
+        load = sum(e.turning_point.rod_load for e in evs) / len(evs)
+        freqs = [e.turning_point.frequency for e in evs if e.turning_point.frequency > 0]
+        if best is None or load < best["tp_load_mean_N"]:
+            best = {
+                "start_s": i * window,
+                "tp_load_mean_N": load,
+                "frequency_Hz": sum(freqs) / len(freqs) if freqs else 0.0,
+            }
+    return best
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse the arguments, run each law from rest, print and write the figures."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -177,7 +200,16 @@ def main(argv: list[str] | None = None) -> int:
         ("steady power [W]", lambda r: _f(r.steady.power, 3)),
         ("pulse + at the end [N]", lambda r: _f(r.steady.pulse_positive, 3)),
         ("pulse - at the end [N]", lambda r: _f(r.steady.pulse_negative, 3)),
+        ("best window: start [s]", lambda r: _f(_bw(r, "start_s"), 0)),
+        ("best window: R at TPs [N]", lambda r: _f(_bw(r, "tp_load_mean_N"), 2)),
+        ("best window: frequency [Hz]", lambda r: _f(_bw(r, "frequency_Hz"), 3)),
     ]
+    windows = {law: best_window(r, args.window) for law, r in runs.items()}
+
+    def _bw(r: OfflineRun, key: str) -> float | None:
+        w = windows[next(law for law, x in runs.items() if x is r)]
+        return None if w is None else w[key]
+
     print(
         f"\nstart from rest, {args.duration:g} s, steady window {args.window:g} s "
         f"(k r = {k_r:.2f} N; paper: ~25 s to rotation, ~5 Hz, 1.5 N)"
@@ -193,7 +225,11 @@ def main(argv: list[str] | None = None) -> int:
         "window_s": args.window,
         "k_r_N": k_r,
         "laws": {
-            law: {"params": replace(base, law=law).to_mapping(), **r.summary()}
+            law: {
+                "params": replace(base, law=law).to_mapping(),
+                **r.summary(),
+                "best_rotating_window": windows[law],
+            }
             for law, r in runs.items()
         },
     }

@@ -19,7 +19,7 @@ gives a grid instead. Runs in parallel processes (``--workers``, default 2).
 Example::
 
     .venv/bin/python scripts/sweep_open_loop.py --out runs/sweep
-    .venv/bin/python scripts/sweep_open_loop.py --positive 0.8:1.2:0.02 --negative -1.4:-1.0:0.02
+    .venv/bin/python scripts/sweep_open_loop.py --positive 0.8:1.2:0.02 --negative=-1.4:-1.0:0.02
 """
 
 from __future__ import annotations

@@ -1,53 +1,71 @@
 """Pulse-height laws of the act-and-wait controller (paper section 2.2, Fig. 5).
 
-At every turning point a law may change one pulse height. Loop 1, the position (transient)
+At every turning point a law may change a pulse height. Loop 1, the position (transient)
 controller, raises it from the position error against the dead centre (the piston stopping short
 of -r or +r while the crank still oscillates); loop 2, the rod-load controller, acts on the rod
 load measured at the turning point. Heights are handled as magnitudes here (the positive pulse
-``+|F|``, the negative one ``-|F|``) and clipped to ``[pulse_min, pulse_max]``.
+``+|F|``, the negative one ``-|F|``) and clipped to ``[pulse_min, pulse_max]``. Numbers quoted
+below are from this project's plant core with Table 1 (see ``docs/controller.md`` for the runs).
 
 ``paper`` -- the law as printed
-    At a turning point of side s the pulse launched there (BDC side: the positive pulse, TDC side:
-    the negative one; "determines the pulse height in the next cycle") becomes
+    At a turning point the pulse launched there (BDC side: the positive pulse, TDC side: the
+    negative one: the error "determines the pulse height in the next cycle") becomes
 
         |F| <- |F| + k_position e - k_load (|R| - R_ref)
 
     with e >= 0 the shortfall against the dead centre, |R| the rod load magnitude there and R_ref
     the reference rod load. Both loops always act; loop 1 "dominates" through its higher gain
-    while e > 0, loop 2 acts alone once e = 0 (rotation).
+    while e > 0, loop 2 acts alone once e = 0 (rotation). The paper gives no gains; the defaults
+    (3 N/m, 1e-4) reproduce its start-up (rotation, then a falling rod load).
 
-    Why it stalls: loop 2 assumes that a lower pulse gives a lower rod load. Once rotating, the
-    turning-point load is, on the piston (v_p = 0 and x_p'' known exactly at a dead centre),
+    Why it stalls. Loop 2 assumes that a lower pulse gives a lower rod load. Once rotating, the
+    turning-point load on the piston is exactly (v_p = 0 and x_p' = 0 at a dead centre)
 
-        R_x = m_p x_p''(θ) θ̇² + k x_p     (x_p'' = -r (1 + r/l) at TDC, +r (1 - r/l) at BDC)
+        R_x = m_p x_p''(θ) θ̇² + k x_p,   x_p'' = -r (1 + r/l) at TDC, +r (1 - r/l) at BDC,
 
-    so |R| is large when the crank is slow (the spring load k r is not balanced by inertia),
-    falls to ~0 near the resonance (θ̇² = k / (m_p (1 ± r/l))) and rises again beyond it. Rotation
-    begins on the slow branch: there a smaller pulse means a slower crank and a *larger* |R|.
-    Loop 2 therefore lowers the pulse further, the crank slows until it no longer passes a dead
-    centre, loop 1 raises the pulse again, and the controller hunts around the edge of rotation
-    with the nominal k r load instead of settling at a low load.
+    so |R| is large when the crank is slow (the spring's k r is not balanced by inertia), falls
+    to a minimum near the resonance (θ̇² ≈ k / (m_p (1 ± r/l)), 5.1 Hz here) and rises again
+    beyond it: the V of the paper's Fig. 9. On the slow branch, where rotation begins, a smaller
+    pulse means a slower crank and a *larger* |R|; there loop 2 is positive feedback. With an
+    R_ref below the reachable minimum ("as low as possible") it carries the pulses over the
+    minimum onto the slow branch, keeps lowering them as the load rises, and the crank stops
+    passing its dead centres: it then oscillates with about the nominal k r load, loop 1 and
+    loop 2 in a standoff. Two more failure modes show with other gains: a loop 2 strong enough
+    to matter in steady state also balances loop 1 *below* the separatrix during start-up
+    (k_position e = k_load (|R| - R_ref) at some e > 0: never rotates), and a pulse that first
+    rotates on the slow branch is lowered until rotation is lost at once.
 
 ``resonance`` -- the default
-    The same two loops, with two changes that make loop 2 converge on both branches:
+    The same two loops, changed so that loop 2 has the right sign on both branches:
 
-    1. Loop 2 uses the *signed* axial load, s = +R_x at TDC and -R_x at BDC, i.e. the part of the
-       spring load k r that the crank has to supply because the piston arrives too slowly
-       (s > 0: below resonance; s < 0: above it). s falls monotonically with the crank speed at
-       the dead centre, so ``|F| <- |F| + k_load (s - s_ref)`` raises the pulse on the slow branch
-       and lowers it on the fast one: an integral controller with a sign that is right on both
-       sides of the minimum, settling where s = s_ref (default 0: the dead centre is passed on
-       inertia alone, the "resonance" of the paper's Fig. 9).
+    1. Loop 2 uses the *signed* axial load s = +R_x at TDC, -R_x at BDC = k r - m_p |x_p''| θ̇²,
+       the part of the spring load the crank has to supply because the piston arrives too slowly
+       (s > 0 below the dead centre's resonance speed, s < 0 above it). s falls monotonically
+       with the crank speed, so ``|F| <- |F| + k_load (s - s_ref)`` raises the pulse on the slow
+       branch and lowers it on the fast one: an integral controller whose sign is right on both
+       sides of the minimum, settling at s = s_ref (default 0: the dead centre is passed on
+       inertia alone; what remains at the pin is the rod's weight and tilt, ~0.6 N).
     2. Each turning point adjusts the pulse that *drives the piston towards it*: the TDC-side
        error and load set the positive pulse (launched at BDC, it decides how fast the piston
-       reaches TDC), the BDC-side ones the negative pulse. With independent heights both
-       dead-centre loads can then reach s_ref, which one common speed could not (their
-       resonances differ by the factor (1 + r/l)/(1 - r/l)).
+       reaches TDC), the BDC-side ones the negative pulse. The two dead centres have different
+       resonance speeds (the factor (1 + r/l)/(1 - r/l) = 1.42 in θ̇²) and the crank passes them at
+       nearly the same speed unless the two pulses differ; with a pulse per dead centre both
+       loads reach s_ref (here at about +0.88 N / -1.30 N), which the paper's common ratio
+       (+1.02 / -1.1) cannot: its best is |R| ~ 1.2 N at the turning points.
+    3. Loop 2 acts only while the crank rotates (during the oscillation R is the spring load and
+       says nothing about the speed at a dead centre), loop 1 only while it does not, with a
+       margin (1 mm) on the shortfall so the pulses keep rising until the separatrix is crossed
+       rather than creeping towards it.
+    4. A step limit per turning point (0.05 N): the loads grow with θ̇², so far from resonance the
+       loop gain is many times the tuned one; the limit keeps a large excursion (the first
+       rotating cycles, a disturbance) from overshooting onto the other branch.
 
-    Loop 2 acts only while the crank rotates (during the oscillation R is just the spring load
-    and says nothing about the speed at a dead centre), loop 1 only while it does not, with a
-    small positive margin on the shortfall so the pulses keep rising until the separatrix is
-    crossed instead of creeping towards it.
+    Gain. Measured around the set point, ds/d|F| is [[-183, -167], [-131, -135]] N/N (rows s_TDC,
+    s_BDC; columns positive, negative pulse), eigenvalues -309 (both pulses together) and -8.8
+    (one against the other). One update per pulse per cycle with k_load = 0.002 contracts the
+    common mode by 0.38 per cycle and the differential one by 0.98 (~10 s); a larger gain
+    converges faster but amplifies the cycle-to-cycle jitter of s (~0.5 N, from the 1 ms
+    quantisation of the launch instants), and beyond ~0.006 the common mode rings.
 """
 
 from __future__ import annotations
