@@ -58,8 +58,6 @@ class TurningPointEvent:
     """+1 counter-clockwise, -1 clockwise, 0 not rotating."""
     law_step: LawStep
     """What the law did here: loop 1 and loop 2 changes of each pulse magnitude [N]."""
-    load_signal: float
-    """The rod-load quantity loop 2 compared with its reference [N]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -226,7 +224,6 @@ class ActAndWaitController:
                     rotating=rotating,
                     direction=self._rotation.direction,
                     law_step=step,
-                    load_signal=step.load_signal,
                 ),
             )
         self._last_events = events
