@@ -787,8 +787,11 @@ def equivalent_mass_series(
     hi = np.searchsorted(samples.t, tps.t[1:], side="right")
     env = np.array([m[a:b].max() if b > a else np.nan for a, b in zip(lo, hi, strict=True)])
     if passages is not None and len(passages):
-        first = np.searchsorted(passages.t, tps.t[:-1], side="left")
-        after = np.searchsorted(passages.t, tps.t[1:], side="right")
+        # A rotating crank's turning points are its dead centres: the passage lies at an end of
+        # the half cycle, within a sample or two of the turning point's time.
+        tol = 2.0 * float(np.median(np.diff(samples.t))) if len(samples) > 1 else 0.0
+        first = np.searchsorted(passages.t, tps.t[:-1] - tol, side="left")
+        after = np.searchsorted(passages.t, tps.t[1:] + tol, side="right")
         env = np.where(after > first, np.inf, env)
     return EquivalentMassSeries(samples.t, m, tps.t[1:].copy(), env)
 

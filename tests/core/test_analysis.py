@@ -1,0 +1,385 @@
+"""Run analysis (slidercrank_bringup.analysis): synthetic series with known answers, offline runs.
+
+No ROS: the arrays are built by hand or by the offline cores, exactly as a bag would give them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from slidercrank_bringup import analysis as ana
+from slidercrank_controller import offline as ctl_offline
+from slidercrank_controller.controller import ActAndWaitController
+from slidercrank_controller.params import ControllerParams
+from slidercrank_plant.kinematics import dx_p_dtheta
+from slidercrank_plant.oscillation import rest_angle
+from slidercrank_plant.params import PlantParams
+from slidercrank_plant.plant import PlantCore
+
+DT = 1e-3
+P = PlantParams()
+DURATION = 16.0  # closed-loop start-up: rotation at ≈ 7 s, settled by ≈ 14 s
+
+
+def sine_samples(
+    f: float, amp: float, duration: float, phase: float = 0.3, **cols: np.ndarray
+) -> ana.SampleArrays:
+    """x_p = amp sin(2π f t + phase) with its exact velocity; other columns zero unless given."""
+    t = np.arange(round(duration / DT) + 1) * DT
+    w = 2.0 * math.pi * f
+    base = {
+        "t": t,
+        "theta": np.full(t.shape, 1.5),
+        "theta_dot": np.zeros(t.shape),
+        "x_p": amp * np.sin(w * t + phase),
+        "v_p": amp * w * np.cos(w * t + phase),
+        "force": np.zeros(t.shape),
+        "rod_load_x": np.zeros(t.shape),
+        "rod_load_y": np.zeros(t.shape),
+    }
+    base.update(cols)
+    return ana.SampleArrays(**base)
+
+
+# ---- turning points and frequency on a sine of known frequency ---------------------------------
+
+
+@pytest.mark.parametrize("f", [3.7, 4.85, 5.3])
+def test_sine_gives_its_frequency_and_turning_points(f):
+    s = sine_samples(f, 0.02, 10.0)
+    tps = ana.find_turning_points(s)
+    # phase 0.3: maxima at (π/2 − 0.3 + 2πk)/ω, minima half a period later.
+    w = 2.0 * math.pi * f
+    t_max = (math.pi / 2 - 0.3 + 2 * math.pi * np.arange(60)) / w
+    t_max = t_max[(t_max > 0) & (t_max < 10.0 - DT)]
+    tdc = tps.t[tps.side == ana.SIDE_TDC]
+    assert tdc.size == t_max.size
+    # Linear interpolation of the v_p zero crossing: error O((ω dt)² dt), far below one sample.
+    assert np.max(np.abs(tdc - t_max)) < 2e-6
+    assert np.all(np.diff(tps.side) != 0)  # sides alternate
+    assert np.all(tps.x_p[tps.side == ana.SIDE_TDC] > 0.0199)
+    assert np.all(tps.x_p[tps.side == ana.SIDE_BDC] < -0.0199)
+    assert ana.steady_frequency(tps, cycles=10) == pytest.approx(f, rel=1e-6)
+    fr = ana.operating_frequency(tps)
+    assert np.allclose(fr.frequency, f, rtol=1e-5)
+    assert fr.t.size == len(tps) - 2  # the first turning point of each side has no period
+
+
+def test_noisy_sine_with_hysteresis_finds_each_turning_point_once():
+    f = 4.5
+    clean = sine_samples(f, 0.02, 6.0)
+    rng = np.random.default_rng(3)
+    noisy = dataclasses.replace(
+        clean,
+        x_p=clean.x_p + rng.normal(0.0, 2e-5, clean.t.size),
+        v_p=clean.v_p + rng.normal(0.0, 2e-2, clean.t.size),
+    )
+    n_clean = len(ana.find_turning_points(clean))
+    assert len(ana.find_turning_points(noisy)) > n_clean  # the bare sign test chatters
+    tps = ana.find_turning_points(noisy, position_hysteresis=1e-3)
+    assert len(tps) == n_clean
+    assert np.all(np.diff(tps.side) != 0)
+    assert ana.steady_frequency(tps, cycles=10) == pytest.approx(f, rel=2e-3)
+
+
+def test_steady_frequency_needs_enough_cycles():
+    tps = ana.find_turning_points(sine_samples(5.0, 0.02, 1.0))
+    assert math.isnan(ana.steady_frequency(tps, cycles=10))
+    assert ana.steady_frequency(tps, cycles=3) == pytest.approx(5.0, rel=1e-6)
+
+
+# ---- dead centres and rotation ---------------------------------------------------------------
+
+
+def test_passages_and_rotation_onset_of_a_uniform_rotation():
+    omega = 20.0
+    t = np.arange(0, 2001) * DT
+    theta = 1.0 + omega * t
+    p = ana.dead_centre_passages(t, theta)
+    m = np.arange(1, 14)  # π ... 13π lie in (1, 41]
+    assert np.array_equal(p.m, m)
+    assert np.all(p.direction == 1)
+    assert np.allclose(p.t, (m * math.pi - 1.0) / omega, atol=1e-12)
+    on = ana.rotation_onset(p, t_end=float(t[-1]))
+    assert on.reached and on.rotating_at_end and on.direction == 1
+    assert on.t_onset == pytest.approx((math.pi - 1.0) / omega)
+    assert on.t_confirmed == pytest.approx((2 * math.pi - 1.0) / omega)
+    assert on.revolutions == pytest.approx(6.5)
+
+
+def test_clockwise_rotation_and_hysteresis():
+    t = np.arange(0, 1001) * DT
+    theta = 5.0 - 30.0 * t + 0.004 * np.sin(2 * math.pi * 300 * t)  # with a little "noise"
+    p0 = ana.dead_centre_passages(t, theta)
+    p = ana.dead_centre_passages(t, theta, hysteresis=0.01)
+    assert np.all(p.direction == -1)
+    assert np.array_equal(p.m, np.arange(1, -8, -1))  # π, 0, −π ... −7π (θ: 5 → −25 rad)
+    assert len(p0) >= len(p)
+    on = ana.rotation_onset(p, float(t[-1]))
+    assert on.reached and on.direction == -1
+
+
+def test_oscillation_around_a_dead_centre_is_not_rotation():
+    # θ swinging ±0.3 rad about BDC passes π back and forth but never the next dead centre.
+    t = np.arange(0, 3001) * DT
+    theta = math.pi + 0.3 * np.sin(2 * math.pi * 2.0 * t)
+    p = ana.dead_centre_passages(t, theta)
+    assert len(p) >= 10
+    assert set(p.m.tolist()) == {1}
+    on = ana.rotation_onset(p, float(t[-1]))
+    assert not on.reached and math.isnan(on.t_onset) and on.direction == 0
+    # And a crank that never reaches a dead centre has no passages at all.
+    assert len(ana.dead_centre_passages(t, 1.5 + 0.5 * np.sin(t))) == 0
+
+
+def test_rotation_stopping_is_not_rotating_at_end():
+    t = np.arange(0, 4001) * DT
+    theta = np.where(t < 1.0, 1.0 + 20.0 * t, 21.0)  # rotates for 1 s, then stops
+    on = ana.rotation_onset(ana.dead_centre_passages(t, theta), float(t[-1]), timeout=1.0)
+    assert on.reached and not on.rotating_at_end
+
+
+# ---- rod load ----------------------------------------------------------------------------
+
+
+def test_rod_load_peaks_of_a_known_series():
+    f, duration = 5.0, 4.0
+    s0 = sine_samples(f, 0.02, duration, phase=math.pi / 2)  # starts at a maximum (TDC side)
+    t = s0.t
+    # Load: 1 N + a bump of (2 + cycle index) N in the middle of each cycle, and 0.5 N more at
+    # the TDC-side turning points (t = k / f) than elsewhere.
+    cycle = np.floor(t * f)
+    frac = t * f - cycle
+    bump = (2.0 + cycle) * np.exp(-(((frac - 0.75) / 0.02) ** 2))
+    at_tdc = 0.5 * np.exp(-(((frac - np.rint(frac)) / 0.01) ** 2))
+    load = 1.0 + bump + at_tdc
+    s = dataclasses.replace(s0, rod_load_x=load * 0.6, rod_load_y=load * 0.8)
+    assert np.allclose(s.rod_load, load)
+    tps = ana.find_turning_points(s)
+    tdc = tps.side == ana.SIDE_TDC
+    assert np.allclose(tps.rod_load[tdc], 1.5, atol=1e-6)
+    assert np.allclose(tps.rod_load[~tdc], 1.0, atol=1e-6)
+    peaks = ana.cycle_peaks(s, tps)
+    # BDC-side turning points at t = (k + 0.5)/f: cycle k+0.5 .. k+1.5 holds the bump of k+1.
+    k = np.rint(peaks.t_start * f - 0.5)
+    assert np.allclose(peaks.peak, 1.0 + 2.0 + k, atol=1e-3)
+    onset = ana.RotationOnset(True, 1.0, 1.0, 1, True, 3.0)
+    rl = ana.rod_load_figures(s, tps, onset, P, cycles=5, startup_margin=0.5)
+    assert rl.turning_points_mean == pytest.approx(1.25, abs=1e-6)  # 10 TPs, half of each side
+    assert rl.turning_points_max == pytest.approx(1.5, abs=1e-6)
+    assert rl.cycle_peak_max == pytest.approx(peaks.peak[-1])
+    assert rl.cycle_peak_mean == pytest.approx(np.mean(peaks.peak[-5:]))
+    # Start-up: up to 1.5 s, the largest bump there is cycle 0's at t = 0.15 s ... cycle 1's.
+    m = s.t <= 1.5
+    assert rl.startup_peak == pytest.approx(float(np.max(load[m])))
+    assert rl.startup_peak_t <= 1.5
+    assert rl.nominal == pytest.approx(760.0 * 0.0221)
+
+
+# ---- actuator ------------------------------------------------------------------------------
+
+
+def test_work_of_a_known_force():
+    amp, f = 0.02, 5.0
+    s0 = sine_samples(f, amp, 2.0, phase=0.0)
+    # F = +2 N while the piston moves up, −1 N while it moves down: always motoring,
+    # ∫F v dt = 2·(2 amp) + 1·(2 amp) per cycle; 10 full cycles.
+    force = np.where(s0.v_p > 0.0, 2.0, -1.0)
+    force = np.concatenate(([0.0], force[:-1]))  # force[k] acts over the step ending at k
+    s = dataclasses.replace(s0, force=force)
+    net, absolute, cum = ana.actuator_work(s)
+    assert net == pytest.approx(10 * 3.0 * 2 * amp, rel=2e-3)
+    assert absolute == pytest.approx(net, rel=1e-3)
+    assert cum[-1] == pytest.approx(absolute)
+    # A braking force gives negative net work and the same absolute work.
+    net_b, abs_b, _ = ana.actuator_work(dataclasses.replace(s, force=-force))
+    assert net_b == pytest.approx(-net) and abs_b == pytest.approx(absolute)
+    # Constant force: exactly F (x_end − x_0).
+    net_c, _, _ = ana.actuator_work(dataclasses.replace(s, force=np.full(s.t.shape, 1.5)))
+    assert net_c == pytest.approx(1.5 * (s.x_p[-1] - s.x_p[0]), abs=1e-15)
+
+
+def test_pulse_series():
+    t = np.arange(20) * 0.1
+    f = np.array([0, 0, 1.0, 1.0, 1.0, 0, 0, -1.2, -1.2, 0, 1.1, 1.1, 0, 0, -1.3, 0, 0, 0, 0, 0.9])
+    ps = ana.pulse_series(t, f)
+    assert np.allclose(ps.height, [1.0, -1.2, 1.1, -1.3, 0.9])
+    assert np.allclose(ps.t_start, [0.2, 0.7, 1.0, 1.4, 1.9])
+    assert np.allclose(ps.duration, [0.3, 0.2, 0.2, 0.1, 0.1])
+    onset = ana.RotationOnset(True, 1.05, 1.1, 1, True, 1.0)
+    pf = ana.pulse_figures(ps, onset, cycles=2)
+    assert (pf.first_positive, pf.first_negative) == (1.0, -1.2)
+    assert (pf.at_rotation_positive, pf.at_rotation_negative) == (1.1, -1.2)
+    assert pf.final_positive == pytest.approx(1.0) and pf.final_negative == pytest.approx(-1.25)
+    assert (pf.max_positive, pf.min_negative) == (1.1, -1.3)
+    assert (pf.count_positive, pf.count_negative) == (3, 2)
+
+
+def test_equivalent_mass_is_eq7():
+    t = np.arange(0, 501) * DT
+    theta = 0.4 + 8.0 * t + 2.0 * t**2
+    theta_dot = 8.0 + 4.0 * t
+    v_p = dx_p_dtheta(theta, P) * theta_dot
+    s = ana.SampleArrays(t, theta, theta_dot, np.zeros_like(t), v_p, *(np.zeros_like(t),) * 3)
+    tps = ana.find_turning_points(s)
+    em = ana.equivalent_mass_series(s, tps, P)
+    ok = np.abs(v_p) > 1e-3
+    assert np.allclose(em.m_eq[ok], P.I_r * theta_dot[ok] ** 2 / v_p[ok] ** 2, rtol=1e-9)
+    # At a dead centre Eq. 7 is infinite (at θ = π numerically so: sin π = 1.2e-16).
+    dc = dataclasses.replace(s, theta=np.where(t < 0.25, 0.0, math.pi))
+    m_dc = ana.equivalent_mass_series(dc, tps, P).m_eq
+    assert np.all(np.isinf(m_dc[t < 0.25])) and np.all(m_dc[t >= 0.25] > 1e25)
+
+
+# ---- topic counts ------------------------------------------------------------------------
+
+
+def test_topic_counts_against_the_publishers_counters():
+    ns = "/slidercrank"
+    n = 1000
+    stamps = np.arange(n, dtype=np.int64) * 1_000_000
+    js = np.delete(stamps, [0, 1, 500])  # two missed at the start, one inside
+    status = ana.StatusArrays(
+        t=np.array([0.5, 0.9]), fields={"samples_published": np.array([501.0, 901.0])}
+    )
+    ctrl = ana.StatusArrays(
+        t=np.array([0.9]),
+        fields={"commands_sent": np.array([1000.0]), "turning_points": np.array([9.0])},
+    )
+    seq = np.delete(np.arange(n), [10, 11])
+    commands = ana.CommandArrays(seq * 1e-3, seq * 1e-3, seq.astype(np.int64), np.zeros(seq.size))
+    run = ana.RunData(
+        samples=sine_samples(5.0, 0.02, 0.1),
+        commands=commands,
+        plant_status=status,
+        controller_status=ctrl,
+        recorded={
+            f"{ns}/joint_states": js.size,
+            f"{ns}/rod_load": n,
+            f"{ns}/actuator_command": seq.size,
+            f"{ns}/turning_point": 9,
+            "/rosout": 4,
+        },
+        topic_stamps={f"{ns}/joint_states": js, f"{ns}/rod_load": stamps},
+    )
+    c = ana.topic_counts(run)
+    assert c[f"{ns}/joint_states"].published == 901
+    assert c[f"{ns}/joint_states"].recorded_until == 898  # stamps 0..900 ms minus 3
+    assert c[f"{ns}/joint_states"].lost == 3
+    assert c[f"{ns}/joint_states"].gaps == 1  # the two at the start are before the first stamp
+    assert c[f"{ns}/rod_load"].lost == 0 and c[f"{ns}/rod_load"].gaps == 0
+    assert c[f"{ns}/actuator_command"].gaps == 2
+    assert c[f"{ns}/actuator_command"].published == 1000
+    assert c[f"{ns}/turning_point"].lost == 0
+    assert c["/rosout"].published is None and c["/rosout"].lost is None
+
+
+def test_timing_figures_skip_the_start_up_window():
+    fields = {
+        "achieved_rate": np.array([200.0, 999.0, 1001.0]),
+        "nominal_rate": np.full(3, 1000.0),
+        "period_jitter_p50": np.array([0.5, 1e-5, 3e-5]),
+        "period_jitter_p99": np.array([0.9, 2e-4, 1e-4]),
+        "period_jitter_max": np.array([1.0, 5e-4, 3e-4]),
+        "command_latency_p50": np.array([0.1, 2e-4, 4e-4]),
+        "command_latency_p99": np.array([0.2, 6e-4, 8e-4]),
+        "command_latency_max": np.array([0.3, 9e-4, 1e-3]),
+        "deadline_misses": np.array([0.0, 1.0, 2.0]),
+        "commands_received": np.array([10.0, 100.0, 200.0]),
+        "fault": np.zeros(3),
+    }
+    tm = ana.timing_figures(ana.StatusArrays(np.array([0.1, 0.2, 0.3]), fields), None)
+    assert tm.windows == 2
+    assert tm.achieved_rate_mean == pytest.approx(1000.0)
+    assert tm.achieved_rate_min == pytest.approx(999.0)
+    assert tm.jitter_p50 == pytest.approx(2e-5)
+    assert tm.jitter_p99 == pytest.approx(2e-4)
+    assert tm.jitter_max == pytest.approx(5e-4)
+    assert tm.latency_max == pytest.approx(1e-3)
+    assert tm.deadline_misses == 2 and tm.commands_received == 200
+    assert tm.samples_dropped_by_controller == -1
+
+
+# ---- an offline closed-loop start-up -----------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def closed_loop():
+    """16 s closed-loop start-up from rest (default law), as arrays and analysed."""
+    plant = PlantCore(P, rest_angle(P) + ctl_offline.REST_OFFSET)
+    run = ana.run_data_from_offline(plant, ActAndWaitController(ControllerParams()), DURATION)
+    return run, ana.analyse(run)
+
+
+def test_offline_start_up_reaches_rotation_like_the_controller_says(closed_loop):
+    run, an = closed_loop
+    ref = ctl_offline.run(P, ControllerParams(), DURATION)
+    assert ref.rotation_time is not None
+    assert an.onset.reached and an.onset.rotating_at_end
+    # Same definition (second dead centre passed); the controller confirms 0.01 rad later and
+    # on a sample, the analysis interpolates the crossing.
+    assert an.onset.t_confirmed == pytest.approx(ref.rotation_time, abs=2e-3)
+    assert an.onset.t_confirmed <= ref.rotation_time
+    assert an.onset.t_onset < an.onset.t_confirmed
+    # Energy and peak force: the same sums over the same samples.
+    assert an.actuator.energy_net == pytest.approx(ref.energy, rel=1e-9)
+    assert an.actuator.peak_command == pytest.approx(ref.peak_force, rel=1e-12)
+    # Start-up peak up to the rotation time (no margin) is the controller helper's figure.
+    rl0 = ana.rod_load_figures(run.samples, an.turning_points, an.onset, P, startup_margin=0.0)
+    assert rl0.startup_peak == pytest.approx(ref.startup_peak, rel=1e-12)
+    # The paper's start-up: the nominal load (≈ k r ≈ 17 N) is transmitted once before rotation.
+    assert 0.8 * P.k * P.r < an.rod_load.startup_peak < 1.3 * P.k * P.r
+
+
+def test_offline_turning_points_from_samples_match_the_events(closed_loop):
+    run, an = closed_loop
+    ev = an.turning_points
+    assert ev.source == "events"
+    found = ana.find_turning_points(run.samples)
+    assert found.source == "samples"
+    assert len(found) == len(ev)
+    assert np.array_equal(found.side, ev.side)
+    assert np.allclose(found.rod_load, ev.rod_load, rtol=0, atol=1e-12)
+    assert np.allclose(found.x_p, ev.x_p, rtol=0, atol=1e-15)
+    assert np.max(np.abs(found.t - ev.t)) <= DT
+
+
+def test_offline_frequency_dips_before_rotation_then_jumps(closed_loop):
+    """Paper Fig. 10: the frequency falls as the oscillation grows, then jumps at rotation."""
+    _, an = closed_loop
+    fr = an.frequency
+    t_rot = an.onset.t_confirmed
+    before = fr.frequency[fr.t < t_rot - 0.5]
+    i_min = int(np.argmin(fr.frequency))
+    assert abs(fr.t[i_min] - t_rot) < 0.5  # the minimum is at the onset of rotation
+    assert before[0] - fr.frequency[i_min] > 0.5  # a clear dip from the small-amplitude start
+    assert np.all(np.diff(before[2:]) < 0.05)  # falling (up to a cycle's quantisation)
+    assert an.steady_frequency > fr.frequency[i_min] + 0.8  # and back up once rotating
+    # Fig. 6b: the turning points approach ∓r from inside and reach them once rotating.
+    a = an.amplitude
+    assert np.all(a.x_bdc >= -P.r - 1e-9) and np.all(a.x_tdc <= P.r + 1e-9)
+    # (up to the sampling: the extreme sample lies within (ω dt)² r (1 + r/l) / 2 of ∓r)
+    assert abs(a.error_bdc[-1]) < 2e-5 and abs(a.error_tdc[-1]) < 2e-5
+    # Fig. 11: the equivalent crank mass grows while oscillating, inf once rotating.
+    em = an.equivalent_mass
+    osc = em.m_eq_cycle_max[em.t_cycle < t_rot - 1.0]
+    assert osc[-1] > 5 * osc[0]
+    assert np.all(np.isinf(em.m_eq_cycle_max[em.t_cycle > t_rot + 0.5]))
+
+
+def test_offline_pulses_and_steady_load(closed_loop):
+    _, an = closed_loop
+    pf = an.pulse_figures
+    assert pf.first_positive > 0.0 > pf.first_negative
+    assert pf.count_positive >= 40 and abs(pf.count_positive - pf.count_negative) <= 1
+    # The position loop raised the pulses until rotation.
+    assert pf.at_rotation_positive > pf.first_positive
+    assert pf.at_rotation_negative < pf.first_negative
+    # The paper's steady claim: rod load at the turning points below 10 % of k r.
+    assert an.rod_load.turning_points_mean < 0.1 * P.k * P.r
+    assert an.rod_load.cycle_peak_mean > an.rod_load.turning_points_mean
+    assert an.actuator.energy_abs >= an.actuator.energy_net > 0.0
