@@ -1040,6 +1040,29 @@ def analyse(
     )
 
 
+def truncate(run: RunData, t_end: float) -> RunData:
+    """The run up to ``t_end`` [s]: samples, turning points and commands (by the sample they
+    answer) no later than that; status topics and counts are kept as they are."""
+    tps = run.turning_points
+    if tps is not None:
+        m = tps.t <= t_end
+        tps = dataclasses.replace(
+            tps,
+            **{
+                f.name: getattr(tps, f.name)[m]
+                for f in dataclasses.fields(tps)
+                if isinstance(getattr(tps, f.name), np.ndarray)
+            },
+        )
+    cmd = run.commands
+    if cmd is not None:
+        m = cmd.sample_t <= t_end
+        cmd = CommandArrays(cmd.t[m], cmd.sample_t[m], cmd.sequence[m], cmd.force[m])
+    return dataclasses.replace(
+        run, samples=run.samples.between(-math.inf, t_end), turning_points=tps, commands=cmd
+    )
+
+
 # ---- building a RunData -----------------------------------------------------------------------
 
 
@@ -1167,7 +1190,7 @@ def run_data_from_arrays(
         )
     common, i_js, i_rl = np.intersect1d(js.stamp_ns, rl.stamp_ns, return_indices=True)
     samples = SampleArrays(
-        t=common * 1e-9,
+        t=common / 1e9,  # as the controller rebuilds sample times (ns / 1e9, not ns * 1e-9)
         theta=js[f"position.{CRANK_JOINT}"][i_js],
         theta_dot=js[f"velocity.{CRANK_JOINT}"][i_js],
         x_p=js[f"position.{PISTON_JOINT}"][i_js],
