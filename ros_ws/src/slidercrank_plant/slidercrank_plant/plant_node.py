@@ -354,11 +354,12 @@ class PlantNode(LifecycleNode):
             self.guard.set_active(self.guard.active, self._plant_now())
             sample = self._core.sample()
             self._publish(sample)
-        starved = False  # lockstep: the last answer did not come in time
         while not self._stop.is_set():
             if self._lockstep:
                 with self._lock:
-                    wait = dt if starved else self.cfg.lockstep_wait_timeout
+                    # Always the full wait while active without a fault: right after
+                    # clear_fault or activate (coming from the nominal-rate run below), a wait
+                    # of one dt latched a new timeout before the first answer could arrive.
                     got = self._answered.wait_for(
                         lambda: (
                             self._answer_k >= self._k
@@ -366,7 +367,7 @@ class PlantNode(LifecycleNode):
                             or not self.guard.active
                             or self.guard.fault is not Fault.NONE
                         ),
-                        timeout=wait,
+                        timeout=self.cfg.lockstep_wait_timeout,
                     )
                     if self._stop.is_set():
                         break
@@ -378,8 +379,9 @@ class PlantNode(LifecycleNode):
                             f"{self.cfg.lockstep_wait_timeout:g} s; force set to 0 N",
                         )
                         self.guard.counters.timeouts += 1
-                    starved = not answered
-                    if starved and (not self.guard.active or self.guard.fault is not Fault.NONE):
+                    if not answered and (
+                        not self.guard.active or self.guard.fault is not Fault.NONE
+                    ):
                         # Not waiting on anyone: run on at the nominal rate.
                         self._answered.wait(timeout=dt)
             else:
