@@ -65,6 +65,9 @@ _RUN_TOPICS = (
     JOINT_STATES, ROD_LOAD, ACTUATOR_COMMAND, TURNING_POINT, PLANT_STATUS, CONTROLLER_STATUS,
 )  # fmt: skip
 
+#: ``slidercrank_msgs/PlantStatus.FAULT_*`` by value.
+FAULT_NAMES = {1: "COMMAND_TIMEOUT", 2: "STATE_OUT_OF_RANGE", 3: "NON_FINITE_STATE"}
+
 _EMPTY = np.zeros(0)
 
 
@@ -76,7 +79,7 @@ class SampleArrays:
     """The plant's samples as columns, SI units (one row per sample, time ascending)."""
 
     t: FloatArray
-    """Sample time [s] (header stamp; simulated time in lockstep)."""
+    """Sample time [s] from the first sample (header stamp; simulated time in lockstep)."""
     theta: FloatArray
     """Crank angle, unwrapped [rad] (0 at TDC)."""
     theta_dot: FloatArray
@@ -196,7 +199,9 @@ class RunData:
     recorded: dict[str, int] = field(default_factory=dict)
     """Messages in the bag per topic (the recorder's count)."""
     topic_stamps: dict[str, IntArray] = field(default_factory=dict)
-    """Header stamps [ns] per sensor/command topic, for the loss accounting."""
+    """Header stamps [ns] per sensor/command topic, for the loss accounting (as recorded)."""
+    time_origin_ns: int = 0
+    """Stamp of the first sample [ns]: every time [s] of the run counts from it."""
     namespace: str = DEFAULT_NAMESPACE
     """Namespace of the plant and controller topics."""
     recorder_summary: dict[str, Any] | None = None
@@ -658,7 +663,7 @@ class PulseFigures:
     first_positive: float
     first_negative: float
     at_rotation_positive: float
-    """Height of the last pulse that started before the rotation onset."""
+    """Height of the last pulse that started before the rotation onset (NaN if never)."""
     at_rotation_negative: float
     final_positive: float
     """Mean over the last ``cycles`` pulses of the sign."""
@@ -677,7 +682,7 @@ def pulse_figures(pulses: PulseSeries, onset: RotationOnset, cycles: int = 10) -
         h, ts = pulses.height[mask], pulses.t_start[mask]
         if h.size == 0:
             return math.nan, math.nan, math.nan, math.nan
-        before = h[ts <= onset.t_onset] if onset.reached else h
+        before = h[ts <= onset.t_onset] if onset.reached else h[:0]
         at = float(before[-1]) if before.size else math.nan
         ext = float(h.max()) if h[0] > 0 else float(h.min())
         return float(h[0]), at, float(np.mean(h[-cycles:])), ext
@@ -848,7 +853,8 @@ def topic_counts(run: RunData) -> dict[str, TopicCount]:
             published = int(status.fields[key][-1])
             until = float(status.t[-1])
             if stamps is not None:
-                rec_until = int(np.count_nonzero(stamps <= round(until * 1e9)))
+                limit = run.time_origin_ns + round(until * 1e9)
+                rec_until = int(np.count_nonzero(stamps <= limit))
             else:
                 rec_until = n
             lost = published - rec_until
@@ -907,6 +913,12 @@ class TimingFigures:
     command_timeouts: int
     faults: int
     """Status windows with a latched fault."""
+    first_fault_s: float
+    """Stamp of the first status with a latched fault [s] (NaN: none)."""
+    first_fault: str
+    """That fault's name ('' when none), as ``slidercrank_msgs/PlantStatus.FAULT_*``."""
+    fault_at_end: str
+    """The fault latched at the last status ('' when clear)."""
     samples_dropped_by_controller: int
     """Samples the controller dropped (NaN, duplicate, out of order, unpaired); -1 unknown."""
 
@@ -921,7 +933,7 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
     dropped = int(ctrl.last("samples_dropped")) if ctrl is not None and len(ctrl) else -1
     if plant_status is None or len(plant_status) == 0:
         return TimingFigures("", 0, nan, nan, nan, nan, nan, nan, 0, nan, nan, nan, 0, 0, 0, 0, 0,
-                             dropped)  # fmt: skip
+                             nan, "", "", dropped)  # fmt: skip
     f = plant_status.fields
     sl = slice(1, None) if len(plant_status) > 1 else slice(None)
 
@@ -939,6 +951,7 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
 
     rate = col("achieved_rate")
     fault = f.get("fault")
+    faulted = np.flatnonzero(fault > 0) if fault is not None else np.zeros(0, np.int64)
     return TimingFigures(
         clock_mode=plant_status.text.get("clock_mode", ""),
         windows=int(rate.size),
@@ -956,7 +969,12 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
         commands_rejected=last_int("commands_rejected"),
         commands_clamped=last_int("commands_clamped"),
         command_timeouts=last_int("command_timeouts"),
-        faults=int(np.count_nonzero(fault)) if fault is not None else 0,
+        faults=int(faulted.size),
+        first_fault_s=float(plant_status.t[faulted[0]]) if faulted.size else nan,
+        first_fault=FAULT_NAMES.get(int(fault[faulted[0]]), "?") if faulted.size else "",
+        fault_at_end=FAULT_NAMES.get(int(fault[-1]), "?")
+        if fault is not None and fault[-1]
+        else "",
         samples_dropped_by_controller=dropped,
     )
 
@@ -1158,8 +1176,9 @@ def _tp_from_events(events: list[Any]) -> TurningPointArrays:
     )
 
 
-def _status(arrays: Any, text: Mapping[str, str] | None = None) -> StatusArrays:
-    return StatusArrays(t=arrays.stamp.copy(), fields=dict(arrays.fields), text=dict(text or {}))
+def _status(arrays: Any, t0_ns: int, text: Mapping[str, str] | None = None) -> StatusArrays:
+    t = (arrays.stamp_ns - t0_ns) / 1e9
+    return StatusArrays(t=t, fields=dict(arrays.fields), text=dict(text or {}))
 
 
 def run_data_from_arrays(
@@ -1189,8 +1208,17 @@ def run_data_from_arrays(
             f"the bag lacks {ns}/{JOINT_STATES} or {ns}/{ROD_LOAD}; it has {sorted(arrays)}"
         )
     common, i_js, i_rl = np.intersect1d(js.stamp_ns, rl.stamp_ns, return_indices=True)
+    # Times count from the first sample (a realtime run is stamped with the wall clock; in
+    # lockstep the first sample is stamped 0 and nothing changes). ns / 1e9 as the controller
+    # rebuilds sample times, so a lockstep bag and the offline loop agree to the bit.
+    t0_ns = int(common[0]) if common.size else 0
+    t0 = t0_ns / 1e9
+
+    def rel(stamp_ns: IntArray) -> FloatArray:
+        return (stamp_ns - t0_ns) / 1e9
+
     samples = SampleArrays(
-        t=common / 1e9,  # as the controller rebuilds sample times (ns / 1e9, not ns * 1e-9)
+        t=rel(common),
         theta=js[f"position.{CRANK_JOINT}"][i_js],
         theta_dot=js[f"velocity.{CRANK_JOINT}"][i_js],
         x_p=js[f"position.{PISTON_JOINT}"][i_js],
@@ -1204,7 +1232,7 @@ def run_data_from_arrays(
         order = np.argsort(a["time"], kind="stable")
         freq = a["frequency"][order]
         tps = TurningPointArrays(
-            t=a["time"][order],
+            t=a["time"][order] - t0,
             side=a["side"][order].astype(np.int64),
             x_p=a["piston_position"][order],
             theta=a["crank_angle"][order],
@@ -1220,8 +1248,8 @@ def run_data_from_arrays(
     if (a := arrays.get(f"{ns}/{ACTUATOR_COMMAND}")) is not None and len(a):
         order = np.argsort(a["sample_stamp"], kind="stable")
         commands = CommandArrays(
-            t=a.stamp[order],
-            sample_t=a["sample_stamp"][order],
+            t=rel(a.stamp_ns[order]),
+            sample_t=a["sample_stamp"][order] - t0,
             sequence=a["sequence"][order].astype(np.int64),
             force=a["force"][order],
         )
@@ -1237,10 +1265,11 @@ def run_data_from_arrays(
         params=params if params is not None else PlantParams(),
         turning_points=tps,
         commands=commands,
-        plant_status=_status(ps, plant_text) if ps is not None and len(ps) else None,
-        controller_status=_status(cs) if cs is not None and len(cs) else None,
+        plant_status=_status(ps, t0_ns, plant_text) if ps is not None and len(ps) else None,
+        controller_status=_status(cs, t0_ns) if cs is not None and len(cs) else None,
         recorded={t: len(a) for t, a in arrays.items()},
         topic_stamps=stamps,
+        time_origin_ns=t0_ns,
         namespace=namespace,
         recorder_summary=recorder_summary,
         custom_data=dict(custom_data or {}),

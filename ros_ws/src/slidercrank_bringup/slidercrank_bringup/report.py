@@ -204,6 +204,7 @@ def markdown(summary: Mapping[str, Any], bag_dir: Path) -> str:
         "",
         f"**Rotation reached: {_f(s['rotation_reached'])}**{still}",
         "",
+        *_warnings(s),
         "## Figures of merit",
         "",
         f"Steady state = the last {s['steady_cycles']} cycles. Rod load *at the turning points* "
@@ -293,6 +294,9 @@ def markdown(summary: Mapping[str, Any], bag_dir: Path) -> str:
          f"{_f(t['commands_clamped'])}"],
         ["command timeouts (watchdog)", _f(t["command_timeouts"])],
         ["status windows with a latched fault", _f(t["faults"])],
+        ["first fault (at)",
+         f"{t['first_fault'] or 'none'} ({_f(t['first_fault_s'], '.3f', ' s')})"],
+        ["fault latched at the end", t["fault_at_end"] or "none"],
         ["samples dropped by the controller", _f(t["samples_dropped_by_controller"])],
     ]  # fmt: skip
     lines += _table(["", "value"], rows)
@@ -309,6 +313,29 @@ def markdown(summary: Mapping[str, Any], bag_dir: Path) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _warnings(s: Mapping[str, Any]) -> list[str]:
+    """Lines that must catch the eye: faults, lost messages, an unfinished rotation."""
+    out = []
+    t = s["timing"]
+    if t["faults"]:
+        out.append(
+            f"> **Warning:** the plant latched a fault ({t['first_fault']}) at "
+            f"{_f(t['first_fault_s'], '.3f', ' s')}; actuation stays at 0 N while it is latched"
+            + (f" (still latched at the end: {t['fault_at_end']})." if t["fault_at_end"] else ".")
+        )
+    if s["messages_lost_total"]:
+        out.append(
+            f"> **Warning:** {s['messages_lost_total']} messages lost (see the topic table)."
+        )
+    if t["deadline_misses"]:
+        out.append(
+            f"> **Note:** {t['deadline_misses']} realtime deadlines missed (loop timing below)."
+        )
+    if s["rotation_reached"] and not s["rotating_at_end"]:
+        out.append("> **Note:** the crank rotated but was no longer rotating at the end.")
+    return [x for ln in out for x in (ln, "")]
 
 
 def _ms(x: Any, scale: float) -> Any:
