@@ -345,7 +345,10 @@ def test_offline_turning_points_from_samples_match_the_events(closed_loop):
     assert np.array_equal(found.side, ev.side)
     assert np.allclose(found.rod_load, ev.rod_load, rtol=0, atol=1e-12)
     assert np.allclose(found.x_p, ev.x_p, rtol=0, atol=1e-15)
-    assert np.max(np.abs(found.t - ev.t)) <= DT
+    # The events carry the extreme sample's time; refined, they match the interpolated crossing.
+    raw = run.turning_points
+    assert np.max(np.abs(raw.t - ev.t)) <= DT and np.any(raw.t != ev.t)
+    assert np.max(np.abs(found.t - ev.t)) < 1e-12
 
 
 def test_offline_frequency_dips_before_rotation_then_jumps(closed_loop):

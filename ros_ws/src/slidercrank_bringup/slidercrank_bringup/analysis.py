@@ -442,10 +442,35 @@ def same_side_frequency(t: FloatArray, side: IntArray) -> FloatArray:
     return out
 
 
+def refine_turning_times(tps: TurningPointArrays, samples: SampleArrays) -> TurningPointArrays:
+    """Turning-point times moved from the extreme sample to the interpolated zero of v_p.
+
+    The controller reports the time of the sample with the extreme x_p, so its periods are
+    quantised to the sample period (0.5 % of a 5 Hz cycle at 1 kHz: visible steps in Fig. 10).
+    Where v_p changes sign between the extreme sample and a neighbour, the crossing is
+    interpolated linearly as in :func:`find_turning_points`; elsewhere (noise) the time stays.
+    The frequencies are recomputed from the refined times.
+    """
+    if len(tps) == 0 or len(samples) < 2:
+        return tps
+    t, v = samples.t, samples.v_p
+    i = np.clip(np.searchsorted(t, tps.t), 0, t.size - 1)
+    out = tps.t.copy()
+    for k, j in enumerate(i):
+        if abs(t[j] - tps.t[k]) > 1e-9:
+            continue  # not a sample time of this run: leave it
+        for a in (j - 1, j):
+            if 0 <= a < t.size - 1 and v[a] != v[a + 1] and (v[a] > 0.0) != (v[a + 1] > 0.0):
+                out[k] = t[a] + (v[a] / (v[a] - v[a + 1])) * (t[a + 1] - t[a])
+                break
+    return dataclasses.replace(tps, t=out, frequency=same_side_frequency(out, tps.side))
+
+
 def turning_points_of(run: RunData, position_hysteresis: float = 0.0) -> TurningPointArrays:
-    """The run's turning points: the controller's events when recorded, else from the samples."""
+    """The run's turning points: the controller's events when recorded (their times refined by
+    :func:`refine_turning_times`), else found in the samples."""
     if run.turning_points is not None and len(run.turning_points) > 0:
-        return run.turning_points
+        return refine_turning_times(run.turning_points, run.samples)
     return find_turning_points(run.samples, position_hysteresis)
 
 
