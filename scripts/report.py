@@ -50,8 +50,10 @@ def main(argv: list[str] | None = None) -> int:
             namespace=args.namespace,
             **({"progress": None} if args.quiet else {}),
         )
-    except (OSError, KeyError, ValueError) as exc:
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:  # BagError is a RuntimeError
         print(f"report: {args.bag}: {exc}", file=sys.stderr)
+        if not (args.bag / "metadata.yaml").is_file():
+            print("report: an unfinished bag? try: slidercrank-bag-recover BAG", file=sys.stderr)
         return 1
     keys = (
         "rotation_reached",

@@ -121,6 +121,22 @@ def test_clockwise_rotation_and_hysteresis():
     assert len(p0) >= len(p)
     on = ana.rotation_onset(p, float(t[-1]))
     assert on.reached and on.direction == -1
+    # Noise on θ: without the band every dead centre is passed back and forth and the rotation
+    # is broken into runs of one; with it, one passage each, at a time of a real crossing.
+    rng = np.random.default_rng(1)
+    noisy = 5.0 - 30.0 * t + rng.normal(0.0, 0.04, t.size)
+    p_raw = ana.dead_centre_passages(t, noisy)
+    p_h = ana.dead_centre_passages(t, noisy, hysteresis=0.15)
+    assert len(p_raw) > len(p_h) == 9
+    assert np.allclose(p_h.t, (5.0 - np.arange(1, -8, -1) * math.pi) / 30.0, atol=5e-3)
+    on_h, on_raw = ana.rotation_onset(p_h, float(t[-1])), ana.rotation_onset(p_raw, float(t[-1]))
+    assert on_h.rotating_at_end and on_h.revolutions == 4.5
+    assert not on_raw.rotating_at_end and on_raw.revolutions == 4.5
+    # Noise-free: the band changes no time.
+    clean = 1.0 + 20.0 * t
+    assert np.allclose(
+        ana.dead_centre_passages(t, clean, 0.01).t, ana.dead_centre_passages(t, clean).t, atol=1e-12
+    )
 
 
 def test_oscillation_around_a_dead_centre_is_not_rotation():

@@ -233,7 +233,8 @@ def dead_centre_passages(t: FloatArray, theta: FloatArray, hysteresis: float = 0
 
     With ``hysteresis`` > 0 a dead centre counts as passed only once θ is that far beyond it
     and as passed back only once θ is that far before it (so encoder noise around a dead centre
-    cannot count it repeatedly); the time is then that of the first sample beyond the band.
+    cannot count it repeatedly); the time is that of the last crossing of mπ before, so that a
+    noise-free run gives the same times with and without hysteresis.
 
     :param t: sample times [s].
     :param theta: crank angle [rad], unwrapped.
@@ -268,15 +269,26 @@ def dead_centre_passages(t: FloatArray, theta: FloatArray, hysteresis: float = 0
     # Only samples outside the current band can pass anything; the band moves with each
     # passage, so scan the candidates where θ leaves the band around the nearest multiple of π.
     cand = np.flatnonzero(np.abs(theta / math.pi - np.rint(theta / math.pi)) * math.pi >= h)
+
+    def crossing(i: int, m: int, d: int) -> float:
+        # Last crossing of mπ before sample i (θ on the near side at k, not at k + 1).
+        target = m * math.pi
+        k = i - 1
+        while k > 0 and d * (theta[k] - target) >= 0.0:
+            k -= 1
+        th0, th1 = theta[k], theta[k + 1]
+        frac = (target - th0) / (th1 - th0) if th1 != th0 else 0.0
+        return float(t[k] + min(max(frac, 0.0), 1.0) * (t[k + 1] - t[k]))
+
     for i in cand[cand > 0]:
         th = theta[i]
         while th >= (jc + 1) * math.pi + h:
             jc += 1
-            ts.append(float(t[i]))
+            ts.append(crossing(int(i), jc, 1))
             ms.append(jc)
             ds.append(1)
         while th < jc * math.pi - h:
-            ts.append(float(t[i]))
+            ts.append(crossing(int(i), jc, -1))
             ms.append(jc)
             ds.append(-1)
             jc -= 1
@@ -298,7 +310,7 @@ class RotationOnset:
     rotating_at_end: bool
     """True when the run ends still rotating (the last run of passages reaches the end)."""
     revolutions: float
-    """Dead centres passed in the rotation runs, / 2 [rev]."""
+    """Net dead centres passed (forward minus back), / 2 [rev]."""
     t_controller: float = math.nan
     """First turning-point event with ``rotating`` true [s] (NaN: no events or never)."""
 
@@ -340,7 +352,7 @@ def rotation_onset(
     a = rotating_runs[0][0]
     last_b = rotating_runs[-1][1]
     at_end = last_b == n - 1 and t_end - passages.t[last_b] <= timeout
-    revs = sum(b_ - a_ + 1 for a_, b_ in rotating_runs) / 2.0
+    revs = abs(int(np.sum(passages.direction))) / 2.0  # net: noise passages cancel
     return RotationOnset(
         reached=True,
         t_onset=float(passages.t[a]),
@@ -1038,7 +1050,7 @@ def analyse(
     cycles: int = 10,
     startup_margin: float = 0.25,
     position_hysteresis: float = 0.0,
-    angle_hysteresis: float = 0.0,
+    angle_hysteresis: float = 0.01,
     rotation_timeout: float = 1.0,
 ) -> Analysis:
     """Every figure of merit of one run.
@@ -1046,7 +1058,9 @@ def analyse(
     :param cycles: the steady state is the last ``cycles`` cycles.
     :param startup_margin: start-up lasts this long after rotation is confirmed [s].
     :param position_hysteresis: for turning points found in the samples (noisy runs) [m].
-    :param angle_hysteresis: for dead-centre passages (noisy runs) [rad].
+    :param angle_hysteresis: band of the dead-centre passages [rad] (default: the controller's
+        ``rotation_angle_hysteresis``); it keeps encoder noise from breaking a rotation into
+        back-and-forth passages and changes nothing in a noise-free run.
     :param rotation_timeout: longest time between dead-centre passages of one rotation [s].
     """
     s = run.samples
@@ -1320,7 +1334,9 @@ def run_data_from_bag(
 
     ns = namespace.rstrip("/")
     bag_dir = Path(bag_dir)
-    meta = bag_format.read_metadata_yaml(bag_dir) if bag_dir.is_dir() else {}
+    # Without metadata.yaml (a recorder that was killed) baglib decides whether it is readable.
+    has_meta = bag_dir.is_dir() and (bag_dir / "metadata.yaml").is_file()
+    meta = bag_format.read_metadata_yaml(bag_dir) if has_meta else {}
     info = meta.get("rosbag2_bagfile_information", meta)
     counts: dict[str, int] = {}
     for entry in info.get("topics_with_message_count", []) or []:
