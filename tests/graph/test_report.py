@@ -26,6 +26,8 @@ from slidercrank_bringup.report import write_report
 from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams
 
+pytestmark = pytest.mark.graph
+
 DURATION_S = 5.0
 PULSES = {"pulse_positive": 1.1, "pulse_negative": -1.2}  # rotation after ≈ 2.6 s from rest
 NS = "/slidercrank"
