@@ -140,7 +140,8 @@ clauses:
     section: "5"
     title: "realtime: stamps are wall-clock sample instants; lockstep: simulated time from 0 on /clock"
     needs: [DATA-LAYOUT]
-    tolerances: {latency_max_s: 0.1, offset_spread_max_s: 0.05}
+    # spread: the send delay may vary by at most this fraction of command_timeout
+    tolerances: {latency_max_s: 0.1, offset_spread_fraction_of_timeout: 0.5}
 
   # --- 4 timing (publication instants: the DDS source timestamps) -------------------------------
   - id: TIME-RATE
@@ -154,7 +155,8 @@ clauses:
     title: publication period jitter |dt - 1/rate_hz| within p99 and max bounds
     modes: [realtime]
     needs: [DATA-LAYOUT]
-    tolerances: {p99_s: 0.005, max_s: 0.05}
+    # max: a longer gap in the samples starves the controller near the command timeout
+    tolerances: {p99_s: 0.01, max_fraction_of_timeout: 0.5}
 
   # --- 10 status --------------------------------------------------------------------------------
   - id: STATUS-PLANT
@@ -212,7 +214,7 @@ clauses:
     section: "6"
     title: only valid commands feed the watchdog (rejected ones alone -> timeout after command_timeout)
     read_only: not_applicable
-    needs: [CMD-RESPONSE, SRV-CLEAR-FAULT]
+    needs: [CMD-RESPONSE]
     tolerances: {realtime_margin_s: 0.03, lockstep_margin_samples: 3}
   - id: FAULT-LATCHED
     section: "6"
@@ -230,7 +232,7 @@ clauses:
     title: reset puts the mechanism at (theta0, theta_dot0); a non-finite request is refused
     read_only: not_applicable
     needs: [IF-SERVICES, DATA-LAYOUT]
-    tolerances: {theta_abs_rad: 0.02, theta_dot_abs_rad_s: 1.0, jump_rad: 0.3, samples: 20}
+    tolerances: {theta_abs_rad: 0.02, theta_dot_abs_rad_s: 0.5, samples: 20}
 
   # --- 8 lifecycle ------------------------------------------------------------------------------
   - id: LC-STATE

@@ -23,6 +23,8 @@ when it exits - a command-timeout fault latched a command timeout later, as the 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
 import sys
 import threading
@@ -176,6 +178,7 @@ class Probe(Node):
         self.cmd_pub: Any = None
         self.driver_fqn = ""
         self.window_subs: list[Any] = []
+        self._end_window = False
         self._sequence = 0
         self._seen = 0
 
@@ -199,10 +202,20 @@ class Probe(Node):
             )
 
     def end_window(self) -> None:
-        """Drop the subscriptions only the observation window needs (less load afterwards)."""
-        for sub in self.window_subs:
-            self.destroy_subscription(sub)
-        self.window_subs.clear()
+        """Drop the subscriptions only the observation window needs (less load afterwards).
+
+        Done by :meth:`on_tick` on the draining thread: destroying a subscription that thread is
+        waiting on would free it under the wait set.
+        """
+        self._end_window = True
+
+    def on_tick(self) -> None:
+        """Housekeeping on the draining thread (see :func:`spin_draining`)."""
+        if self._end_window:
+            self._end_window = False
+            for sub in self.window_subs:
+                self.destroy_subscription(sub)
+            self.window_subs.clear()
 
     def _on_js(self, msg: JointState, info: dict[str, int]) -> None:
         stamp = ns_from_time(msg.header.stamp)
@@ -340,7 +353,9 @@ class Suite:
         self._stop = threading.Event()
         self._threads = [
             threading.Thread(
-                target=spin_draining, args=(self.probe, self._stop.is_set), name="suite-samples"
+                target=spin_draining,
+                args=(self.probe, self._stop.is_set, self.probe.on_tick),
+                name="suite-samples",
             ),
             threading.Thread(target=self._spin_clients, name="suite-clients"),
         ]
@@ -574,9 +589,14 @@ class Suite:
                 lambda: (self.node_name, self.ns) in self.probe.get_node_names_and_namespaces(),
                 a.discovery_timeout,
             )
+            seen = sorted(
+                f"{ns.rstrip('/')}/{n}"
+                for n, ns in self.probe.get_node_names_and_namespaces()
+                if not n.startswith(NODE_NAME)
+            )
             self.put(
                 "IF-NODE",
-                Verdict(found, f"{self.fqn} {'found' if found else 'not on the graph'}"),
+                Verdict(found, f"{self.fqn} found" if found else f"{self.fqn} not among {seen}"),
             )
             if not found:
                 raise SuiteError(f"no node {self.fqn} within {a.discovery_timeout:g} s")
@@ -948,7 +968,8 @@ class Suite:
                         js_st,
                         [m.source_ns for m in js],
                         self.tol("STAMP-CLOCK", "latency_max_s"),
-                        self.tol("STAMP-CLOCK", "offset_spread_max_s"),
+                        self.tol("STAMP-CLOCK", "offset_spread_fraction_of_timeout")
+                        * float(self.param("command_timeout")),
                         live=not self.read_only,
                     ),
                 )
@@ -960,7 +981,11 @@ class Suite:
             self.put(
                 "TIME-JITTER",
                 chk.publication_jitter(
-                    src, rate, self.tol("TIME-JITTER", "p99_s"), self.tol("TIME-JITTER", "max_s")
+                    src,
+                    rate,
+                    self.tol("TIME-JITTER", "p99_s"),
+                    self.tol("TIME-JITTER", "max_fraction_of_timeout")
+                    * float(self.param("command_timeout")),
                 ),
             )
 
@@ -1056,24 +1081,25 @@ class Suite:
     def _lag_note(self) -> str:
         """How promptly the suite answered (its own load, not the driver's)."""
         src = {r.stamp_ns: r.source_ns for r in self.probe.js}
-        lags = (
-            np.array(
-                [
-                    a.sent_wall_ns - src[a.sample_stamp_ns]
-                    for a in self.probe.answers
-                    if a.sample_stamp_ns in src
-                ],
-                dtype=float,
-            )
-            / NS
-        )
-        if len(lags) == 0:
+        lags = [
+            (a.sent_wall_ns - src[a.sample_stamp_ns]) / NS
+            for a in self.probe.answers
+            if a.sample_stamp_ns in src
+        ]
+        if not lags:
             return "no answers sent"
-        return (
-            f"suite answer lag (sample sent -> answer sent) p50 {np.percentile(lags, 50) * 1e3:.2f}"
-            f" ms, p99 {np.percentile(lags, 99) * 1e3:.2f} ms, max {lags.max() * 1e3:.1f} ms "
-            f"over {len(lags)} answers"
+        arr = np.asarray(lags)
+        text = (
+            f"suite answer lag (sample sent -> answer sent) p50 {np.percentile(arr, 50) * 1e3:.2f}"
+            f" ms, p99 {np.percentile(arr, 99) * 1e3:.2f} ms, max {arr.max() * 1e3:.1f} ms over "
+            f"{len(arr)} answers"
         )
+        if self.mode == "realtime" and arr.max() > 0.5 * float(self.param("command_timeout")):
+            text += (
+                " - WARNING: beyond half the command timeout, so failures of the timing, "
+                "watchdog and status clauses may be this machine's load rather than the driver"
+            )
+        return text
 
     def _theta_now(self) -> float:
         rec = self.probe.js[-1]
@@ -1239,7 +1265,11 @@ class Suite:
         if not self.runnable("SRV-RESET"):
             return
         name = _join(self.ns, itf.SERVICE_RESET)
-        target = self._theta_now() + self.tol("SRV-RESET", "jump_rad")
+        # The start angle (near rest: small accelerations, so the first sample after the reset
+        # shows theta_dot0) one or more turns away from where the crank is now (unwrapped
+        # angles), so that the jump is unmistakable.
+        turns = round((self._theta_now() - self.theta_start) / math.tau) + 1
+        target = self.theta_start + turns * math.tau
         m = self.mark()
         t_call = time.time_ns()
         res = self.call(ResetPlant, name, ResetPlant.Request(theta0=target, theta_dot0=0.0))
@@ -1256,14 +1286,16 @@ class Suite:
             recs = [r for r in self.probe.js[m.js :] if t_call < r.source_ns <= horizon]
             dist = [abs(r.position[ic] - target) for r in recs]
             tol = self.tol("SRV-RESET", "theta_abs_rad")
-            if not dist or min(dist) > tol:
+            near = [r for r, d in zip(recs, dist, strict=True) if d <= tol]
+            if not near:
                 closest = f"{min(dist):.4g}" if dist else "none"
                 problems.append(
                     f"no sample within {tol} rad of theta0 = {target:.4f} rad after the reset "
                     f"(closest {closest} rad, {len(recs)} samples)"
                 )
             else:
-                w = recs[int(np.argmin(dist))].velocity[ic]
+                # The first sample after the jump is one step after the reset.
+                w = near[0].velocity[ic]
                 if abs(w) > self.tol("SRV-RESET", "theta_dot_abs_rad_s"):
                     problems.append(f"theta_dot = {w:.3g} rad/s right after a reset to 0 rad/s")
         bad = self.call(ResetPlant, name, ResetPlant.Request(theta0=math.nan, theta_dot0=0.0))
@@ -1407,7 +1439,11 @@ class Suite:
         else:
             margin = self.tol("CMD-WATCHDOG-FRESH", "realtime_margin_s")
         ref = self.answer_time(valid)
-        zero = self.wait_effort(m, ref, 0.0, self.sample_timeout(round(timeout * 1e3)) + margin)
+        if self.mode == "lockstep":  # plant time: as many samples as the timeout spans
+            wait_s = self.sample_timeout(round(timeout * float(self.param("rate_hz"))))
+        else:
+            wait_s = timeout + margin + 1.0
+        zero = self.wait_effort(m, ref, 0.0, wait_s)
         delay = None if zero is None else (self.sample_time(zero) - ref) / NS
         v = chk.watchdog_delay(
             delay, timeout, 5e-4, margin, "answered only with NaN (command_timeout)"
@@ -1489,6 +1525,18 @@ class Suite:
         elif "LC-INACTIVE" in self.results and self.results["LC-INACTIVE"].status is Status.FAIL:
             self._transition(Transition.TRANSITION_ACTIVATE)
 
+    def dump(self, path: Path) -> None:
+        """Every observation as JSON, for a closer look at a failed clause."""
+        p = self.probe
+        doc = {
+            "joint_states": [dataclasses.asdict(r) for r in p.js],
+            "rod_load": [dataclasses.asdict(r) for r in p.rods],
+            "answers": [dataclasses.asdict(a) for a in p.answers],
+            "plant_status": [dataclasses.asdict(s) for s in p.status],
+            "diagnostics": [dataclasses.asdict(d) for d in p.diag],
+        }
+        path.write_text(json.dumps(doc, default=str), encoding="utf-8")
+
     def header(self) -> dict[str, Any]:
         """What the report says about the run."""
         return {
@@ -1553,6 +1601,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--discovery-timeout", type=float, default=20.0, help="[s]")
     p.add_argument(
+        "--dump",
+        type=Path,
+        default=None,
+        help="write every observation (samples, commands sent, statuses) to this JSON file",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -1580,6 +1634,8 @@ def main(argv: list[str] | None = None) -> int:
         suite = Suite(args, contract)
         results = suite.run()
         header = suite.header()
+        if args.dump is not None:
+            suite.dump(args.dump)
     finally:
         if suite is not None:
             suite.close()
