@@ -74,3 +74,75 @@ def test_lockstep_bag_counts_equal_published(lockstep_run):
     assert len(js) >= last_count
     stamps_ns = np.rint(js.stamp[:last_count] * 1e9).astype(np.int64)
     assert np.array_equal(stamps_ns, np.arange(last_count) * 1_000_000)
+
+
+def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
+    lockstep_run, rclpy_context, tmp_path
+):
+    """Plant topics from the lockstep bag, replayed into a new controller process at the recorded
+    timing, give back the recorded commands sample for sample."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
+
+    from helpers import Process, console_script, wait_until
+    from slidercrank_msgs.msg import ActuatorCommand
+    from slidercrank_plant import interface as itf
+
+    specs, run_dir = lockstep_run
+    recorded = read_bag(run_dir / "bag", topics=["/slidercrank/actuator_command"])
+    recorded_cmd = recorded["/slidercrank/actuator_command"]
+    node = Node("command_probe", namespace=itf.DEFAULT_NAMESPACE, context=rclpy_context)
+    got: list[ActuatorCommand] = []
+    # A deep history: this probe spins slower than the controller publishes.
+    deep = QoSProfile(depth=20_000, reliability=itf.COMMAND_QOS.reliability)
+    node.create_subscription(ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, got.append, deep)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+
+    def spin() -> None:
+        executor.spin_once(timeout_sec=0.01)
+
+    ctrl = Process(specs["controller"].argv(), log=tmp_path / "controller.log")
+    replay = None
+    try:
+        wait_until(
+            lambda: node.count_publishers(f"{itf.DEFAULT_NAMESPACE}/actuator_command") >= 1,
+            30.0,
+            spin,
+            "the controller's command publisher",
+        )
+        replay = Process(
+            [
+                console_script("slidercrank-replay"),
+                str(run_dir / "bag"),
+                "--rate",
+                "1",
+                "--topics",
+                "/slidercrank/joint_states",
+                "/slidercrank/rod_load",
+                "--wait-for-subscribers",
+                "30",
+            ],
+            log=tmp_path / "replay.log",
+        )
+        n = len(recorded_cmd)
+        try:
+            wait_until(lambda: len(got) >= n, 120.0, spin, f"{n} commands from the replay")
+        except AssertionError as exc:
+            raise AssertionError(
+                f"{exc}; got {len(got)}\nreplay:\n{replay.output()[-2000:]}\n"
+                f"controller:\n{ctrl.output()[-2000:]}"
+            ) from None
+        assert replay.wait(timeout=60) == 0, replay.output()
+    finally:
+        if replay is not None:
+            replay.stop()
+        ctrl.stop()
+        executor.remove_node(node)
+        node.destroy_node()
+    forces = np.asarray([c.force for c in got[:n]])
+    assert np.array_equal(forces, np.asarray(recorded_cmd["force"]))
+    assert [c.sample_stamp.sec * 1_000_000_000 + c.sample_stamp.nanosec for c in got[:n]] == [
+        k * 1_000_000 for k in range(n)
+    ]

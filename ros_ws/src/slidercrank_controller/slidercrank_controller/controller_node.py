@@ -16,12 +16,10 @@ import math
 import sys
 import time
 
-import rclpy
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -34,7 +32,7 @@ from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import SampleFormatError, msgs_to_sample, ns_from_time
 from slidercrank_plant.params import ParameterError
-from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_plant.ros_main import run_node
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_plant.sample import Sample
 
@@ -178,8 +176,9 @@ class ControllerNode(Node):
 
     def destroy_node(self) -> None:
         """Let subscribers acknowledge the last commands and events, then go."""
-        for pub in (self._pub_cmd, self._pub_tp):
-            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        if self.context.ok():
+            for pub in (self._pub_cmd, self._pub_tp):
+                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         super().destroy_node()
 
 
@@ -199,25 +198,8 @@ def _finite(sample: Sample) -> bool:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the controller node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    apply_isolation_defaults()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ParameterError as exc:
-        print(f"slidercrank-controller: invalid parameters: {exc}", file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
+    return run_node(ControllerNode, "slidercrank-controller", args)
 
 
 if __name__ == "__main__":

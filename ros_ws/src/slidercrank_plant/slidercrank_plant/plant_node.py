@@ -28,13 +28,11 @@ import traceback
 from collections import deque
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import State as LifecycleStateMsg
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -51,7 +49,7 @@ from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
 from slidercrank_plant.rig import RigParams
-from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_plant.ros_main import run_node
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_plant.sample import Sample
 
@@ -217,7 +215,7 @@ class PlantNode(LifecycleNode):
         # Without this the last sample of one topic can die with the participant while the
         # other topic's arrived: a recorder would see one more rod load than joint states.
         for pub in (getattr(self, n, None) for n in ("_pub_js", "_pub_rod", "_pub_clock")):
-            if pub is not None:
+            if pub is not None and self.context.ok():
                 pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         super().destroy_node()
 
@@ -480,25 +478,8 @@ class PlantNode(LifecycleNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the plant node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    apply_isolation_defaults()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlantNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ParameterError as exc:
-        print(f"slidercrank-plant: invalid parameters: {exc}", file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 1 if node is not None and node.crashed else 0
+    """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
+    return run_node(PlantNode, "slidercrank-plant", args)
 
 
 if __name__ == "__main__":
