@@ -1,0 +1,320 @@
+"""The swap-in contract, proven over the real graph: the conformance suite as a process against
+the emulator (realtime, lockstep), a bag replay, and a plant broken on purpose; and the controller,
+unchanged, closing the loop against the emulator renamed in configuration only.
+
+Each test prints the suite's report (``pytest -s`` or ``-rP`` shows it).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from helpers import Process, console_script, wait_until
+from slidercrank_bringup.bag_format import read_metadata_yaml
+from slidercrank_bringup.contract import load_contract
+from slidercrank_bringup.graph import Graph, load_graph
+from slidercrank_msgs.msg import ControllerStatus, PlantStatus
+from slidercrank_plant import interface as itf
+
+pytestmark = pytest.mark.graph
+
+HERE = Path(__file__).resolve().parent
+CONTRACT = load_contract()
+ALL = set(CONTRACT.ids)
+READ_ONLY_APPLICABLE = {
+    "IF-SENSOR-TOPICS",
+    "QOS-JOINT-STATES",
+    "QOS-ROD-LOAD",
+    "DATA-LAYOUT",
+    "DATA-RANGE",
+    "DATA-KINEMATICS-POSITION",
+    "DATA-KINEMATICS-VELOCITY",
+    "STAMP-PAIRED",
+    "STAMP-MONOTONIC",
+    "STAMP-PERIOD",
+    "STAMP-CLOCK",
+    "TIME-RATE",
+    "TIME-JITTER",
+}
+LOCKSTEP_NOT_APPLICABLE = {"TIME-RATE", "TIME-JITTER", "CMD-HOLD"}
+
+
+def run_suite(tmp_path: Path, name: str, *args: str, timeout: float = 120.0) -> tuple[int, dict]:
+    """Run ``slidercrank-conformance`` as a process; return its exit code and JSON report."""
+    report = tmp_path / f"{name}.json"
+    proc = Process(
+        [console_script("slidercrank-conformance"), "--json", str(report), *args],
+        log=tmp_path / f"{name}.log",
+    )
+    try:
+        rc = proc.wait(timeout=timeout)
+    finally:
+        proc.stop()
+    print(f"\n===== slidercrank-conformance {' '.join(args)} (exit {rc})\n{proc.output()}")
+    assert report.exists(), proc.output()
+    return rc, json.loads(report.read_text())
+
+
+def statuses(report: dict) -> dict[str, str]:
+    return {c["id"]: c["status"] for c in report["clauses"]}
+
+
+def by_status(report: dict, status: str) -> set[str]:
+    return {cid for cid, s in statuses(report).items() if s == status}
+
+
+def plant(tmp_path: Path, name: str, *ros_args: str, script: str | None = None) -> Process:
+    exe = [sys.executable, str(HERE / script)] if script else [console_script("slidercrank-plant")]
+    return Process([*exe, "--ros-args", *ros_args], log=tmp_path / f"{name}.log")
+
+
+def test_contract_file_is_consistent_with_the_suite_and_the_docs():
+    # Every clause has a check in the suite, a section in docs/contract.md and resolvable names.
+    from slidercrank_bringup import conformance
+    from slidercrank_bringup.contract import resolve
+
+    source = Path(conformance.__file__).read_text()
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "contract.md").read_text()
+    for cid in CONTRACT.ids:
+        assert f'"{cid}"' in source, f"{cid} has no check in conformance.py"
+        assert f"`{cid}`" in doc, f"{cid} is not in docs/contract.md"
+    for spec in list(CONTRACT.topics.values()) + list(CONTRACT.services.values()):
+        if "name" in spec:
+            assert isinstance(resolve(spec["name"]), str)
+        if "qos" in spec:
+            assert resolve(spec["qos"]).depth > 0
+    ro = {c.id for c in CONTRACT.clauses if c.read_only_applicable}
+    assert ro == READ_ONLY_APPLICABLE
+
+
+# Realtime on a shared 2-core machine: scheduling stalls of the plant or the suite reach ~100 ms
+# under load, which with the default 0.1 s command timeout trips the watchdog - rightly, but
+# that is the machine, not the contract. The realtime runs use a 0.5 s timeout; the watchdog and
+# jitter clauses scale with it (contract.yaml).
+REALTIME_SHARED_MACHINE = ("-p", "command_timeout:=0.5")
+
+
+def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
+    # The emulator under another namespace and node name, chosen by remapping only.
+    p = plant(
+        tmp_path, "plant", "-r", "__ns:=/rig", "-r", "__node:=rig_driver", *REALTIME_SHARED_MACHINE
+    )
+    try:
+        rc, report = run_suite(
+            tmp_path,
+            "realtime",
+            "--namespace",
+            "/rig",
+            "--node-name",
+            "rig_driver",
+            "--window",
+            "2",
+        )
+    finally:
+        assert p.stop() == 0, p.output()
+    assert by_status(report, "pass") == ALL, statuses(report)
+    assert rc == 0 and report["conforms"]
+    assert report["header"]["clock mode"] == "realtime"
+
+
+def test_emulator_lockstep_conforms(tmp_path):
+    p = plant(tmp_path, "plant", "-p", "clock_mode:=lockstep")
+    try:
+        rc, report = run_suite(tmp_path, "lockstep", "--window", "2")
+    finally:
+        p.stop()
+    assert by_status(report, "n/a") == LOCKSTEP_NOT_APPLICABLE, statuses(report)
+    assert by_status(report, "pass") == ALL - LOCKSTEP_NOT_APPLICABLE, statuses(report)
+    assert rc == 0
+
+
+def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
+    # Wrong units (mm), no watchdog, best-effort sensor QoS (tests/graph/broken_plant.py).
+    p = plant(tmp_path, "broken", *REALTIME_SHARED_MACHINE, script="broken_plant.py")
+    try:
+        rc, report = run_suite(tmp_path, "broken", "--window", "2")
+    finally:
+        p.stop()
+    units = {"DATA-RANGE", "DATA-KINEMATICS-POSITION", "DATA-KINEMATICS-VELOCITY"}
+    watchdog = {"CMD-WATCHDOG", "CMD-WATCHDOG-FRESH"}
+    qos = {"QOS-JOINT-STATES", "QOS-ROD-LOAD"}
+    assert by_status(report, "fail") == units | watchdog | qos, statuses(report)
+    # Without a watchdog no fault can be provoked: what needs one is blocked, not passed.
+    assert by_status(report, "blocked") == {"FAULT-LATCHED", "SRV-CLEAR-FAULT"}
+    assert by_status(report, "pass") == ALL - units - watchdog - qos - {
+        "FAULT-LATCHED",
+        "SRV-CLEAR-FAULT",
+    }
+    assert rc == 1 and not report["conforms"]
+    details = {c["id"]: c["detail"] for c in report["clauses"]}
+    assert "best_effort" in details["QOS-JOINT-STATES"]
+    assert "never dropped to 0 N" in details["CMD-WATCHDOG"]
+
+
+class Watcher:
+    """An in-test node keeping the latest message of a few topics."""
+
+    def __init__(self, context: object, namespace: str) -> None:
+        self.node = Node("test_watcher", namespace=namespace, context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.latest: dict[str, object] = {}
+
+    def follow(self, msg_type: type, topic: str) -> None:
+        def keep(msg: object) -> None:
+            self.latest[topic] = msg
+
+        self.node.create_subscription(msg_type, topic, keep, itf.STATUS_QOS)
+
+    def spin_until(self, pred, timeout: float, what: str) -> None:
+        wait_until(pred, timeout, lambda: self.executor.spin_once(timeout_sec=0.05), what)
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()
+
+
+def test_replay_of_a_recorded_run_passes_the_sensor_clauses(tmp_path, rclpy_context):
+    bag = tmp_path / "bag"
+    ns = itf.DEFAULT_NAMESPACE
+    topics = [f"{ns}/{itf.TOPIC_JOINT_STATES}", f"{ns}/{itf.TOPIC_ROD_LOAD}"]
+    rec = Process(
+        [console_script("slidercrank-record"), *topics, "-o", str(bag)], log=tmp_path / "rec.log"
+    )
+    ctrl = Process([console_script("slidercrank-controller")], log=tmp_path / "controller.log")
+    # Recorded in lockstep: a realtime recording on a loaded shared machine carries the
+    # emulator's own stalls (a 0.4 s gap in its send instants was seen here), which a replay
+    # reproduces faithfully and the suite then rightly fails on TIME-JITTER. Lockstep stamps are
+    # simulated time, so the timing clauses do not apply and the rest is deterministic. The plant
+    # waits for both readers (controller, recorder), so the bag starts at sample 0.
+    emu = plant(tmp_path, "plant", "-p", "clock_mode:=lockstep", "-p", "wait_for_subscribers:=2")
+    watcher = Watcher(rclpy_context, ns)
+    watcher.follow(PlantStatus, itf.TOPIC_PLANT_STATUS)
+    try:
+        watcher.spin_until(
+            lambda: (
+                getattr(watcher.latest.get(itf.TOPIC_PLANT_STATUS), "samples_published", 0) >= 4500
+            ),
+            60,
+            "4.5 s of samples recorded",
+        )
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 0, rec.output()
+    finally:
+        watcher.close()
+        for p in (emu, ctrl, rec):
+            p.stop()
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"]
+        for t in read_metadata_yaml(bag)["topics_with_message_count"]
+    }
+    assert min(counts.values()) >= 4000, counts
+
+    suite = Process(
+        [
+            console_script("slidercrank-conformance"),
+            "--read-only",
+            "--window",
+            "2",
+            "--json",
+            str(tmp_path / "replay.json"),
+        ],
+        log=tmp_path / "replay-suite.log",
+    )
+    replay = Process(
+        [console_script("slidercrank-replay"), str(bag), "--wait-for-subscribers", "30"],
+        log=tmp_path / "replay.log",
+    )
+    try:
+        rc = suite.wait(timeout=90)
+    finally:
+        suite.stop()
+        replay.stop()
+    print(f"\n===== slidercrank-conformance --read-only (exit {rc})\n{suite.output()}")
+    report = json.loads((tmp_path / "replay.json").read_text())
+    timing = {"TIME-RATE", "TIME-JITTER"}
+    assert report["header"]["clock mode"] == "lockstep"  # inferred from the stamps
+    assert by_status(report, "pass") == READ_ONLY_APPLICABLE - timing, statuses(report)
+    assert by_status(report, "n/a") == ALL - READ_ONLY_APPLICABLE | timing
+    why = {c["id"]: c["detail"] for c in report["clauses"] if c["status"] == "n/a"}
+    assert {why[c] for c in ALL - READ_ONLY_APPLICABLE} == {"read-only source: takes no commands"}
+    assert rc == 0
+
+
+def test_controller_closes_the_loop_against_the_emulator_renamed_in_the_graph_file(
+    tmp_path, rclpy_context
+):
+    # Only the graph file changes: the plant runs as /rig/rig_driver, the controller (default
+    # name and namespace, its code and parameter file untouched) is remapped onto /rig's topics.
+    graph_file = tmp_path / "graph.yaml"
+    graph_file.write_text(
+        yaml.safe_dump(
+            {
+                "namespace": "/slidercrank",
+                "nodes": {
+                    "controller": {
+                        "executable": "slidercrank-controller",
+                        "params_files": ["pkg://slidercrank_controller/config/controller.yaml"],
+                        "parameters": {"use_sim_time": True},
+                        "remaps": {
+                            itf.TOPIC_JOINT_STATES: f"/rig/{itf.TOPIC_JOINT_STATES}",
+                            itf.TOPIC_ROD_LOAD: f"/rig/{itf.TOPIC_ROD_LOAD}",
+                            itf.TOPIC_ACTUATOR_COMMAND: f"/rig/{itf.TOPIC_ACTUATOR_COMMAND}",
+                        },
+                    },
+                    "plant": {
+                        "executable": "slidercrank-plant",
+                        "name": "rig_driver",
+                        "namespace": "/rig",
+                        "params_files": ["pkg://slidercrank_plant/config/plant.yaml"],
+                        "parameters": {"clock_mode": "lockstep"},
+                    },
+                },
+            }
+        )
+    )
+    import os
+
+    specs = load_graph(graph_file)
+    graph = Graph(dict(os.environ), tmp_path / "logs")
+    watcher = Watcher(rclpy_context, "/slidercrank")
+    watcher.follow(ControllerStatus, itf.TOPIC_CONTROLLER_STATUS)
+    watcher.follow(PlantStatus, f"/rig/{itf.TOPIC_PLANT_STATUS}")
+    try:
+        graph.start(specs["controller"])
+        graph.start(specs["plant"])
+
+        def rotating() -> bool:
+            st = watcher.latest.get(itf.TOPIC_CONTROLLER_STATUS)
+            assert graph.failed() is None, graph.failed().tail()
+            return bool(st is not None and st.rotating)
+
+        watcher.spin_until(rotating, 60, "the controller to report rotation")
+        nodes = {f"{ns.rstrip('/')}/{n}" for n, ns in watcher.node.get_node_names_and_namespaces()}
+        assert {"/rig/rig_driver", "/slidercrank/controller"} <= nodes, nodes
+        assert watcher.node.count_publishers("/slidercrank/joint_states") == 0
+        assert watcher.node.count_publishers("/rig/joint_states") == 1
+        ctrl = watcher.latest[itf.TOPIC_CONTROLLER_STATUS]
+        st = watcher.latest[f"/rig/{itf.TOPIC_PLANT_STATUS}"]
+        print(
+            f"\nrotating after {st.samples_published / st.nominal_rate:.2f} s of mechanism "
+            f"time, {ctrl.frequency:.2f} Hz, pulses {ctrl.pulse_height_positive:+.3f} / "
+            f"{ctrl.pulse_height_negative:+.3f} N, commands sent {ctrl.commands_sent}, "
+            f"plant fault {st.fault}"
+        )
+        assert ctrl.commands_sent > 1000
+        assert st.fault == PlantStatus.FAULT_NONE
+        assert st.commands_received >= ctrl.commands_sent - 100
+    finally:
+        watcher.close()
+        codes = graph.stop(("plant", "controller"))
+    assert codes == {"plant": 0, "controller": 0}, codes
