@@ -500,17 +500,116 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--batch", type=int, default=100, help="mechanisms in the batch runs")
     ap.add_argument("--batch-duration", type=float, default=5.0, help="batch simulated time [s]")
     ap.add_argument("--quick", action="store_true", help="short smoke run (5 s, few setups)")
+    ap.add_argument("--no-graph", action="store_true", help="skip the plant-node runs")
+    ap.add_argument(
+        "--realtime-seconds", type=float, default=60.0, help="realtime plant-node run [s]"
+    )
+    ap.add_argument(
+        "--lockstep-seconds",
+        type=float,
+        default=20.0,
+        help="lockstep plant-node run, mechanism time [s]",
+    )
     args = ap.parse_args(argv)
     if args.quick:
         args.duration, args.batch, args.batch_duration = 5.0, 20, 1.0
+        args.realtime_seconds, args.lockstep_seconds = 5.0, 5.0
         args.core_dt_sweep, args.mujoco_setups = [], _setups("Euler:1,RK4:1")
     return args
 
 
+def graph_run(clock: str, seconds: float) -> dict[str, float]:
+    """Plant + controller as processes (the graph file's), ``seconds`` of mechanism time.
+
+    The figures come from the plant's own PlantStatus windows (publish times on the plant's
+    clock, 100 samples each): the achieved rate over the whole run, jitter p50 as the median of
+    the window medians, p99 as the largest window p99 (an upper bound of the run's p99), max as
+    the largest; deadline misses and command latency likewise.
+    """
+    import os
+    import random
+    import tempfile
+
+    import rclpy
+    from rclpy.node import Node
+
+    from slidercrank_bringup.graph import Graph, load_graph
+    from slidercrank_msgs.msg import PlantStatus
+    from slidercrank_plant import interface as itf
+
+    env = dict(
+        os.environ,
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 101)),
+    )
+    os.environ.update(env)
+    specs = load_graph()
+    specs["plant"].parameters.update(clock_mode=clock, wait_for_subscribers=1)
+    rclpy.init()
+    node = Node("bench_probe", namespace=itf.DEFAULT_NAMESPACE)
+    status: list[PlantStatus] = []
+    node.create_subscription(PlantStatus, itf.TOPIC_PLANT_STATUS, status.append, itf.STATUS_QOS)
+    graph = Graph(env, Path(tempfile.mkdtemp(prefix="bench-graph-")))
+    try:
+        graph.start(specs["controller"])
+        graph.start(specs["plant"])
+        wall0 = None
+        while True:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if graph.failed() is not None:
+                raise RuntimeError(f"{graph.failed().spec.key} died:\n{graph.failed().tail()}")
+            if status and wall0 is None:
+                wall0, n0 = time.monotonic(), status[-1].samples_published
+            if status and status[-1].samples_published / status[-1].nominal_rate >= seconds:
+                break
+        wall = time.monotonic() - wall0
+        last = status[-1]
+        sim = (last.samples_published - n0) / last.nominal_rate
+    finally:
+        graph.stop(("plant", "controller"))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    windows = status[1:]  # the first window holds the start-up
+    return {
+        "mechanism_s": sim,
+        "wall_s": wall,
+        "sim_per_wall": sim / wall,
+        "achieved_rate_hz": (last.samples_published - n0) / wall,
+        "jitter_p50_ms": 1e3 * float(np.median([w.period_jitter_p50 for w in windows])),
+        "jitter_p99_ms": 1e3 * max(w.period_jitter_p99 for w in windows),
+        "jitter_max_ms": 1e3 * max(w.period_jitter_max for w in windows),
+        "deadline_misses": float(last.deadline_misses),
+        "latency_p50_ms": 1e3 * float(np.median([w.command_latency_p50 for w in windows])),
+        "latency_p99_ms": 1e3 * max(w.command_latency_p99 for w in windows),
+        "command_timeouts": float(last.command_timeouts),
+    }
+
+
+def graph_benchmarks(args: argparse.Namespace) -> None:
+    """Realtime and lockstep runs of the plant node with the controller; print both."""
+    rt = graph_run("realtime", args.realtime_seconds)
+    print(f"\n## Plant node, realtime, {rt['mechanism_s']:.0f} s with the controller")
+    print(
+        f"achieved rate {rt['achieved_rate_hz']:.2f} Hz; deadline misses "
+        f"{rt['deadline_misses']:.0f}; period jitter p50 {rt['jitter_p50_ms']:.3f} ms, "
+        f"p99 <= {rt['jitter_p99_ms']:.3f} ms, max {rt['jitter_max_ms']:.3f} ms; "
+        f"sample->command latency p50 {rt['latency_p50_ms']:.3f} ms, "
+        f"p99 <= {rt['latency_p99_ms']:.3f} ms; watchdog trips {rt['command_timeouts']:.0f}"
+    )
+    ls = graph_run("lockstep", args.lockstep_seconds)
+    print(f"\n## Plant node, lockstep, {ls['mechanism_s']:.0f} s with the controller")
+    print(
+        f"{ls['sim_per_wall']:.2f} simulated s per wall s ({ls['achieved_rate_hz']:.0f} "
+        f"samples/s); round-trip latency p50 {ls['latency_p50_ms']:.3f} ms"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the offline benchmarks and print the tables."""
+    """Run the offline benchmarks (and, unless --no-graph, the node ones) and print them."""
     args = parse_args(argv)
     offline_benchmarks(args)
+    if not args.no_graph:
+        graph_benchmarks(args)
     return 0
 
 
