@@ -260,6 +260,10 @@ class PlantNode(LifecycleNode):
             k_answered = (answered_ns - self._stamp_base_ns) / self._dt_ns
             now = self._plant_now()
             age = now - k_answered * self._dt_ns / 1e9
+            if k_answered > self._k:
+                # Answers a sample not published yet. By index, not by age: a realtime loop that
+                # lags behind its schedule would take a stamp up to its lag ahead as valid.
+                age = float("nan")
             if self._lockstep and k_answered != self._k:
                 age = float("nan")  # lockstep: only the answer to the current sample counts
             self.guard.command(msg.force, now, age)
