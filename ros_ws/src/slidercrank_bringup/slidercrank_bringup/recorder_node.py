@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import threading
 import time
@@ -50,7 +49,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterUninitializedException
@@ -62,7 +60,6 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from slidercrank_bringup import bag_format
@@ -70,7 +67,7 @@ from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
 from slidercrank_bringup.provenance import run_info
 from slidercrank_bringup.raw_spin import spin_draining
 from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
-from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_plant.ros_main import run_node
 
 NODE_NAME = "slidercrank_recorder"
 
@@ -410,23 +407,14 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point ``slidercrank-record``."""
     argv = list(sys.argv if argv is None else argv)
     _, overrides = _parse_args(remove_ros_args(argv)[1:])
-    apply_isolation_defaults()
-    # Own handlers: SIGINT and SIGTERM both mean "finish the bag" (rclpy's would only raise).
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    node = None
-    try:
-        node = RecorderNode(overrides)
-        return node.record(stop)
-    except (BagError, ValueError) as exc:
-        print(f"slidercrank-record: {exc}", file=sys.stderr, flush=True)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.
+    return run_node(
+        lambda: RecorderNode(overrides),
+        "slidercrank-record",
+        argv,
+        run=lambda node, stop: node.record(stop),
+        errors=(BagError, ValueError),
+    )
 
 
 if __name__ == "__main__":

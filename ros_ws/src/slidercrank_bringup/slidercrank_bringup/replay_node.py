@@ -31,19 +31,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import threading
 import time
 from typing import Any
 
-import rclpy
 from rcl_interfaces.msg import ParameterType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
@@ -62,7 +59,7 @@ from slidercrank_bringup.playback import (
 )
 from slidercrank_bringup.recorder_node import declare_table, message_class
 from slidercrank_bringup.recording import TopicSelection
-from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_plant.ros_main import run_node
 
 NODE_NAME = "slidercrank_replay"
 MAX_SLEEP_S = 0.1
@@ -278,22 +275,14 @@ def main(argv: list[str] | None = None) -> int:
     overrides = _parse_args(remove_ros_args(argv)[1:])
     if remaps:
         overrides.append(Parameter("remap", value=remaps))
-    apply_isolation_defaults()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    node = None
-    try:
-        node = ReplayNode(overrides)
-        return node.play(stop)
-    except (BagError, ValueError) as exc:
-        print(f"slidercrank-replay: {exc}", file=sys.stderr, flush=True)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.
+    return run_node(
+        lambda: ReplayNode(overrides),
+        "slidercrank-replay",
+        argv,
+        run=lambda node, stop: node.play(stop),
+        errors=(BagError, ValueError),
+    )
 
 
 if __name__ == "__main__":

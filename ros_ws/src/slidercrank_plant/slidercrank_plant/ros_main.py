@@ -12,6 +12,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from typing import TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -21,15 +22,27 @@ from rclpy.signals import SignalHandlerOptions
 from slidercrank_plant.params import ParameterError
 from slidercrank_plant.ros_env import apply_isolation_defaults
 
+N = TypeVar("N", bound=Node)
+
 SPIN_TIMEOUT_S = 0.05  # how soon a signal is noticed when nothing else wakes the executor
 
 
-def run_node(make_node: Callable[[], Node], prog: str, args: list[str] | None = None) -> int:
-    """Create the node, spin it until SIGINT/SIGTERM or a shutdown, destroy it; exit code.
+def run_node(
+    make_node: Callable[[], N],
+    prog: str,
+    args: list[str] | None = None,
+    *,
+    run: Callable[[N, threading.Event], int] | None = None,
+    errors: tuple[type[Exception], ...] = (),
+) -> int:
+    """Create the node, run it until SIGINT/SIGTERM or a shutdown, destroy it; exit code.
 
     :param make_node: builds the node (after ``rclpy.init``).
     :param prog: the executable's name for error messages.
     :param args: command-line arguments (``sys.argv`` when ``None``).
+    :param run: the node's own loop, ``run(node, stop) -> exit code`` (a recorder, a replay);
+        default: spin the node in a SingleThreadedExecutor until ``stop`` is set.
+    :param errors: further exceptions that mean "bad configuration": message and exit 1.
     :returns: 0 on a clean stop, 1 on invalid parameters or when the node reports ``crashed``.
     """
     apply_isolation_defaults()
@@ -37,15 +50,20 @@ def run_node(make_node: Callable[[], Node], prog: str, args: list[str] | None = 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    node: Node | None = None
+    node: N | None = None
     try:
         node = make_node()
+        if run is not None:
+            return run(node, stop)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except ParameterError as exc:
-        print(f"{prog}: invalid parameters: {exc}", file=sys.stderr)
+        print(f"{prog}: invalid parameters: {exc}", file=sys.stderr, flush=True)
+        return 1
+    except errors as exc:
+        print(f"{prog}: {exc}", file=sys.stderr, flush=True)
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
