@@ -29,8 +29,8 @@ T = TypeVar("T")
 
 
 @dataclass(frozen=True, slots=True)
-class OfflineRun:
-    """Result of an offline lockstep run."""
+class LockstepRun:
+    """Result of an offline lockstep run (what the graph would have computed)."""
 
     samples: list[Sample]
     """Samples 0..n as the controller sees them (time from the stamp)."""
@@ -57,7 +57,7 @@ def run_lockstep_offline(
     node: PlantNodeParams,
     controller: ControllerParams,
     steps: int,
-) -> OfflineRun:
+) -> LockstepRun:
     """Run ``steps`` lockstep steps of plant and controller as the graph does.
 
     :param plant: physics parameters.
@@ -88,4 +88,4 @@ def run_lockstep_offline(
         now = t_ns / 1e9
         guard.command(force, now, 0.0)
         sample = core.step(guard.force_at(now))
-    return OfflineRun(samples=samples, commands=commands, events=events)
+    return LockstepRun(samples=samples, commands=commands, events=events)
