@@ -95,11 +95,21 @@ def test_contract_file_is_consistent_with_the_suite_and_the_docs():
     assert ro == READ_ONLY_APPLICABLE
 
 
-# Realtime on a shared 2-core machine: scheduling stalls of the plant or the suite reach ~100 ms
-# under load, which with the default 0.1 s command timeout trips the watchdog - rightly, but
-# that is the machine, not the contract. The realtime runs use a 0.5 s timeout; the watchdog and
-# jitter clauses scale with it (contract.yaml).
+# Realtime on a shared 2-core machine: scheduling stalls of the plant or the suite reach 0.1-0.4 s
+# under load (measured here while other test runs shared the machine). With the default 0.1 s
+# command timeout such a stall trips the watchdog - rightly, but that is the machine, not the
+# contract. The realtime runs therefore give the emulator a 0.5 s timeout (the jitter and
+# stamp-offset bounds scale with it: half of it) and allow the same 0.25 s for a stall in the
+# command response and the watchdog trip; the contract's own defaults are for the rig.
 REALTIME_SHARED_MACHINE = ("-p", "command_timeout:=0.5")
+STALL_ALLOWANCE = [
+    f"--set={key}=0.25"
+    for key in (
+        "CMD-RESPONSE.realtime_latency_s",
+        "CMD-WATCHDOG.realtime_margin_s",
+        "CMD-WATCHDOG-FRESH.realtime_margin_s",
+    )
+]
 
 
 def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
@@ -117,6 +127,7 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
             "rig_driver",
             "--window",
             "2",
+            *STALL_ALLOWANCE,
         )
     finally:
         assert p.stop() == 0, p.output()
@@ -140,7 +151,7 @@ def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
     # Wrong units (mm), no watchdog, best-effort sensor QoS (tests/graph/broken_plant.py).
     p = plant(tmp_path, "broken", *REALTIME_SHARED_MACHINE, script="broken_plant.py")
     try:
-        rc, report = run_suite(tmp_path, "broken", "--window", "2")
+        rc, report = run_suite(tmp_path, "broken", "--window", "2", *STALL_ALLOWANCE)
     finally:
         p.stop()
     units = {"DATA-RANGE", "DATA-KINEMATICS-POSITION", "DATA-KINEMATICS-VELOCITY"}

@@ -220,13 +220,13 @@ clauses:
     section: "6"
     title: while a fault is latched commands are ignored (0 N), status and /diagnostics report it
     read_only: not_applicable
-    needs: [CMD-WATCHDOG]
+    needs: [CMD-RESPONSE]   # and the fault CMD-WATCHDOG latched (blocked without one)
     tolerances: {samples: 150}
   - id: SRV-CLEAR-FAULT
     section: "7"
     title: clear_fault clears the latched fault and actuation resumes; with none latched it says so
     read_only: not_applicable
-    needs: [CMD-WATCHDOG, IF-SERVICES]
+    needs: [CMD-RESPONSE, IF-SERVICES]   # and the fault CMD-WATCHDOG latched (blocked without one)
   - id: SRV-RESET
     section: "7"
     title: reset puts the mechanism at (theta0, theta_dot0); a non-finite request is refused

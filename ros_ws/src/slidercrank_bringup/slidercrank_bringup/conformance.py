@@ -1353,9 +1353,29 @@ class Suite:
             ),
         )
 
+    def _timeout_latched(self, clause_id: str) -> bool:
+        """Whether the watchdog phase left a COMMAND_TIMEOUT latched; if not, ``clause_id`` is
+        blocked (there is no fault to test it with)."""
+        st = self.fresh_status(self.latest_stamp(), timeout=3.0)
+        if st is not None and st.fault == FAULT_COMMAND_TIMEOUT:
+            return True
+        self.put(clause_id, Status.BLOCKED, "no COMMAND_TIMEOUT fault latched (CMD-WATCHDOG)")
+        return False
+
+    def _ensure_clear(self, before: str) -> None:
+        """Clear a fault an earlier phase left latched, so that ``before`` starts clean."""
+        st = self.fresh_status(self.latest_stamp(), timeout=3.0)
+        if st is not None and st.fault != PlantStatus.FAULT_NONE:
+            res, m = self._clear()
+            self.wait_samples(m, 10)
+            ok = res is not None and res.success
+            self.notes.append(
+                f"cleared fault {st.fault} before {before} ({'ok' if ok else 'FAILED'})"
+            )
+
     def _fault_latched(self) -> None:
         m = self.switch(Policy(answer=True, force=self.force))
-        if not self.runnable("FAULT-LATCHED"):
+        if not self.runnable("FAULT-LATCHED") or not self._timeout_latched("FAULT-LATCHED"):
             return
         n = int(self.tol("FAULT-LATCHED", "samples"))
         self.wait_samples(m, n)
@@ -1386,7 +1406,7 @@ class Suite:
         return res, self.mark()
 
     def _srv_clear_fault(self) -> None:
-        if not self.runnable("SRV-CLEAR-FAULT"):
+        if not self.runnable("SRV-CLEAR-FAULT") or not self._timeout_latched("SRV-CLEAR-FAULT"):
             return
         res, m = self._clear()
         if res is None:
@@ -1427,6 +1447,7 @@ class Suite:
         )
 
     def _cmd_watchdog_fresh(self) -> None:
+        self._ensure_clear("CMD-WATCHDOG-FRESH")
         if not self.runnable("CMD-WATCHDOG-FRESH"):
             return
         self.switch(Policy(answer=True, force=self.force))
@@ -1465,6 +1486,7 @@ class Suite:
         )
 
     def _lifecycle(self) -> None:
+        self._ensure_clear("LC-INACTIVE")
         if self.runnable("LC-INACTIVE"):
             self.wait_samples(self.switch(Policy(answer=True, force=self.force)), 10)
             res = self._transition(Transition.TRANSITION_DEACTIVATE)
