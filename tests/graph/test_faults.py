@@ -644,3 +644,67 @@ def test_runaway_speed_latches_a_fault_stops_actuation_and_stays_finite(
     )
     assert not res.success and "finite" in res.message
     assert probe.last_plant().fault == Fault.STATE_OUT_OF_RANGE  # still latched
+
+
+# --- the recorder's output directory full or read-only -------------------------------------------
+@pytest.fixture
+def tmpfs(tmp_path: Path) -> Iterator[Callable[[str], Path]]:
+    """Mount a tiny tmpfs (root only); unmounted at the end."""
+    mounts: list[Path] = []
+
+    def mount(options: str) -> Path:
+        where = tmp_path / f"mnt{len(mounts)}"
+        where.mkdir()
+        res = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        if res.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here (needs root): {res.stderr.strip()}")
+        mounts.append(where)
+        return where
+
+    yield mount
+    for where in mounts:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True, check=False)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ("size=256k", "No space left on device"),  # full: fills after a second or two
+        ("size=256k,ro", "Read-only file system"),  # unwritable: fails at once
+    ],
+    ids=["full", "read-only"],
+)
+def test_full_or_unwritable_output_stops_the_recorder_with_a_message_and_spares_the_graph(
+    options, message, procs, make_probe, tmpfs
+):
+    probe = make_probe()
+    out = tmpfs(options)
+    ctrl = procs("controller")
+    plant = procs("plant", command_timeout=COMMAND_TIMEOUT)
+    t0 = time.monotonic()
+    wait_until(loop_closed(probe, t0), START_TIMEOUT, alive(ctrl, plant), "the loop to close")
+    rec = procs("recorder", args=("-o", str(out / "bag"), "--chunk-compression", "none"))
+    wait_until(lambda: rec.returncode is not None, 60.0, alive(ctrl, plant), "the recorder to fail")
+    t_failed = time.monotonic()
+    assert rec.returncode == 1
+    text = rec.log.read_text()
+    assert message in text and str(out / "bag") in text
+    assert "Traceback" not in text
+    base = probe.last_plant()
+    wait_until(
+        lambda: (
+            probe.last_plant().samples_published > base.samples_published + 2000
+            and probe.last_plant().commands_received > base.commands_received + 1000
+        ),
+        30.0,
+        alive(ctrl, plant),
+        "two more seconds of closed loop",
+    )
+    after = probe.last_plant()
+    assert after.fault == Fault.NONE and after.command_timeouts == 0
+    assert not any(s.samples_stale for s in probe.controller_since(t_failed))
