@@ -1139,6 +1139,23 @@ class Suite:
         )
         return v, m
 
+    def _applied_since(self, m: Mark, what: str, samples: int = 30) -> Verdict:
+        """Whether the answers sent since ``m`` (``self.force``) are applied and held over
+        ``samples`` samples after the allowed latency."""
+        latency = self.latency_ns()
+        self.wait_samples(m, samples + max(1, latency // self.period_ns))
+        end = self.mark()
+        times, efforts = self.arrays(m, end)
+        return chk.applied_within(
+            times,
+            efforts,
+            [self.answer_time(a) for a in self.answers(m, end)],
+            self.force,
+            latency,
+            self.force_tol,
+            what=what,
+        )
+
     def _count_check(
         self, problems: list[str], inc: dict[str, int] | None, key: str, sent: int, late: int
     ) -> str:
@@ -1415,18 +1432,7 @@ class Suite:
         problems = []
         if not res.success or res.cleared_fault != FAULT_COMMAND_TIMEOUT:
             problems.append(f"response success={res.success} cleared_fault={res.cleared_fault}")
-        self.wait_samples(m, 30)
-        end = self.mark()
-        times, efforts = self.arrays(m, end)
-        v = chk.applied_within(
-            times,
-            efforts,
-            [self.answer_time(a) for a in self.answers(m, end)],
-            self.force,
-            self.latency_ns(),
-            self.force_tol,
-            what="after clearing, the force",
-        )
+        v = self._applied_since(m, "after clearing, the force")
         if not v.ok:
             problems.append(v.detail)
         again, _ = self._clear()
@@ -1529,18 +1535,7 @@ class Suite:
             state = self.call(GetState, f"{self.fqn}/get_state", GetState.Request())
             if state is None or state.current_state.id != LcState.PRIMARY_STATE_ACTIVE:
                 problems.append(f"get_state: {getattr(state, 'current_state', None)}")
-            self.wait_samples(m, 30)
-            end = self.mark()
-            times, efforts = self.arrays(m, end)
-            v = chk.applied_within(
-                times,
-                efforts,
-                [self.answer_time(a) for a in self.answers(m, end)],
-                self.force,
-                self.latency_ns(),
-                self.force_tol,
-                what="once active, the force",
-            )
+            v = self._applied_since(m, "once active, the force")
             if not v.ok:
                 problems.append(v.detail)
             self.put("LC-ACTIVE", Verdict(not problems, "; ".join(problems) or v.detail))
