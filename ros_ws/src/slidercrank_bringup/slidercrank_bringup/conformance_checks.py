@@ -381,7 +381,8 @@ def stamp_clock_lockstep(
                 problems.append(f"{missing} of {len(covered)} sample stamps never sent on /clock")
     if problems:
         return Verdict(False, "; ".join(problems), values)
-    return Verdict(True, f"stamps k * {period_ns} ns, each also on /clock", values)
+    on_clock = ", each also on /clock" if clock_ns is not None else " (simulated time from 0)"
+    return Verdict(True, f"stamps k * {period_ns} ns{on_clock}", values)
 
 
 # --- timing -------------------------------------------------------------------------------------
