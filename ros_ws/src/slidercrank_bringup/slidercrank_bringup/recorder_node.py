@@ -51,7 +51,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -60,14 +60,14 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from rclpy.utilities import remove_ros_args
 
 from slidercrank_bringup import bag_format
 from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
 from slidercrank_bringup.provenance import run_info
 from slidercrank_bringup.raw_spin import spin_draining
 from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
-from slidercrank_plant.ros_main import run_node
+from slidercrank_plant.ros_main import run_node, strip_ros_args
+from slidercrank_plant.ros_params import IMPLICIT_PARAMETERS, overrides_of
 
 NODE_NAME = "slidercrank_recorder"
 
@@ -152,19 +152,35 @@ def declare_table(node: Node, table: dict[str, tuple[Any, int, str]]) -> dict[st
 
     An empty-list default is declared by its type only: rclpy 7.1.6 infers ``[]`` as a byte
     array and would then reject a string-array override.
+
+    :raises ValueError: an override (``--params-file``, ``-p``) of the wrong type, naming the key,
+        the value and the expected type, or one whose key the table does not know (a typo).
     """
+    given = overrides_of(node)
+    unknown = sorted(set(given) - set(table) - IMPLICIT_PARAMETERS)
+    if unknown:
+        raise ValueError(
+            f"unknown parameter {unknown[0]!r} (= {given[unknown[0]]!r}) for node "
+            f"{node.get_name()!r}; known: {', '.join(sorted(table))}"
+        )
     values: dict[str, Any] = {}
     for name, (default, ptype, text) in table.items():
         descriptor = ParameterDescriptor(type=ptype, description=text)
-        if isinstance(default, list) and not default:
-            node.declare_parameter(name, Parameter.Type(ptype), descriptor)
-            try:
-                values[name] = list(node.get_parameter(name).value)
-            except ParameterUninitializedException:
-                values[name] = []
-        else:
-            node.declare_parameter(name, default, descriptor)
-            values[name] = node.get_parameter(name).value
+        try:
+            if isinstance(default, list) and not default:
+                node.declare_parameter(name, Parameter.Type(ptype), descriptor)
+                try:
+                    values[name] = list(node.get_parameter(name).value)
+                except ParameterUninitializedException:
+                    values[name] = []
+            else:
+                node.declare_parameter(name, default, descriptor)
+                values[name] = node.get_parameter(name).value
+        except InvalidParameterTypeException as exc:
+            expected = Parameter.Type(ptype).name.lower()
+            raise ValueError(
+                f"parameter {name!r} = {given.get(name)!r} has the wrong type, expected {expected}"
+            ) from exc
     return values
 
 
@@ -406,7 +422,10 @@ def _parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[Parameter]]:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``slidercrank-record``."""
     argv = list(sys.argv if argv is None else argv)
-    _, overrides = _parse_args(remove_ros_args(argv)[1:])
+    plain = strip_ros_args(argv, "slidercrank-record")
+    if plain is None:
+        return 1
+    _, overrides = _parse_args(plain)
     # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.
     return run_node(
         lambda: RecorderNode(overrides),

@@ -41,7 +41,6 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from slidercrank_bringup.bag_format import BagError, QosProfile
@@ -59,7 +58,7 @@ from slidercrank_bringup.playback import (
 )
 from slidercrank_bringup.recorder_node import declare_table, message_class
 from slidercrank_bringup.recording import TopicSelection
-from slidercrank_plant.ros_main import run_node
+from slidercrank_plant.ros_main import run_node, strip_ros_args
 
 NODE_NAME = "slidercrank_replay"
 MAX_SLEEP_S = 0.1
@@ -272,7 +271,10 @@ def split_remaps(argv: list[str]) -> tuple[list[str], list[str]]:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``slidercrank-replay``."""
     argv, remaps = split_remaps(list(sys.argv if argv is None else argv))
-    overrides = _parse_args(remove_ros_args(argv)[1:])
+    plain = strip_ros_args(argv, "slidercrank-replay")
+    if plain is None:
+        return 1
+    overrides = _parse_args(plain)
     if remaps:
         overrides.append(Parameter("remap", value=remaps))
     # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.

@@ -16,8 +16,10 @@ from typing import TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from slidercrank_plant.params import ParameterError
 from slidercrank_plant.ros_env import apply_isolation_defaults
@@ -46,7 +48,11 @@ def run_node(
     :returns: 0 on a clean stop, 1 on invalid parameters or when the node reports ``crashed``.
     """
     apply_isolation_defaults()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as exc:  # rcl parses --params-file here: a missing or broken file
+        _cannot_start(prog, exc)
+        return 1
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -72,3 +78,20 @@ def run_node(
             node.destroy_node()
         rclpy.try_shutdown()
     return 1 if getattr(node, "crashed", False) else 0
+
+
+def strip_ros_args(argv: list[str], prog: str) -> list[str] | None:
+    """``argv[1:]`` without the ROS arguments, for a node's own argument parser.
+
+    :returns: None (after printing why) when rcl cannot parse the ROS arguments, e.g. a missing
+        or malformed ``--params-file``; the caller exits 1.
+    """
+    try:
+        return remove_ros_args(argv)[1:]
+    except _rclpy.RCLError as exc:
+        _cannot_start(prog, exc)
+        return None
+
+
+def _cannot_start(prog: str, exc: Exception) -> None:
+    print(f"{prog}: cannot start: {exc}", file=sys.stderr, flush=True)

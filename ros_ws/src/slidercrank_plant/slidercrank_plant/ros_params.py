@@ -21,7 +21,7 @@ from slidercrank_plant.params import ParameterError, ParamSpec, coerce_mapping, 
 T = TypeVar("T")
 
 # Parameters every rclpy node may carry without declaring them.
-_IMPLICIT = frozenset({"use_sim_time", "start_type_description_service"})
+IMPLICIT_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -53,14 +53,14 @@ def check_unknown(node: Node, tables: Iterable[type]) -> None:
 
     :raises ParameterError: naming the unknown key and its value.
     """
-    known = set(_IMPLICIT)
+    known = set(IMPLICIT_PARAMETERS)
     for cls in tables:
         known.update(s.name for s in parameter_specs(cls))
     for key, value in sorted(overrides_of(node).items()):
         if key not in known:
             raise ParameterError(
                 f"unknown parameter {key!r} (= {value!r}) for node {node.get_name()!r}; "
-                f"known: {', '.join(sorted(known - _IMPLICIT))}"
+                f"known: {', '.join(sorted(known - IMPLICIT_PARAMETERS))}"
             )
 
 

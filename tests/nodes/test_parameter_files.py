@@ -1,0 +1,95 @@
+"""Node tier: a bad ``--params-file`` stops every node of the project with exit 1 and a message.
+
+Plant, controller, recorder and replay each get parameter files with a value of the wrong type,
+out of range, physically impossible, a misspelt key, or no file at all. Each must exit 1 before
+it does anything, printing one line that names the key, the value and the limit, never a
+traceback. A file that leaves keys out is not an error: each node has a documented default for
+every parameter (tests/graph/test_faults.py runs a plant from a two-key file).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from slidercrank_bringup.bag_format import BagWriter, QosProfile
+
+MODULES = {
+    "plant": "slidercrank_plant.plant_node",
+    "controller": "slidercrank_controller.controller_node",
+    "recorder": "slidercrank_bringup.recorder_node",
+    "replay": "slidercrank_bringup.replay_node",
+}
+
+# node, parameter lines, what stderr must contain (key, value, limit)
+CASES = [
+    ("plant", "force_limit: strong", ["'force_limit' = 'strong'", "expected a number"]),
+    ("plant", "rate_hz: 1.0e6", ["'rate_hz' = 1000000.0", "maximum 10000.0"]),
+    ("plant", "r: 0.2", ["'r' = 0.2", "'l' = 0.127"]),  # r >= l: no mechanism
+    ("plant", "m_p: -0.72", ["'m_p' = -0.72", "greater than 0.0"]),
+    ("plant", "max_speed: 0.0", ["'max_speed' = 0.0", "greater than 0.0"]),
+    ("plant", "forcelimit: 2.0", ["unknown parameter 'forcelimit'", "force_limit"]),
+    ("controller", "pulse_max: big", ["'pulse_max' = 'big'", "expected a number"]),
+    ("controller", "sample_timeout: -1.0", ["'sample_timeout' = -1.0", "greater than 0.0"]),
+    ("controller", "r: 0.13", ["'r' = 0.13", "'l' = 0.127"]),
+    ("controller", "pulse_min: 6.0", ["'pulse_min' = 6.0", "'pulse_max' = 5.0"]),
+    ("controller", "gain: 2.0", ["unknown parameter 'gain'"]),
+    ("recorder", "polling_interval: fast", ["'polling_interval' = 'fast'", "double"]),
+    ("recorder", "polling_interval: -1.0", ["polling_interval = -1.0", "> 0"]),
+    ("recorder", "subscription_depth: 0", ["subscription_depth = 0", ">= 1"]),
+    ("recorder", "polling_intervall: 1.0", ["unknown parameter 'polling_intervall'"]),
+    ("replay", "rate: fast", ["'rate' = 'fast'", "double"]),
+    ("replay", "rate: -2.0", ["rate = -2.0", "> 0"]),
+    ("replay", "rates: 2.0", ["unknown parameter 'rates'"]),
+]
+
+
+@pytest.fixture(scope="module")
+def tiny_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A valid bag, so that the replay gets as far as its parameters."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    bag = tmp_path_factory.mktemp("bag") / "bag"
+    with BagWriter(bag) as w:
+        w.add_topic("/t/js", "sensor_msgs/msg/JointState", [QosProfile()])
+        w.write("/t/js", serialize_message(JointState()), 1, 1)
+    return bag
+
+
+def run_node(node: str, params: Path, tmp_path: Path, bag: Path) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", MODULES[node]]
+    if node == "recorder":
+        argv += ["-a", "-o", str(tmp_path / "bag")]
+    if node == "replay":
+        argv += [str(bag)]
+    argv += ["--ros-args", "--params-file", str(params)]
+    return subprocess.run(
+        argv, capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL
+    )
+
+
+@pytest.mark.parametrize(("node", "line", "needles"), CASES)
+def test_bad_parameter_file_exits_1_naming_key_value_and_limit(
+    node, line, needles, tmp_path, tiny_bag
+):
+    params = tmp_path / "params.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    {line}\n", encoding="utf-8")
+    res = run_node(node, params, tmp_path, tiny_bag)
+    assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
+    for needle in needles:
+        assert needle in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "bag").exists()  # the recorder stopped before creating its bag
+
+
+@pytest.mark.parametrize("node", sorted(MODULES))
+def test_missing_parameter_file_exits_1_naming_it(node, tmp_path, tiny_bag):
+    missing = tmp_path / "no-such-file.yaml"
+    res = run_node(node, missing, tmp_path, tiny_bag)
+    assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
+    assert str(missing) in res.stderr
+    assert "Traceback" not in res.stderr
