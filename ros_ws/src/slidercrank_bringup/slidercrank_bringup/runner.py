@@ -23,6 +23,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 
@@ -38,7 +39,12 @@ from slidercrank_plant.ros_env import apply_isolation_defaults
 STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
 
 
-def _env(domain_id: int | None) -> dict[str, str]:
+def graph_env(domain_id: int | None) -> dict[str, str]:
+    """The environment of a graph run (also applied to this process, whose monitor joins it).
+
+    Localhost-only discovery unless the caller chose a range; the domain id is ``domain_id``,
+    else ``$ROS_DOMAIN_ID``, else a random private one in 1..101.
+    """
     apply_isolation_defaults()
     env = dict(os.environ)
     if domain_id is not None:
@@ -146,6 +152,7 @@ def record_run(
     stop: threading.Event | None = None,
     configs: tuple[Path, ...] = (),
     custom_data: dict[str, str] | None = None,
+    on_tick: Callable[[Graph], None] | None = None,
 ) -> str | None:
     """Record recorder + controller + plant for ``duration`` s of mechanism time into run_dir/bag.
 
@@ -155,6 +162,8 @@ def record_run(
 
     :param configs: further configuration files to store in the bag (the graph file ...).
     :param custom_data: further key/values for the bag's metadata.
+    :param on_tick: called about once per wall second while the plant runs, with the graph (its
+        processes' pids, e.g. for a soak's CPU and memory samples).
     :returns: None on success, else what failed.
     """
     missing = [k for k in ("plant", "controller", "recorder") if k not in specs]
@@ -192,7 +201,7 @@ def record_run(
             "the recorder to subscribe to the controller's commands",
         )
         graph.start(plant)
-        next_print = 0.0
+        next_print = next_tick = 0.0
         while not stop.is_set() and monitor.mechanism_time() < duration:
             dead = graph.failed()
             if dead is not None:
@@ -202,6 +211,9 @@ def record_run(
             if now >= next_print and not quiet:
                 print(monitor.progress(), flush=True)
                 next_print = now + 1.0
+            if on_tick is not None and now >= next_tick:
+                on_tick(graph)
+                next_tick = now + 1.0
             time.sleep(0.02)
         if stop.is_set():
             failure = "interrupted"
@@ -224,7 +236,7 @@ def run_main(args: argparse.Namespace) -> int:
     specs = load_graph(args.graph)
     run_dir = Path(args.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=False)
-    env = _env(args.domain_id)
+    env = graph_env(args.domain_id)
     clock = "lockstep" if args.lockstep else "realtime"
     print(
         f"slidercrank main job: {clock}, {args.duration:g} s of mechanism time, "
@@ -273,7 +285,7 @@ def run_main(args: argparse.Namespace) -> int:
 def run_graph(args: argparse.Namespace) -> int:
     """Start the graph file's nodes and keep them running until Ctrl-C or a node fails."""
     specs = load_graph(args.graph)
-    env = _env(args.domain_id)
+    env = graph_env(args.domain_id)
     if args.lockstep:
         for s in specs.values():
             if s.key == "plant":
