@@ -80,3 +80,12 @@ def test_first_latched_fault_wins():
 def test_limits_are_validated(limit, timeout):
     with pytest.raises(ValueError, match="must be"):
         ActuatorLimits(limit, timeout)
+
+
+def test_a_stall_of_the_plant_itself_is_excused_from_the_watchdog():
+    g = make(timeout=0.1)
+    g.command(1.0, now=0.0)
+    g.excuse(0.3)  # the plant's own loop was not run for 0.3 s
+    assert g.force_at(0.35) == 1.0  # 0.35 - 0.3 = 0.05 s without a command: still fresh
+    assert g.force_at(0.41) == 0.0  # 0.11 s of the plant's own time: tripped
+    assert g.fault is Fault.COMMAND_TIMEOUT

@@ -137,6 +137,11 @@ class ActuatorGuard:
             return 0.0
         return self._held
 
+    def excuse(self, duration: float) -> None:
+        """Do not count ``duration`` [s] against the commander (the plant itself was stalled)."""
+        if self._last_fresh is not None and duration > 0.0:
+            self._last_fresh += duration
+
     def latch(self, fault: Fault, message: str) -> None:
         """Latch ``fault`` (the first one wins) and drop the force to 0 N."""
         if self.fault is Fault.NONE:

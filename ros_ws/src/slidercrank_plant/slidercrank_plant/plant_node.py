@@ -25,7 +25,6 @@ import sys
 import threading
 import time
 import traceback
-from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -54,6 +53,7 @@ from slidercrank_plant.ros_params import check_unknown, declare_table, updated_t
 from slidercrank_plant.sample import Sample
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
+_PUBLISH_RING = 4096  # recent samples whose publish time is kept (answers to older ones: stale)
 ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last samples
 
 
@@ -117,7 +117,8 @@ class PlantNode(LifecycleNode):
         self._stamp_base_ns = 0
         self._t0_wall = 0.0
         self._answer_k = -1  # index of the newest sample answered by a command (lockstep)
-        self._publish_wall: deque[tuple[int, float]] = deque(maxlen=4096)
+        self._pub_k = [-1] * _PUBLISH_RING  # sample index and publish wall time, by k % ring
+        self._pub_wall = [0.0] * _PUBLISH_RING
         self._timing = _TimingWindow()
         self._samples_published = 0
         self._deadline_misses = 0
@@ -257,23 +258,25 @@ class PlantNode(LifecycleNode):
         now_wall = time.monotonic()
         answered_ns = ns_from_time(msg.sample_stamp)
         with self._lock:
-            k_answered = (answered_ns - self._stamp_base_ns) / self._dt_ns
-            now = self._plant_now()
-            age = now - k_answered * self._dt_ns / 1e9
-            if k_answered > self._k:
-                # Answers a sample not published yet. By index, not by age: a realtime loop that
-                # lags behind its schedule would take a stamp up to its lag ahead as valid.
-                age = float("nan")
+            k_answered, rest = divmod(answered_ns - self._stamp_base_ns, self._dt_ns)
+            published = self._published_at(k_answered) if rest == 0 else None
+            # The age of an answer is the time since its sample went out, so a plant that lags
+            # its own schedule does not make prompt answers stale. A sample not (or no longer)
+            # known — not published yet, off the 1 ms grid, far in the past — is rejected.
+            age = float("nan") if published is None else now_wall - published
             if self._lockstep and k_answered != self._k:
                 age = float("nan")  # lockstep: only the answer to the current sample counts
-            self.guard.command(msg.force, now, age)
-            for k, t_pub in reversed(self._publish_wall):
-                if k == k_answered:
-                    self._timing.latencies.append(now_wall - t_pub)
-                    break
+            self.guard.command(msg.force, self._plant_now(), age)
+            if published is not None:
+                self._timing.latencies.append(now_wall - published)
             if self._lockstep and k_answered == self._k:
                 self._answer_k = self._k
                 self._answered.notify_all()
+
+    def _published_at(self, k: int) -> float | None:
+        """Wall time sample ``k`` was published, if it is among the recent ones."""
+        slot = k % _PUBLISH_RING
+        return self._pub_wall[slot] if 0 <= k <= self._k and self._pub_k[slot] == k else None
 
     def _on_reset(self, req: ResetPlant.Request, res: ResetPlant.Response) -> ResetPlant.Response:
         if not (math.isfinite(req.theta0) and math.isfinite(req.theta_dot0)):
@@ -329,7 +332,8 @@ class PlantNode(LifecycleNode):
         self._pub_js.publish(js)
         self._pub_rod.publish(wrench)
         now = time.monotonic()
-        self._publish_wall.append((self._k, now))
+        slot = self._k % _PUBLISH_RING
+        self._pub_k[slot], self._pub_wall[slot] = self._k, now
         self._timing.published(now)
         self._samples_published += 1
         every = max(1, round(self.cfg.rate_hz / self.cfg.status_rate_hz))
@@ -351,6 +355,7 @@ class PlantNode(LifecycleNode):
             return
         self._stamp_base_ns = 0 if self._lockstep else time.time_ns()
         self._t0_wall = time.monotonic()
+        self._behind = 0.0  # realtime: how far the loop is behind its schedule [s]
         with self._lock:
             self._k = 0
             self.guard.set_active(self.guard.active, self._plant_now())
@@ -393,6 +398,13 @@ class PlantNode(LifecycleNode):
                     time.sleep(delay)
                 elif -delay > dt:
                     self._deadline_misses += 1
+                # While the plant itself falls behind its schedule (the process was not run),
+                # no controller could have answered: that time does not count against it.
+                behind = max(0.0, -delay)
+                if behind > self._behind:
+                    with self._lock:
+                        self.guard.excuse(behind - self._behind)
+                self._behind = behind
             with self._lock:
                 self._step_once()
 
