@@ -1,0 +1,506 @@
+#!/usr/bin/env python3
+"""Soak: the full graph (plant, controller, recorder) for a long run in realtime, then in
+lockstep; what was lost, the loop timing, CPU and memory of each process, bag growth.
+
+    .venv/bin/python scripts/soak.py                          # 600 s realtime + 60 s lockstep
+    .venv/bin/python scripts/soak.py --realtime 30 --lockstep 10 --out runs/soak-short
+    .venv/bin/python scripts/soak.py --plant-param command_timeout=0.5
+
+Durations are mechanism time (the runner stops after that many seconds of samples). Each run is
+the main job's :func:`slidercrank_bringup.runner.record_run` with the graph file's nodes; once a
+second the processes are sampled from ``/proc`` (CPU time, resident memory), with the bag's size
+and the load average. Afterwards the bag is read and compared with the publishers' own counters:
+
+- published vs recorded per topic: ``plant_status.samples_published`` (joint_states, rod_load,
+  /clock), ``controller_status.commands_sent`` (actuator_command, by sequence number),
+  ``controller_status.turning_points``, the plant's status schedule; the recorder's own drop and
+  sequence-gap counts as a second opinion;
+- plant: achieved rate, deadline misses, faults; lateness of each sample behind its schedule;
+- period jitter |interval - period| from the JointState stamps, send times and receive times, and
+  the plant's own per-window figures;
+- sample -> command latency from each command's ``sample_stamp`` (against its stamp, its receive
+  time, and the send time of the sample it answers) and the plant's own figures;
+- CPU (% of one core) and resident memory per process over time, with the memory slope;
+- bag size per minute; lockstep: simulated seconds per wall second.
+
+Prints the report and writes ``<out>/soak.json`` and ``<out>/soak.md``; the bags and logs stay in
+``<out>/realtime`` and ``<out>/lockstep`` (``--delete-bags`` removes the bags after analysis).
+Runs on localhost-only discovery and a private random domain id unless told otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from slidercrank_bringup.bag_format import read_metadata_yaml
+from slidercrank_bringup.baglib import TopicArrays, read_bag
+from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
+from slidercrank_bringup.runner import graph_env, record_run
+from slidercrank_plant.hardware import Fault
+
+NS = "/slidercrank"
+JS, ROD, CMD = f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command"
+PLANT_STATUS, CTRL_STATUS, TP = (
+    f"{NS}/plant_status",
+    f"{NS}/controller_status",
+    f"{NS}/turning_point",
+)
+CLOCK = "/clock"
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+WARMUP_S = 30.0  # memory slopes are fitted after this much wall time (imports, caches, pools);
+# in runs shorter than twice that, over the second half
+
+
+# --- sampling ------------------------------------------------------------------------------------
+def proc_sample(pid: int) -> tuple[float, int] | None:
+    """CPU seconds (user + system) and resident memory [bytes] of a process, None if gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    fields = stat.rsplit(")", 1)[1].split()
+    cpu = (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime, stime (fields 14, 15)
+    rss = next(
+        (int(ln.split()[1]) * 1024 for ln in status.splitlines() if ln.startswith("VmRSS")), 0
+    )
+    return cpu, rss
+
+
+class Sampler:
+    """Once a second (record_run's ``on_tick``): every node process, this process, bag, load."""
+
+    def __init__(self, bag_dir: Path) -> None:
+        self.bag_dir = bag_dir
+        self.t0 = time.monotonic()
+        self.procs: dict[str, list[tuple[float, float, int]]] = {}  # key: (t, cpu s, rss B)
+        self.bag: list[tuple[float, int]] = []
+        self.load: list[tuple[float, float]] = []
+
+    def __call__(self, graph: Graph) -> None:
+        t = time.monotonic() - self.t0
+        pids = {key: p.popen.pid for key, p in graph.procs.items() if p.returncode is None}
+        pids["soak (monitor)"] = os.getpid()
+        for key, pid in pids.items():
+            s = proc_sample(pid)
+            if s is not None:
+                self.procs.setdefault(key, []).append((t, *s))
+        size = sum(f.stat().st_size for f in self.bag_dir.glob("*") if f.is_file())
+        self.bag.append((t, size))
+        self.load.append((t, os.getloadavg()[0]))
+
+
+# --- statistics ----------------------------------------------------------------------------------
+def pct(x: np.ndarray, scale: float = 1.0) -> dict[str, float]:
+    """p50 / p99 / max (and the count) of ``x`` times ``scale``."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"n": 0, "p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+    return {
+        "n": int(x.size),
+        "p50": float(np.percentile(x, 50) * scale),
+        "p99": float(np.percentile(x, 99) * scale),
+        "max": float(x.max() * scale),
+    }
+
+
+def slope_per_min(t: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares slope of y over t [s], per minute; NaN with fewer than 3 points."""
+    if len(t) < 3 or np.ptp(t) <= 0:
+        return float("nan")
+    return float(np.polyfit(t, y, 1)[0] * 60.0)
+
+
+def jitter(times_ns: np.ndarray, period_s: float) -> dict[str, float]:
+    """|interval - period| [ms] of consecutive times."""
+    return pct(np.abs(np.diff(times_ns.astype(np.int64)) * 1e-9 - period_s), 1e3)
+
+
+# --- one run -------------------------------------------------------------------------------------
+def count_published_vs_recorded(a: dict[str, TopicArrays], meta: dict, every: int) -> dict:
+    """Per topic: what the publisher says it sent, what the bag holds, what is missing."""
+    counts = {
+        t["topic_metadata"]["name"]: int(t["message_count"])
+        for t in meta["topics_with_message_count"]
+    }
+    out: dict[str, dict[str, Any]] = {}
+    ps = a[PLANT_STATUS]
+    n_pub = int(ps["samples_published"][-1])  # at the last status, stamped with sample n_pub-1
+    last_stamp = int(ps.stamp_ns[-1])
+    for topic in (JS, ROD):
+        arr = a[topic]
+        upto = int(np.count_nonzero(arr.stamp_ns <= last_stamp))
+        holes = int(np.count_nonzero(np.diff(arr.stamp_ns) != np.median(np.diff(arr.stamp_ns))))
+        out[topic] = {
+            "published": n_pub,
+            "recorded": upto,
+            "lost": n_pub - upto,
+            "recorded_total": counts[topic],
+            "stamp_holes": holes,
+            "source": "plant_status.samples_published (last status)",
+        }
+    if CLOCK in counts:
+        out[CLOCK] = {
+            "published": n_pub,
+            "recorded": min(counts[CLOCK], n_pub),
+            "lost": max(0, n_pub - counts[CLOCK]),
+            "recorded_total": counts[CLOCK],
+            "source": "one tick per sample (plant_status.samples_published)",
+        }
+    n_status = (n_pub - 1) // every + 1
+    got = int(np.count_nonzero(ps["samples_published"] <= n_pub))
+    out[PLANT_STATUS] = {
+        "published": n_status,
+        "recorded": got,
+        "lost": n_status - got,
+        "recorded_total": counts[PLANT_STATUS],
+        "source": f"one status per {every} samples",
+    }
+    cs = a[CTRL_STATUS]
+    sent = int(cs["commands_sent"][-1])
+    seq = a[CMD]["sequence"].astype(np.int64)
+    got = int(np.count_nonzero(seq < sent))
+    out[CMD] = {
+        "published": sent,
+        "recorded": got,
+        "lost": sent - got,
+        "recorded_total": counts[CMD],
+        "sequence_holes": int(np.count_nonzero(np.diff(seq) != 1)),
+        "source": "controller_status.commands_sent (last status), sequence numbers",
+    }
+    if TP in a:
+        n_tp = int(cs["turning_points"][-1])
+        idx = a[TP]["index"].astype(np.int64)
+        got = int(np.count_nonzero(idx < n_tp))
+        out[TP] = {
+            "published": n_tp,
+            "recorded": got,
+            "lost": n_tp - got,
+            "recorded_total": counts[TP],
+            "source": "controller_status.turning_points (last status), index",
+        }
+    for topic, n in counts.items():
+        out.setdefault(topic, {"published": None, "recorded_total": n, "source": "recorder only"})
+    return out
+
+
+def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> dict[str, Any]:
+    """The soak figures of one recorded run."""
+    bag = run_dir / "bag"
+    meta = read_metadata_yaml(bag)
+    present = {t["topic_metadata"]["name"] for t in meta["topics_with_message_count"]}
+    wanted = [t for t in (JS, ROD, CMD, PLANT_STATUS, CTRL_STATUS, TP) if t in present]
+    t_read = time.monotonic()
+    a = read_bag(bag, topics=wanted, progress=_progress, progress_every=200_000)
+    print(f"  read the bag in {time.monotonic() - t_read:.0f} s", flush=True)
+    js, cmd, ps = a[JS], a[CMD], a[PLANT_STATUS]
+    period = 1.0 / float(ps["nominal_rate"][-1])
+    every = max(1, round(float(ps["nominal_rate"][-1]) / 10.0))
+    recorder = json.loads(meta["custom_data"].get("slidercrank.recorder_summary", "{}"))
+    rec_topics = {t["topic"]: t for t in recorder.get("topics", [])}
+    topics = count_published_vs_recorded(a, meta, every)
+    for topic, row in topics.items():
+        r = rec_topics.get(topic, {})
+        row["recorder_dropped"] = r.get("dropped")
+        row["recorder_gaps"] = r.get("gaps")
+
+    # Plant: rate over the whole run from its status (send times are wall time in both modes).
+    n = ps["samples_published"]
+    span_wall = (ps.publish_time[-1] - ps.publish_time[0]) * 1e-9
+    faults = [  # the messages are in the plant's log
+        {"fault": Fault(f).name, "latched_by_sample": k} for f, k in _fault_onsets(ps["fault"], n)
+    ]
+    plant = {
+        "samples_published": int(n[-1]),
+        "achieved_rate_hz": float((n[-1] - n[0]) / span_wall) if span_wall > 0 else float("nan"),
+        "window_rate_hz": {
+            "mean": float(np.mean(ps["achieved_rate"][1:])),
+            "min": float(np.min(ps["achieved_rate"][1:])),
+            "p1": float(np.percentile(ps["achieved_rate"][1:], 1)),
+        },
+        "deadline_misses": int(ps["deadline_misses"][-1]),
+        "commands_received": int(ps["commands_received"][-1]),
+        "commands_rejected": int(ps["commands_rejected"][-1]),
+        "commands_clamped": int(ps["commands_clamped"][-1]),
+        "command_timeouts": int(ps["command_timeouts"][-1]),
+        "faults": faults,
+        "own_period_jitter_ms": {
+            "p50_median": float(np.median(ps["period_jitter_p50"][1:]) * 1e3),
+            "p99_max": float(np.max(ps["period_jitter_p99"][1:]) * 1e3),
+            "max": float(np.max(ps["period_jitter_max"][1:]) * 1e3),
+        },
+        "own_command_latency_ms": {
+            "p50_median": float(np.median(ps["command_latency_p50"][1:]) * 1e3),
+            "p99_median": float(np.median(ps["command_latency_p99"][1:]) * 1e3),
+            "p99_max": float(np.max(ps["command_latency_p99"][1:]) * 1e3),
+            "max": float(np.max(ps["command_latency_max"][1:]) * 1e3),
+        },
+    }
+    timing: dict[str, Any] = {
+        "period_jitter_ms": {
+            "stamps": jitter(js.stamp_ns, period),
+            "send_times": jitter(js.publish_time, period),
+        }
+    }
+    if not lockstep:  # in lockstep the recorder logs in simulated time (--use-sim-time)
+        timing["period_jitter_ms"]["receive_times"] = jitter(js.log_time, period)
+        timing["sample_lateness_ms"] = pct((js.publish_time - js.stamp_ns) * 1e-9, 1e3)
+
+    # Sample -> command: match each command to the sample it answers (by stamp).
+    ans_ns = np.rint(cmd["sample_stamp"] * 1e9).astype(np.int64)
+    k = np.rint((ans_ns - js.stamp_ns[0]) / (period * 1e9)).astype(np.int64)
+    ok = (k >= 0) & (k < len(js))
+    ok[ok] &= np.abs(js.stamp_ns[k[ok]] - ans_ns[ok]) < 1000  # float seconds: 0.2 us rounding
+    latency: dict[str, Any] = {
+        "matched_commands": int(ok.sum()),
+        "sample_sent_to_command_sent_ms": pct(
+            (cmd.publish_time[ok] - js.publish_time[k[ok]]) * 1e-9, 1e3
+        ),
+    }
+    if not lockstep:
+        latency["command_stamp_minus_sample_stamp_ms"] = pct(
+            cmd.stamp_ns - ans_ns, 1e-6
+        )  # controller's clock at computing minus the sample instant
+        latency["command_received_minus_sample_stamp_ms"] = pct((cmd.log_time - ans_ns) * 1e-9, 1e3)
+        latency["sample_sent_to_command_received_ms"] = pct(
+            (cmd.log_time[ok] - js.publish_time[k[ok]]) * 1e-9, 1e3
+        )
+
+    processes = {}
+    for key, rows in sampler.procs.items():
+        arr = np.asarray(rows, dtype=float)
+        t, cpu, rss = arr[:, 0], arr[:, 1], arr[:, 2]
+        cpu_pct = np.diff(cpu) / np.diff(t) * 100.0 if len(t) > 1 else np.zeros(1)
+        late = t >= min(WARMUP_S, 0.5 * t[-1])
+        processes[key] = {
+            "samples": len(t),
+            "cpu_percent_mean": float((cpu[-1] - cpu[0]) / (t[-1] - t[0]) * 100.0)
+            if len(t) > 1
+            else float("nan"),
+            "cpu_percent_p95": float(np.percentile(cpu_pct, 95)),
+            "rss_mb_after_warmup": float(rss[late][0] / 2**20),
+            "rss_mb_last": float(rss[-1] / 2**20),
+            "rss_mb_max": float(rss.max() / 2**20),
+            "rss_slope_mb_per_min": slope_per_min(t[late], rss[late] / 2**20),
+            "series": {"t_s": t.round(1).tolist(), "cpu_s": cpu.round(2).tolist(),
+                       "rss_mb": (rss / 2**20).round(2).tolist()},
+        }  # fmt: skip
+    bag_rows = np.asarray(sampler.bag, dtype=float)
+    load = np.asarray(sampler.load, dtype=float)
+    sim_s = (js.stamp_ns[-1] - js.stamp_ns[0]) * 1e-9
+    sim_wall = (js.publish_time[-1] - js.publish_time[0]) * 1e-9
+    return {
+        "clock_mode": "lockstep" if lockstep else "realtime",
+        "wall_s": wall_s,
+        "mechanism_s": sim_s,
+        "simulated_s_per_wall_s": sim_s / sim_wall if sim_wall > 0 else float("nan"),
+        "topics": topics,
+        "lost_total": int(sum(r.get("lost") or 0 for r in topics.values())),
+        "plant": plant,
+        "timing": timing,
+        "latency": latency,
+        "processes": processes,
+        "bag": {
+            "bytes": int(sum(f.stat().st_size for f in bag.glob("*") if f.is_file())),
+            "mb_per_min_fit": slope_per_min(bag_rows[:, 0], bag_rows[:, 1] / 2**20)
+            if len(bag_rows) > 2
+            else float("nan"),
+            "message_count": int(meta["message_count"]),
+        },
+        "load_average_1min": {
+            "mean": float(load[:, 1].mean()) if len(load) else float("nan"),
+            "max": float(load[:, 1].max()) if len(load) else float("nan"),
+        },
+    }
+
+
+def _fault_onsets(fault: np.ndarray, samples: np.ndarray) -> list[tuple[int, int]]:
+    """(fault code, samples published at the first status showing it) for each latch."""
+    f = fault.astype(int)
+    on = np.flatnonzero((f != 0) & np.concatenate(([True], f[:-1] == 0)))
+    return [(int(f[i]), int(samples[i])) for i in on]
+
+
+def _progress(done: int, total: int) -> None:
+    print(f"  reading bag: {done}/{total} messages", flush=True)
+
+
+# --- the report ----------------------------------------------------------------------------------
+def _f(x: Any, nd: int = 2) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        return "nan" if not np.isfinite(x) else f"{x:.{nd}f}"
+    return str(x)
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The report as markdown tables."""
+    lines = [
+        "# Soak report",
+        "",
+        f"- command: `{report['command']}`",
+        f"- started: {report['started']}, host: {report['host']['cpus']} CPUs, "
+        f"ROS_DOMAIN_ID={report['domain_id']}",
+        "",
+    ]
+    for run in report["runs"]:
+        p, tm, lat = run["plant"], run["timing"], run["latency"]
+        lines += [
+            f"## {run['clock_mode']}: {run['mechanism_s']:.1f} s of mechanism time in "
+            f"{run['wall_s']:.1f} s wall ({run['simulated_s_per_wall_s']:.3f} simulated s per "
+            f"wall s); load average {run['load_average_1min']['mean']:.2f} "
+            f"(max {run['load_average_1min']['max']:.2f})",
+            "",
+            f"**Lost: {run['lost_total']}**",
+            "",
+            "| topic | published | recorded | lost | in bag | recorder drops / gaps | source |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for topic, r in run["topics"].items():
+            lines.append(
+                f"| {topic} | {_f(r.get('published'))} | {_f(r.get('recorded'))} | "
+                f"{_f(r.get('lost'))} | {r['recorded_total']} | {_f(r.get('recorder_dropped'))} "
+                f"/ {_f(r.get('recorder_gaps'))} | {r['source']} |"
+            )
+        lines += [
+            "",
+            f"Plant: {p['samples_published']} samples, achieved {p['achieved_rate_hz']:.2f} Hz "
+            f"(per 0.1 s window: mean {p['window_rate_hz']['mean']:.1f}, min "
+            f"{p['window_rate_hz']['min']:.1f} Hz), deadline misses {p['deadline_misses']}, "
+            f"commands received {p['commands_received']}, rejected {p['commands_rejected']}, "
+            f"clamped {p['commands_clamped']}, timeouts {p['command_timeouts']}, faults "
+            f"{p['faults'] or 'none'}.",
+            "",
+            "| figure [ms] | p50 | p99 | max |",
+            "|---|---|---|---|",
+        ]
+        rows = [(f"period jitter, {k}", v) for k, v in tm["period_jitter_ms"].items()]
+        if "sample_lateness_ms" in tm:
+            rows.append(("sample sent behind its schedule", tm["sample_lateness_ms"]))
+        rows += [
+            (k.removesuffix("_ms").replace("_", " "), v)
+            for k, v in lat.items()
+            if k != "matched_commands"
+        ]
+        for name, v in rows:
+            lines.append(f"| {name} | {_f(v['p50'], 3)} | {_f(v['p99'], 3)} | {_f(v['max'], 3)} |")
+        oj, ol = p["own_period_jitter_ms"], p["own_command_latency_ms"]
+        lines += [
+            f"| plant's own period jitter (median p50 / max p99 / max) | {_f(oj['p50_median'], 3)}"
+            f" | {_f(oj['p99_max'], 3)} | {_f(oj['max'], 3)} |",
+            f"| plant's own command latency (median p50 / median p99 / max) | "
+            f"{_f(ol['p50_median'], 3)} | {_f(ol['p99_median'], 3)} | {_f(ol['max'], 3)} |",
+            "",
+            "| process | CPU mean [%] | CPU p95 [%] | RSS after warm-up / last / max [MB] | "
+            "RSS slope after warm-up [MB/min] |",
+            "|---|---|---|---|---|",
+        ]  # fmt: skip
+        for key, pr in run["processes"].items():
+            lines.append(
+                f"| {key} | {_f(pr['cpu_percent_mean'], 1)} | {_f(pr['cpu_percent_p95'], 1)} | "
+                f"{_f(pr['rss_mb_after_warmup'], 1)} / {_f(pr['rss_mb_last'], 1)} / "
+                f"{_f(pr['rss_mb_max'], 1)} | {_f(pr['rss_slope_mb_per_min'], 3)} |"
+            )
+        b = run["bag"]
+        lines += [
+            "",
+            f"Bag: {b['bytes'] / 2**20:.1f} MB, {b['message_count']} messages, "
+            f"{b['mb_per_min_fit']:.2f} MB per wall minute (fit), "
+            f"{b['bytes'] / 2**20 / (run['mechanism_s'] / 60):.2f} MB per mechanism minute.",
+            "",
+        ]
+    return "\n".join(lines)
+
+
+# --- main ----------------------------------------------------------------------------------------
+def run_one(
+    args: argparse.Namespace, out: Path, lockstep: bool, duration: float, env: dict[str, str]
+) -> dict[str, Any]:
+    """Record one run with sampling, then analyse it."""
+    specs = load_graph(args.graph)
+    for item in args.plant_param:
+        key, _, value = item.partition("=")
+        specs["plant"].parameters[key] = yaml.safe_load(value)
+    run_dir = out / ("lockstep" if lockstep else "realtime")
+    run_dir.mkdir(parents=True, exist_ok=False)
+    sampler = Sampler(run_dir / "bag")
+    print(f"soak: {'lockstep' if lockstep else 'realtime'} for {duration:g} s", flush=True)
+    t0 = time.monotonic()
+    failure = record_run(
+        specs,
+        run_dir,
+        lockstep=lockstep,
+        duration=duration,
+        env=env,
+        quiet=not args.progress,
+        on_tick=sampler,
+    )
+    wall = time.monotonic() - t0
+    if failure is not None:
+        raise RuntimeError(f"the {'lockstep' if lockstep else 'realtime'} run failed: {failure}")
+    print(f"  recorded in {wall:.0f} s wall; analysing", flush=True)
+    result = analyse(run_dir, sampler, lockstep, wall)
+    if args.delete_bags:
+        shutil.rmtree(run_dir / "bag")
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the soak and write the report; exit 1 when a run failed, 2 when anything was lost."""
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--realtime", type=float, default=600.0, help="[s], 0 = skip (600)")
+    parser.add_argument("--lockstep", type=float, default=60.0, help="[s], 0 = skip (60)")
+    parser.add_argument("--out", type=Path, default=None, help="(runs/soak-<date-time>)")
+    parser.add_argument("--graph", type=Path, default=DEFAULT_GRAPH, help="graph file")
+    parser.add_argument("--domain-id", type=int, default=None, help="(a private random one)")
+    parser.add_argument(
+        "--plant-param", action="append", default=[], metavar="KEY=VALUE", help="plant override"
+    )
+    parser.add_argument("--progress", action="store_true", help="the runner's live progress")
+    parser.add_argument("--delete-bags", action="store_true", help="remove the bags afterwards")
+    args = parser.parse_args(argv)
+    out = args.out or Path("runs") / datetime.now().strftime("soak-%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    env = graph_env(args.domain_id)
+    report: dict[str, Any] = {
+        "command": " ".join(
+            [".venv/bin/python scripts/soak.py", *(argv if argv is not None else sys.argv[1:])]
+        ),
+        "started": datetime.now().isoformat(timespec="seconds"),
+        "host": {"cpus": os.cpu_count(), "load_average_at_start": os.getloadavg()},
+        "domain_id": env["ROS_DOMAIN_ID"],
+        "runs": [],
+    }
+    try:
+        for lockstep, duration in ((False, args.realtime), (True, args.lockstep)):
+            if duration > 0:
+                report["runs"].append(run_one(args, out, lockstep, duration, env))
+    except RuntimeError as exc:
+        print(f"soak: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        (out / "soak.json").write_text(json.dumps(report, indent=1), encoding="utf-8")
+    text = markdown(report)
+    (out / "soak.md").write_text(text, encoding="utf-8")
+    print(text)
+    print(f"\nsoak: wrote {out / 'soak.md'} and {out / 'soak.json'}")
+    return 2 if any(r["lost_total"] for r in report["runs"]) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
