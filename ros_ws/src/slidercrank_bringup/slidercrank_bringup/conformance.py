@@ -67,12 +67,12 @@ from slidercrank_bringup.contract import (
     report_json,
     resolve,
 )
-from slidercrank_bringup.raw_spin import spin_draining
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import ns_from_time, time_from_ns
 from slidercrank_plant.params import PlantParams
+from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_env import apply_isolation_defaults
 
 NODE_NAME = "slidercrank_conformance"

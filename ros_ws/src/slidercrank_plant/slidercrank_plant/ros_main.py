@@ -1,9 +1,15 @@
 """The ``main()`` of every node of the project: initialise, spin, shut down (try/finally).
 
-The ros2/demos Jazzy pattern, with one change: rclpy's own SIGINT/SIGTERM handler shuts the
-context down *before* the ``finally`` runs, so a node could no longer wait for its subscribers to
-acknowledge the last samples (a recorder would miss them). Here the signals only set a flag; the
-spin loop ends, the node is destroyed while the context is still valid, then rclpy shuts down.
+The ros2/demos Jazzy pattern, with two changes.
+
+* The spin: subscriptions are drained by :func:`slidercrank_plant.raw_spin.spin_draining` and an
+  executor serves the rest every few milliseconds, since a SingleThreadedExecutor alone costs a
+  third of a core per 2 kHz of messages (measured in :mod:`slidercrank_plant.raw_spin`) and a
+  node at 1 kHz fell behind on this machine.
+* The signals: rclpy's own SIGINT/SIGTERM handler shuts the context down *before* the
+  ``finally`` runs, so a node could no longer wait for its subscribers to acknowledge the last
+  samples (a recorder would miss them). Here the signals only set a flag; the spin loop ends, the
+  node is destroyed while the context is still valid, then rclpy shuts down.
 """
 
 from __future__ import annotations
@@ -22,11 +28,15 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from slidercrank_plant.params import ParameterError
+from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_env import apply_isolation_defaults
 
 N = TypeVar("N", bound=Node)
 
-SPIN_TIMEOUT_S = 0.05  # how soon a signal is noticed when nothing else wakes the executor
+# The hot path is the 1 kHz subscriptions, drained by spin_draining (a third of the CPU of an
+# rclpy executor, see raw_spin); every TICK_S the executor serves everything else.
+TICK_S = 0.005
+EXECUTOR_CALLS_PER_TICK = 2
 
 
 def run_node(
@@ -43,7 +53,7 @@ def run_node(
     :param prog: the executable's name for error messages.
     :param args: command-line arguments (``sys.argv`` when ``None``).
     :param run: the node's own loop, ``run(node, stop) -> exit code`` (a recorder, a replay);
-        default: spin the node in a SingleThreadedExecutor until ``stop`` is set.
+        default: drain its subscriptions and let an executor serve the rest until ``stop``.
     :param errors: further exceptions that mean "bad configuration": message and exit 1.
     :returns: 0 on a clean stop, 1 on invalid parameters or when the node reports ``crashed``.
     """
@@ -63,8 +73,14 @@ def run_node(
             return run(node, stop)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
+        def serve_the_rest() -> None:
+            # Services, timers, lifecycle and parameter requests: a little of the executor's
+            # work per tick (it may take a subscription message too, on this same thread).
+            for _ in range(EXECUTOR_CALLS_PER_TICK):
+                executor.spin_once(timeout_sec=0.0)
+
+        spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=TICK_S)
     except ParameterError as exc:
         print(f"{prog}: invalid parameters: {exc}", file=sys.stderr, flush=True)
         return 1
