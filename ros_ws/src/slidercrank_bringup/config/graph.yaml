@@ -27,3 +27,8 @@ nodes:
     executable: slidercrank-plant
     name: plant
     params_files: ["pkg://slidercrank_plant/config/plant.yaml"]
+    parameters:
+      # On a shared 2-core machine a Python process is sometimes not run for 0.1-0.4 s; the
+      # emulator's watchdog allows that here (the plant's own stalls are excused anyway). A rig
+      # driver keeps its own timeout (plant.yaml / the contract: 0.1 s).
+      command_timeout: 0.5

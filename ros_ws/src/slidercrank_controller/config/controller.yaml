@@ -31,4 +31,4 @@
     # --- the node (slidercrank_controller.node_config.ControllerNodeParams)
     status_rate_hz: 10.0         # controller_status rate [Hz]
     sample_timeout: 0.5          # wall time without samples before the plant counts as lost [s]
-    max_unpaired: 64             # sensor messages kept while waiting for their pair
+    max_unpaired: 1000           # sensor messages kept while waiting for their pair

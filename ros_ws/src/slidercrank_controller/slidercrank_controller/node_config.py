@@ -27,7 +27,9 @@ class ControllerNodeParams:
         ),
     )
     max_unpaired: int = field(
-        default=64,
+        # As deep as the sensor QoS history (1 s at 1 kHz): a controller that fell behind
+        # must not evict halves of samples that are still on their way.
+        default=1000,
         metadata=field_meta(
             "sensor messages kept while waiting for the other half of their sample", "", 1, 10000
         ),
