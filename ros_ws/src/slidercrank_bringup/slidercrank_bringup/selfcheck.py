@@ -11,7 +11,7 @@ import subprocess
 import sys
 import time
 
-from slidercrank_plant.ros_env import isolated_env
+from slidercrank_plant.ros_env import apply_isolation_defaults, isolated_env
 
 MATCH_TIMEOUT_S = 15.0
 EXPECTED_FORCE = 1.25
@@ -24,6 +24,7 @@ def _listen(timeout: float) -> int:
 
     from slidercrank_msgs.msg import ActuatorCommand
 
+    apply_isolation_defaults()  # started by the talker with its isolated environment, or by hand
     rclpy.init()
     node = Node("selfcheck_listener")
     got: list[ActuatorCommand] = []

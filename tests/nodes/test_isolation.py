@@ -1,0 +1,126 @@
+"""Isolation by default: every entry point joins ROS with localhost-only discovery.
+
+See docs/isolation.md.
+
+Each console script of the project is run with ``ROS_AUTOMATIC_DISCOVERY_RANGE`` unset and a
+chosen ``ROS_DOMAIN_ID``, under a probe that replaces ``rclpy.init``: the probe prints the two
+variables as the process has them at the moment it would join the graph, then exits. So this
+checks what rcl reads at initialisation (the range is fixed per context then), in the real entry
+point with its real arguments, without starting a graph. Whether Fast DDS then keeps discovery
+on the loopback interface is the middleware's part (Jazzy's documented meaning of LOCALHOST)
+and is not re-tested here; two hosts would be needed to observe it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from importlib.metadata import entry_points
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+PROBE = """
+import json, os, sys
+import rclpy
+
+def probe(*args, **kwargs):
+    keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")
+    print("PROBE " + json.dumps({k: os.environ.get(k) for k in keys}), flush=True)
+    os._exit(0)
+
+rclpy.init = probe
+from importlib.metadata import entry_points
+name = sys.argv[1]
+(ep,) = [e for e in entry_points(group="console_scripts") if e.name == name]
+sys.argv = [name, *sys.argv[2:]]
+sys.exit(ep.load()())
+"""
+
+# Entry point: its arguments up to the moment it joins ROS (None: it never does).
+ARGS: dict[str, list[str] | None] = {
+    "slidercrank-plant": [],
+    "slidercrank-controller": [],
+    "slidercrank-record": ["-a", "-o", "{tmp}/bag"],
+    "slidercrank-replay": ["{tmp}/no-bag"],
+    "slidercrank-run": ["main", "--out", "{tmp}/runs", "--duration", "1", "--quiet"],
+    "slidercrank-conformance": [],
+    "slidercrank-selfcheck": ["--listen"],  # the talker forces a private isolated_env()
+    "slidercrank-bag-recover": None,  # a file tool: no ROS at all
+}
+
+
+def project_entry_points() -> list[str]:
+    return sorted(
+        e.name for e in entry_points(group="console_scripts") if e.value.startswith("slidercrank")
+    )
+
+
+def probe(name: str, tmp: Path, env_changes: dict[str, str | None], *extra: str) -> dict | None:
+    env = dict(os.environ)
+    for key, value in env_changes.items():
+        if value is None:
+            env.pop(key, None)
+        else:
+            env[key] = value
+    tmp = tmp / f"probe{len(list(tmp.iterdir()))}"  # a fresh directory per run (runs/<time>)
+    tmp.mkdir()
+    args = [a.format(tmp=tmp) for a in ARGS[name] or []]
+    res = subprocess.run(
+        [sys.executable, "-c", PROBE, name, *args, *extra],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        stdin=subprocess.DEVNULL,
+    )
+    lines = [ln for ln in res.stdout.splitlines() if ln.startswith("PROBE ")]
+    return json.loads(lines[-1][6:]) if lines else None
+
+
+def test_every_entry_point_is_covered():
+    # A new console script must say here how it joins ROS (or that it does not).
+    assert project_entry_points() == sorted(ARGS)
+
+
+@pytest.mark.parametrize("name", [n for n, a in ARGS.items() if a is not None])
+def test_entry_point_joins_on_localhost_unless_told_otherwise(name, tmp_path):
+    got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": None, "ROS_DOMAIN_ID": "37"})
+    assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "37"}
+    # The user's choice wins: opening the emulator to the rig's network is one variable.
+    got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "5"})
+    assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "5"}
+
+
+def test_the_runner_picks_a_private_domain_or_the_one_given(tmp_path):
+    unset = {"ROS_AUTOMATIC_DISCOVERY_RANGE": None, "ROS_DOMAIN_ID": None}
+    got = probe("slidercrank-run", tmp_path, unset)
+    assert got is not None and got["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert 1 <= int(got["ROS_DOMAIN_ID"]) <= 101  # never the shared default 0
+    got = probe("slidercrank-run", tmp_path, unset, "--domain-id", "17")
+    assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "17"}
+
+
+@pytest.mark.parametrize("name", [n for n, a in ARGS.items() if a is None])
+def test_tools_without_a_graph_never_join_one(name, tmp_path):
+    assert probe(name, tmp_path, {}, str(tmp_path / "no-bag")) is None
+
+
+def test_scripts_that_start_ros_set_isolation():
+    """scripts/ and the packages: every file calling rclpy.init sets the discovery range."""
+    files = [*REPO.glob("scripts/*.py"), *REPO.glob("ros_ws/src/*/*/*.py")]
+    offenders = [
+        str(f.relative_to(REPO))
+        for f in files
+        if re.search(r"rclpy\.init\(", f.read_text(encoding="utf-8"))
+        and not re.search(
+            r"apply_isolation_defaults\(|isolated_env\(|ROS_AUTOMATIC_DISCOVERY_RANGE",
+            f.read_text(encoding="utf-8"),
+        )
+    ]
+    assert not offenders, offenders
