@@ -9,6 +9,10 @@
 4. :class:`~.act_and_wait.ActAndWaitProfile` (launch / wait phase) -> the force [N] to hold over
    the next step (zero-order hold at the plant).
 
+With ``startup: energy`` (closed loop) the start-up strategy of :mod:`.startup` holds the
+actuator instead of steps 3-4 until the crank rotates, then hands over to the law at a turning
+point; it takes over again if rotation is lost.
+
 It is plain Python (no rclpy) and deterministic: the same samples give the same forces and
 events, which is what lets an offline run and a lockstep run through the ROS graph be compared
 sample for sample. The events and the status are plain frozen dataclasses for the node to turn
@@ -29,8 +33,17 @@ import math
 from dataclasses import dataclass
 
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
-from slidercrank_controller.laws import LawStep, OpenLoop, PaperLaw, PulseLaw, ResonanceLaw
+from slidercrank_controller.extremum import ExtremumSeekingLaw
+from slidercrank_controller.laws import (
+    LawStep,
+    OpenLoop,
+    PaperLaw,
+    PulseLaw,
+    ResonanceLaw,
+    signed_axial_load,
+)
 from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.startup import EnergyStartup
 from slidercrank_controller.turning_points import (
     DeadCentrePassage,
     RotationDetector,
@@ -110,7 +123,7 @@ def make_law(params: ControllerParams) -> PulseLaw:
             pulse_min=params.pulse_min,
             pulse_max=params.pulse_max,
         )
-    return ResonanceLaw(
+    resonance = ResonanceLaw(
         k_position=params.resonance_k_position,
         k_load=params.resonance_k_load,
         reference_load=params.resonance_reference_load,
@@ -119,6 +132,44 @@ def make_law(params: ControllerParams) -> PulseLaw:
         pulse_min=params.pulse_min,
         pulse_max=params.pulse_max,
     )
+    if params.law == "extremum":
+        return ExtremumSeekingLaw(
+            inner=resonance,
+            cost=params.extremum_cost,
+            initial_reference=params.extremum_initial_reference,
+            dither=params.extremum_dither,
+            dither_min=params.extremum_dither_min,
+            half_period=params.extremum_half_period,
+            settle=params.extremum_settle,
+            gain=params.extremum_gain,
+            max_step=params.extremum_max_step,
+            reference_min=params.extremum_reference_min,
+            reference_max=params.extremum_reference_max,
+        )
+    return resonance
+
+
+def make_startup(params: ControllerParams) -> EnergyStartup | None:
+    """The start-up strategy selected by ``params`` (None: the law's own loop 1)."""
+    if params.mode != "closed_loop" or params.startup != "energy":
+        return None
+    from slidercrank_plant.params import ParameterError
+
+    try:
+        return EnergyStartup(
+            model=params.model(),
+            force=params.energy_force,
+            arrival_load=params.energy_arrival_load,
+            pass_margin=params.energy_pass_margin,
+            pump_margin=params.energy_pump_margin,
+            actuator_lead=params.energy_actuator_lead,
+            handover=params.energy_handover,
+            x_mid=float(piston_position(0.5 * math.pi, params)),
+        )
+    except ParameterError:
+        raise
+    except ValueError as exc:
+        raise ParameterError(f"start-up 'energy' impossible with these parameters: {exc}") from exc
 
 
 class ActAndWaitController:
@@ -141,6 +192,7 @@ class ActAndWaitController:
             min_interval=params.tp_min_interval,
         )
         self._profile = ActAndWaitProfile(self._x_mid)
+        self._startup = make_startup(params)
         self.reset()
 
     # ---- configuration ------------------------------------------------------------------------
@@ -175,7 +227,9 @@ class ActAndWaitController:
                 f"read-only controller parameters cannot change while running: {', '.join(changed)}"
             )
         self._params = params
-        self._law = make_law(params)
+        old_law, self._law = self._law, make_law(params)
+        if isinstance(old_law, ExtremumSeekingLaw) and isinstance(self._law, ExtremumSeekingLaw):
+            self._law.take_state_from(old_law)
         if params.mode == "closed_loop":
             lo, hi = params.pulse_min, params.pulse_max
             self._heights = PulseHeights(
@@ -188,6 +242,14 @@ class ActAndWaitController:
         self._rotation.reset()
         self._turning.reset()
         self._profile.reset()
+        if self._startup is not None:
+            self._startup.reset()
+        law_reset = getattr(self._law, "reset", None)
+        if law_reset is not None:
+            law_reset()
+        self.startup_restarts = 0
+        """How often the start-up strategy took over again after rotation was lost."""
+        self._was_rotating = False
         self._heights = PulseHeights(self._params.pulse_positive, self._params.pulse_negative)
         self._last_events: tuple[TurningPointEvent, ...] = ()
         self._last_passage: DeadCentrePassage | None = None
@@ -208,6 +270,11 @@ class ActAndWaitController:
         self._t = sample.t
         self._last_passage = self._rotation.update(sample)
         tp = self._turning.update(sample)
+        if self._startup is not None and self._startup_step(sample, tp):
+            return self._force
+        observe = getattr(self._law, "observe", None)
+        if observe is not None:
+            observe(sample)
         events: tuple[TurningPointEvent, ...] = ()
         if tp is not None:
             rotating = self._rotation.rotating
@@ -231,6 +298,65 @@ class ActAndWaitController:
         self._force = ActAndWaitProfile.force(phase, self._heights)
         return self._force
 
+    def _startup_step(self, sample: Sample, tp: TurningPoint | None) -> bool:
+        """Let the start-up strategy answer ``sample``; False once the law is in charge."""
+        startup = self._startup
+        assert startup is not None
+        rotating = self._rotation.rotating
+        if startup.done and self._was_rotating and not rotating:
+            # Rotation lost after the hand-over: start up again rather than creep back.
+            startup.reset()
+            self._profile.reset()
+            self.startup_restarts += 1
+        self._was_rotating = rotating
+        if startup.done:
+            return False
+        force = startup.step(sample, tp, rotating)
+        if force is None:
+            # Hand-over at this turning point: the law starts from heights doing the same work.
+            h = startup.handover_heights
+            lo, hi = self._params.pulse_min, self._params.pulse_max
+            self._heights = PulseHeights(
+                positive=min(hi, max(lo, h.positive)),
+                negative=-min(hi, max(lo, -h.negative)),
+            )
+            return False
+        events: tuple[TurningPointEvent, ...] = ()
+        if tp is not None:
+            self._last_tp[tp.side] = tp
+            if tp.frequency > 0.0:
+                self._frequency = tp.frequency
+            s = signed_axial_load(tp)
+            launch = startup.force
+            events = (
+                TurningPointEvent(
+                    turning_point=tp,
+                    pulse_height_positive=launch,
+                    pulse_height_negative=-launch,
+                    rotating=rotating,
+                    direction=self._rotation.direction,
+                    law_step=LawStep(PulseHeights(launch, -launch), 0.0, 0.0, 0.0, 0.0, s),
+                ),
+            )
+        self._last_events = events
+        self._force = force
+        return True
+
+    @property
+    def startup(self) -> EnergyStartup | None:
+        """The start-up strategy (None: the law's own loop 1 starts the crank)."""
+        return self._startup
+
+    @property
+    def law(self) -> PulseLaw:
+        """The pulse law in use."""
+        return self._law
+
+    @property
+    def in_startup(self) -> bool:
+        """True while the start-up strategy, not the law, commands the actuator."""
+        return self._startup is not None and not self._startup.done
+
     @property
     def last_events(self) -> tuple[TurningPointEvent, ...]:
         """Turning-point events produced by the most recent :meth:`step` (zero or one)."""
@@ -249,6 +375,9 @@ class ActAndWaitController:
     @property
     def phase(self) -> Phase:
         """Profile phase holding after the last sample."""
+        if self.in_startup:
+            assert self._startup is not None
+            return self._startup.phase
         return self._profile.phase
 
     @property
@@ -265,7 +394,7 @@ class ActAndWaitController:
             t=self._t,
             mode=self._params.mode,
             law=self._params.law if closed else "",
-            phase=self._profile.phase,
+            phase=self.phase,
             rotating=self._rotation.rotating,
             direction=self._rotation.direction,
             pulse_height_positive=self._heights.positive,

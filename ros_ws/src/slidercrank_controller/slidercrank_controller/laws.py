@@ -77,8 +77,10 @@ from typing import Protocol
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.turning_points import Side, TurningPoint
 
-#: Names of the selectable laws (the ``law`` parameter), the default first.
-LAW_NAMES: tuple[str, ...] = ("resonance", "paper")
+#: Names of the selectable laws (the ``law`` parameter), the default first. ``extremum`` (the
+#: ``resonance`` law with its reference found online by extremum seeking) lives in
+#: :mod:`slidercrank_controller.extremum`.
+LAW_NAMES: tuple[str, ...] = ("resonance", "paper", "extremum")
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,8 +20,10 @@ from typing import Any
 
 from slidercrank_controller.laws import LAW_NAMES
 from slidercrank_plant.params import (
+    INERTIA_CONVENTIONS,
     ParameterError,
     ParamSpec,
+    PlantParams,
     check_fields,
     coerce_mapping,
     field_meta,
@@ -32,12 +34,20 @@ from slidercrank_plant.params import parameter_specs as _table_specs
 #: Control modes (the ``mode`` parameter).
 MODES: tuple[str, ...] = ("closed_loop", "open_loop")
 
+#: Start-up strategies (the ``startup`` parameter), the default first.
+STARTUP_NAMES: tuple[str, ...] = ("law", "energy")
+
+#: Costs the extremum-seeking law can minimise (``extremum_cost``), the default first.
+EXTREMUM_COSTS: tuple[str, ...] = ("cycle_peak", "turning_points")
+
 #: Node name whose section of a ROS parameter file holds the controller's parameters.
 NODE_NAME = "controller"
 
 __all__ = [
+    "EXTREMUM_COSTS",
     "MODES",
     "NODE_NAME",
+    "STARTUP_NAMES",
     "ControllerParams",
     "ParameterError",
     "parameter_specs",
@@ -87,7 +97,9 @@ class ControllerParams:
         default="resonance",
         metadata=_m(
             "closed-loop law: 'resonance' (default, converges: signed dead-centre rod load, "
-            "pulse paired with the side it drives towards) or 'paper' (as printed, section 2.2)",
+            "pulse paired with the side it drives towards), 'paper' (as printed, section 2.2) "
+            "or 'extremum' ('resonance' with its reference found online by extremum seeking "
+            "on the measured rod load)",
             choices=LAW_NAMES,
             read_only=True,
         ),
@@ -204,6 +216,239 @@ class ControllerParams:
             1000.0,
         ),
     )
+    # ---- law 'extremum' (steady state: extremum seeking on the measured rod load) -------------
+    extremum_cost: str = field(
+        default="cycle_peak",
+        metadata=_m(
+            "law 'extremum': the measured rod load it minimises: 'cycle_peak' (largest |R| of "
+            "each cycle) or 'turning_points' (|R| at the turning points)",
+            choices=EXTREMUM_COSTS,
+            read_only=True,
+        ),
+    )
+    extremum_initial_reference: float = field(
+        default=0.0,
+        metadata=_m(
+            "law 'extremum': initial estimate of the best signed dead-centre load reference of "
+            "the inner 'resonance' loop (> 0: slower, < 0: faster than resonance)",
+            "N",
+            -100.0,
+            100.0,
+            read_only=True,
+        ),
+    )
+    extremum_dither: float = field(
+        default=1.0,
+        metadata=_m(
+            "law 'extremum': largest square-wave dither amplitude on the reference (while "
+            "travelling towards the optimum)",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+        ),
+    )
+    extremum_dither_min: float = field(
+        default=0.25,
+        metadata=_m(
+            "law 'extremum': smallest dither amplitude (once straddling the optimum)",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+        ),
+    )
+    extremum_half_period: int = field(
+        default=12,
+        metadata=_m("law 'extremum': cycles per half period of the dither", "cycles", 2, 1000),
+    )
+    extremum_settle: int = field(
+        default=5,
+        metadata=_m(
+            "law 'extremum': cycles after each dither switch left out of the cost average",
+            "cycles",
+            0,
+            999,
+        ),
+    )
+    extremum_gain: float = field(
+        default=1.5,
+        metadata=_m(
+            "law 'extremum': reference change per unit of measured cost gradient, per dither "
+            "period",
+            "N",
+            0.0,
+            100.0,
+        ),
+    )
+    extremum_max_step: float = field(
+        default=0.75,
+        metadata=_m(
+            "law 'extremum': largest change of the reference per dither period (scaled by "
+            "the dither amplitude over its largest value)",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+        ),
+    )
+    extremum_reference_min: float = field(
+        default=-8.0,
+        metadata=_m("law 'extremum': lowest reference (fastest)", "N", -100.0, 100.0),
+    )
+    extremum_reference_max: float = field(
+        default=8.0,
+        metadata=_m("law 'extremum': highest reference (slowest)", "N", -100.0, 100.0),
+    )
+    # ---- start-up 'energy' (energy shaping against the separatrix, docs/beyond-the-paper.md) --
+    startup: str = field(
+        default="law",
+        metadata=_m(
+            "start-up: 'law' (the law's loop 1 raises the pulses until rotation, the paper) or "
+            "'energy' (launches of energy_force ended at a model-based energy target: rotation "
+            "without the nominal load, then the law takes over)",
+            choices=STARTUP_NAMES,
+            read_only=True,
+        ),
+    )
+    energy_force: float = field(
+        default=3.0,
+        metadata=_m(
+            "start-up 'energy': launch height (the actuator's peak force during start-up)",
+            "N",
+            0.0,
+            1000.0,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+    energy_arrival_load: float = field(
+        default=0.0,
+        metadata=_m(
+            "start-up 'energy': signed axial rod load aimed for at the dead centres (0: the "
+            "resonance speed, the spring carried by inertia alone)",
+            "N",
+            -100.0,
+            16.0,
+            read_only=True,
+        ),
+    )
+    energy_pass_margin: float = field(
+        default=0.005,
+        metadata=_m(
+            "start-up 'energy': a stroke goes over the dead centre only if a full launch could "
+            "bring this much more energy than the target",
+            "J",
+            0.0,
+            1.0,
+            read_only=True,
+        ),
+    )
+    energy_pump_margin: float = field(
+        default=0.005,
+        metadata=_m(
+            "start-up 'energy': the strokes before it aim this far above the lowest "
+            "turning-point energy from which the passing stroke is possible",
+            "J",
+            0.0,
+            1.0,
+            read_only=True,
+        ),
+    )
+    energy_actuator_lead: float = field(
+        default=0.0,
+        metadata=_m(
+            "start-up 'energy': actuator lag + delay whose work after a switch-off "
+            "(≈ F v_p lead) is anticipated (0: ideal actuator)",
+            "s",
+            0.0,
+            1.0,
+            read_only=True,
+        ),
+    )
+    energy_handover: int = field(
+        default=6,
+        metadata=_m(
+            "start-up 'energy': rotating turning points before the closed-loop law takes over",
+            "turning points",
+            1,
+            10000,
+            read_only=True,
+        ),
+    )
+    # ---- the controller's model of the mechanism (start-up 'energy' only; Table 1) -----------
+    model_k: float = field(
+        default=760.0,
+        metadata=_m("model: spring stiffness (Table 1)", "N/m", 0.0, 1.0e7, read_only=True),
+    )
+    model_c: float = field(
+        default=1.0,
+        metadata=_m("model: damping coefficient C (Table 1)", "N s/m", 0.0, 1.0e5, read_only=True),
+    )
+    model_m_r: float = field(
+        default=0.017,
+        metadata=_m(
+            "model: crank mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False, read_only=True
+        ),
+    )
+    model_m_l: float = field(
+        default=0.099,
+        metadata=_m(
+            "model: connecting rod mass (Table 1)",
+            "kg",
+            0.0,
+            1.0e4,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+    model_m_p: float = field(
+        default=0.72,
+        metadata=_m(
+            "model: piston mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False, read_only=True
+        ),
+    )
+    model_I_r: float = field(  # noqa: N815 (Table 1's symbol, as PlantParams.I_r)
+        default=2.94e-6,
+        metadata=_m(
+            "model: crank polar inertia about the pivot (Table 1)",
+            "kg m^2",
+            0.0,
+            1.0e3,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+    model_I_l: float = field(  # noqa: N815 (Table 1's symbol, as PlantParams.I_l)
+        default=533e-6,
+        metadata=_m(
+            "model: connecting rod polar inertia as in Table 1 (see the plant's "
+            "inertia_convention)",
+            "kg m^2",
+            0.0,
+            1.0e3,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+    model_g: float = field(
+        default=9.81,
+        metadata=_m(
+            "model: gravitational acceleration in the mechanism plane",
+            "m/s^2",
+            0.0,
+            100.0,
+            read_only=True,
+        ),
+    )
+    model_inertia_convention: str = field(
+        default="paper",
+        metadata=_m(
+            "model: connecting rod inertia convention ('paper' or 'consistent', as the plant)",
+            choices=INERTIA_CONVENTIONS,
+            read_only=True,
+        ),
+    )
     # ---- detection ----------------------------------------------------------------------------
     tp_velocity_hysteresis: float = field(
         default=0.0,
@@ -295,6 +540,22 @@ class ControllerParams:
                 f"parameter 'pulse_min' = {self.pulse_min!r} N is above the limit "
                 f"'pulse_max' = {self.pulse_max!r} N"
             )
+        if self.extremum_reference_min > self.extremum_reference_max:
+            raise ParameterError(
+                f"parameter 'extremum_reference_min' = {self.extremum_reference_min!r} N is above "
+                f"the limit 'extremum_reference_max' = {self.extremum_reference_max!r} N"
+            )
+        if self.extremum_dither_min > self.extremum_dither:
+            raise ParameterError(
+                f"parameter 'extremum_dither_min' = {self.extremum_dither_min!r} N is above the "
+                f"limit 'extremum_dither' = {self.extremum_dither!r} N"
+            )
+        if self.extremum_settle >= self.extremum_half_period:
+            raise ParameterError(
+                f"parameter 'extremum_settle' = {self.extremum_settle!r} cycles must be below "
+                f"'extremum_half_period' = {self.extremum_half_period!r} cycles (nothing left "
+                "to measure)"
+            )
         if self.mode == "closed_loop":
             for name, magnitude in (
                 ("pulse_positive", self.pulse_positive),
@@ -339,6 +600,25 @@ class ControllerParams:
 
             ignore_unknown = frozenset(f.name for f in fields(ControllerNodeParams))
         return cls.from_mapping(raw, ignore_unknown=ignore_unknown)
+
+    def model(self) -> PlantParams:
+        """The controller's model of the mechanism (``r``, ``l`` and the ``model_*`` fields).
+
+        :raises ParameterError: the model is not a valid mechanism.
+        """
+        return PlantParams(
+            r=self.r,
+            l=self.l,
+            k=self.model_k,
+            c=self.model_c,
+            m_r=self.model_m_r,
+            m_l=self.model_m_l,
+            m_p=self.model_m_p,
+            I_r=self.model_I_r,
+            I_l=self.model_I_l,
+            g=self.model_g,
+            inertia_convention=self.model_inertia_convention,
+        )
 
     def to_mapping(self) -> dict[str, Any]:
         """``{name: value}`` of every field (the inverse of :meth:`from_mapping`)."""

@@ -1,0 +1,234 @@
+"""Extremum seeking on the measured rod load: the steady state at the lowest load, found online.
+
+Law ``extremum`` (issue 8). The ``resonance`` law (:mod:`.laws`) settles at a *model-based*
+set point: the signed dead-centre load s = k r − m_p |x_p″| θ̇² at its reference (0: the dead
+centres passed on inertia alone). Whether that is where the measured rod load is lowest depends
+on what the model leaves out (the rod's weight and tilt inertia, the load between the turning
+points, a real rig's friction), and the cycle peak, the largest |R| over a whole cycle, is
+lowest somewhere else: measured on this model with the reference held fixed (40 s from a spin,
+last 10 s), the mean cycle peak is 2.5 N at s_ref = −1 N (5.18 Hz) against 2.8 N at s_ref = 0
+(5.14 Hz), 3.9 N at −3 N (5.27 Hz) and 4.8 N at +3 N (5.00 Hz).
+
+This law keeps the ``resonance`` law as the inner loop (its loop 1 until rotation, its loop 2
+with the same gains) and moves the reference s_ref, one number that sets the speed at the dead
+centres and so the frequency (s_ref is monotone in it: higher s_ref, slower crank), to where the
+*measured* cost J is lowest:
+
+* a square-wave dither s_ref = ŝ ± a, switched every ``half_period`` cycles;
+* J averaged over each half period after ``settle`` cycles. The inner loop does not follow a
+  reference step at once: s reaches a new reference within ≈ 1 s, with an overshoot, and
+  wanders by ±0.7 N over a few seconds even at a fixed reference (the 1 ms quantisation of
+  the launch instants). Hence the long half period (12 cycles, ≈ 2.3 s) and settle (5 cycles);
+* after each full period the gradient estimate g = (J₊ − J₋) / 2a and the step
+  ŝ ← ŝ − clip(γ g, ±max_step · a / a_max), ŝ clipped to its range;
+* the dither adapts (as Rprop does its steps): two steps of the same sign (still travelling)
+  grow a by 1.25 up to a_max = ``dither``, a sign change (straddling the optimum) shrinks it by
+  0.7 down to ``dither_min``. The dither is what the search costs in steady state: near a
+  minimum J ≈ J* + ½ κ (s − s*)², measured κ ≈ 0.65 N/N² for the cycle peak and ≈ 0.9 for the
+  turning points, so a fixed a = 1 N would add 0.3–0.4 N; at 0.25 N it adds ≈ 0.03 N, and the
+  step limit shrinking with a keeps the noise from walking ŝ away.
+
+Far from the optimum |g| ≈ 0.5–1 and ŝ moves by max_step = 0.75 N per period (≈ 4.7 s): from
+either side (ŝ = ±3 N, 5.0 / 5.27 Hz) it reaches the optimum in about 20 s. The first half
+period after rotation begins (the hand-over transient) runs at ŝ and is not measured.
+
+While the crank does not rotate there is no steady cost: the dither stops, the estimate is
+kept and the period restarts (with a warm-up half) once rotation is back.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.laws import LawStep, ResonanceLaw
+from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_plant.sample import Sample
+
+#: The cost names (``extremum_cost``).
+COST_CYCLE_PEAK = "cycle_peak"
+COST_TURNING_POINTS = "turning_points"
+
+
+@dataclass(frozen=True, slots=True)
+class DitherPeriod:
+    """One completed dither period of :class:`ExtremumSeekingLaw`."""
+
+    t: float
+    """Time of the turning point that completed it [s]."""
+    estimate: float
+    """Reference estimate ŝ during the period [N]."""
+    amplitude: float
+    """Dither amplitude a during the period [N]."""
+    cost_plus: float
+    """Mean cost with ŝ + a [N]."""
+    cost_minus: float
+    """Mean cost with ŝ − a [N]."""
+    gradient: float
+    """(J₊ − J₋) / 2a [N/N]."""
+    new_estimate: float
+    """ŝ after the step [N]."""
+
+
+class ExtremumSeekingLaw:
+    """The ``resonance`` law with its reference found by extremum seeking (module docstring).
+
+    :param inner: the inner ``resonance`` law (its ``reference_load`` is replaced online).
+    :param cost: :data:`COST_CYCLE_PEAK` or :data:`COST_TURNING_POINTS`.
+    :param initial_reference: initial estimate ŝ [N].
+    :param dither: largest dither amplitude a_max [N], > 0.
+    :param dither_min: smallest dither amplitude [N], in (0, ``dither``].
+    :param half_period: cycles per half period, >= 2.
+    :param settle: cycles left out after each switch, < ``half_period``.
+    :param gain: γ [N per unit gradient].
+    :param max_step: largest change of ŝ per period [N].
+    :param reference_min: lower limit of ŝ [N].
+    :param reference_max: upper limit of ŝ [N].
+    """
+
+    name = "extremum"
+
+    def __init__(
+        self,
+        inner: ResonanceLaw,
+        cost: str,
+        initial_reference: float,
+        dither: float,
+        dither_min: float,
+        half_period: int,
+        settle: int,
+        gain: float,
+        max_step: float,
+        reference_min: float,
+        reference_max: float,
+    ) -> None:
+        if cost not in (COST_CYCLE_PEAK, COST_TURNING_POINTS):
+            raise ValueError(
+                f"cost {cost!r} must be {COST_CYCLE_PEAK!r} or {COST_TURNING_POINTS!r}"
+            )
+        if not (0.0 < dither_min <= dither and math.isfinite(dither)):
+            raise ValueError(
+                f"need 0 < dither_min ({dither_min!r} N) <= dither ({dither!r} N) < inf"
+            )
+        if not 0 <= settle < half_period:
+            raise ValueError(f"need 0 <= settle ({settle!r}) < half_period ({half_period!r})")
+        if not reference_min <= initial_reference <= reference_max:
+            raise ValueError(
+                f"initial reference {initial_reference!r} N lies outside "
+                f"[{reference_min!r}, {reference_max!r}] N"
+            )
+        self.inner = inner
+        self.cost = cost
+        self.initial_reference = initial_reference
+        self.dither = dither
+        self.dither_min = dither_min
+        self.half_period = half_period
+        self.settle = settle
+        self.gain = gain
+        self.max_step = max_step
+        self.reference_min = reference_min
+        self.reference_max = reference_max
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial estimate, no history."""
+        self._estimate = self.initial_reference
+        self._amplitude = self.dither
+        self._last_change = 0.0
+        self.history: list[DitherPeriod] = []
+        """Every completed dither period, in order."""
+        self._restart_period()
+
+    def take_state_from(self, other: ExtremumSeekingLaw) -> None:
+        """Continue where ``other`` was (new gains, same estimate and period in progress)."""
+        self._estimate = min(self.reference_max, max(self.reference_min, other._estimate))
+        self._amplitude = min(self.dither, max(self.dither_min, other._amplitude))
+        self._last_change = other._last_change
+        self._warm = other._warm
+        self.history = other.history
+        self._sign = other._sign
+        self._tps = other._tps
+        self._sum, self._n = other._sum, other._n
+        self._costs = dict(other._costs)
+        self._cycle_peak = other._cycle_peak
+
+    def _restart_period(self) -> None:
+        self._warm = True  # the first half period after (re)start is not measured
+        self._sign = 1.0
+        self._tps = 0  # turning points in the current half period
+        self._sum = 0.0
+        self._n = 0
+        self._costs: dict[float, float] = {}
+        self._cycle_peak = -1.0  # < 0: no cycle started yet
+
+    @property
+    def estimate(self) -> float:
+        """Current estimate ŝ of the best reference [N]."""
+        return self._estimate
+
+    @property
+    def amplitude(self) -> float:
+        """Current dither amplitude a [N]."""
+        return self._amplitude
+
+    @property
+    def reference(self) -> float:
+        """Reference the inner law uses now: ŝ ± a while rotating, ŝ while warming up [N]."""
+        if self._warm:
+            return self._estimate
+        return self._clip(self._estimate + self._sign * self._amplitude)
+
+    def _clip(self, value: float) -> float:
+        return min(self.reference_max, max(self.reference_min, value))
+
+    def observe(self, sample: Sample) -> None:
+        """Feed every sample (the cycle peak needs the load between the turning points)."""
+        if self._cycle_peak >= 0.0:
+            self._cycle_peak = max(self._cycle_peak, sample.rod_load)
+
+    def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
+        """Dither bookkeeping, then the inner law with the current reference."""
+        if not rotating:
+            self._restart_period()
+            law = replace(self.inner, reference_load=self._estimate)
+            return law.update(heights, tp, rotating)
+        cost: float | None = None
+        if self.cost == COST_TURNING_POINTS:
+            cost = tp.rod_load
+        elif tp.side is Side.BDC:
+            if self._cycle_peak >= 0.0:
+                cost = max(self._cycle_peak, tp.rod_load)
+            self._cycle_peak = tp.rod_load
+        self._tps += 1
+        if cost is not None and self._tps > 2 * self.settle:
+            self._sum += cost
+            self._n += 1
+        if self._tps >= 2 * self.half_period:
+            if self._warm:
+                self._warm = False
+            else:
+                if self._n:
+                    self._costs[self._sign] = self._sum / self._n
+                if self._sign < 0.0 and len(self._costs) == 2:
+                    self._step(tp.t)
+                self._sign = -self._sign
+            self._tps, self._sum, self._n = 0, 0.0, 0
+        law = replace(self.inner, reference_load=self.reference)
+        return law.update(heights, tp, rotating)
+
+    def _step(self, t: float) -> None:
+        a = self._amplitude
+        j_plus, j_minus = self._costs[1.0], self._costs[-1.0]
+        gradient = (j_plus - j_minus) / (2.0 * a)
+        limit = self.max_step * a / self.dither
+        change = min(limit, max(-limit, -self.gain * gradient))
+        new = self._clip(self._estimate + change)
+        self.history.append(DitherPeriod(t, self._estimate, a, j_plus, j_minus, gradient, new))
+        self._estimate = new
+        self._costs = {}
+        if change * self._last_change > 0.0:
+            self._amplitude = min(self.dither, 1.25 * a)
+        elif change * self._last_change < 0.0:
+            self._amplitude = max(self.dither_min, 0.7 * a)
+        self._last_change = change
