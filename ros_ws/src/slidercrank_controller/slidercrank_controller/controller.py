@@ -165,6 +165,7 @@ def make_startup(params: ControllerParams) -> EnergyStartup | None:
             actuator_lead=params.energy_actuator_lead,
             handover=params.energy_handover,
             x_mid=float(piston_position(0.5 * math.pi, params)),
+            estimate_lead=params.energy_estimate_lead,
         )
     except ParameterError:
         raise

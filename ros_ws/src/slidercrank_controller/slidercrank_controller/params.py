@@ -359,18 +359,28 @@ class ControllerParams:
         default=0.0,
         metadata=_m(
             "start-up 'energy': actuator lag + delay whose work after a switch-off "
-            "(≈ F v_p lead) is anticipated (0: ideal actuator)",
+            "(≈ F v_p lead) is anticipated (0: ideal actuator); the initial value when "
+            "energy_estimate_lead",
             "s",
             0.0,
             1.0,
             read_only=True,
         ),
     )
-    energy_handover: int = field(
-        default=6,
+    energy_estimate_lead: bool = field(
+        default=True,
         metadata=_m(
-            "start-up 'energy': rotating turning points before the closed-loop law takes over",
-            "turning points",
+            "start-up 'energy': measure the lead from each launch (the area between the "
+            "command and the applied force the plant reports)",
+            read_only=True,
+        ),
+    )
+    energy_handover: int = field(
+        default=8,
+        metadata=_m(
+            "start-up 'energy': settling strokes once rotating (the law's profile, heights set "
+            "from the energy at arrival) before the closed-loop law takes over",
+            "strokes",
             1,
             10000,
             read_only=True,

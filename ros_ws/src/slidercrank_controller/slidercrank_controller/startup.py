@@ -52,8 +52,15 @@ The strategy (:class:`EnergyStartup`), one stroke at a time, from each turning p
    launches did, W / (x_mid + r) and −W / (r − x_mid), so the change is bumpless.
 
 The model (masses, inertias, k, C, g) is the controller's own copy of Table 1
-(``model_*`` parameters): the energy needs it, the measurement gives θ, θ̇ only. An actuator lag
-τ keeps supplying ≈ F v_p τ after the switch-off; ``actuator_lead`` [s] subtracts it.
+(``model_*`` parameters): the energy needs it, the measurement gives θ, θ̇ only.
+
+The actuator. A lag τ and a transport delay d keep the force on after the switch-off command and
+supply ≈ F v_p (τ + d) more, at 0.7 m/s and 3 N 10 mJ for τ + d = 5 ms: as much as the whole
+window. The strategy measures τ + d itself: for a first-order lag plus delay, the area between a
+constant command u and the applied force F(t) that the plant reports (``Sample.force``) is
+exactly (u − F₀)(τ + d) once the step response from F₀ has settled, so each long launch gives
+lead = Σ (u − F) dt / (u − F₀). The switch-off then anticipates lead · |F v_p|. The work handed over to
+the law is likewise the *applied* Σ F Δx_p, not the commanded one.
 """
 
 from __future__ import annotations
@@ -78,6 +85,10 @@ DEAD_CENTRE_ANGLE = {Side.TDC: 0.0, Side.BDC: math.pi}
 #: Stroke kinds of :class:`EnergyStartup`.
 PUMP = "pump"
 PASS = "pass"
+SETTLE = "settle"
+
+#: Fraction of the arrival energy error corrected per settling stroke.
+SETTLE_GAIN = 0.5
 
 
 def _other(side: Side) -> Side:
@@ -202,8 +213,10 @@ class EnergyStartup:
     :param pass_margin: a stroke passes only if it could deliver this much more energy [J].
     :param pump_margin: pump strokes aim this far above the lowest energy that can pass [J].
     :param actuator_lead: time constant of the work the actuator still does after a switch-off
-        (lag + delay) [s]; 0 for an ideal actuator.
-    :param handover: rotating turning points before the closed-loop law takes over (>= 1).
+        (lag + delay) [s]; 0 for an ideal actuator. The initial value when ``estimate_lead``.
+    :param estimate_lead: measure the lead from the launches (module docstring).
+    :param handover: settling strokes (rotating, the law's profile, heights set by energy)
+        before the closed-loop law takes over (>= 1).
     :param x_mid: mid-stroke position where the law's launches end [m].
     """
 
@@ -217,6 +230,7 @@ class EnergyStartup:
         actuator_lead: float,
         handover: int,
         x_mid: float,
+        estimate_lead: bool = True,
     ) -> None:
         if not (force > 0.0 and math.isfinite(force)):
             raise ValueError(f"launch force {force!r} N must be positive and finite")
@@ -226,7 +240,8 @@ class EnergyStartup:
         self.force = force
         self.pass_margin = pass_margin
         self.pump_margin = pump_margin
-        self.actuator_lead = actuator_lead
+        self.initial_lead = actuator_lead
+        self.estimate_lead = estimate_lead
         self.handover = handover
         self.x_mid = x_mid
         self.dead_centre_energy = float(dyn.potential_energy(0.0, model))
@@ -238,7 +253,8 @@ class EnergyStartup:
         self.pass_loss = {
             s: CoastLoss(model, s, self.pass_energy[s], to_turning_point=False) for s in Side
         }
-        self.pump = {(s, b): self._pump_target(s, b) for s in Side for b in (1, -1)}
+        self.loss_scale = 1.0
+        self._nominal_pump = {(s, b): self._pump_target(s, b) for s in Side for b in (1, -1)}
         self.reset()
 
     # ---- set-up -------------------------------------------------------------------------------
@@ -250,7 +266,8 @@ class EnergyStartup:
         bound for a stroke that starts from rest, so the estimate errs on the safe side.
         """
         x_dc = self.model.r if destination is Side.TDC else -self.model.r
-        return energy + self.force * abs(x_dc - x_p) - self.pass_loss[destination](theta)
+        loss = self.loss_scale * self.pass_loss[destination](theta)
+        return energy + self.force * abs(x_dc - x_p) - loss
 
     def can_pass(self, destination: Side, theta: float, energy: float, x_p: float) -> bool:
         """Whether a stroke from here reaches ``destination`` with the target energy + margin."""
@@ -260,26 +277,30 @@ class EnergyStartup:
     def _pump_target(self, side: Side, branch: int) -> PumpTarget:
         """Lowest turning-point energy on ``side`` (branch ``branch``) that can still pass next.
 
-        Turning angles are scanned from the dead centre outwards (u = 0.1° … 90°); the energy
-        there is V(θ) (θ̇ = 0), the next stroke goes to the other side.
+        The turning angle θ = θ_side + b u (u ∈ [0.1°, 90°] from the dead centre) is bisected:
+        the energy there is V(θ) (θ̇ = 0), lower the further out, and the next stroke (to the
+        other side) can pass from every u up to the limit.
         """
         theta_s = DEAD_CENTRE_ANGLE[side]
         nxt = _other(side)
-        best_u = None
-        for u in np.linspace(math.radians(0.1), 0.5 * math.pi, 900):
-            th = theta_s + branch * float(u)
+
+        def feasible(u: float) -> bool:
+            th = theta_s + branch * u
             e = float(dyn.potential_energy(th, self.model))
-            x = float(kin.x_p(th, self.model))
-            if self.can_pass(nxt, th, e, x):
-                best_u = float(u)
-            else:
-                break
-        if best_u is None:
+            return self.can_pass(nxt, th, e, float(kin.x_p(th, self.model)))
+
+        lo, hi = math.radians(0.1), 0.5 * math.pi
+        if not feasible(lo):
             raise ValueError(
                 f"a launch of {self.force!r} N cannot carry the crank over the "
                 f"{nxt.name} dead centre from any turning point (more force needed)"
             )
-        th = theta_s + branch * best_u
+        if feasible(hi):
+            lo = hi
+        while hi - lo > 1e-4:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
+        th = theta_s + branch * lo
         energy = float(dyn.potential_energy(th, self.model)) + self.pump_margin
         loss = CoastLoss(self.model, side, energy, to_turning_point=True)
         return PumpTarget(energy, th % (2.0 * math.pi), loss)
@@ -293,14 +314,28 @@ class EnergyStartup:
         self._kind = PUMP
         self._launching = False
         self._sign = 0.0
-        self._rotating_tps = 0
+        self._height = 0.0
+        self._settle_strokes = 0
         self._force = 0.0
         self._x_last: float | None = None
-        self._work = 0.0
-        self._works: dict[float, list[float]] = {1.0: [], -1.0: []}
+        self._t_last = math.nan
+        self.actuator_lead = self.initial_lead
+        """Lead in use [s]: the initial value, then the latest measured one."""
+        self._deficit = 0.0  # Σ (u − F_applied) dt over the current launch [N s]
+        self._step_size = 0.0  # u − F₀: the command step at the launch start [N]
+        self._launch_time = 0.0  # length of the current launch so far [s]
+        self._correction = {side: 0.0 for side in Side}
+        self.loss_scale = 1.0
+        """Measured damper loss over the model's (from the pump strokes)."""
+        self.pump = dict(self._nominal_pump)
+        """Pump targets per (side, branch) for the current :attr:`loss_scale`."""
+        self._pump_prediction: tuple[float, float] | None = None
+        self._settle_heights: dict[float, float] = {}
         self._handover_heights: PulseHeights | None = None
-        self.strokes: list[tuple[float, str, Side]] = []
-        """(time, kind, destination) of every stroke started."""
+        self.strokes: list[tuple[float, str, Side, float]] = []
+        """(time, kind, destination, launch height [N]) of every stroke started."""
+        self.arrivals: list[tuple[float, Side, float]] = []
+        """(time, dead centre, energy error E − E_pass [J]) at every rotating turning point."""
 
     @property
     def done(self) -> bool:
@@ -309,7 +344,7 @@ class EnergyStartup:
 
     @property
     def kind(self) -> str:
-        """Kind of the current stroke: 'pump' or 'pass'."""
+        """Kind of the current stroke: 'pump', 'pass' or 'settle'."""
         return self._kind
 
     @property
@@ -339,24 +374,45 @@ class EnergyStartup:
         :param tp: the turning point this sample confirmed, if any.
         :param rotating: whether the crank rotates continuously.
         """
-        if self._x_last is not None:
-            self._work += self._force * (sample.x_p - self._x_last)
+        if self._x_last is not None and self._launching:
+            dt = sample.t - self._t_last
+            self._launch_time += dt
+            # sample.force: what the actuator applied over the step that just ended.
+            self._deficit += (self._force - sample.force) * dt
         self._x_last = sample.x_p
+        self._t_last = sample.t
         energy = self.energy(sample)
         if tp is not None:
-            if self._sign != 0.0:
-                self._works[self._sign].append(self._work)
-            self._work = 0.0
+            if self._launching:
+                self._measure_lead()  # the last launch lasted the whole stroke
+            if self._kind == PUMP and self._pump_prediction is not None and not rotating:
+                self._learn_loss(energy)
+            self._pump_prediction = None
             if rotating:
-                self._rotating_tps += 1
-                if self._rotating_tps >= self.handover:
+                error = energy - self.pass_energy[tp.side]
+                self.arrivals.append((sample.t, tp.side, error))
+                if self._kind == SETTLE and self._destination is tp.side:
+                    # Integral action on the energy at arrival: what this dead centre got too
+                    # much or too little is asked for less or more next time (model and lag
+                    # errors). Half the error per stroke: a model error couples the two dead
+                    # centres (the start energy of one stroke is the arrival of the last), and
+                    # the full error (deadbeat) then rings.
+                    self._correction[tp.side] -= SETTLE_GAIN * error
+                if self._settle_strokes >= self.handover:
                     self._hand_over()
                     self._force = 0.0
                     return None
             self._start_stroke(sample, tp, energy, rotating)
         if self._launching and self._launch_complete(sample, energy):
             self._launching = False
-        self._force = self._sign * self.force if self._launching else 0.0
+            self._measure_lead()
+            if self._kind == PUMP:
+                dest = self._destination
+                assert dest is not None
+                target = self.pump[(dest, self.pass_loss[dest].branch(sample.theta))]
+                still = self.actuator_lead * abs(sample.force * sample.v_p)
+                self._pump_prediction = (energy + still, target.loss(sample.theta))
+        self._force = self._sign * self._height if self._launching else 0.0
         return self._force
 
     def _start_stroke(
@@ -365,34 +421,89 @@ class EnergyStartup:
         dest = _other(tp.side)
         self._destination = dest
         self._sign = 1.0 if dest is Side.TDC else -1.0
-        if rotating or self.can_pass(dest, sample.theta, energy, sample.x_p):
+        self._height = self.force
+        if rotating:
+            self._kind = SETTLE
+            self._height = self._settle_height(sample, dest, energy)
+            self._settle_heights[self._sign] = self._height
+            self._settle_strokes += 1
+        elif self.can_pass(dest, sample.theta, energy, sample.x_p):
             self._kind = PASS
         else:
             self._kind = PUMP
-        self._launching = True
-        self.strokes.append((sample.t, self._kind, dest))
+        self._launching = self._height > 0.0
+        self._deficit = 0.0
+        self._launch_time = 0.0
+        # The applied force now: the start of the response to this launch's step.
+        self._step_size = self._sign * self._height - sample.force
+        self.strokes.append((sample.t, self._kind, dest, self._height))
+
+    def _settle_height(self, sample: Sample, dest: Side, energy: float) -> float:
+        """Height of a launch from here to mid-stroke that brings E_pass to ``dest`` [N].
+
+        Work needed: E_pass − E + D (the damper's loss to the dead centre) + the correction
+        learnt at earlier arrivals; it is done over |x_mid − x_p| plus the distance the piston
+        covers while the actuator lags behind the switch-off (lead · v_p at mid-stroke, where
+        dx_p/dθ = −r and the crank speed follows from the energy).
+        """
+        work = (
+            self.pass_energy[dest]
+            - energy
+            + self.loss_scale * self.pass_loss[dest](sample.theta)
+            + self._correction[dest]
+        )
+        mid = 0.5 * math.pi
+        kinetic = max(0.0, energy - float(dyn.potential_energy(mid, self.model)))
+        v_mid = self.model.r * math.sqrt(2.0 * kinetic / float(dyn.mass(mid, self.model)))
+        distance = abs(self.x_mid - sample.x_p) + self.actuator_lead * v_mid
+        return min(self.force, max(0.0, work / distance))
+
+    def _learn_loss(self, energy: float) -> None:
+        """Scale the model's damper loss by what the pump stroke that just ended lost.
+
+        The coast from the switch-off to the turning point lost E_switch − E_tp; the model said
+        D. Their ratio corrects every later loss (a damper C off by a factor, mostly); the pump
+        targets are recomputed when it changed by more than 5 %.
+        """
+        assert self._pump_prediction is not None
+        e_switch, predicted = self._pump_prediction
+        if predicted < 1e-3:  # too short a coast to tell
+            return
+        scale = min(4.0, max(0.25, (e_switch - energy) / predicted))
+        if abs(scale - self.loss_scale) > 0.05 * self.loss_scale:
+            self.loss_scale = scale
+            self.pump = {(s, b): self._pump_target(s, b) for s in Side for b in (1, -1)}
+
+    def _measure_lead(self) -> None:
+        """Take the lead from the launch that just ended, if its response had settled."""
+        if self._step_size == 0.0:
+            return
+        lead = self._deficit / self._step_size
+        # Settled: 0.63 of a step is reached after τ + d; after 6 (τ + d) the rest is < 0.3 %.
+        if self.estimate_lead and lead >= 0.0 and self._launch_time >= max(0.01, 6.0 * lead):
+            self.actuator_lead = lead
 
     def _launch_complete(self, sample: Sample, energy: float) -> bool:
         dest = self._destination
         assert dest is not None
+        if self._kind == SETTLE:
+            # The act-and-wait profile: launch until mid-stroke (as ActAndWaitProfile).
+            if self._sign > 0.0:
+                return sample.x_p >= self.x_mid
+            return sample.x_p <= self.x_mid
         # Work the actuator still does after a switch-off (lag, delay): ≈ F_applied v_p τ.
         still = self.actuator_lead * abs(sample.force * sample.v_p)
         if self._kind == PASS:
-            loss = self.pass_loss[dest]
-            return energy - loss(sample.theta) + still >= self.pass_energy[dest]
+            loss = self.loss_scale * self.pass_loss[dest](sample.theta)
+            return energy - loss + still >= self.pass_energy[dest]
         target = self.pump[(dest, self.pass_loss[dest].branch(sample.theta))]
-        return energy - target.loss(sample.theta) + still >= target.energy
+        return energy - self.loss_scale * target.loss(sample.theta) + still >= target.energy
 
     def _hand_over(self) -> None:
-        r = self.model.r
-
-        def mean_last(values: list[float]) -> float:
-            tail = values[-2:]
-            return sum(tail) / len(tail) if tail else 0.0
-
-        positive = max(0.0, mean_last(self._works[1.0])) / (self.x_mid + r)
-        negative = max(0.0, mean_last(self._works[-1.0])) / (r - self.x_mid)
-        self._handover_heights = PulseHeights(positive=positive, negative=-negative)
+        self._handover_heights = PulseHeights(
+            positive=self._settle_heights.get(1.0, 0.0),
+            negative=-self._settle_heights.get(-1.0, 0.0),
+        )
         self._done = True
         self._launching = False
         self._sign = 0.0
