@@ -4,63 +4,73 @@ Why the paper's start-up transmits k r once. Both laws of :mod:`.laws` raise the
 per turning point (loop 1) until the crank rotates, so the oscillation creeps up to the
 separatrix, the energy level V_dc = V(0) = V(π) = ½ k r² = 0.1856 J of the dead centres. Two
 bands of mechanical energy E = ½ M(θ) θ̇² + V(θ) (Eq. 1) are then crossed slowly, and in both
-the pin carries close to k r = 16.8 N (Table 1 numbers, this model, F = 0):
+the pin carries close to k r = 16.8 N (Table 1 numbers, this model):
 
 * *below* V_dc the crank turns back close to a dead centre with θ̇ = 0. There the piston cannot
   accelerate (dx_p/dθ → 0) and the pin holds the spring: at a turning point 10° from TDC
-  (0.0044 J below V_dc) |R| = 12.2 N, at 15° (0.011 J below) 9.1 N, at 20° (0.021 J below)
-  6.8 N, at 30° (0.047 J below) 4.2 N;
+  (4.4 mJ below V_dc) |R| = 12.2 N, at 20° (21 mJ below) 6.8 N, at 30° (47 mJ below) 4.2 N
+  (F = 0). |R| < 8 N needs the turning point ≥ 17.2° from TDC (15 mJ below V_dc; 20 mJ with the
+  next launch of −3 N already on, which adds to the spring) and ≥ 23.5° from BDC (20 mJ; 27 mJ);
 * *above* V_dc the crank passes the dead centre slowly. There v_p = 0 and
   R_x = k x_p − F + m_p x_p″ θ̇², with x_p″ = −r(1 + r/l) at TDC and +r(1 − r/l) at BDC, so
   |R| < 8 N needs θ̇ > 21.7 rad/s at TDC and > 25.9 rad/s at BDC (F = 0), i.e. a kinetic
-  energy ½ M(0) θ̇² of at least 7.3 mJ / 10.5 mJ above V_dc (M(0) = M(π) = 3.12e-5 kg m²).
-  The load is smallest (the spring is carried by the piston's inertia alone, s = 0 in
-  :func:`.laws.signed_axial_load`) at 30.0 rad/s (14.0 mJ) and 35.7 rad/s (19.9 mJ).
+  energy ½ M(0) θ̇² of at least 7.3 mJ / 10.5 mJ above V_dc (M(0) = M(π) = 3.12e-5 kg m²), and
+  θ̇ < 36.4 / 43.4 rad/s (20.7 / 29.4 mJ). The load is smallest, 0.56 N (the spring carried by
+  the piston's inertia alone, s = 0 in :func:`.laws.signed_axial_load`; what remains is the
+  rod's weight), at 30.0 rad/s (14.0 mJ) and 35.7 rad/s (19.9 mJ).
 
-So below 8 N the energy must *jump* the band [V_dc − 0.011 J, V_dc + 0.0105 J] (about 22 mJ)
-within one stroke, and land at the dead centre a further ≈ 10 mJ up, at the resonance speed.
-The actuator can carry part of the load at a dead centre too, but only |F| ≤ 3 N of the 16.8 N;
-the inertia term is the only way to the rest, which is why the passage must be fast.
+So below 8 N the energy must *jump* a band of 25–35 mJ around V_dc within one stroke and land
+in a window ±6 mJ wide (3 % of E) at the dead centre. The actuator can carry part of the load
+at a dead centre too, but only |F| ≤ 3 N of the 16.8 N: the inertia term m_p x_p″ θ̇² is the only
+way to the rest, which is why the passage must be fast, and at resonance it is all of it.
 
-What one stroke can give. A launch of height F over the stroke from a turning point at x_tp to
-the far dead centre does F (r + |x_tp|) of work, minus the damper's C ∫ v_p dx (≈ 0.02 J per
-half stroke at the resonance speed). The paper's profile ends each launch at mid-stroke
-(x_mid = −1.94 mm), which halves that: with 3 N it cannot lift a turning point that is safely
-below the band (20° from TDC, 6.8 N) over it. Letting the launch run until an *energy target* is
-reached (the launch/wait split as the control variable) gives up to 3 N · 42 mm = 0.127 J per
-stroke, several times the jump. Pulse heights stay at one value, the launch still starts at a
-turning point and ends before the next: it is an act-and-wait profile whose switch-off point is
-computed from the measured state.
+What one stroke can give. A launch of height F from a turning point at x_tp does F |Δx| of work
+over the distance Δx it lasts, minus the damper's C ∫ v_p dx (≈ 25 mJ per half stroke at the
+resonance speed). The paper's profile ends each launch at mid-stroke (x_mid = −1.94 mm): with
+3 N the lowest turning point from which one such stroke still passes is 18.8° from TDC
+(8.5 N there) or 20.1° from BDC (10.9 N): the paper's profile cannot start below 8 N with a 3 N
+actuator. Letting the launch run on until an *energy target* is reached (the launch/wait split
+as the second control variable) gives up to F (r + |x_tp|), 0.13 J at 3 N, and the last turning
+point can then lie 37° from TDC (69 mJ below V_dc, 3.7 N). The launch still starts at a turning
+point and ends before the next: an act-and-wait profile whose switch-off is computed from the
+measured state.
 
 The strategy (:class:`EnergyStartup`), one stroke at a time, from each turning point:
 
 1. *Pass* stroke, when this stroke can reach the far dead centre with the target energy
    E_pass = V_dc + ½ M θ̇*² (θ̇* the speed at which the signed dead-centre load is
    ``arrival_load``, 0: resonance) and ``pass_margin`` to spare:
-   F (r + |x_tp|) − D ≥ E_pass + margin − E_tp. The launch ends as soon as the energy *predicted
-   on arrival*, E − D(θ) (D: the damper's loss coasting from θ to the dead centre, tabulated
-   from the model at start), reaches E_pass. Once the crank rotates every stroke is a pass
-   stroke.
+   F (r + |x_tp|) − D ≥ E_pass + margin − E_tp. The launch (height F) ends as soon as the energy
+   *predicted on arrival*, E − D(θ) (D: the damper's loss coasting from θ to the dead centre,
+   tabulated from the model at start, :class:`CoastLoss`), reaches E_pass.
 2. Otherwise a *pump* stroke: the launch ends when the predicted energy at the coming turning
    point reaches E_pump, the *lowest* turning-point energy from which the next stroke can still
-   pass (plus ``pump_margin``), computed at start by scanning the turning angles. That is as far
-   below the band as the actuator allows, so the last turning point before rotation, where the
-   start-up peak occurs, carries as little load as possible: the achievable start-up peak is set
-   by F_max (see ``scripts/compare_strategies.py --force-scan``).
-3. After ``handover`` rotating turning points the controller hands over to its closed-loop law
-   (the paper's act-and-wait profile again) with pulse heights that do the same work as the last
-   launches did, W / (x_mid + r) and −W / (r − x_mid), so the change is bumpless.
+   pass (plus ``pump_margin``), found by bisection over the turning angles. That is as far below
+   the band as the actuator allows, so the last turning point before rotation, where the
+   start-up peak occurs, carries as little load as possible: the start-up peak is set by F
+   (``scripts/compare_strategies.py --force-scan``: no passing stroke at all below ≈ 1.2 N,
+   10 N at 1.5 N, 6.3 N at 2 N, 4.1 N at 3 N).
+3. Once the crank rotates, *settling* strokes on the law's own profile (launch from the dead
+   centre to mid-stroke) with the height set per stroke from the energy:
+   h = (E_pass(next) − E + D + c) / |x_mid − x_p|, c an integral correction from the energy
+   error at each arrival (half of it per stroke). After ``handover`` of them the closed-loop law
+   takes over with the last heights: the profile is the same, so the heights are the law's own
+   steady heights and the change is bumpless.
 
 The model (masses, inertias, k, C, g) is the controller's own copy of Table 1
-(``model_*`` parameters): the energy needs it, the measurement gives θ, θ̇ only.
+(``model_*`` parameters): the energy needs it, the measurement gives θ, θ̇ only. With the 3 %
+window, the model must hold k and m_p to about ±3 %: the largest rod load of the first 6 s is
+≤ 5 N with ±2 % on either, ≤ 7.3 N with ±3 %, 8–15 N with ±5 %. The damper is learnt: each pump
+stroke compares the loss it saw with the model's, and the ratio scales every later D (±5 % on C
+changes nothing, twice the model's C still starts at 5 N).
 
 The actuator. A lag τ and a transport delay d keep the force on after the switch-off command and
-supply ≈ F v_p (τ + d) more, at 0.7 m/s and 3 N 10 mJ for τ + d = 5 ms: as much as the whole
-window. The strategy measures τ + d itself: for a first-order lag plus delay, the area between a
+supply ≈ F v_p (τ + d) more, 10 mJ at 3 N, 0.7 m/s and τ + d = 5 ms: the width of the window.
+The strategy measures τ + d itself: for a first-order lag plus delay, the area between a
 constant command u and the applied force F(t) that the plant reports (``Sample.force``) is
 exactly (u − F₀)(τ + d) once the step response from F₀ has settled, so each long launch gives
-lead = Σ (u − F) dt / (u − F₀). The switch-off then anticipates lead · |F v_p|. The work handed over to
-the law is likewise the *applied* Σ F Δx_p, not the commanded one.
+lead = Σ (u − F) dt / (u − F₀). The switch-off then anticipates lead · |F v_p|, and a settling
+launch is spread over the lagging distance lead · v_p too.
 """
 
 from __future__ import annotations
