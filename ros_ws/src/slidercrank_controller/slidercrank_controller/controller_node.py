@@ -7,7 +7,8 @@ watchdog is fed and lockstep can advance. Turning points go out as events, the s
 rate. Samples with non-finite values or duplicate / out-of-order stamps are dropped and counted,
 never fed to the core. When samples stop, the controller publishes no command at all: the plant's
 watchdog, not the controller, decides what is safe. When they resume after the plant was lost
-(``sample_timeout``), the core restarts from its initial state, since the mechanism did too.
+(stamps from the start again, or a hole longer than ``sample_timeout``), the core restarts from
+its initial state, since the mechanism did too.
 """
 
 from __future__ import annotations
@@ -125,14 +126,18 @@ class ControllerNode(Node):
     # --- one sample ----------------------------------------------------------------------------
     def _on_pair(self, stamp: int, js: JointState, wrench: WrenchStamped) -> None:
         self.received += 1
-        now_wall = time.monotonic()
-        if self._stale and self._last_ns is not None:
-            # The plant was lost and is back (possibly restarted with stamps from 0).
-            self.get_logger().warn("samples resumed after the plant was lost: controller restarts")
-            self.core.reset()
-            self.restarts += 1
-            self._last_ns = None
-        self._last_wall = now_wall
+        if self._last_ns is not None:
+            # The plant restarted (stamps from the start again after it was lost) or the stream
+            # has a hole longer than sample_timeout: the mechanism did not continue where the
+            # core left it, so the core starts afresh. Decided on the stamps, not on wall time,
+            # so a stall of this process alone (samples queued, none lost) restarts nothing.
+            gap = stamp - self._last_ns
+            if (gap <= 0 and self._stale) or gap > self.cfg.sample_timeout * 1e9:
+                self.get_logger().warn("the plant's samples restarted: the controller restarts")
+                self.core.reset()
+                self.restarts += 1
+                self._last_ns = None
+        self._last_wall = time.monotonic()
         self._stale = False
         try:
             sample = msgs_to_sample(js, wrench)

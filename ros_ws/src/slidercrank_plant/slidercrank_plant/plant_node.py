@@ -53,6 +53,7 @@ from slidercrank_plant.ros_params import check_unknown, declare_table, updated_t
 from slidercrank_plant.sample import Sample
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
+STALL_S = 0.005  # realtime: a loop pass this much later than the previous one is a stall
 _PUBLISH_RING = 4096  # recent samples whose publish time is kept (answers to older ones: stale)
 ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last samples
 
@@ -355,7 +356,7 @@ class PlantNode(LifecycleNode):
             return
         self._stamp_base_ns = 0 if self._lockstep else time.time_ns()
         self._t0_wall = time.monotonic()
-        self._behind = 0.0  # realtime: how far the loop is behind its schedule [s]
+        self._last_pass = self._t0_wall  # realtime: when the loop last ran
         with self._lock:
             self._k = 0
             self.guard.set_active(self.guard.active, self._plant_now())
@@ -398,13 +399,15 @@ class PlantNode(LifecycleNode):
                     time.sleep(delay)
                 elif -delay > dt:
                     self._deadline_misses += 1
-                # While the plant itself falls behind its schedule (the process was not run),
-                # no controller could have answered: that time does not count against it.
-                behind = max(0.0, -delay)
-                if behind > self._behind:
+                # A gap between two passes of this loop well beyond one period means this process
+                # was not run: no controller could have answered meanwhile, so that time does
+                # not count against it. (Catching up afterwards runs passes back to back.)
+                now = time.monotonic()
+                gap = now - self._last_pass
+                self._last_pass = now
+                if gap > STALL_S:
                     with self._lock:
-                        self.guard.excuse(behind - self._behind)
-                self._behind = behind
+                        self.guard.excuse(gap - dt)
             with self._lock:
                 self._step_once()
 
