@@ -215,6 +215,7 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         r = rec_topics.get(topic, {})
         row["recorder_dropped"] = r.get("dropped")
         row["recorder_gaps"] = r.get("gaps")
+        row["recorder_missed_at_start"] = r.get("missed_at_start")
 
     # Plant: rate over the whole run from its status (send times are wall time in both modes).
     n = ps["samples_published"]
@@ -366,14 +367,16 @@ def markdown(report: dict[str, Any]) -> str:
             "",
             f"**Lost: {run['lost_total']}**",
             "",
-            "| topic | published | recorded | lost | in bag | recorder drops / gaps | source |",
+            "| topic | published | recorded | lost | in bag | recorder drops / gaps / missed at "
+            "start | source |",
             "|---|---|---|---|---|---|---|",
         ]
         for topic, r in run["topics"].items():
             lines.append(
                 f"| {topic} | {_f(r.get('published'))} | {_f(r.get('recorded'))} | "
                 f"{_f(r.get('lost'))} | {r['recorded_total']} | {_f(r.get('recorder_dropped'))} "
-                f"/ {_f(r.get('recorder_gaps'))} | {r['source']} |"
+                f"/ {_f(r.get('recorder_gaps'))} / {_f(r.get('recorder_missed_at_start'))} | "
+                f"{r['source']} |"
             )
         lines += [
             "",
