@@ -290,3 +290,18 @@ def test_update_params_keeps_the_search_state():
     ctl.update_params(replace(STRATEGY, extremum_gain=0.5))
     assert ctl.law is not law and ctl.law.estimate == law.estimate
     assert ctl.law.history == history
+
+
+def test_an_actuator_too_slow_for_the_window_leaves_the_start_up_to_the_law():
+    """20 ms of command latency: no stroke can be placed in a ±6 mJ window, so the strategy gives
+    up after its first launch and the law's loop 1 starts the crank (with the paper's k r)."""
+    rig = replace(RIG, actuator_delay_steps=20)
+    a, ctl = startup_run(duration=30.0, rig=rig)
+    st = ctl.startup
+    assert st.abandoned.startswith("actuator lead")
+    assert len(st.strokes) == 1  # gave up at the end of the first launch
+    assert a.onset.reached and a.onset.rotating_at_end
+    assert ctl.startup_restarts == 0
+    # Never worse than the law on its own: about the nominal load once, nothing beyond it.
+    assert a.rod_load.startup_peak < 1.1 * K_R
+    assert a.rod_load.overall_peak < 1.1 * K_R

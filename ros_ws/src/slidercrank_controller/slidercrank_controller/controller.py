@@ -166,6 +166,8 @@ def make_startup(params: ControllerParams) -> EnergyStartup | None:
             handover=params.energy_handover,
             x_mid=float(piston_position(0.5 * math.pi, params)),
             estimate_lead=params.energy_estimate_lead,
+            max_lead=params.energy_max_lead,
+            start_delay=params.energy_start_delay,
         )
     except ParameterError:
         raise
@@ -304,7 +306,7 @@ class ActAndWaitController:
         startup = self._startup
         assert startup is not None
         rotating = self._rotation.rotating
-        if startup.done and self._was_rotating and not rotating:
+        if startup.done and not startup.abandoned and self._was_rotating and not rotating:
             # Rotation lost after the hand-over: start up again rather than creep back.
             startup.reset()
             self._profile.reset()
@@ -313,6 +315,10 @@ class ActAndWaitController:
         if startup.done:
             return False
         force = startup.step(sample, tp, rotating)
+        if force is None and startup.abandoned:
+            # The law's own loop 1 starts the crank, from its current heights.
+            self._profile.reset()
+            return False
         if force is None:
             # Hand-over at this turning point: the law starts from heights doing the same work.
             h = startup.handover_heights

@@ -375,6 +375,30 @@ class ControllerParams:
             read_only=True,
         ),
     )
+    energy_max_lead: float = field(
+        default=0.010,
+        metadata=_m(
+            "start-up 'energy': give up and leave the start-up to the law when the measured "
+            "actuator lead exceeds this or varies by more than half between launches (command "
+            "latency too long or too variable to place a stroke's energy)",
+            "s",
+            0.0,
+            1.0,
+            min_inclusive=False,
+            read_only=True,
+        ),
+    )
+    energy_start_delay: float = field(
+        default=0.0,
+        metadata=_m(
+            "start-up 'energy': command nothing for this long after the first sample (a "
+            "realtime graph on a loaded machine answers late while it is still starting up)",
+            "s",
+            0.0,
+            100.0,
+            read_only=True,
+        ),
+    )
     energy_handover: int = field(
         default=8,
         metadata=_m(

@@ -225,6 +225,11 @@ class EnergyStartup:
     :param actuator_lead: time constant of the work the actuator still does after a switch-off
         (lag + delay) [s]; 0 for an ideal actuator. The initial value when ``estimate_lead``.
     :param estimate_lead: measure the lead from the launches (module docstring).
+    :param max_lead: give up (:attr:`abandoned`) when the measured lead exceeds this [s] or two
+        measurements differ by more than half (an actuator whose timing varies); the law's own
+        start-up then takes over.
+    :param start_delay: command nothing for this long after the first sample [s] (a graph in
+        realtime answers late while it is still starting up).
     :param handover: settling strokes (rotating, the law's profile, heights set by energy)
         before the closed-loop law takes over (>= 1).
     :param x_mid: mid-stroke position where the law's launches end [m].
@@ -241,6 +246,8 @@ class EnergyStartup:
         handover: int,
         x_mid: float,
         estimate_lead: bool = True,
+        max_lead: float = 0.010,
+        start_delay: float = 0.0,
     ) -> None:
         if not (force > 0.0 and math.isfinite(force)):
             raise ValueError(f"launch force {force!r} N must be positive and finite")
@@ -252,6 +259,8 @@ class EnergyStartup:
         self.pump_margin = pump_margin
         self.initial_lead = actuator_lead
         self.estimate_lead = estimate_lead
+        self.max_lead = max_lead
+        self.start_delay = start_delay
         self.handover = handover
         self.x_mid = x_mid
         self.dead_centre_energy = float(dyn.potential_energy(0.0, model))
@@ -320,6 +329,9 @@ class EnergyStartup:
     def reset(self) -> None:
         """Back to the start: no stroke yet, not handed over."""
         self._done = False
+        self.abandoned = ""
+        """Why the strategy gave up and left the start-up to the law ('' while it has not)."""
+        self._measured_lead: float | None = None
         self._destination: Side | None = None
         self._kind = PUMP
         self._launching = False
@@ -329,6 +341,7 @@ class EnergyStartup:
         self._force = 0.0
         self._x_last: float | None = None
         self._t_last = math.nan
+        self._t_first: float | None = None
         self.actuator_lead = self.initial_lead
         """Lead in use [s]: the initial value, then the latest measured one."""
         self._deficit = 0.0  # Σ (u − F_applied) dt over the current launch [N s]
@@ -368,7 +381,8 @@ class EnergyStartup:
 
     @property
     def handover_heights(self) -> PulseHeights:
-        """Pulse heights for the law at the hand-over [N] (valid once :attr:`done`)."""
+        """Pulse heights for the law at the hand-over [N] (valid once :attr:`done`, unless
+        :attr:`abandoned`)."""
         if self._handover_heights is None:
             raise RuntimeError("the start-up has not handed over yet")
         return self._handover_heights
@@ -384,6 +398,10 @@ class EnergyStartup:
         :param tp: the turning point this sample confirmed, if any.
         :param rotating: whether the crank rotates continuously.
         """
+        if self._t_first is None:
+            self._t_first = sample.t
+        if sample.t - self._t_first < self.start_delay:
+            return 0.0
         if self._x_last is not None and self._launching:
             dt = sample.t - self._t_last
             self._launch_time += dt
@@ -395,6 +413,8 @@ class EnergyStartup:
         if tp is not None:
             if self._launching:
                 self._measure_lead()  # the last launch lasted the whole stroke
+                if self.abandoned:
+                    return None
             if self._kind == PUMP and self._pump_prediction is not None and not rotating:
                 self._learn_loss(energy)
             self._pump_prediction = None
@@ -416,6 +436,8 @@ class EnergyStartup:
         if self._launching and self._launch_complete(sample, energy):
             self._launching = False
             self._measure_lead()
+            if self.abandoned:
+                return None
             if self._kind == PUMP:
                 dest = self._destination
                 assert dest is not None
@@ -485,12 +507,32 @@ class EnergyStartup:
             self.pump = {(s, b): self._pump_target(s, b) for s in Side for b in (1, -1)}
 
     def _measure_lead(self) -> None:
-        """Take the lead from the launch that just ended, if its response had settled."""
-        if self._step_size == 0.0:
+        """Take the lead from the launch that just ended, if its response had settled.
+
+        Only the launches before rotation count: they are the ones whose energy must be placed
+        to a few millijoules (the settling launches are the law's profile, as tolerant of a
+        late switch as the law itself, and too short to measure a lead).
+        """
+        if self._step_size == 0.0 or self._kind == SETTLE:
             return
         lead = self._deficit / self._step_size
+        if not self.estimate_lead:
+            return
+        if lead > self.max_lead:
+            # An unsettled response only underestimates: the lead is at least this long. The
+            # energy error of a switch-off is ≈ F v_p × (the lead's uncertainty), and the window
+            # is ±6 mJ: with tens of ms of command latency no stroke can be placed in it.
+            self._abandon(f"actuator lead {1e3 * lead:.1f} ms > {1e3 * self.max_lead:.1f} ms")
+            return
         # Settled: 0.63 of a step is reached after τ + d; after 6 (τ + d) the rest is < 0.3 %.
-        if self.estimate_lead and lead >= 0.0 and self._launch_time >= max(0.01, 6.0 * lead):
+        if lead >= 0.0 and self._launch_time >= max(0.01, 6.0 * lead):
+            previous = self._measured_lead
+            if previous is not None and abs(lead - previous) > max(2e-3, 0.5 * previous):
+                self._abandon(
+                    f"actuator lead varies: {1e3 * previous:.1f} ms, then {1e3 * lead:.1f} ms"
+                )
+                return
+            self._measured_lead = lead
             self.actuator_lead = lead
 
     def _launch_complete(self, sample: Sample, energy: float) -> bool:
@@ -508,6 +550,14 @@ class EnergyStartup:
             return energy - loss + still >= self.pass_energy[dest]
         target = self.pump[(dest, self.pass_loss[dest].branch(sample.theta))]
         return energy - self.loss_scale * target.loss(sample.theta) + still >= target.energy
+
+    def _abandon(self, reason: str) -> None:
+        """Leave the start-up to the law (its loop 1): the actuator's timing is not good enough."""
+        self.abandoned = reason
+        self._done = True
+        self._launching = False
+        self._sign = 0.0
+        self._force = 0.0
 
     def _hand_over(self) -> None:
         self._handover_heights = PulseHeights(
