@@ -12,7 +12,6 @@ within the command timeout" allows for the scheduling slack of three processes.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 import os
@@ -20,6 +19,7 @@ import signal
 import subprocess
 import threading
 import time
+import traceback
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -49,7 +49,10 @@ from slidercrank_plant.params import PlantParams
 
 pytestmark = pytest.mark.graph
 
-NS = itf.DEFAULT_NAMESPACE
+# A namespace of this test session, chosen in configuration only (as the contract allows): the
+# random domain id of conftest.py has been seen shared with another session on this machine
+# (a foreign controller answered this plant's samples), which a namespace of our own rules out.
+NS = f"/faults_{os.getpid()}"
 JS, CMD = f"{NS}/joint_states", f"{NS}/actuator_command"
 # A generous watchdog: with other jobs on the 2 cores, the Python controller's answers were seen
 # up to 1.2 s late (median 80 ms), which trips plant.yaml's 0.1 s before any fault is injected.
@@ -82,6 +85,7 @@ class Probe(Node):
         self.rod_loads: list[WrenchStamped] = []
         self.sent = 0
         self.answer = answer
+        self.error: str | None = None
         self.create_subscription(
             PlantStatus, itf.TOPIC_PLANT_STATUS, self._stamped(self.plant), itf.STATUS_QOS
         )
@@ -143,7 +147,7 @@ class Probe(Node):
         return self.plant[-1][1] if self.plant else None
 
     def plant_diagnostics_since(self, t: float) -> list[DiagnosticStatus]:
-        return [s for r, s in list(self.diagnostics) if r >= t and "actuator" in s.name]
+        return [s for r, s in list(self.diagnostics) if r >= t and f"{NS}/plant" in s.name]
 
     def call(self, srv_type: type, name: str, request: object, timeout: float = 15.0) -> Any:
         client = self.create_client(srv_type, name)
@@ -165,7 +169,7 @@ def make_probe(rclpy_context) -> Iterator[Callable[..., Probe]]:
         probe = Probe(rclpy_context, **kwargs)
         executor = SingleThreadedExecutor(context=rclpy_context)
         executor.add_node(probe)
-        thread = threading.Thread(target=_spin, args=(executor,), daemon=True)
+        thread = threading.Thread(target=_spin, args=(probe, executor), daemon=True)
         thread.start()
         made.append((probe, executor, thread))
         return probe
@@ -175,12 +179,18 @@ def make_probe(rclpy_context) -> Iterator[Callable[..., Probe]]:
         executor.shutdown(timeout_sec=5)
         thread.join(timeout=5)
         probe.destroy_node()
+    for probe, _, _ in made:
+        assert probe.error is None, f"the probe's callbacks failed:\n{probe.error}"
 
 
-def _spin(executor: SingleThreadedExecutor) -> None:
-    # Ends when the executor (or the context) is shut down at the end of the test.
-    with contextlib.suppress(Exception):
+def _spin(probe: Probe, executor: SingleThreadedExecutor) -> None:
+    # Ends when the executor is shut down at the end of the test; a failing callback ends it
+    # early, and the test then fails on what the probe stopped seeing, plus this traceback.
+    try:
         executor.spin()
+    except Exception:
+        if probe.context.ok():  # not an effect of the shutdown at the end
+            probe.error = traceback.format_exc()
 
 
 @pytest.fixture
@@ -197,6 +207,7 @@ def procs(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
         **parameters: object,
     ) -> NodeProcess:
         spec = load_graph()[key]
+        spec.namespace = NS
         spec.args += list(args)
         spec.parameters.update(parameters)
         if params_files is not None:
@@ -224,10 +235,15 @@ def alive(*nodes: NodeProcess) -> Callable[[], None]:
     return check
 
 
-def loop_closed(probe: Probe, since: float, commands: int = 500) -> Callable[[], bool]:
-    """True once a plant status since ``since`` shows ``commands`` received, no fault, active."""
+def wait_loop_closed(
+    probe: Probe, since: float, *nodes: NodeProcess, commands: int = 500, what: str = "the loop"
+) -> None:
+    """Wait until a plant status since ``since`` shows ``commands`` received, no fault, active.
 
-    def pred() -> bool:
+    On a time-out the message says what the probe saw of the graph.
+    """
+
+    def closed() -> bool:
         return any(
             s.commands_received >= commands
             and s.fault == Fault.NONE
@@ -235,7 +251,23 @@ def loop_closed(probe: Probe, since: float, commands: int = 500) -> Callable[[],
             for s in probe.plant_since(since)
         )
 
-    return pred
+    try:
+        wait_until(closed, START_TIMEOUT, alive(*nodes), f"{what} to close")
+    except AssertionError as exc:
+        seen = {
+            "joint_states publishers / subscribers": (
+                probe.count_publishers(JS),
+                probe.count_subscribers(JS),
+            ),
+            "command publishers / subscribers": (
+                probe.count_publishers(CMD),
+                probe.count_subscribers(CMD),
+            ),
+            "last plant status": probe.last_plant(),
+            "probe error": probe.error,
+        }
+        logs = "\n".join(f"--- {n.spec.key}:\n{n.tail()}" for n in nodes)
+        raise AssertionError(f"{exc}; the probe saw {seen}\n{logs}") from None
 
 
 def start_recorded_graph(
@@ -262,7 +294,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     bag = tmp_path / "bag"
     rec, ctrl, plant = start_recorded_graph(procs, probe, bag)
     t0 = time.monotonic()
-    wait_until(loop_closed(probe, t0), START_TIMEOUT, alive(rec, ctrl, plant), "the loop to close")
+    wait_loop_closed(probe, t0, rec, ctrl, plant)
     # Kill inside a launch phase, so the force the plant holds is not 0 N.
     wait_until(
         lambda: (
@@ -384,7 +416,7 @@ def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recover
     bag = tmp_path / "bag"
     rec, ctrl, plant = start_recorded_graph(procs, probe, bag)
     t0 = time.monotonic()
-    wait_until(loop_closed(probe, t0, 1500), START_TIMEOUT, alive(rec, ctrl, plant), "the loop")
+    wait_loop_closed(probe, t0, rec, ctrl, plant, commands=1500)
     kill(rec)
     t_kill = time.monotonic()
     base, base_ctrl = probe.last_plant(), probe.controller[-1][1]
@@ -438,7 +470,7 @@ def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
     ctrl = procs("controller")
     plant = procs("plant", command_timeout=COMMAND_TIMEOUT)
     t0 = time.monotonic()
-    wait_until(loop_closed(probe, t0), START_TIMEOUT, alive(ctrl, plant), "the loop to close")
+    wait_loop_closed(probe, t0, ctrl, plant)
     kill(plant)
     t_kill, t_kill_ns = time.monotonic(), time.time_ns()
     wait_until(
@@ -462,9 +494,7 @@ def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
 
     t_restart, t_restart_ns = time.monotonic(), time.time_ns()
     plant2 = procs("plant", as_key="plant-restarted", command_timeout=COMMAND_TIMEOUT)
-    wait_until(
-        loop_closed(probe, t_restart), START_TIMEOUT, alive(ctrl, plant2), "the loop to close again"
-    )
+    wait_loop_closed(probe, t_restart, ctrl, plant2, what="the loop with the new plant")
     wait_until(
         lambda: any(not s.samples_stale for s in probe.controller_since(t_restart)),
         10.0,
@@ -548,7 +578,7 @@ def test_bad_commands_are_rejected_or_clamped_and_counted_and_the_plant_stays_st
     probe = make_probe(answer=commander)
     plant = procs("plant", params_files=[params])
     t0 = time.monotonic()
-    wait_until(loop_closed(probe, t0, 300), START_TIMEOUT, alive(plant), "the loop to close")
+    wait_loop_closed(probe, t0, plant, commands=300)
     base = probe.last_plant()
     assert base.force_limit == FORCE_LIMIT and base.nominal_rate == 1000.0  # default kept
 
@@ -687,7 +717,7 @@ def test_full_or_unwritable_output_stops_the_recorder_with_a_message_and_spares_
     ctrl = procs("controller")
     plant = procs("plant", command_timeout=COMMAND_TIMEOUT)
     t0 = time.monotonic()
-    wait_until(loop_closed(probe, t0), START_TIMEOUT, alive(ctrl, plant), "the loop to close")
+    wait_loop_closed(probe, t0, ctrl, plant)
     rec = procs("recorder", args=("-o", str(out / "bag"), "--chunk-compression", "none"))
     wait_until(lambda: rec.returncode is not None, 60.0, alive(ctrl, plant), "the recorder to fail")
     t_failed = time.monotonic()
