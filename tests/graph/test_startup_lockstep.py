@@ -24,7 +24,7 @@ from slidercrank_controller.params import ControllerParams
 
 pytestmark = pytest.mark.graph
 
-DURATION_S = 4.0  # rotation at ≈ 0.6 s, the hand-over to the law at ≈ 1.4 s
+DURATION_S = 4.0  # rotation at ≈ 0.6 s, the hand-over to the law at ≈ 1.5 s
 STRATEGY = {"startup": "energy", "law": "extremum"}
 
 
