@@ -252,7 +252,7 @@ class EnergyStartup:
         if not (force > 0.0 and math.isfinite(force)):
             raise ValueError(f"launch force {force!r} N must be positive and finite")
         if handover < 1:
-            raise ValueError(f"handover = {handover!r} turning points must be >= 1")
+            raise ValueError(f"handover = {handover!r} strokes must be >= 1")
         self.model = model
         self.force = force
         self.pass_margin = pass_margin
