@@ -24,6 +24,10 @@ from slidercrank_controller.params import ControllerParams
 
 pytestmark = pytest.mark.graph
 
+# A namespace of this test session, set in configuration only (as the contract allows): other
+# sessions on the machine may draw the same random domain, and a foreign controller would then
+# answer this plant's samples (tests/graph/test_faults.py saw it happen).
+NS = f"/startup_{os.getpid()}"
 DURATION_S = 4.0  # rotation at ≈ 0.6 s, the hand-over to the law at ≈ 1.5 s
 STRATEGY = {"startup": "energy", "law": "extremum"}
 
@@ -32,6 +36,8 @@ STRATEGY = {"startup": "energy", "law": "extremum"}
 def strategy_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("startup")
     specs = load_graph()
+    for spec in specs.values():
+        spec.namespace = NS
     specs["controller"].parameters.update(STRATEGY)
     failure = record_run(
         specs, run_dir, lockstep=True, duration=DURATION_S, env=dict(os.environ), quiet=True
@@ -42,7 +48,7 @@ def strategy_run(tmp_path_factory):
 
 def test_strategy_rotates_from_rest_below_8_newton_through_the_graph(strategy_run):
     _, run_dir = strategy_run
-    a = ana.analyse(ana.run_data_from_bag(run_dir / "bag"))
+    a = ana.analyse(ana.run_data_from_bag(run_dir / "bag", namespace=NS))
     assert a.duration >= DURATION_S - 0.01
     assert a.onset.reached and a.onset.rotating_at_end
     assert a.onset.t_confirmed < 1.0
@@ -56,9 +62,7 @@ def test_strategy_rotates_from_rest_below_8_newton_through_the_graph(strategy_ru
 
 def test_strategy_commands_equal_the_offline_loop(strategy_run):
     specs, run_dir = strategy_run
-    cmd = read_bag(run_dir / "bag", topics=["/slidercrank/actuator_command"])[
-        "/slidercrank/actuator_command"
-    ]
+    cmd = read_bag(run_dir / "bag", topics=[f"{NS}/actuator_command"])[f"{NS}/actuator_command"]
     n = len(cmd)
     assert n >= DURATION_S * 1000
     plant, rig, node = plant_setup(specs["plant"].params_files[0])
