@@ -42,10 +42,12 @@ SENSOR_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-# Commands: reliable (lockstep waits for each answer; a lost one would stall a step), 100 deep.
+# Commands: reliable (lockstep waits for each answer; a lost one would stall a step), and as
+# deep as the sensor topics: a subscriber (the plant, a recorder) that is not run for a while
+# must still find every command when it resumes (100 lost some in a loaded 10-minute soak).
 COMMAND_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -59,10 +61,11 @@ EVENT_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
-# Low-rate status: reliable, transient-local depth 1 (a late subscriber gets the latest at once).
+# Low-rate status: reliable, transient-local (a late subscriber gets the recent ones at once);
+# 10 deep (1 s) so a recorder that stalls loses none (depth 1 lost some in a loaded soak).
 STATUS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1,
+    depth=10,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

@@ -124,6 +124,7 @@ class PlantNode(LifecycleNode):
         self._samples_published = 0
         self._deadline_misses = 0
         self.crashed = False
+        self._logged_fault = Fault.NONE
         # With autostart, sample 0 waits until both transitions are done, so a lockstep run
         # starts active whatever the thread timing (the first answer is never ignored).
         self._autostart_pending = threading.Event()
@@ -433,6 +434,10 @@ class PlantNode(LifecycleNode):
                 f"crank speed {sample.theta_dot:.1f} rad/s beyond max_speed "
                 f"{self.cfg.max_speed:g} rad/s; actuation stopped",
             )
+        if self.guard.fault is not self._logged_fault:  # a fault goes to the log once
+            self._logged_fault = self.guard.fault
+            if self.guard.fault is not Fault.NONE:
+                self.get_logger().error(f"fault latched: {self.guard.fault_message}")
         self._publish(sample)
 
     # --- status ----------------------------------------------------------------------------------
