@@ -197,9 +197,12 @@ def test_inactive_publishes_states_and_ignores_commands(graph):
     plant.trigger_activate()
     spin_until(lambda: peer.joint_states[-1].effort[1] == 2.0, what="commands applied once active")
     plant.trigger_deactivate()
+    # Samples already in flight may still carry the force; once one shows 0 N, all later do.
+    spin_until(lambda: peer.joint_states[-1].effort[1] == 0.0, what="0 N once inactive")
     n = len(peer.joint_states)
-    spin_until(lambda: len(peer.joint_states) > n + 20, what="states after deactivation")
-    assert peer.joint_states[-1].effort[1] == 0.0
+    spin_until(lambda: len(peer.joint_states) > n + 50, what="states after deactivation")
+    assert all(js.effort[1] == 0.0 for js in peer.joint_states[n:])
+    assert plant.guard.counters.ignored > 0
 
 
 @pytest.mark.parametrize(

@@ -262,10 +262,16 @@ class PlantNode(LifecycleNode):
         with self._lock:
             k_answered, rest = divmod(answered_ns - self._stamp_base_ns, self._dt_ns)
             published = self._published_at(k_answered) if rest == 0 else None
-            # The age of an answer is the time since its sample went out, so a plant that lags
-            # its own schedule does not make prompt answers stale. A sample not (or no longer)
-            # known — not published yet, off the 1 ms grid, far in the past — is rejected.
-            age = float("nan") if published is None else now_wall - published
+            # An answer is stale only if its sample went out longer ago than the timeout both
+            # in wall time and in samples since: a stall of this process (wall time passes, no
+            # samples) or its catch-up afterwards (samples pass quickly) does not make a prompt
+            # answer stale. A sample not (or no longer) known — not published yet, off the
+            # 1 ms grid, far in the past — is rejected.
+            age = (
+                float("nan")
+                if published is None
+                else min(now_wall - published, (self._k - k_answered) * self._dt_ns / 1e9)
+            )
             if self._lockstep and k_answered != self._k:
                 age = float("nan")  # lockstep: only the answer to the current sample counts
             self.guard.command(msg.force, self._plant_now(), age)
