@@ -53,6 +53,7 @@ from slidercrank_plant.ros_params import check_unknown, declare_table, updated_t
 from slidercrank_plant.sample import Sample
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
+GIL_SWITCH_S = 0.0002  # interpreter switch interval while the sample loop runs [s]
 STALL_S = 0.005  # realtime: a loop pass this much later than the previous one is a stall
 _PUBLISH_RING = 4096  # recent samples whose publish time is kept (answers to older ones: stale)
 ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last samples
@@ -168,6 +169,9 @@ class PlantNode(LifecycleNode):
             ClearFault, itf.SERVICE_CLEAR_FAULT, self._on_clear_fault
         )
         self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_INACTIVE
+        # Two threads share the GIL: with the default 5 ms switch interval the loop thread,
+        # woken at its deadline, could wait up to 5 ms for the executor thread to let go.
+        sys.setswitchinterval(GIL_SWITCH_S)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="plant-loop", daemon=True)
         self._thread.start()
