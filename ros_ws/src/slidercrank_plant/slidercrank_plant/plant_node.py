@@ -274,7 +274,7 @@ class PlantNode(LifecycleNode):
             age = (
                 float("nan")
                 if published is None
-                else min(now_wall - published, (self._k - k_answered) * self._dt_ns / 1e9)
+                else max(0.0, min(now_wall - published, (self._k - k_answered) * self._dt_ns / 1e9))
             )
             if self._lockstep and k_answered != self._k:
                 age = float("nan")  # lockstep: only the answer to the current sample counts
@@ -341,9 +341,10 @@ class PlantNode(LifecycleNode):
         if self._pub_clock is not None:
             self._pub_clock.publish(Clock(clock=time_from_ns(stamp_ns)))
         js, wrench = sample_to_msgs(sample, stamp_ns)
+        # Taken before sending: an answer may be received (clock read) before publish() returns.
+        now = time.monotonic()
         self._pub_js.publish(js)
         self._pub_rod.publish(wrench)
-        now = time.monotonic()
         slot = self._k % _PUBLISH_RING
         self._pub_k[slot], self._pub_wall[slot] = self._k, now
         self._timing.published(now)
