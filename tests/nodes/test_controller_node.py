@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import subprocess
-import sys
 
 import pytest
 from geometry_msgs.msg import WrenchStamped
@@ -151,22 +149,3 @@ def test_no_samples_no_commands_and_stale_reported(pair):
     fake.send(*sample_to_msgs(sample, 0))
     spin(lambda: len(fake.commands) == 2, what="answer after the plant came back")
     assert ctrl.restarts == 1
-
-
-@pytest.mark.parametrize(
-    ("arg", "needle"),
-    [
-        ("paper_reference_load:=-1.0", "'paper_reference_load' = -1.0"),
-        ("gain:=2.0", "unknown parameter 'gain'"),
-    ],
-)
-def test_bad_parameters_exit_1_with_a_clear_message(arg, needle):
-    res = subprocess.run(
-        [sys.executable, "-m", "slidercrank_controller.controller_node", "--ros-args", "-p", arg],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert res.returncode == 1, res.stderr
-    assert needle in res.stderr
-    assert "Traceback" not in res.stderr

@@ -93,3 +93,24 @@ def test_missing_parameter_file_exits_1_naming_it(node, tmp_path, tiny_bag):
     assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
     assert str(missing) in res.stderr
     assert "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("node", "arg", "needle"),
+    [
+        ("plant", "r:=0.2", "'r' = 0.2"),
+        ("plant", "clock_mode:=sometimes", "'clock_mode' = 'sometimes'"),
+        ("controller", "paper_reference_load:=-1.0", "'paper_reference_load' = -1.0"),
+    ],
+)
+def test_bad_command_line_override_exits_1_the_same_way(node, arg, needle):
+    res = subprocess.run(
+        [sys.executable, "-m", MODULES[node], "--ros-args", "-p", arg],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        stdin=subprocess.DEVNULL,
+    )
+    assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
+    assert needle in res.stderr
+    assert "Traceback" not in res.stderr

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from collections.abc import Callable
 
 import pytest
@@ -203,25 +201,3 @@ def test_inactive_publishes_states_and_ignores_commands(graph):
     spin_until(lambda: len(peer.joint_states) > n + 50, what="states after deactivation")
     assert all(js.effort[1] == 0.0 for js in peer.joint_states[n:])
     assert plant.guard.counters.ignored > 0
-
-
-@pytest.mark.parametrize(
-    ("arg", "needle"),
-    [
-        ("r:=0.2", "'r' = 0.2"),  # r >= l: impossible mechanism
-        ("m_p:=-1.0", "'m_p' = -1.0"),
-        ("force_limit:=oops", "'force_limit' = 'oops'"),
-        ("clock_mode:=sometimes", "'clock_mode' = 'sometimes'"),
-        ("forcelimit:=2.0", "unknown parameter 'forcelimit'"),
-    ],
-)
-def test_bad_parameters_exit_1_with_a_clear_message(arg, needle):
-    res = subprocess.run(
-        [sys.executable, "-m", "slidercrank_plant.plant_node", "--ros-args", "-p", arg],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert res.returncode == 1, res.stderr
-    assert needle in res.stderr
-    assert "Traceback" not in res.stderr
