@@ -20,7 +20,6 @@ from typing import Any
 
 from slidercrank_controller.laws import LAW_NAMES
 from slidercrank_plant.params import (
-    INERTIA_CONVENTIONS,
     ParameterError,
     ParamSpec,
     PlantParams,
@@ -75,6 +74,21 @@ def _m(
         read_only=read_only,
         choices=choices,
     )
+
+
+#: Physics parameters the controller keeps a model of (as ``model_<name>``; r and l are shared).
+MODEL_KEYS = ("k", "c", "m_r", "m_l", "m_p", "I_r", "I_l", "g", "inertia_convention")
+_PLANT_FIELDS = {f.name: f for f in fields(PlantParams)}
+
+
+def _model_field(name: str) -> Any:
+    """``model_<name>``: the plant's own field (default, unit, limits), read-only, described as the
+    controller's model, so the two tables cannot drift apart."""
+    plant = _PLANT_FIELDS[name]
+    meta = dict(plant.metadata)
+    meta["description"] = f"model (start-up 'energy' only): {meta['description']}"
+    meta["read_only"] = True
+    return field(default=plant.default, metadata=meta)
 
 
 # Gains, references and limits may change while running (they only shape the next pulse);
@@ -411,78 +425,15 @@ class ControllerParams:
         ),
     )
     # ---- the controller's model of the mechanism (start-up 'energy' only; Table 1) -----------
-    model_k: float = field(
-        default=760.0,
-        metadata=_m("model: spring stiffness (Table 1)", "N/m", 0.0, 1.0e7, read_only=True),
-    )
-    model_c: float = field(
-        default=1.0,
-        metadata=_m("model: damping coefficient C (Table 1)", "N s/m", 0.0, 1.0e5, read_only=True),
-    )
-    model_m_r: float = field(
-        default=0.017,
-        metadata=_m(
-            "model: crank mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False, read_only=True
-        ),
-    )
-    model_m_l: float = field(
-        default=0.099,
-        metadata=_m(
-            "model: connecting rod mass (Table 1)",
-            "kg",
-            0.0,
-            1.0e4,
-            min_inclusive=False,
-            read_only=True,
-        ),
-    )
-    model_m_p: float = field(
-        default=0.72,
-        metadata=_m(
-            "model: piston mass (Table 1)", "kg", 0.0, 1.0e4, min_inclusive=False, read_only=True
-        ),
-    )
-    model_I_r: float = field(  # noqa: N815 (Table 1's symbol, as PlantParams.I_r)
-        default=2.94e-6,
-        metadata=_m(
-            "model: crank polar inertia about the pivot (Table 1)",
-            "kg m^2",
-            0.0,
-            1.0e3,
-            min_inclusive=False,
-            read_only=True,
-        ),
-    )
-    model_I_l: float = field(  # noqa: N815 (Table 1's symbol, as PlantParams.I_l)
-        default=533e-6,
-        metadata=_m(
-            "model: connecting rod polar inertia as in Table 1 (see the plant's "
-            "inertia_convention)",
-            "kg m^2",
-            0.0,
-            1.0e3,
-            min_inclusive=False,
-            read_only=True,
-        ),
-    )
-    model_g: float = field(
-        default=9.81,
-        metadata=_m(
-            "model: gravitational acceleration in the mechanism plane",
-            "m/s^2",
-            0.0,
-            100.0,
-            read_only=True,
-        ),
-    )
-    model_inertia_convention: str = field(
-        default="paper",
-        metadata=_m(
-            "model: connecting rod inertia convention ('paper' or 'consistent', as the plant)",
-            choices=INERTIA_CONVENTIONS,
-            read_only=True,
-        ),
-    )
+    model_k: float = _model_field("k")
+    model_c: float = _model_field("c")
+    model_m_r: float = _model_field("m_r")
+    model_m_l: float = _model_field("m_l")
+    model_m_p: float = _model_field("m_p")
+    model_I_r: float = _model_field("I_r")  # noqa: N815 (Table 1's symbol, as PlantParams.I_r)
+    model_I_l: float = _model_field("I_l")  # noqa: N815 (Table 1's symbol, as PlantParams.I_l)
+    model_g: float = _model_field("g")
+    model_inertia_convention: str = _model_field("inertia_convention")
     # ---- detection ----------------------------------------------------------------------------
     tp_velocity_hysteresis: float = field(
         default=0.0,
@@ -640,19 +591,8 @@ class ControllerParams:
 
         :raises ParameterError: the model is not a valid mechanism.
         """
-        return PlantParams(
-            r=self.r,
-            l=self.l,
-            k=self.model_k,
-            c=self.model_c,
-            m_r=self.model_m_r,
-            m_l=self.model_m_l,
-            m_p=self.model_m_p,
-            I_r=self.model_I_r,
-            I_l=self.model_I_l,
-            g=self.model_g,
-            inertia_convention=self.model_inertia_convention,
-        )
+        values = {name: getattr(self, f"model_{name}") for name in MODEL_KEYS}
+        return PlantParams(r=self.r, l=self.l, **values)
 
     def to_mapping(self) -> dict[str, Any]:
         """``{name: value}`` of every field (the inverse of :meth:`from_mapping`)."""
