@@ -527,7 +527,6 @@ def graph_run(clock: str, seconds: float) -> dict[str, float]:
     the largest; deadline misses and command latency likewise.
     """
     import os
-    import random
     import tempfile
 
     import rclpy
@@ -536,12 +535,9 @@ def graph_run(clock: str, seconds: float) -> dict[str, float]:
     from slidercrank_bringup.graph import Graph, load_graph
     from slidercrank_msgs.msg import PlantStatus
     from slidercrank_plant import interface as itf
+    from slidercrank_plant.ros_env import isolated_env
 
-    env = dict(
-        os.environ,
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 101)),
-    )
+    env = isolated_env()
     os.environ.update(env)
     specs = load_graph()
     specs["plant"].parameters.update(clock_mode=clock, wait_for_subscribers=1)

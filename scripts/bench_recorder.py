@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -36,8 +35,9 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=10.0, help="[s]")
     parser.add_argument("--keep", action="store_true", help="keep the bag (path printed)")
     args = parser.parse_args()
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(random.randint(1, 101))
+    from slidercrank_plant.ros_env import isolated_env
+
+    os.environ.update(isolated_env())
 
     import rclpy
     from geometry_msgs.msg import WrenchStamped

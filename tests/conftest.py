@@ -10,7 +10,6 @@ segments whose owner is gone).
 from __future__ import annotations
 
 import os
-import random
 import shutil
 import subprocess
 import sys
@@ -19,12 +18,11 @@ from pathlib import Path
 
 import pytest
 
+from slidercrank_plant.ros_env import isolated_env
+
 REPO = Path(__file__).resolve().parents[1]
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_DOMAIN_ID"] = str(
-    random.Random(os.getpid() ^ int.from_bytes(os.urandom(4))).randint(1, 101)
-)
+os.environ.update(isolated_env())
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

@@ -18,7 +18,6 @@ import contextlib
 import dataclasses
 import json
 import os
-import random
 import signal
 import sys
 import threading
@@ -34,7 +33,7 @@ from slidercrank_bringup.graph import (
     NodeSpec,
     load_graph,
 )
-from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_plant.ros_env import apply_isolation_defaults, random_domain_id
 
 STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
 
@@ -50,7 +49,7 @@ def graph_env(domain_id: int | None) -> dict[str, str]:
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     elif "ROS_DOMAIN_ID" not in env:
-        env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+        env["ROS_DOMAIN_ID"] = str(random_domain_id())
     os.environ.update(env)  # the monitor node (this process) joins the same graph
     return env
 

@@ -25,6 +25,12 @@ def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) ->
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_RANGE_DEFAULT)
 
 
+def random_domain_id() -> int:
+    """A private ROS domain id in 1..101 (0 is everyone's default; above 101 the ports of many
+    participants on one host would collide)."""
+    return random.SystemRandom().randint(1, 101)
+
+
 def isolated_env(
     base: MutableMapping[str, str] | None = None, domain_id: int | None = None
 ) -> dict[str, str]:
@@ -38,5 +44,5 @@ def isolated_env(
     """
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(random.randint(1, 101) if domain_id is None else domain_id)
+    env["ROS_DOMAIN_ID"] = str(random_domain_id() if domain_id is None else domain_id)
     return env
