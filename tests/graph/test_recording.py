@@ -148,7 +148,12 @@ def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
     pub = publisher(tmp_path, count=4000)
     try:
         wait_until(lambda: "matched" in pub.output(), 60, what="the publisher to match")
-        time.sleep(1.5)  # let it record for a while: the kill must land mid-run
+        # The kill must land mid-run, once several chunks of messages (~31 B each with zstd)
+        # have reached the disk beyond the file's head (schemas, provenance attachments).
+        mcap = bag / "bag_0.mcap"
+        wait_until(lambda: mcap.exists() and mcap.stat().st_size > 0, 60, what="the bag file")
+        head = mcap.stat().st_size
+        wait_until(lambda: mcap.stat().st_size > head + 40_000, 60, what="chunks on disk")
         kill_ns = time.time_ns()
         rec.send_signal(signal.SIGKILL)
         assert rec.wait(timeout=10) == -signal.SIGKILL
