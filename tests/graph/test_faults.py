@@ -295,11 +295,13 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     rec, ctrl, plant = start_recorded_graph(procs, probe, bag)
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, rec, ctrl, plant)
-    # Kill inside a launch phase, so the force the plant holds is not 0 N.
+    # Kill early in a launch phase (it began at most ~12 samples ago and lasts ~50 ms), so the
+    # force the plant holds is not 0 N even if a few more commands go out before the kill lands.
     wait_until(
         lambda: (
-            len(probe.commands) >= 3
+            len(probe.commands) >= 12
             and all(abs(c.force) > 0 for _, c in probe.commands[-3:])
+            and probe.commands[-12][1].force == 0.0
             and time.monotonic() - probe.commands[-1][0] < 0.003
         ),
         20.0,
