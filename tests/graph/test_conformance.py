@@ -324,7 +324,11 @@ def test_controller_closes_the_loop_against_the_emulator_renamed_in_the_graph_fi
         )
         assert ctrl.commands_sent > 1000
         assert st.fault == PlantStatus.FAULT_NONE
-        assert st.commands_received >= ctrl.commands_sent - 100
+        # No command lost: in lockstep the plant has the answer to every sample before the one
+        # its status went out with. (The two statuses are snapshots of different instants, so
+        # the controller's count is only an upper bound.)
+        assert st.commands_received >= st.samples_published - 1
+        assert ctrl.commands_sent >= st.commands_received
     finally:
         watcher.close()
         codes = graph.stop(("plant", "controller"))
