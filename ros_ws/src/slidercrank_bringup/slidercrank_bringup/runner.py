@@ -33,6 +33,15 @@ from slidercrank_bringup.graph import (
     NodeSpec,
     load_graph,
 )
+from slidercrank_plant.cli_args import (
+    ArgumentParser,
+    UsageError,
+    check_domain_env,
+    domain_id,
+    fail,
+    number,
+    output_dir,
+)
 from slidercrank_plant.ros_env import apply_isolation_defaults, random_domain_id
 
 STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
@@ -230,11 +239,23 @@ def record_run(
     return failure
 
 
+def make_run_dir(parent: Path, pattern: str) -> Path:
+    """Create ``parent/<now formatted with pattern>`` (a new directory).
+
+    :raises UsageError: when it cannot be created (named, with the reason).
+    """
+    run_dir = parent / datetime.now().strftime(pattern)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=False)
+    except OSError as exc:
+        raise UsageError(f"--out '{parent}': cannot create '{run_dir}': {exc.strerror}") from exc
+    return run_dir
+
+
 def run_main(args: argparse.Namespace) -> int:
     """The main job: a recorded closed-loop start-up and its report."""
-    specs = load_graph(args.graph)
-    run_dir = Path(args.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir.mkdir(parents=True, exist_ok=False)
+    specs = args.specs
+    run_dir = make_run_dir(Path(args.out), "%Y%m%d-%H%M%S")
     env = graph_env(args.domain_id)
     clock = "lockstep" if args.lockstep else "realtime"
     print(
@@ -283,18 +304,20 @@ def run_main(args: argparse.Namespace) -> int:
 
 def run_graph(args: argparse.Namespace) -> int:
     """Start the graph file's nodes and keep them running until Ctrl-C or a node fails."""
-    specs = load_graph(args.graph)
-    env = graph_env(args.domain_id)
+    specs = args.specs
     if args.lockstep:
         for s in specs.values():
             if s.key == "plant":
                 s.parameters["clock_mode"] = "lockstep"
-    run_dir = Path(args.out) / datetime.now().strftime("graph-%Y%m%d-%H%M%S")
+    run_dir = make_run_dir(Path(args.out), "graph-%Y%m%d-%H%M%S")
+    if "recorder" in specs:  # the bag of the run, beside its logs (not the current directory)
+        specs["recorder"].args += ["-o", str(run_dir / "bag")]
+    env = graph_env(args.domain_id)
     graph = Graph(env, run_dir / "logs")
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    print(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs in {run_dir / 'logs'}", flush=True)
+    print(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs and bag in {run_dir}", flush=True)
     for spec in specs.values():
         graph.start(spec)
     rc = 0
@@ -311,7 +334,7 @@ def run_graph(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``slidercrank-run``."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="slidercrank-run",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -333,27 +356,36 @@ def main(argv: list[str] | None = None) -> int:
             action="store_true",
             help="simulated time, each step waits for the controller's answer",
         )
-        p.add_argument("--out", default="runs", help="parent directory of the run (default runs)")
+        p.add_argument(
+            "--out",
+            type=Path,
+            default=Path("runs"),
+            help="parent directory of the run (default runs); the graph's bag goes under it too",
+        )
         p.add_argument(
             "--domain-id",
-            type=int,
+            type=domain_id,
             default=None,
-            help="ROS domain id (default: $ROS_DOMAIN_ID or a random private one)",
+            help="ROS domain id, 0..232 (default: $ROS_DOMAIN_ID or a random private one)",
         )
         if name == "main":
             p.add_argument(
                 "--duration",
-                type=float,
+                type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
                 default=40.0,
-                help="mechanism time to run [s] (default 40, as the paper's Fig. 7)",
+                help="mechanism time to run, > 0 [s] (default 40, as the paper's Fig. 7)",
             )
             p.add_argument("--quiet", action="store_true", help="no live progress lines")
     args = parser.parse_args(argv)
     try:
+        # Everything is checked before the first directory or process exists.
+        if args.domain_id is None:
+            check_domain_env()
+        output_dir(args.out, "--out")
+        args.specs = load_graph(args.graph)
         return run_main(args) if args.command == "main" else run_graph(args)
-    except GraphConfigError as exc:
-        print(f"slidercrank-run: {exc}", file=sys.stderr)
-        return 1
+    except (GraphConfigError, UsageError) as exc:
+        return fail("slidercrank-run", exc)
 
 
 if __name__ == "__main__":
