@@ -7,7 +7,8 @@ expose as well (docs/contract.md): force limit, command timeout, rates.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields
 
 from slidercrank_plant.params import check_fields, field_meta
 
@@ -125,3 +126,28 @@ class PlantNodeParams:
     def dt(self) -> float:
         """Integration step and sample period [s]."""
         return 1.0 / self.rate_hz
+
+
+def _theta0_limit() -> float:
+    (meta,) = (f.metadata for f in fields(PlantNodeParams) if f.name == "theta0")
+    return float(meta["max"])
+
+
+THETA0_LIMIT = _theta0_limit()
+"""Largest crank angle magnitude a start or reset may ask for [rad] (the theta0 parameter's
+range): beyond it a 1 ms step no longer changes theta in double precision."""
+
+
+def reset_refusal(theta0: float, theta_dot0: float, max_speed: float) -> str | None:
+    """Why a reset to (``theta0``, ``theta_dot0``) is refused, or None when it is acceptable.
+
+    The same limits as the start state's parameters: finite, ``|theta0| <= THETA0_LIMIT``,
+    ``|theta_dot0| <= max_speed``; the message names the value and the limit.
+    """
+    if not (math.isfinite(theta0) and math.isfinite(theta_dot0)):
+        return f"theta0 = {theta0} rad and theta_dot0 = {theta_dot0} rad/s must be finite"
+    if abs(theta0) > THETA0_LIMIT:
+        return f"theta0 = {theta0:g} rad is beyond the limit +-{THETA0_LIMIT:g} rad"
+    if abs(theta_dot0) > max_speed:
+        return f"theta_dot0 = {theta_dot0:g} rad/s is beyond max_speed {max_speed:g} rad/s"
+    return None

@@ -20,7 +20,6 @@ core under one lock. All physics and hardware behaviour is in the functional cor
 
 from __future__ import annotations
 
-import math
 import sys
 import threading
 import time
@@ -46,10 +45,15 @@ from slidercrank_plant.integrator import NonFiniteStateError
 from slidercrank_plant.oscillation import rest_angle
 from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
-from slidercrank_plant.plant_config import PlantNodeParams
+from slidercrank_plant.plant_config import PlantNodeParams, reset_refusal
 from slidercrank_plant.rig import RigParams
-from slidercrank_plant.ros_main import run_node
-from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
+from slidercrank_plant.ros_main import node_command_line, run_node
+from slidercrank_plant.ros_params import (
+    check_unknown,
+    command_line_overrides,
+    declare_table,
+    updated_table,
+)
 from slidercrank_plant.sample import Sample
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
@@ -291,14 +295,9 @@ class PlantNode(LifecycleNode):
         return self._pub_wall[slot] if 0 <= k <= self._k and self._pub_k[slot] == k else None
 
     def _on_reset(self, req: ResetPlant.Request, res: ResetPlant.Response) -> ResetPlant.Response:
-        if not (math.isfinite(req.theta0) and math.isfinite(req.theta_dot0)):
-            res.success, res.message = False, "theta0 and theta_dot0 must be finite"
-        elif abs(req.theta_dot0) > self.cfg.max_speed:
-            res.success = False
-            res.message = (
-                f"theta_dot0 = {req.theta_dot0} rad/s is beyond max_speed "
-                f"{self.cfg.max_speed} rad/s"
-            )
+        refusal = reset_refusal(req.theta0, req.theta_dot0, self.cfg.max_speed)
+        if refusal is not None:
+            res.success, res.message = False, refusal
         elif self._core is None:
             res.success, res.message = False, "the plant is not configured"
         else:
@@ -514,7 +513,17 @@ class PlantNode(LifecycleNode):
 
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    return run_node(PlantNode, "slidercrank-plant", args)
+    argv = list(sys.argv if args is None else args)
+    code = node_command_line(
+        argv,
+        "slidercrank-plant",
+        "The slider-crank emulator (1 kHz plant node, docs/contract.md).",
+        _TABLES,
+    )
+    if code is not None:
+        return code
+    rules = command_line_overrides(argv)
+    return run_node(lambda: PlantNode(parameter_overrides=rules), "slidercrank-plant", argv)
 
 
 if __name__ == "__main__":

@@ -14,10 +14,11 @@ The ros2/demos Jazzy pattern, with two changes.
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import TypeVar
 
 import rclpy
@@ -27,7 +28,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from slidercrank_plant.params import ParameterError
+from slidercrank_plant.cli_args import ArgumentParser, UsageError, check_domain_env
+from slidercrank_plant.params import ParameterError, parameter_specs
 from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_env import apply_isolation_defaults
 
@@ -58,6 +60,11 @@ def run_node(
     :returns: 0 on a clean stop, 1 on invalid parameters or when the node reports ``crashed``.
     """
     apply_isolation_defaults()
+    try:
+        check_domain_env()
+    except UsageError as exc:
+        _cannot_start(prog, exc)
+        return 1
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except _rclpy.RCLError as exc:  # rcl parses --params-file here: a missing or broken file
@@ -94,6 +101,54 @@ def run_node(
             node.destroy_node()
         rclpy.try_shutdown()
     return 1 if getattr(node, "crashed", False) else 0
+
+
+def parameter_help(tables: Iterable[type]) -> str:
+    """The parameters of ``tables`` for ``--help``: name, default, unit, limits, description."""
+    lines = ["parameters (--ros-args --params-file FILE / -p name:=value):"]
+    for cls in tables:
+        for spec in parameter_specs(cls):
+            limits = ""
+            if spec.choices:
+                limits = f" one of {', '.join(spec.choices)};"
+            elif spec.min is not None or spec.max is not None:
+                lo = (
+                    ""
+                    if spec.min is None
+                    else f"{spec.min:g} {'<=' if spec.min_inclusive else '<'} "
+                )
+                hi = "" if spec.max is None else f" <= {spec.max:g}"
+                limits = f" {lo}{spec.name}{hi};"
+            unit = f" [{spec.unit}]" if spec.unit else ""
+            ro = " (read-only)" if spec.read_only else ""
+            lines.append(f"  {spec.name} = {spec.default!r}{unit}{ro}:{limits} {spec.description}")
+    return "\n".join(lines)
+
+
+def node_command_line(
+    argv: list[str], prog: str, description: str, tables: Iterable[type]
+) -> int | None:
+    """Check a node's arguments outside ``--ros-args``: ``--help`` prints the help (exit 0).
+
+    A node without options of its own takes nothing else: any other argument is refused.
+
+    :returns: None to go on, else the exit code (0 after ``--help``, 1 for a bad argument).
+    """
+    plain = strip_ros_args(argv, prog)
+    if plain is None:
+        return 1
+    parser = ArgumentParser(
+        prog=prog,
+        description=description,
+        epilog=parameter_help(tables),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        usage=f"{prog} [--ros-args [--params-file FILE] [-p name:=value] [-r from:=to] ...]",
+    )
+    try:
+        parser.parse_args(plain)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return None
 
 
 def strip_ros_args(argv: list[str], prog: str) -> list[str] | None:

@@ -13,8 +13,10 @@ import dataclasses
 from collections.abc import Iterable
 from typing import Any, TypeVar
 
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from slidercrank_plant.params import ParameterError, ParamSpec, coerce_mapping, parameter_specs
 
@@ -39,6 +41,60 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
             IntegerRange(from_value=int(spec.min), to_value=int(spec.max), step=1)
         ]
     return desc
+
+
+_RCL_TRUE = frozenset({"true", "True", "TRUE", "yes", "Yes", "YES", "on", "On", "ON"})
+_RCL_FALSE = frozenset({"false", "False", "FALSE", "no", "No", "NO", "off", "Off", "OFF"})
+
+
+def _rule_value(text: str) -> Any:
+    """A ``-p`` value typed as rcl's YAML parser types it (bool, integer, double, list, string)."""
+    if text in _RCL_TRUE:
+        return True
+    if text in _RCL_FALSE:
+        return False
+    try:
+        return int(text, 10)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    if text.startswith("["):
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            return text
+        if isinstance(value, list):
+            return value
+    return text
+
+
+def command_line_overrides(argv: list[str]) -> list[Parameter]:
+    """The ``-p name:=value`` rules of ``argv``'s ``--ros-args`` sections, in order.
+
+    rcl drops a ``-p`` rule silently when a ``--params-file`` gives the same key a value of
+    another type (``--params-file plant.yaml -p force_limit:=abc`` starts with the file's 5.0).
+    A node passes these rules as its explicit ``parameter_overrides``, which rclpy applies on
+    top of rcl's merge: the command line wins, and its value is validated like any other.
+    """
+    rules: list[Parameter] = []
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg in ("-p", "--param") and i + 1 < len(argv):
+            name, sep, value = argv[i + 1].partition(":=")
+            if sep and name and ":" not in name:
+                rules.append(Parameter(name, value=_rule_value(value)))
+            i += 1
+        i += 1
+    return rules
 
 
 def overrides_of(node: Node) -> dict[str, Any]:
