@@ -41,6 +41,7 @@ Behaviour, and where it follows rosbag2 Jazzy:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
 import threading
@@ -63,11 +64,16 @@ from rclpy.qos import (
 
 from slidercrank_bringup import bag_format
 from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
+from slidercrank_bringup.bag_lock import BagLock
 from slidercrank_bringup.provenance import run_info
 from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
 from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_main import run_node, strip_ros_args
-from slidercrank_plant.ros_params import IMPLICIT_PARAMETERS, overrides_of
+from slidercrank_plant.ros_params import (
+    IMPLICIT_PARAMETERS,
+    command_line_overrides,
+    overrides_of,
+)
 
 NODE_NAME = "slidercrank_recorder"
 
@@ -228,7 +234,8 @@ class RecorderNode(Node):
                 raise ValueError(f"run_config_files: cannot read '{path}': {exc.strerror}") from exc
             attachments.append((path.name, data))
             custom[f"slidercrank.config.{path.name}"] = data.decode("utf-8", errors="replace")
-        output = p["output"] or bag_format.default_bag_name()
+        output = Path(p["output"] or bag_format.default_bag_name())
+        self._lock = _hold_bag_dir(output)
         bag = BagWriter(
             output,
             compression=p["chunk_compression"],
@@ -239,7 +246,14 @@ class RecorderNode(Node):
             custom_data=custom,
         )
         self.sink = RecordingSink(bag, queue_limit=int(p["queue_limit"]))
-        self.sink.start()  # raises BagError with the path and the reason
+        try:
+            self.sink.start()  # raises BagError with the path and the reason
+        except BagError:
+            self._lock.release()
+            with contextlib.suppress(OSError):
+                output.rmdir()  # only if empty: nothing half-made is left behind
+            raise
+        self._lock.write_marker()  # removed when the bag is finished cleanly
         for name, data in attachments:
             media = "application/yaml" if name.endswith((".yaml", ".yml")) else "text/plain"
             bag.add_attachment(name, media, data)
@@ -372,6 +386,9 @@ class RecorderNode(Node):
             if sub.raw:
                 self.destroy_subscription(sub)
         summary = self.sink.close()
+        if not summary["error"]:
+            self._lock.remove_marker()
+        self._lock.release()
         if self._status_pub is not None:
             self.publish_status()
         print(format_summary(summary), flush=True)
@@ -379,6 +396,22 @@ class RecorderNode(Node):
             self.get_logger().error(f"recording failed: {summary['error']}")
             return 1
         return 0
+
+
+def _hold_bag_dir(output: Path) -> BagLock:
+    """Create the (new or empty) bag directory and take its lock before any file exists in it,
+    so that recovery never touches this bag while it is recorded
+    (:mod:`slidercrank_bringup.bag_lock`).
+
+    :raises BagError: the directory cannot be created or another recorder holds it.
+    """
+    if output.exists() and (not output.is_dir() or any(output.iterdir())):
+        raise BagError(f"output '{output}' already exists and is not an empty directory")
+    try:
+        output.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BagError(f"cannot create the bag in '{output}': {exc.strerror or exc}") from exc
+    return BagLock.acquire(output, purpose="record into it")
 
 
 def _parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[Parameter]]:
@@ -426,6 +459,7 @@ def main(argv: list[str] | None = None) -> int:
     if plain is None:
         return 1
     _, overrides = _parse_args(plain)
+    overrides = [*command_line_overrides(argv), *overrides]  # the options win over -p
     # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.
     return run_node(
         lambda: RecorderNode(overrides),

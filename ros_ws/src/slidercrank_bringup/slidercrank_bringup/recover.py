@@ -47,6 +47,7 @@ from slidercrank_bringup.bag_format import (
     parse_qos_profiles,
     write_metadata_yaml,
 )
+from slidercrank_bringup.bag_lock import BagLock, read_marker
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEADER = struct.Struct("<BQ")
@@ -261,17 +262,50 @@ def recover_file(src: Path, dst: Path) -> FileContent:
         return content
 
 
-_INDEX = re.compile(r"_(\d+)\.mcap$")
+_INDEX = re.compile(r"^(?P<stem>.+)_(?P<index>\d+)\.mcap$")
 
 
-def bag_files(bag_dir: Path) -> list[Path]:
-    """The .mcap files of a bag directory in recording order (``<name>_<i>.mcap`` by i)."""
+def _index_key(p: Path) -> tuple[int, str]:
+    m = _INDEX.match(p.name)
+    return (int(m.group("index")) if m else sys.maxsize, p.name)
 
-    def key(p: Path) -> tuple[int, str]:
-        m = _INDEX.search(p.name)
-        return (int(m.group(1)) if m else sys.maxsize, p.name)
 
-    return sorted((p for p in bag_dir.glob("*.mcap") if p.is_file()), key=key)
+def bag_files(bag_dir: Path, stem: str | None = None) -> list[Path]:
+    """The .mcap files of ONE bag in a directory, in recording order.
+
+    A bag's files are ``<stem>_<i>.mcap`` (the recorder names them after the bag directory).
+    ``stem`` None: the directory's own name when such files exist, else the one stem present;
+    a single file of another name is a bag of its own.
+
+    :raises BagError: when the directory holds the files of several bags (which one is meant
+        cannot be guessed: give one of its files).
+    """
+    mcaps = [p for p in bag_dir.glob("*.mcap") if p.is_file()]
+    stems: dict[str, list[Path]] = {}
+    for p in mcaps:
+        m = _INDEX.match(p.name)
+        stems.setdefault(m.group("stem") if m else p.name, []).append(p)
+    if stem is None:
+        if bag_dir.name in stems:
+            stem = bag_dir.name
+        elif len(stems) == 1:
+            (stem,) = stems
+        elif stems:
+            raise BagError(
+                f"'{bag_dir}' holds the files of {len(stems)} bags "
+                f"({', '.join(sorted(stems))}): give one .mcap file of the bag meant"
+            )
+        else:
+            return []
+    return sorted(stems.get(stem, []), key=_index_key)
+
+
+def files_of_bag(path: Path) -> tuple[Path, list[Path]]:
+    """(bag directory, its files) of a bag directory or of one .mcap file of it."""
+    if path.is_file():
+        m = _INDEX.match(path.name)
+        return path.parent, (bag_files(path.parent, m.group("stem")) if m else [path])
+    return path, bag_files(path)
 
 
 def merge_topics(contents: list[FileContent]) -> list[TopicInfo]:
@@ -295,19 +329,29 @@ def recover_bag(path: Path, *, backup: bool = True, log: Any = print) -> dict[st
     :raises BagError: when ``path`` holds no MCAP file or a file cannot be read or written.
     """
     path = Path(path)
-    if path.is_file():
-        bag_dir, only = path.parent, {path.name}
-    elif path.is_dir():
-        bag_dir, only = path, None
-    else:
+    if not path.exists():
         raise BagError(f"'{path}' does not exist")
-    files = bag_files(bag_dir)
+    if not (path.is_dir() or path.suffix == ".mcap"):
+        raise BagError(f"'{path}' is neither a bag directory nor an .mcap file")
+    bag_dir, files = files_of_bag(path)
     if not files:
         raise BagError(f"no .mcap file in '{bag_dir}'")
+    # A live recorder holds this lock until it exits: its files are not ours to touch.
+    with BagLock.acquire(bag_dir, purpose="recover it") as lock:
+        stale = read_marker(bag_dir)
+        meta = _recover_files(bag_dir, files, backup=backup, log=log, stale=stale)
+        if stale:
+            lock.remove_marker()
+    return meta
+
+
+def _recover_files(
+    bag_dir: Path, files: list[Path], *, backup: bool, log: Any, stale: str
+) -> dict[str, Any]:
     contents: list[FileContent] = []
     notes: list[str] = []
     for f in files:
-        if (only is None or f.name in only) and not is_complete(f):
+        if not is_complete(f):
             tmp = f.with_name(f.name + ".recovering")
             if tmp.exists():
                 tmp.unlink()
@@ -333,6 +377,9 @@ def recover_bag(path: Path, *, backup: bool = True, log: Any = print) -> dict[st
     custom: dict[str, str] = {}
     for c in contents:
         custom.update(c.custom_data)
+    if stale:
+        log(f"the recorder that wrote it died: {stale}")
+        notes.append(f"recorder died ({stale})")
     if notes:
         custom[RECOVERED_KEY] = "; ".join(notes)
     meta = build_metadata([c.info for c in contents], merge_topics(contents), custom)

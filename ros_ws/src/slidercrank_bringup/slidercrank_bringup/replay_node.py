@@ -59,6 +59,7 @@ from slidercrank_bringup.playback import (
 from slidercrank_bringup.recorder_node import declare_table, message_class
 from slidercrank_bringup.recording import TopicSelection
 from slidercrank_plant.ros_main import run_node, strip_ros_args
+from slidercrank_plant.ros_params import command_line_overrides
 
 NODE_NAME = "slidercrank_replay"
 MAX_SLEEP_S = 0.1
@@ -274,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     plain = strip_ros_args(argv, "slidercrank-replay")
     if plain is None:
         return 1
-    overrides = _parse_args(plain)
+    overrides = [*command_line_overrides(argv), *_parse_args(plain)]  # the options win over -p
     if remaps:
         overrides.append(Parameter("remap", value=remaps))
     # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.
