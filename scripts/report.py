@@ -13,23 +13,50 @@ Example::
 
 from __future__ import annotations
 
-import argparse
+import shutil
 import sys
 from pathlib import Path
 
+from slidercrank_bringup.figures import load_sweep_rows
 from slidercrank_bringup.report import write_report
+from slidercrank_plant.cli_args import (
+    ArgumentParser,
+    UsageError,
+    existing_path,
+    fail,
+    number,
+    output_dir,
+)
+
+PROG = "report"
+
+
+def sweep_problem(path: Path) -> str | None:
+    """Why ``--sweep PATH`` cannot be used, or None (read before the bag: it is quick)."""
+    try:
+        load_sweep_rows(path)
+    except FileNotFoundError:
+        return f"--sweep '{path}': no such file (sweep.json, or the directory holding it)"
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        return f"--sweep '{path}': not an open-loop sweep ({type(exc).__name__}: {exc})"
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Parse the arguments and write the report."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    """Parse and check the arguments, then write the report."""
+    ap = ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     ap.add_argument("bag", type=Path, help="bag directory (or one .mcap file)")
     ap.add_argument("--out", type=Path, required=True, help="output directory (created)")
     ap.add_argument("--sweep", type=Path, help="open-loop sweep.json (or its directory): Fig. 9")
-    ap.add_argument("--cycles", type=int, default=10, help="cycles of the steady state (10)")
+    ap.add_argument(
+        "--cycles",
+        type=number(1, integer=True),
+        default=10,
+        help="cycles of the steady state, >= 1 (10)",
+    )
     ap.add_argument(
         "--startup-margin",
-        type=float,
+        type=number(0.0, 60.0, unit="s"),
         default=0.25,
         help="start-up lasts this long after rotation is confirmed [s] (0.25)",
     )
@@ -37,8 +64,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-model-figures", action="store_true", help="skip Figs. 2 and 3")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     args = ap.parse_args(argv)
-    if args.cycles < 1:
-        ap.error("--cycles must be >= 1")
+    try:
+        existing_path(args.bag, "BAG")
+        if not args.namespace.startswith("/"):
+            raise UsageError(f"--namespace {args.namespace!r}: must start with '/'")
+        problem = sweep_problem(args.sweep) if args.sweep is not None else None
+        if problem:
+            raise UsageError(problem)
+        output_dir(args.out, "--out")
+    except UsageError as exc:
+        return fail(PROG, exc)
+    created = not args.out.exists()  # only what this run created is removed after a failure
     try:
         summary = write_report(
             args.bag,
@@ -51,10 +87,12 @@ def main(argv: list[str] | None = None) -> int:
             **({"progress": None} if args.quiet else {}),
         )
     except (OSError, KeyError, ValueError, RuntimeError) as exc:  # BagError is a RuntimeError
-        print(f"report: {args.bag}: {exc}", file=sys.stderr)
-        if not (args.bag / "metadata.yaml").is_file():
-            print("report: an unfinished bag? try: slidercrank-bag-recover BAG", file=sys.stderr)
-        return 1
+        if created:
+            shutil.rmtree(args.out, ignore_errors=True)
+        unfinished = args.bag.is_dir() and not (args.bag / "metadata.yaml").is_file()
+        unfinished = unfinished and any(args.bag.glob("*.mcap"))
+        hint = " (an unfinished bag? try: slidercrank-bag-recover BAG)" if unfinished else ""
+        return fail(PROG, f"{args.bag}: {exc}{hint}")
     keys = (
         "rotation_reached",
         "time_to_rotation_s",

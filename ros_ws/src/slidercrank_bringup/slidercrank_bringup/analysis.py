@@ -854,7 +854,8 @@ class TopicCount:
     recorded_until: int | None
     """Messages in the bag stamped no later than that status (comparable with ``published``)."""
     lost: int | None
-    """``published − recorded_until`` (None when unknown)."""
+    """``published − recorded_until`` (None when unknown, or when the bag holds more than the
+    publisher counted: then the counter does not describe the recorded stream)."""
     gaps: int | None
     """Messages missing inside the recorded sequence (stamps at the sample period, or sequence
     numbers); None when the topic has no regular sequence."""
@@ -894,7 +895,9 @@ def topic_counts(run: RunData) -> dict[str, TopicCount]:
                 rec_until = int(np.count_nonzero(stamps <= limit))
             else:
                 rec_until = n
-            lost = published - rec_until
+            # More recorded than counted cannot be a loss: a second publisher of the topic
+            # (two plants) or a restarted one; the difference is no figure of anything.
+            lost = published - rec_until if published >= rec_until else None
         gaps: int | None = None
         if topic == cmd and run.commands is not None and len(run.commands):
             seq = np.sort(run.commands.sequence)

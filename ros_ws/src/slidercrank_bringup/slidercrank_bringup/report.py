@@ -29,6 +29,7 @@ from typing import Any
 
 from slidercrank_bringup import analysis as an_mod
 from slidercrank_bringup.analysis import Analysis, RunData
+from slidercrank_bringup.recover import RECOVERED_KEY
 
 #: The paper's numbers the report compares with (section 3, Figs. 7-10).
 PAPER = {
@@ -134,6 +135,14 @@ def summary_dict(
         "sensor_topics_lossless": all(topics.get(t, {}).get("lost") == 0 for t in sensor)
         and all(topics.get(t, {}).get("gaps") in (0, None) for t in sensor),
         "messages_lost_total": sum(lost_known) if lost_known else None,
+        "topics_over_counted": sorted(
+            t
+            for t, c in topics.items()
+            if c["published"] is not None
+            and c["recorded_until_counter"] is not None
+            and c["recorded_until_counter"] > c["published"]
+        ),
+        "recovered": run.custom_data.get(RECOVERED_KEY) or None,
         "timing": asdict(tm),
         "parameters": {
             "r_m": run.params.r,
@@ -325,6 +334,19 @@ def _warnings(s: Mapping[str, Any]) -> list[str]:
             f"{_f(t['first_fault_s'], '.3f', ' s')}; actuation stays at 0 N while it is latched"
             + (f" (still latched at the end: {t['fault_at_end']})." if t["fault_at_end"] else ".")
         )
+    if s.get("recovered"):
+        out.append(
+            "> **Note:** this bag was recovered after its recorder stopped without finishing it "
+            f"(slidercrank-bag-recover): {s['recovered']}. It ends at the last complete chunk; "
+            "the counts cover what was kept."
+        )
+    for topic in s.get("topics_over_counted", []):
+        c = s["topics"][topic]
+        out.append(
+            f"> **Warning:** `{topic}`: the bag holds {c['recorded_until_counter']} messages up "
+            f"to the publisher's last status, which counted {c['published']}: more than one "
+            "publisher (two plants?) or a restarted one; no loss figure for it."
+        )
     if s["messages_lost_total"]:
         out.append(
             f"> **Warning:** {s['messages_lost_total']} messages lost (see the topic table)."
@@ -387,6 +409,7 @@ def write_report(
             pct = 100.0 * done / total if total else 100.0
             say(f"reading {bag_dir.name}: {done}/{total} messages ({pct:.0f} %)")
 
+    rows = None if sweep is None else figs.load_sweep_rows(sweep)  # before the long part
     run = an_mod.run_data_from_bag(bag_dir, params=params, namespace=namespace, progress=reading)
     say(f"read {len(run.samples)} samples in {time.monotonic() - t0:.1f} s; analysing")
     an = an_mod.analyse(run, cycles=cycles, startup_margin=startup_margin)
@@ -398,9 +421,8 @@ def write_report(
         paths.update(figs.model_figures(fig_dir, run.params))
     say("drawing the run figures (Figs. 6b, 7, 8, 10, 11)")
     paths.update(figs.run_figures(fig_dir, run, an))
-    if sweep is not None:
+    if rows is not None:
         say(f"drawing Fig. 9 from {sweep}")
-        rows = figs.load_sweep_rows(sweep)
         paths["fig9"] = figs.fig9_rod_load_vs_frequency(fig_dir / figs.FILE_NAMES["fig9"], rows, an)
     order = ["fig2", "fig3", "fig6b", "fig7", "fig8", "fig9", "fig10", "fig11"]
     rel = {k: paths[k].relative_to(out_dir).as_posix() for k in order if k in paths}
