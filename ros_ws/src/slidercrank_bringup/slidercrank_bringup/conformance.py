@@ -70,6 +70,15 @@ from slidercrank_bringup.contract import (
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant import interface as itf
+from slidercrank_plant.cli_args import (
+    ArgumentParser,
+    UsageError,
+    check_domain_env,
+    existing_path,
+    fail,
+    number,
+    output_dir,
+)
 from slidercrank_plant.convert import ns_from_time, time_from_ns
 from slidercrank_plant.params import PlantParams
 from slidercrank_plant.raw_spin import spin_draining
@@ -703,6 +712,7 @@ class Suite:
     def _check_sensor_topics(self) -> None:
         topics = self.contract.topics
         problems = []
+        crowded = []
         qos: dict[str, Verdict] = {}
         for key, clause in (("joint_states", "QOS-JOINT-STATES"), ("rod_load", "QOS-ROD-LOAD")):
             spec = topics[key]
@@ -715,6 +725,8 @@ class Suite:
                 problems.append(
                     f"{full}: publishers {who or 'none'} (want exactly one, the driver)"
                 )
+                if len(pubs) > 1:
+                    crowded.append(f"{full}: {len(pubs)} publishers {who}")
             types = {i.topic_type for i in mine}
             if mine and types != {spec["type"]}:
                 problems.append(f"{full}: type {sorted(types)}, not {spec['type']}")
@@ -729,6 +741,13 @@ class Suite:
         for clause in ("QOS-JOINT-STATES", "QOS-ROD-LOAD"):
             if self.runnable(clause):
                 self.put(clause, qos.get(clause, Verdict(False, "no publisher to inspect")))
+        if crowded:
+            # A second plant (or a replay) in the namespace: every sample clause would judge
+            # two interleaved streams, so nothing further is measured.
+            raise SuiteError(
+                f"a second plant on this domain and namespace? {'; '.join(crowded)}: the samples "
+                "would mix, no further clause is checked"
+            )
 
     def _check_driver_topics(self) -> None:
         topics = self.contract.topics
@@ -1594,7 +1613,7 @@ def _parse_set(items: list[str]) -> dict[str, float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``slidercrank-conformance``."""
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="slidercrank-conformance",
         description="Check a running plant (emulator, replay, rig driver) against the contract.",
     )
@@ -1605,18 +1624,28 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="a source that takes no commands (bag replay): sensor clauses only",
     )
-    p.add_argument("--window", type=float, default=3.0, help="observation window [s]")
+    p.add_argument(
+        "--window",
+        type=number(0.0, 3600.0, min_inclusive=False, unit="s"),
+        default=3.0,
+        help="observation window [s]",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
     p.add_argument("--contract", type=Path, default=DEFAULT_CONTRACT, help="contract YAML")
     p.add_argument("--clock-mode", choices=("auto", *CLOCK_MODES), default="auto")
     p.add_argument(
         "--geometry",
-        type=float,
+        type=number(0.0, 10.0, min_inclusive=False, unit="m"),
         nargs=2,
         metavar=("R", "L"),
         help="crank radius and rod length [m] (default: the driver's r, l or Table 1)",
     )
-    p.add_argument("--discovery-timeout", type=float, default=20.0, help="[s]")
+    p.add_argument(
+        "--discovery-timeout",
+        type=number(0.0, 3600.0, min_inclusive=False, unit="s"),
+        default=20.0,
+        help="[s]",
+    )
     p.add_argument(
         "--dump",
         type=Path,
@@ -1639,11 +1668,23 @@ def main(argv: list[str] | None = None) -> int:
     args.node_name_given = args.node_name is not None
     if args.node_name is None:
         args.node_name = itf.PLANT_NODE_NAME
+    prog = "slidercrank-conformance"
     try:
+        if args.geometry and not args.geometry[0] < args.geometry[1]:
+            raise UsageError(
+                f"--geometry {args.geometry[0]:g} {args.geometry[1]:g}: the crank radius R "
+                "must be shorter than the rod L"
+            )
+        for arg, path in (("--json", args.json), ("--dump", args.dump)):
+            if path is not None:
+                output_dir(path.parent, arg)
+                if path.is_dir():
+                    raise UsageError(f"{arg} '{path}': is a directory, a file name is expected")
+        existing_path(args.contract, "--contract", kind="file")
         contract = load_contract(args.contract, _parse_set(args.set))
-    except (ContractError, ValueError) as exc:
-        print(f"slidercrank-conformance: {exc}", file=sys.stderr)
-        return 2
+        check_domain_env()
+    except (ContractError, ValueError) as exc:  # UsageError is a ValueError
+        return fail(prog, exc)
     apply_isolation_defaults()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     suite = None

@@ -109,6 +109,17 @@ class _Monitor:
         """Subscribers of a topic of the graph's namespace."""
         return self.node.count_subscribers(f"{self.ns}/{topic}")
 
+    def publishers(self, topic: str) -> int:
+        """Publishers of a topic of the graph's namespace."""
+        return self.node.count_publishers(f"{self.ns}/{topic}")
+
+    def second_plant(self) -> str | None:
+        """What the controller says about a second plant in the namespace, if anything."""
+        c = self.controller
+        if c is not None and c.sensor_publishers > 1:
+            return f"the controller reports: {c.warning}"
+        return None
+
     def mechanism_time(self) -> float:
         """Seconds of mechanism time published by the plant so far."""
         p = self.plant
@@ -127,6 +138,8 @@ class _Monitor:
             parts.append(f"plant {p.achieved_rate:6.0f} Hz")
             if p.fault:
                 parts.append(f"FAULT {p.fault_message}")
+        if c is not None and c.warning:
+            parts.append(f"WARNING {c.warning}")
         return "  ".join(parts)
 
     def close(self) -> None:
@@ -208,12 +221,22 @@ def record_run(
             graph,
             "the recorder to subscribe to the controller's commands",
         )
+        foreign = monitor.publishers(monitor.itf.TOPIC_JOINT_STATES)
+        if foreign:  # a plant of someone else's on this domain and namespace: the streams mix
+            raise RuntimeError(
+                f"{foreign} publisher(s) of {monitor.ns}/{monitor.itf.TOPIC_JOINT_STATES} before "
+                "the plant was started: another plant runs on this domain and namespace "
+                f"(ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID')}); stop it or choose another domain"
+            )
         graph.start(plant)
         next_print = next_tick = 0.0
         while not stop.is_set() and monitor.mechanism_time() < duration:
             dead = graph.failed()
             if dead is not None:
                 failure = f"{dead.spec.key} exited with {dead.returncode}:\n{dead.tail()}"
+                break
+            failure = monitor.second_plant()
+            if failure is not None:
                 break
             now = time.monotonic()
             if now >= next_print and not quiet:
@@ -314,6 +337,8 @@ def run_graph(args: argparse.Namespace) -> int:
         specs["recorder"].args += ["-o", str(run_dir / "bag")]
     env = graph_env(args.domain_id)
     graph = Graph(env, run_dir / "logs")
+    ns = next((s.namespace for s in specs.values() if s.key == "plant"), None) or "/"
+    monitor = _Monitor(ns)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -321,14 +346,25 @@ def run_graph(args: argparse.Namespace) -> int:
     for spec in specs.values():
         graph.start(spec)
     rc = 0
-    while not stop.is_set():
-        dead = graph.failed()
-        if dead is not None:
-            print(f"{dead.spec.key} exited with {dead.returncode}:\n{dead.tail()}", file=sys.stderr)
-            rc = 1
-            break
-        time.sleep(0.1)
-    graph.stop(STOP_ORDER)
+    warned = None
+    try:
+        while not stop.is_set():
+            dead = graph.failed()
+            if dead is not None:
+                print(
+                    f"{dead.spec.key} exited with {dead.returncode}:\n{dead.tail()}",
+                    file=sys.stderr,
+                )
+                rc = 1
+                break
+            second = monitor.second_plant()
+            if second != warned and second is not None:
+                print(f"slidercrank-run graph: WARNING {second}", file=sys.stderr, flush=True)
+            warned = second
+            time.sleep(0.1)
+    finally:
+        graph.stop(STOP_ORDER)
+        monitor.close()
     return rc
 
 

@@ -33,8 +33,13 @@ from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import SampleFormatError, msgs_to_sample, ns_from_time
 from slidercrank_plant.params import ParameterError
-from slidercrank_plant.ros_main import run_node
-from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
+from slidercrank_plant.ros_main import node_command_line, run_node
+from slidercrank_plant.ros_params import (
+    check_unknown,
+    command_line_overrides,
+    declare_table,
+    updated_table,
+)
 from slidercrank_plant.sample import Sample
 
 _TABLES = (ControllerParams, ControllerNodeParams)
@@ -64,6 +69,11 @@ class ControllerNode(Node):
         self._stale = True
         self._unpaired_js: dict[int, JointState] = {}
         self._unpaired_wrench: dict[int, WrenchStamped] = {}
+        # Set by the status timer when more than one node publishes a sensor topic here: the
+        # hot path then only checks this flag and commands nothing (two mixed streams).
+        self.mixed_sources = False
+        self.sensor_publishers = 0
+        self._warning = ""
 
         self._pub_cmd = self.create_publisher(
             ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, itf.COMMAND_QOS
@@ -125,6 +135,8 @@ class ControllerNode(Node):
 
     # --- one sample ----------------------------------------------------------------------------
     def _on_pair(self, stamp: int, js: JointState, wrench: WrenchStamped) -> None:
+        if self.mixed_sources:  # two plants: refuse to command (see _check_sources)
+            return
         self.received += 1
         if self._last_ns is not None:
             # The plant restarted (stamps from the start again after it was lost) or the stream
@@ -162,8 +174,40 @@ class ControllerNode(Node):
         for event in self.core.last_events:
             self._pub_tp.publish(turning_point_msg(event, js.header.stamp))
 
+    def _check_sources(self) -> None:
+        """Count the publishers of the sensor topics; more than one: stop commanding, say why.
+
+        Two plants (or a plant and a replay) on one domain and namespace would interleave their
+        samples: pairing drops half of them and the law sees a meaningless mechanism.
+        """
+        counts = {
+            topic: self.count_publishers(topic)
+            for topic in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD)
+        }
+        self.sensor_publishers = max(counts.values())
+        mixed = self.sensor_publishers > 1
+        if mixed and not self.mixed_sources:
+            nodes = [
+                f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.get_publishers_info_by_topic(
+                    self.resolve_topic_name(itf.TOPIC_JOINT_STATES)
+                )
+            ]
+            self._warning = (
+                f"{self.sensor_publishers} publishers of the sensor topics in "
+                f"{self.get_namespace()} (joint_states: {', '.join(nodes) or '?'}): a second "
+                "plant? commanding nothing until one is left"
+            )
+            self.get_logger().error(self._warning)
+        elif not mixed and self.mixed_sources:
+            self.get_logger().warn("one sensor publisher again: commanding resumes")
+            self._warning = ""
+        self.mixed_sources = mixed
+
     def _publish_status(self) -> None:
-        if time.monotonic() - self._last_wall > self.cfg.sample_timeout and not self._stale:
+        self._check_sources()
+        lost = time.monotonic() - self._last_wall > self.cfg.sample_timeout
+        if lost and not self._stale and not self.mixed_sources:
             self._stale = True
             self.get_logger().warn(
                 f"no sample for {self.cfg.sample_timeout:g} s: plant lost, commanding nothing"
@@ -176,6 +220,8 @@ class ControllerNode(Node):
                 dropped=self.dropped,
                 sent=self.sent,
                 stale=self._stale,
+                sensor_publishers=self.sensor_publishers,
+                warning=self._warning,
             )
         )
 
@@ -204,7 +250,19 @@ def _finite(sample: Sample) -> bool:
 
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    return run_node(ControllerNode, "slidercrank-controller", args)
+    argv = list(sys.argv if args is None else args)
+    code = node_command_line(
+        argv,
+        "slidercrank-controller",
+        "The act-and-wait controller node (docs/controller.md).",
+        _TABLES,
+    )
+    if code is not None:
+        return code
+    rules = command_line_overrides(argv)
+    return run_node(
+        lambda: ControllerNode(parameter_overrides=rules), "slidercrank-controller", argv
+    )
 
 
 if __name__ == "__main__":

@@ -54,6 +54,8 @@ def status_msg(
     dropped: int,
     sent: int,
     stale: bool,
+    sensor_publishers: int = 1,
+    warning: str = "",
 ) -> ControllerStatusMsg:
     """``slidercrank_msgs/ControllerStatus`` of a core snapshot plus the node's counters."""
     msg = ControllerStatusMsg()
@@ -76,4 +78,6 @@ def status_msg(
     msg.commands_sent = sent
     msg.turning_points = status.turning_points
     msg.samples_stale = stale
+    msg.sensor_publishers = sensor_publishers
+    msg.warning = warning
     return msg

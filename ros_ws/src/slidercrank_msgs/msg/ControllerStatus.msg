@@ -49,3 +49,10 @@ uint64 turning_points
 
 # True when no sample has arrived within the controller's staleness window (it then commands nothing) [-].
 bool samples_stale
+
+# Publishers of the plant's sensor topics in this namespace (the larger count of joint_states and
+# rod_load) [-]. More than one: a second plant (or replay) mixes its samples in; the controller
+# then commands nothing until one publisher is left.
+uint32 sensor_publishers
+# Why the controller is not commanding although samples arrive (e.g. two plants); empty when none [-].
+string warning
