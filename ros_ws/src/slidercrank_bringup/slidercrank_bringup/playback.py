@@ -48,6 +48,12 @@ def bag_mcap_files(path: Path) -> list[Path]:
     :raises BagError: when there is none, or a file is unfinished (``slidercrank-bag-recover``).
     """
     path = Path(path)
+    if not path.exists():
+        raise BagError(f"bag '{path}': no such file or directory")
+    if path.is_file() and path.name == "metadata.yaml":
+        path = path.parent
+    if path.is_file() and path.suffix != ".mcap":
+        raise BagError(f"bag '{path}': neither a bag directory nor an .mcap file")
     if path.is_file():
         files = [path]
     elif (path / "metadata.yaml").is_file():
@@ -56,7 +62,7 @@ def bag_mcap_files(path: Path) -> list[Path]:
     else:
         files = bag_files(path) if path.is_dir() else []
     if not files:
-        raise BagError(f"no MCAP file found at '{path}'")
+        raise BagError(f"bag '{path}': no .mcap file in this directory")
     for f in files:
         if not f.is_file():
             raise BagError(f"bag file '{f}' is missing")
@@ -88,6 +94,18 @@ def bag_start_time(files: Sequence[Path]) -> int:
     if not starts:
         raise BagError("the bag has no messages")
     return min(starts)
+
+
+def bag_end_time(files: Sequence[Path]) -> int:
+    """The last log time of the bag [ns since the epoch]."""
+    ends = [
+        c.info.end_time_ns
+        for c in (summarize_complete_file(f) for f in files)
+        if c.info.message_count
+    ]
+    if not ends:
+        raise BagError("the bag has no messages")
+    return max(ends)
 
 
 def iter_bag_messages(

@@ -67,6 +67,7 @@ from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
 from slidercrank_bringup.bag_lock import BagLock
 from slidercrank_bringup.provenance import run_info
 from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
+from slidercrank_plant.cli_args import ArgumentParser, check_number
 from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_main import run_node, strip_ros_args
 from slidercrank_plant.ros_params import (
@@ -106,6 +107,22 @@ PARAMETERS: dict[str, tuple[Any, int, str]] = {
         ParameterType.PARAMETER_STRING_ARRAY,
         "files (e.g. the run's YAML) attached to the bag and copied into custom_data",
     ),
+}
+
+
+COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
+
+# name: (lower limit, exclusive?, integer?); every number must be finite as well. Checked
+# before the bag directory is created.
+_LIMITS: dict[str, tuple[float, bool, bool]] = {
+    "polling_interval": (0.0, True, False),
+    "status_period": (0.0, True, False),
+    "subscription_depth": (1, False, True),
+    "max_bag_size": (0, False, True),
+    "max_bag_duration": (0.0, False, False),
+    "chunk_size": (1024, False, True),
+    "chunk_interval": (0.0, True, False),
+    "queue_limit": (1, False, True),
 }
 
 
@@ -208,11 +225,17 @@ class RecorderNode(Node):
             exclude_regex=p["exclude_regex"],
             include_hidden=p["include_hidden_topics"],
         )
-        for name in ("polling_interval", "status_period"):
-            if p[name] <= 0.0:
-                raise ValueError(f"{name} = {p[name]} s must be > 0")
-        if p["subscription_depth"] < 1:
-            raise ValueError(f"subscription_depth = {p['subscription_depth']} must be >= 1")
+        for name, (low, strict, integer) in _LIMITS.items():
+            check_number(
+                f"parameter {name!r}", p[name], low, min_inclusive=not strict, integer=integer
+            )
+        if 0 < p["max_bag_size"] < 1024:  # rosbag2_storage_mcap's get_minimum_split_file_size()
+            raise ValueError(f"parameter 'max_bag_size' = {p['max_bag_size']} B is below 1024 B")
+        if p["chunk_compression"] not in COMPRESSIONS:
+            raise ValueError(
+                f"parameter 'chunk_compression' = {p['chunk_compression']!r} is not allowed: "
+                f"one of {', '.join(COMPRESSIONS)}"
+            )
         self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self._depth = int(p["subscription_depth"])
         self._poll_s = float(p["polling_interval"])
@@ -415,7 +438,7 @@ def _hold_bag_dir(output: Path) -> BagLock:
 
 
 def _parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[Parameter]]:
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="slidercrank-record",
         description="Record topics into a rosbag2 MCAP bag (ros2 bag record -s mcap).",
         epilog="Every option is also a ROS parameter: --ros-args --params-file FILE / -p name:=v.",
@@ -430,7 +453,7 @@ def _parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[Parameter]]:
     parser.add_argument("-b", "--max-bag-size", type=int, help="[bytes]")
     parser.add_argument("-d", "--max-bag-duration", type=float, help="[s]")
     parser.add_argument("-p", "--polling-interval", type=float, help="[s]")
-    parser.add_argument("--chunk-compression", choices=["zstd", "lz4", "none"])
+    parser.add_argument("--chunk-compression", choices=COMPRESSIONS)
     parser.add_argument("--chunk-size", type=int, help="[bytes]")
     parser.add_argument("--chunk-interval", type=float, help="[s]")
     parser.add_argument("--queue-limit", type=int)

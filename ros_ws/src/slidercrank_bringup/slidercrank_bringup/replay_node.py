@@ -29,7 +29,6 @@ Each option is a ROS parameter of the same name (underscores) as well.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import threading
@@ -48,6 +47,7 @@ from slidercrank_bringup.playback import (
     BagTopic,
     PlaybackSchedule,
     PlaybackStats,
+    bag_end_time,
     bag_mcap_files,
     bag_start_time,
     bag_topics,
@@ -58,6 +58,7 @@ from slidercrank_bringup.playback import (
 )
 from slidercrank_bringup.recorder_node import declare_table, message_class
 from slidercrank_bringup.recording import TopicSelection
+from slidercrank_plant.cli_args import ArgumentParser, UsageError, check_number, fail
 from slidercrank_plant.ros_main import run_node, strip_ros_args
 from slidercrank_plant.ros_params import command_line_overrides
 
@@ -85,6 +86,17 @@ PARAMETERS: dict[str, tuple[Any, int, str]] = {
 }
 
 
+# name: (lower limit, exclusive?, integer?); every number must be finite as well.
+_LIMITS: dict[str, tuple[float, bool, bool]] = {
+    "rate": (0.0, True, False),
+    "start_offset": (0.0, False, False),
+    "clock": (0.0, False, False),
+    "delay": (0.0, False, False),
+    "wait_for_subscribers": (0.0, False, False),
+    "publisher_depth": (1, False, True),
+}
+
+
 def replay_qos(offers: tuple[QosProfile, ...], depth: int) -> QoSProfile:
     """The profile to offer for a topic recorded with ``offers``."""
     same = len({(o.reliability, o.durability) for o in offers}) == 1
@@ -109,14 +121,11 @@ class ReplayNode(Node):
         )
         p = declare_table(self, PARAMETERS)
         if not p["bag"]:
-            raise ValueError("no bag given")
-        if not p["rate"] > 0.0:
-            raise ValueError(f"rate = {p['rate']} must be > 0")
-        for name in ("start_offset", "clock", "delay", "wait_for_subscribers"):
-            if p[name] < 0.0:
-                raise ValueError(f"{name} = {p[name]} must be >= 0")
-        if p["publisher_depth"] < 1:
-            raise ValueError(f"publisher_depth = {p['publisher_depth']} must be >= 1")
+            raise ValueError("no bag given: slidercrank-replay BAG (a bag directory or .mcap file)")
+        for name, (low, strict, integer) in _LIMITS.items():
+            check_number(
+                f"parameter {name!r}", p[name], low, min_inclusive=not strict, integer=integer
+            )
         self.p = p
         self.files = bag_mcap_files(p["bag"])
         selected = bool(p["topics"] or p["regex"])
@@ -132,6 +141,12 @@ class ReplayNode(Node):
             if selected or p["exclude_topics"] or p["exclude_regex"]
             else None
         )
+        span_s = (bag_end_time(self.files) - bag_start_time(self.files)) / 1e9
+        if p["start_offset"] > span_s:
+            raise ValueError(
+                f"parameter 'start_offset' = {p['start_offset']!r} s is beyond the end of the "
+                f"bag ({span_s:.3f} s long): nothing would be played"
+            )
         self.topics: dict[str, BagTopic] = select_topics(bag_topics(self.files), selection)
         if not self.topics:
             raise ValueError(f"no topic of '{p['bag']}' is selected")
@@ -218,7 +233,7 @@ class ReplayNode(Node):
 
 
 def _parse_args(argv: list[str]) -> list[Parameter]:
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="slidercrank-replay",
         description="Play a rosbag2 MCAP bag onto the graph (ros2 bag play).",
         epilog="Every option is also a ROS parameter: --ros-args --params-file FILE / -p name:=v.",
@@ -230,7 +245,15 @@ def _parse_args(argv: list[str]) -> list[Parameter]:
     parser.add_argument("-e", "--regex")
     parser.add_argument("--exclude-topics", nargs="+")
     parser.add_argument("-x", "--exclude-regex")
-    # --remap FROM:=TO ... is taken out of argv by split_remaps() before this parser runs.
+    # --remap FROM:=TO ... is taken out of argv by split_remaps() before this parser runs;
+    # declared here for --help only.
+    parser.add_argument(
+        "--remap",
+        nargs="+",
+        metavar="FROM:=TO",
+        help="publish topic FROM of the bag as TO (repeatable pairs, e.g. "
+        "/slidercrank/joint_states:=/replay/joint_states)",
+    )
     parser.add_argument("--clock", type=float, help="publish /clock at this rate [Hz]")
     parser.add_argument("-d", "--delay", type=float, help="[s]")
     parser.add_argument("--wait-for-subscribers", type=float, metavar="TIMEOUT", help="[s]")
@@ -260,7 +283,12 @@ def split_remaps(argv: list[str]) -> tuple[list[str], list[str]]:
             break
         if arg == "--remap":
             i += 1
-            while i < len(argv) and ":=" in argv[i] and not argv[i].startswith("-"):
+            if i >= len(argv) or argv[i].startswith("-"):
+                raise UsageError("argument --remap: expected at least one FROM:=TO")
+            while i < len(argv) and not argv[i].startswith("-"):
+                source, sep, target = argv[i].partition(":=")
+                if not (sep and source and target):
+                    raise UsageError(f"argument --remap: {argv[i]!r} is not FROM:=TO")
                 remaps.append(argv[i])
                 i += 1
             continue
@@ -271,7 +299,10 @@ def split_remaps(argv: list[str]) -> tuple[list[str], list[str]]:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``slidercrank-replay``."""
-    argv, remaps = split_remaps(list(sys.argv if argv is None else argv))
+    try:
+        argv, remaps = split_remaps(list(sys.argv if argv is None else argv))
+    except UsageError as exc:
+        return fail("slidercrank-replay", exc)
     plain = strip_ros_args(argv, "slidercrank-replay")
     if plain is None:
         return 1

@@ -63,6 +63,21 @@ def _allowed(
     return f"{text} [{unit}]" if unit else text
 
 
+def _within(
+    value: float,
+    minimum: float | None,
+    maximum: float | None,
+    min_inclusive: bool,
+    max_inclusive: bool,
+) -> bool:
+    ok = math.isfinite(value)
+    if ok and minimum is not None:
+        ok = value >= minimum if min_inclusive else value > minimum
+    if ok and maximum is not None:
+        ok = value <= maximum if max_inclusive else value < maximum
+    return ok
+
+
 def number(
     minimum: float | None = None,
     maximum: float | None = None,
@@ -85,17 +100,32 @@ def number(
             raise argparse.ArgumentTypeError(
                 f"{text!r} is not allowed: expected {allowed}"
             ) from None
-        ok = math.isfinite(value)
-        if ok and minimum is not None:
-            ok = value >= minimum if min_inclusive else value > minimum
-        if ok and maximum is not None:
-            ok = value <= maximum if max_inclusive else value < maximum
-        if not ok:
+        if not _within(value, minimum, maximum, min_inclusive, max_inclusive):
             raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected {allowed}")
         return value
 
     parse.__name__ = "integer" if integer else "number"  # argparse's fallback message uses it
     return parse
+
+
+def check_number(
+    label: str,
+    value: float,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    *,
+    min_inclusive: bool = True,
+    max_inclusive: bool = True,
+    integer: bool = False,
+    unit: str = "",
+) -> None:
+    """Check a number that did not come through argparse (a ROS parameter of a tool).
+
+    :raises UsageError: ``<label> = <value> is not allowed: expected <range>``.
+    """
+    if not _within(float(value), minimum, maximum, min_inclusive, max_inclusive):
+        allowed = _allowed(minimum, maximum, min_inclusive, max_inclusive, integer, unit)
+        raise UsageError(f"{label} = {value!r} is not allowed: expected {allowed}")
 
 
 def domain_id(text: str) -> int:
