@@ -18,7 +18,6 @@ recovered (``slidercrank.recovered``).
 
 from __future__ import annotations
 
-import argparse
 import os
 import re
 import struct
@@ -48,6 +47,7 @@ from slidercrank_bringup.bag_format import (
     write_metadata_yaml,
 )
 from slidercrank_bringup.bag_lock import BagLock, read_marker
+from slidercrank_plant.cli_args import ArgumentParser
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEADER = struct.Struct("<BQ")
@@ -393,7 +393,7 @@ def _recover_files(
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``slidercrank-bag-recover``."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="slidercrank-bag-recover",
         description="Recover a bag after its recorder was killed: keep everything up to the last "
         "complete chunk, write the summary and metadata.yaml.",

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+from slidercrank_plant.cli_args import ArgumentParser
 from slidercrank_plant.ros_env import apply_isolation_defaults, isolated_env
 
 MATCH_TIMEOUT_S = 15.0
@@ -91,7 +92,7 @@ def _talk() -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the self-check (talker side) or, with ``--listen``, its listener process."""
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = ArgumentParser(prog="slidercrank-selfcheck", description=__doc__)
     parser.add_argument("--listen", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     return _listen(2 * MATCH_TIMEOUT_S) if args.listen else _talk()
