@@ -42,6 +42,7 @@ except ImportError:  # not installed into this interpreter: use the source tree
 from slidercrank_plant import dynamics as dyn
 from slidercrank_plant import kinematics as kin
 from slidercrank_plant import oscillation as osc
+from slidercrank_plant.cli_args import ArgumentParser, number
 from slidercrank_plant.integrator import MAX_STEP_ANGLE, make_batch_stepper, make_stepper
 from slidercrank_plant.params import PlantParams
 from slidercrank_plant.plant import PlantCore
@@ -474,20 +475,43 @@ def offline_benchmarks(args: argparse.Namespace) -> list[Result]:
 def _setups(text: str) -> list[tuple[str, float]]:
     out = []
     for item in text.split(","):
-        name, dt = item.split(":")
-        out.append((name, float(dt) * 1e-3))
+        name, sep, dt = item.partition(":")
+        try:
+            step = float(dt)
+        except ValueError:
+            step = math.nan
+        if not (sep and name and math.isfinite(step) and step > 0):
+            raise argparse.ArgumentTypeError(
+                f"{item!r} is not allowed: expected INTEGRATOR:DT_MS with DT_MS > 0"
+            )
+        out.append((name, step * 1e-3))
     return out
+
+
+def _dt_list(text: str) -> list[float]:
+    parse = number(0.0, 1.0e3, min_inclusive=False, unit="ms")
+    return [parse(x) * 1e-3 for x in text.split(",") if x.strip()]
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Command line of the benchmark."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--theta0-deg", type=float, default=10.0, help="release angle [deg]")
-    ap.add_argument("--duration", type=float, default=60.0, help="simulated time [s]")
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument(
+        "--theta0-deg",
+        type=number(-1.0e6, 1.0e6, unit="deg"),
+        default=10.0,
+        help="release angle [deg]",
+    )
+    ap.add_argument(
+        "--duration",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=60.0,
+        help="simulated time [s]",
+    )
     ap.add_argument("--convention", choices=("paper", "consistent"), default="paper")
     ap.add_argument(
         "--core-dt-sweep",
-        type=lambda s: [float(x) * 1e-3 for x in s.split(",")],
+        type=_dt_list,
         default=[2e-3, 4e-3],
         help="extra core steps [ms], comma separated",
     )
@@ -497,16 +521,29 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         default=_setups("Euler:1,Euler:0.1,RK4:1,RK4:0.5,RK4:0.25,implicitfast:1"),
         help="MuJoCo integrator:dt_ms pairs, comma separated",
     )
-    ap.add_argument("--batch", type=int, default=100, help="mechanisms in the batch runs")
-    ap.add_argument("--batch-duration", type=float, default=5.0, help="batch simulated time [s]")
+    ap.add_argument(
+        "--batch",
+        type=number(1, 100000, integer=True),
+        default=100,
+        help="mechanisms in the batch runs",
+    )
+    ap.add_argument(
+        "--batch-duration",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=5.0,
+        help="batch simulated time [s]",
+    )
     ap.add_argument("--quick", action="store_true", help="short smoke run (5 s, few setups)")
     ap.add_argument("--no-graph", action="store_true", help="skip the plant-node runs")
     ap.add_argument(
-        "--realtime-seconds", type=float, default=60.0, help="realtime plant-node run [s]"
+        "--realtime-seconds",
+        type=number(0.0, 1.0e6, unit="s"),
+        default=60.0,
+        help="realtime plant-node run [s]",
     )
     ap.add_argument(
         "--lockstep-seconds",
-        type=float,
+        type=number(0.0, 1.0e6, unit="s"),
         default=20.0,
         help="lockstep plant-node run, mechanism time [s]",
     )

@@ -13,7 +13,6 @@ in % of one core. Runs on a private ROS domain with localhost discovery.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -23,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from slidercrank_plant.cli_args import ArgumentParser, number
+
 
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -30,9 +31,19 @@ def cpu_seconds(pid: int) -> float:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rate", type=float, default=1000.0, help="per topic [Hz]")
-    parser.add_argument("--duration", type=float, default=10.0, help="[s]")
+    parser = ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--rate",
+        type=number(0.0, 1.0e5, min_inclusive=False, unit="Hz"),
+        default=1000.0,
+        help="per topic [Hz]",
+    )
+    parser.add_argument(
+        "--duration",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=10.0,
+        help="[s]",
+    )
     parser.add_argument("--keep", action="store_true", help="keep the bag (path printed)")
     args = parser.parse_args()
     from slidercrank_plant.ros_env import isolated_env

@@ -17,7 +17,6 @@ Example::
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -28,7 +27,15 @@ from slidercrank_controller.laws import LAW_NAMES
 from slidercrank_controller.offline import OfflineRun, run
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.turning_points import Side
-from slidercrank_plant.params import PlantParams
+from slidercrank_plant.cli_args import (
+    ArgumentParser,
+    UsageError,
+    existing_path,
+    fail,
+    number,
+    output_dir,
+)
+from slidercrank_plant.params import ParameterError, PlantParams
 
 
 def plot(runs: dict[str, OfflineRun], path: Path) -> None:
@@ -136,7 +143,7 @@ def best_window(res: OfflineRun, window: float) -> dict[str, float] | None:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the arguments, run each law from rest, print and write the figures."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--params", type=Path, default=DEFAULT_YAML, help="controller parameter file (ROS 2 format)"
     )
@@ -146,10 +153,16 @@ def main(argv: list[str] | None = None) -> int:
         help=f"comma-separated laws (default {','.join(LAW_NAMES)})",
     )
     ap.add_argument(
-        "--duration", type=float, default=200.0, help="simulated time [s] (default 200)"
+        "--duration",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=200.0,
+        help="simulated time [s] (default 200)",
     )
     ap.add_argument(
-        "--window", type=float, default=10.0, help="steady window at the end [s] (default 10)"
+        "--window",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=10.0,
+        help="steady window at the end [s] (default 10)",
     )
     ap.add_argument(
         "--out",
@@ -159,12 +172,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--plot", action="store_true", help="also write closed_loop.png")
     args = ap.parse_args(argv)
-
-    base = ControllerParams.from_ros_yaml(args.params)
     laws = [s.strip() for s in args.laws.split(",") if s.strip()]
     for law in laws:
         if law not in LAW_NAMES:
-            ap.error(f"unknown law {law!r} (one of {', '.join(LAW_NAMES)})")
+            ap.error(f"argument --laws: unknown law {law!r} (one of {', '.join(LAW_NAMES)})")
+    if not laws:
+        ap.error(f"argument --laws: no law given (one of {', '.join(LAW_NAMES)})")
+    if args.window > args.duration:
+        ap.error(f"argument --window: {args.window:g} s is longer than --duration")
+    try:
+        existing_path(args.params, "--params", kind="file")
+        base = ControllerParams.from_ros_yaml(args.params)
+        output_dir(args.out, "--out")
+    except (UsageError, ParameterError, OSError) as exc:
+        return fail(
+            ap.prog, f"--params '{args.params}': {exc}" if isinstance(exc, ParameterError) else exc
+        )
     plant = PlantParams()
     runs: dict[str, OfflineRun] = {}
     for law in laws:

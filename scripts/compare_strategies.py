@@ -29,7 +29,6 @@ Examples::
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -45,8 +44,16 @@ from slidercrank_controller.offline import rest_start
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, EnergyStartup
 from slidercrank_plant import dynamics as dyn
+from slidercrank_plant.cli_args import (
+    ArgumentParser,
+    UsageError,
+    existing_path,
+    fail,
+    number,
+    output_dir,
+)
 from slidercrank_plant.kinematics import x_p as piston_position
-from slidercrank_plant.params import PlantParams
+from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
 from slidercrank_plant.rig import RigParams
 from slidercrank_plant.rod_load import rod_load
@@ -246,28 +253,62 @@ def force_scan(
 
 
 def _floats(text: str) -> list[float]:
-    return [float(x) for x in text.split(",") if x.strip()]
+    parse = number(0.0, 100.0, min_inclusive=False, unit="N")
+    return [parse(x) for x in text.split(",") if x.strip()]
 
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the arguments, run the strategies, print and write the table."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--params", type=Path, default=DEFAULT_YAML, help="controller YAML")
     ap.add_argument(
         "--strategies",
         default="paper,default,strategy",
         help=f"comma-separated, of {', '.join(STRATEGIES)} (default paper,default,strategy)",
     )
-    ap.add_argument("--duration", type=float, default=200.0, help="simulated time [s]")
+    ap.add_argument(
+        "--duration",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=200.0,
+        help="simulated time [s]",
+    )
     ap.add_argument("--rig", action="store_true", help="sensor noise + actuator lag (RIG)")
     ap.add_argument("--force-scan", type=_floats, default=None, help="launch heights [N], a,b,..")
-    ap.add_argument("--scan-duration", type=float, default=10.0, help="[s] per scan run")
-    ap.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     ap.add_argument(
-        "--cycles", type=int, default=50, help="steady state: the last N cycles (default 50)"
+        "--scan-duration",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=10.0,
+        help="[s] per scan run",
+    )
+    ap.add_argument(
+        "--workers",
+        type=number(1, 64, integer=True),
+        default=2,
+        help="parallel processes (default 2)",
+    )
+    ap.add_argument(
+        "--cycles",
+        type=number(1, integer=True),
+        default=50,
+        help="steady state: the last N cycles (default 50)",
     )
     ap.add_argument("--out", type=Path, default=Path("runs/compare_strategies"))
     args = ap.parse_args(argv)
+    names = [s.strip() for s in args.strategies.split(",") if s.strip()]
+    unknown = [n for n in names if n not in STRATEGIES]
+    if unknown or not names:
+        ap.error(
+            f"argument --strategies: unknown {unknown or 'none given'} "
+            f"(known: {', '.join(STRATEGIES)})"
+        )
+    try:
+        existing_path(args.params, "--params", kind="file")
+        ControllerParams.from_ros_yaml(args.params)
+        output_dir(args.out, "--out")
+    except (UsageError, ParameterError, OSError) as exc:
+        return fail(
+            ap.prog, f"--params '{args.params}': {exc}" if isinstance(exc, ParameterError) else exc
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     yaml = str(args.params)
 
@@ -278,10 +319,6 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "force_scan.json").write_text(json.dumps(rows, indent=2) + "\n")
         return 0
 
-    names = [s.strip() for s in args.strategies.split(",") if s.strip()]
-    unknown = [n for n in names if n not in STRATEGIES]
-    if unknown:
-        ap.error(f"unknown strategies {unknown} (known: {', '.join(STRATEGIES)})")
     jobs = [(n, STRATEGIES[n][1], args.duration, args.rig, yaml, args.cycles) for n in names]
     results: dict[str, dict[str, Any]] = {}
     with ProcessPoolExecutor(max_workers=args.workers) as ex:

@@ -14,45 +14,71 @@ See :mod:`slidercrank_bringup.figures`. Example::
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 from slidercrank_bringup import analysis, figures
-from slidercrank_plant.params import PlantParams
+from slidercrank_plant.cli_args import (
+    ArgumentParser,
+    UsageError,
+    existing_path,
+    fail,
+    number,
+    output_dir,
+)
+from slidercrank_plant.params import ParameterError, PlantParams
 
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the arguments and draw the figures."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="output directory (created)")
     ap.add_argument("--bag", type=Path, help="bag of a run: Figs. 6b, 7, 8, 10, 11")
     ap.add_argument("--sweep", type=Path, help="open-loop sweep.json (or its directory): Fig. 9")
     ap.add_argument(
         "--plant-params", type=Path, help="plant parameter file (ROS YAML) for the model figures"
     )
-    ap.add_argument("--cycles", type=int, default=10, help="cycles of the steady state (10)")
-    args = ap.parse_args(argv)
-
-    params = (
-        PlantParams.from_ros_yaml(args.plant_params, node_name="plant")
-        if args.plant_params
-        else None
+    ap.add_argument(
+        "--cycles",
+        type=number(1, integer=True),
+        default=10,
+        help="cycles of the steady state, >= 1 (10)",
     )
+    args = ap.parse_args(argv)
+    try:
+        if args.bag is not None:
+            existing_path(args.bag, "--bag")
+        problem = figures.sweep_problem(args.sweep) if args.sweep is not None else None
+        if problem:
+            raise UsageError(problem)
+        params = None
+        if args.plant_params:
+            existing_path(args.plant_params, "--plant-params", kind="file")
+            try:
+                params = PlantParams.from_ros_yaml(args.plant_params, node_name="plant")
+            except ParameterError as exc:
+                raise UsageError(f"--plant-params '{args.plant_params}': {exc}") from exc
+        output_dir(args.out, "--out")
+    except UsageError as exc:
+        return fail(ap.prog, exc)
+    run = an = None
+    if args.bag is not None:  # read (and analyse) first: nothing is written for a bad bag
+        print(f"reading {args.bag}", file=sys.stderr, flush=True)
+        try:
+            run = analysis.run_data_from_bag(
+                args.bag,
+                params=params,
+                progress=lambda done, total: print(
+                    f"  {done}/{total} messages", file=sys.stderr, flush=True
+                ),
+            )
+            an = analysis.analyse(run, cycles=args.cycles)
+        except (OSError, KeyError, ValueError, RuntimeError) as exc:  # BagError: RuntimeError
+            return fail(ap.prog, f"--bag '{args.bag}': {exc}")
     written: dict[str, Path] = {}
     print("drawing Figs. 2 and 3 (model)", file=sys.stderr, flush=True)
     written.update(figures.model_figures(args.out, params))
-    an = None
-    if args.bag is not None:
-        print(f"reading {args.bag}", file=sys.stderr, flush=True)
-        run = analysis.run_data_from_bag(
-            args.bag,
-            params=params,
-            progress=lambda done, total: print(
-                f"  {done}/{total} messages", file=sys.stderr, flush=True
-            ),
-        )
-        an = analysis.analyse(run, cycles=args.cycles)
+    if run is not None and an is not None:
         written.update(figures.run_figures(args.out, run, an))
     if args.sweep is not None:
         rows = figures.load_sweep_rows(args.sweep)

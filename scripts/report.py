@@ -17,7 +17,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from slidercrank_bringup.figures import load_sweep_rows
+from slidercrank_bringup.figures import sweep_problem
 from slidercrank_bringup.report import write_report
 from slidercrank_plant.cli_args import (
     ArgumentParser,
@@ -28,18 +28,7 @@ from slidercrank_plant.cli_args import (
     output_dir,
 )
 
-PROG = "report"
-
-
-def sweep_problem(path: Path) -> str | None:
-    """Why ``--sweep PATH`` cannot be used, or None (read before the bag: it is quick)."""
-    try:
-        load_sweep_rows(path)
-    except FileNotFoundError:
-        return f"--sweep '{path}': no such file (sweep.json, or the directory holding it)"
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        return f"--sweep '{path}': not an open-loop sweep ({type(exc).__name__}: {exc})"
-    return None
+PROG = "report.py"
 
 
 def main(argv: list[str] | None = None) -> int:

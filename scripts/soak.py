@@ -45,8 +45,17 @@ import yaml
 
 from slidercrank_bringup.bag_format import read_metadata_yaml
 from slidercrank_bringup.baglib import TopicArrays, read_bag
-from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
+from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, GraphConfigError, load_graph
 from slidercrank_bringup.runner import graph_env, record_run
+from slidercrank_plant.cli_args import (
+    ArgumentParser,
+    UsageError,
+    check_domain_env,
+    domain_id,
+    fail,
+    number,
+    output_dir,
+)
 from slidercrank_plant.hardware import Fault
 
 NS = "/slidercrank"
@@ -463,21 +472,37 @@ def run_one(
 
 def main(argv: list[str] | None = None) -> int:
     """Run the soak and write the report; exit 1 when a run failed, 2 when anything was lost."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--realtime", type=float, default=600.0, help="[s], 0 = skip (600)")
-    parser.add_argument("--lockstep", type=float, default=60.0, help="[s], 0 = skip (60)")
+    seconds = number(0.0, 1.0e6, unit="s")
+    parser.add_argument("--realtime", type=seconds, default=600.0, help="[s], 0 = skip (600)")
+    parser.add_argument("--lockstep", type=seconds, default=60.0, help="[s], 0 = skip (60)")
     parser.add_argument("--out", type=Path, default=None, help="(runs/soak-<date-time>)")
     parser.add_argument("--graph", type=Path, default=DEFAULT_GRAPH, help="graph file")
-    parser.add_argument("--domain-id", type=int, default=None, help="(a private random one)")
+    parser.add_argument(
+        "--domain-id", type=domain_id, default=None, help="0..232 (a private random one)"
+    )
     parser.add_argument(
         "--plant-param", action="append", default=[], metavar="KEY=VALUE", help="plant override"
     )
     parser.add_argument("--progress", action="store_true", help="the runner's live progress")
     parser.add_argument("--delete-bags", action="store_true", help="remove the bags afterwards")
     args = parser.parse_args(argv)
+    if args.realtime == 0 and args.lockstep == 0:
+        parser.error("arguments --realtime/--lockstep: both 0, nothing to run")
+    for item in args.plant_param:
+        key, sep, _ = item.partition("=")
+        if not (sep and key):
+            parser.error(f"argument --plant-param: {item!r} is not KEY=VALUE")
     out = args.out or Path("runs") / datetime.now().strftime("soak-%Y%m%d-%H%M%S")
+    try:
+        if args.domain_id is None:
+            check_domain_env()
+        output_dir(out, "--out")
+        load_graph(args.graph)
+    except (UsageError, GraphConfigError) as exc:
+        return fail(parser.prog, exc)
     out.mkdir(parents=True, exist_ok=True)
     env = graph_env(args.domain_id)
     report: dict[str, Any] = {

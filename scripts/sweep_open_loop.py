@@ -43,12 +43,18 @@ from slidercrank_controller.offline import (
     best_points,
     sweep_point,
 )
+from slidercrank_plant.cli_args import ArgumentParser, UsageError, fail, number, output_dir
 from slidercrank_plant.params import PlantParams
 
 
 def _range(text: str) -> list[float]:
     """'a:b:step' (inclusive of b within half a step) or a single number."""
-    parts = [float(x) for x in text.split(":")]
+    try:
+        parts = [float(x) for x in text.split(":")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:STOP:STEP, got {text!r}") from None
+    if not all(math.isfinite(x) for x in parts):
+        raise argparse.ArgumentTypeError(f"expected finite START:STOP:STEP, got {text!r}")
     if len(parts) == 1:
         return parts
     if len(parts) != 3 or parts[2] == 0.0:
@@ -173,7 +179,7 @@ def plot(points: list[SweepPoint], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the arguments, run the sweep, print and write the results."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--positive",
         type=_range,
@@ -182,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--ratio",
-        type=float,
+        type=number(0.0, 100.0, min_inclusive=False),
         default=PAPER_RATIO,
         help="F- = -ratio * F+ when --negative is not given (default 1.1/1.02)",
     )
@@ -195,10 +201,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--starts", default="rest,spin", help="comma-separated starts: rest, spin (default both)"
     )
-    ap.add_argument("--duration-rest", type=float, default=40.0, help="[s] (default 40)")
-    ap.add_argument("--duration-spin", type=float, default=20.0, help="[s] (default 20)")
-    ap.add_argument("--window", type=float, default=5.0, help="steady window [s] (default 5)")
-    ap.add_argument("--workers", type=int, default=2, help="processes (default 2; 1: serial)")
+    ap.add_argument(
+        "--duration-rest",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=40.0,
+        help="[s] (default 40)",
+    )
+    ap.add_argument(
+        "--duration-spin",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=20.0,
+        help="[s] (default 20)",
+    )
+    ap.add_argument(
+        "--window",
+        type=number(0.0, 1.0e6, min_inclusive=False, unit="s"),
+        default=5.0,
+        help="steady window [s] (default 5)",
+    )
+    ap.add_argument(
+        "--workers",
+        type=number(1, 64, integer=True),
+        default=2,
+        help="processes (default 2; 1: serial)",
+    )
     ap.add_argument(
         "--out",
         type=Path,
@@ -211,11 +237,17 @@ def main(argv: list[str] | None = None) -> int:
     starts = [s.strip() for s in args.starts.split(",") if s.strip()]
     for s in starts:
         if s not in ("rest", "spin"):
-            ap.error(f"unknown start {s!r} (rest, spin)")
+            ap.error(f"argument --starts: unknown start {s!r} (rest, spin)")
     if any(p < 0.0 for p in args.positive) or (
         args.negative is not None and any(n > 0.0 for n in args.negative)
     ):
-        ap.error("positive pulses must be >= 0 and negative pulses <= 0")
+        ap.error("argument --positive/--negative: positive pulses must be >= 0, negative <= 0")
+    if not starts or not args.positive:
+        ap.error("arguments --starts/--positive: nothing to sweep")
+    try:
+        output_dir(args.out, "--out")
+    except UsageError as exc:
+        return fail(ap.prog, exc)
     if args.negative is None:
         pairs = [(p, -round(args.ratio * p, 10)) for p in args.positive]
     else:

@@ -328,6 +328,17 @@ def load_sweep_rows(path: Path | str) -> list[dict[str, Any]]:
     return list(rows)
 
 
+def sweep_problem(path: Path | str, arg: str = "--sweep") -> str | None:
+    """Why ``path`` cannot be read as an open-loop sweep, or None (quick: read it first)."""
+    try:
+        load_sweep_rows(path)
+    except FileNotFoundError:
+        return f"{arg} '{path}': no such file (sweep.json, or the directory holding it)"
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        return f"{arg} '{path}': not an open-loop sweep ({type(exc).__name__}: {exc})"
+    return None
+
+
 def fig9_rod_load_vs_frequency(
     path: Path, rows: Sequence[Mapping[str, Any]], run: Analysis | None = None
 ) -> Path:
