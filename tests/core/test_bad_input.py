@@ -1,0 +1,235 @@
+"""Bad input in the functional core: the shared command-line checks, reset limits, ``-p`` rules,
+and recovery that never touches a live bag and works on the files of exactly one bag.
+
+docs/bad-input.md has the table of what each entry point answers; tests/nodes/test_bad_input.py
+runs the entry points themselves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import pytest
+
+from slidercrank_bringup import recover
+from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile, read_metadata_yaml
+from slidercrank_bringup.bag_lock import MARKER_NAME, BagLock, read_marker
+from slidercrank_plant.cli_args import (
+    DOMAIN_ID_MAX,
+    ArgumentParser,
+    UsageError,
+    check_domain_env,
+    check_number,
+    domain_id,
+    existing_path,
+    number,
+    output_dir,
+)
+from slidercrank_plant.plant_config import THETA0_LIMIT, reset_refusal
+
+# --- the shared checks ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text", ["0", "-1", "nan", "inf", "-inf", "x", ""])
+def test_positive_number_refuses_with_value_and_range(text):
+    parse = number(0.0, 100.0, min_inclusive=False, unit="s")
+    with pytest.raises(argparse.ArgumentTypeError) as err:
+        parse(text)
+    assert str(err.value) == f"{text!r} is not allowed: expected a finite number > 0 and <= 100 [s]"
+
+
+def test_number_accepts_the_limits_it_names():
+    assert number(0.0, 100.0, min_inclusive=False)("100") == 100.0
+    assert number(1, integer=True)("1") == 1
+    with pytest.raises(argparse.ArgumentTypeError, match="expected an integer >= 1"):
+        number(1, integer=True)("1.5")
+
+
+def test_domain_ids_outside_0_to_232_are_refused():
+    assert domain_id("0") == 0 and domain_id(str(DOMAIN_ID_MAX)) == DOMAIN_ID_MAX
+    for bad in ("233", "-1", "1e3", "seven"):
+        with pytest.raises(argparse.ArgumentTypeError, match="integer >= 0 and <= 232"):
+            domain_id(bad)
+    with pytest.raises(UsageError, match=r"ROS_DOMAIN_ID: 'abc' is not allowed"):
+        check_domain_env({"ROS_DOMAIN_ID": "abc"})
+    check_domain_env({"ROS_DOMAIN_ID": "17"})
+    check_domain_env({})
+
+
+def test_check_number_names_the_parameter_value_and_range():
+    with pytest.raises(UsageError) as err:
+        check_number("parameter 'rate'", float("nan"), 0.0, min_inclusive=False)
+    assert str(err.value) == "parameter 'rate' = nan is not allowed: expected a finite number > 0"
+    check_number("parameter 'rate'", 2.0, 0.0, min_inclusive=False)
+
+
+def test_output_dir_checks_without_creating(tmp_path):
+    new = tmp_path / "a" / "b"
+    assert output_dir(new, "--out") == new
+    assert not (tmp_path / "a").exists()  # checked, nothing made
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(UsageError, match=r"--out '.*file/x': cannot be created, '.*file' is not a"):
+        output_dir(blocker / "x", "--out")
+    with pytest.raises(UsageError, match="exists and is not a directory"):
+        output_dir(blocker, "--out")
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "f").write_text("x")
+    output_dir(full, "--out")
+    with pytest.raises(UsageError, match="already exists and is not empty"):
+        output_dir(full, "-o", must_not_exist=True)
+
+
+def test_existing_path_says_what_is_missing(tmp_path):
+    with pytest.raises(UsageError, match=r"^BAG '.*nothere': no such file or directory$"):
+        existing_path(tmp_path / "nothere", "BAG")
+    with pytest.raises(UsageError, match="is not a file"):
+        existing_path(tmp_path, "--params", kind="file")
+
+
+def test_parser_error_is_one_line_and_exit_1(capsys):
+    ap = ArgumentParser(prog="tool")
+    ap.add_argument("--duration", type=number(0.0, min_inclusive=False))
+    with pytest.raises(SystemExit) as exc:
+        ap.parse_args(["--duration", "-3"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err.splitlines() == [
+        "tool: argument --duration: '-3' is not allowed: expected a finite number > 0 (see --help)"
+    ]
+
+
+# --- the plant's reset ------------------------------------------------------------------------
+
+
+def test_reset_refuses_absurd_states_with_the_limit():
+    assert reset_refusal(0.3, 25.0, 500.0) is None
+    assert reset_refusal(-THETA0_LIMIT, 0.0, 500.0) is None
+    msg = reset_refusal(1e20, 0.0, 500.0)
+    assert msg == f"theta0 = 1e+20 rad is beyond the limit +-{THETA0_LIMIT:g} rad"
+    assert "1e+06" in msg
+    assert "beyond max_speed 500 rad/s" in reset_refusal(0.0, -1e9, 500.0)
+    assert "must be finite" in reset_refusal(float("nan"), 0.0, 500.0)
+    assert "must be finite" in reset_refusal(0.0, float("inf"), 500.0)
+
+
+# --- -p rules ---------------------------------------------------------------------------------
+
+
+def test_command_line_rules_are_typed_as_rcl_types_them():
+    from slidercrank_plant.ros_params import command_line_overrides
+
+    argv = [
+        "prog",
+        "-p",
+        "ignored:=1",  # not in a --ros-args section
+        "--ros-args",
+        "--params-file",
+        "plant.yaml",
+        "-p",
+        "force_limit:=abc",
+        "--param",
+        "rate_hz:=1e3",
+        "-p",
+        "wait_for_subscribers:=0",
+        "-p",
+        "autostart:=false",
+        "-r",
+        "__ns:=/x",
+        "-p",
+        "topics:=[a, b]",
+        "--",
+        "-p",
+        "after:=1",
+    ]
+    got = {p.name: p.value for p in command_line_overrides(argv)}
+    assert got == {
+        "force_limit": "abc",
+        "rate_hz": 1000.0,
+        "wait_for_subscribers": 0,
+        "autostart": False,
+        "topics": ["a", "b"],
+    }
+
+
+# --- recovery: a live bag is never touched, one bag's files only -----------------------------
+
+
+def _bag(path: Path, n: int = 2000, *, cut: bool = True) -> Path:
+    """A bag of ``n`` messages; ``cut``: its file truncated mid-way (a recorder killed)."""
+    with BagWriter(path, chunk_size=4096, compression="none") as w:
+        w.add_topic("/x", "std_msgs/msg/String", [QosProfile()])
+        for i in range(n):
+            w.write("/x", bytes(64), 1_000_000 * (i + 1), 1_000_000 * (i + 1))
+    (path / "metadata.yaml").unlink()
+    mcap = path / f"{path.name}_0.mcap"
+    if cut:
+        os.truncate(mcap, mcap.stat().st_size // 2)
+    return mcap
+
+
+def test_recovery_refuses_a_bag_whose_recorder_holds_it(tmp_path):
+    bag = tmp_path / "live"
+    mcap = _bag(bag)
+    before = mcap.read_bytes()
+    with BagLock.acquire(bag, purpose="record into it") as lock:  # what a live recorder holds
+        lock.write_marker()
+        for target in (bag, mcap):
+            with pytest.raises(
+                BagError, match=r"is still being recorded \(pid \d+ .*cannot recover"
+            ):
+                recover.recover_bag(target, log=lambda *_: None)
+        assert recover.main([str(bag)]) == 1
+    assert mcap.read_bytes() == before  # untouched: no .truncated, no metadata.yaml
+    assert sorted(p.name for p in bag.iterdir()) == sorted([MARKER_NAME, "live_0.mcap"])
+
+
+def test_recovery_recognises_the_marker_of_a_dead_recorder_and_removes_it(tmp_path):
+    bag = tmp_path / "dead"
+    _bag(bag)
+    lock = BagLock.acquire(bag, purpose="record into it")
+    lock.write_marker()
+    lock.release()  # the process died: the kernel dropped the lock, the marker stays
+    marker = read_marker(bag)
+    assert marker.startswith(f"pid {os.getpid()} ")
+    meta = recover.recover_bag(bag, log=lambda *_: None)
+    assert not (bag / MARKER_NAME).exists()
+    assert f"recorder died ({marker})" in meta["custom_data"][recover.RECOVERED_KEY]
+    assert 0 < meta["message_count"] < 2000
+
+
+def test_recovery_of_one_file_takes_exactly_its_bags_files(tmp_path):
+    bag = tmp_path / "run"
+    mcap = _bag(bag)
+    other = tmp_path / "other"
+    _bag(other, n=300, cut=False)
+    os.replace(other / "other_0.mcap", bag / "other_0.mcap")  # a neighbour of another bag
+    (bag / "junk.mcap").write_bytes(b"not an mcap file at all")  # an unreadable neighbour
+    meta = recover.recover_bag(mcap, log=lambda *_: None)
+    assert meta["relative_file_paths"] == ["run_0.mcap"]
+    assert meta["message_count"] == read_metadata_yaml(bag)["message_count"] < 2000
+    assert (bag / "junk.mcap").read_bytes() == b"not an mcap file at all"
+    # The directory names its bag (run_*.mcap); the neighbours are not folded in.
+    assert recover.recover_bag(bag, log=lambda *_: None)["relative_file_paths"] == ["run_0.mcap"]
+
+
+def test_recovery_of_a_folder_of_several_bags_asks_for_one_file(tmp_path):
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    for name in ("a", "b"):
+        _bag(tmp_path / name, n=100, cut=False)
+        os.replace(tmp_path / name / f"{name}_0.mcap", mixed / f"{name}_0.mcap")
+    with pytest.raises(BagError, match=r"holds the files of 2 bags \(a, b\): give one \.mcap"):
+        recover.recover_bag(mixed, log=lambda *_: None)
+    assert not (mixed / "metadata.yaml").exists()
+
+
+@pytest.mark.parametrize("name", ["nothere", "file.txt"])
+def test_recovery_of_a_wrong_path_says_so(tmp_path, name):
+    if name == "file.txt":
+        (tmp_path / name).write_text("x")
+    with pytest.raises(BagError, match=r"does not exist|neither a bag directory nor an \.mcap"):
+        recover.recover_bag(tmp_path / name, log=lambda *_: None)
