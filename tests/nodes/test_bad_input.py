@@ -1,0 +1,152 @@
+"""Node tier: every entry point refuses bad input at once, the way docs/bad-input.md says.
+
+Each console script and each script of ``scripts/`` is run as a new user would, with a bad value:
+it must exit 1 before doing any work, printing ONE line on stderr that names the argument, the
+value and what is allowed; no traceback; nothing created (the temporary tree is the same before
+and after). Parameter-file and ``-p`` cases live in tests/nodes/test_parameter_files.py.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from slidercrank_bringup.bag_format import BagWriter, QosProfile
+
+REPO = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+SCRIPTS = REPO / "scripts"
+
+# (command, extra environment, what the one line on stderr must contain). {tmp} is a scratch
+# directory holding a valid bag ({tmp}/bag) and a plain file ({tmp}/file).
+CASES: list[tuple[list[str], dict[str, str], list[str]]] = [
+    (["slidercrank-run", "main", "--duration", "0"], {}, ["--duration: '0'", "> 0"]),
+    (["slidercrank-run", "main", "--duration", "-5"], {}, ["--duration: '-5'", "> 0"]),
+    (["slidercrank-run", "main", "--duration", "nan"], {}, ["--duration: 'nan'", "finite"]),
+    (["slidercrank-run", "main", "--domain-id", "300"], {}, ["--domain-id: '300'", "<= 232"]),
+    (["slidercrank-run", "main", "--out", "{tmp}/file/runs"], {}, ["--out", "not a directory"]),
+    (["slidercrank-run", "graph", "--graph", "{tmp}/no.yaml"], {}, ["graph file", "no.yaml"]),
+    (["slidercrank-run", "main"], {"ROS_DOMAIN_ID": "abc"}, ["ROS_DOMAIN_ID: 'abc'", "232"]),
+    (["slidercrank-plant", "--bogus"], {}, ["unrecognized arguments: --bogus"]),
+    (["slidercrank-plant"], {"ROS_DOMAIN_ID": "999"}, ["ROS_DOMAIN_ID: '999'", "<= 232"]),
+    (["slidercrank-controller", "extra"], {}, ["unrecognized arguments: extra"]),
+    (["slidercrank-record"], {}, ["nothing to record"]),
+    (
+        ["slidercrank-record", "-a", "-o", "{tmp}/rec", "--chunk-size", "10"],
+        {},
+        ["'chunk_size' = 10", ">= 1024"],
+    ),
+    (["slidercrank-record", "-a", "-o", "{tmp}/rec", "-d", "nan"], {}, ["'max_bag_duration'"]),
+    (["slidercrank-record", "-a", "-o", "{tmp}/bag"], {}, ["'{tmp}/bag' already exists"]),
+    (["slidercrank-replay", "{tmp}/nothere"], {}, ["'{tmp}/nothere': no such file or directory"]),
+    (["slidercrank-replay", "{tmp}/bag", "--delay", "inf"], {}, ["'delay' = inf", "finite"]),
+    (["slidercrank-replay", "{tmp}/bag", "--rate", "0"], {}, ["'rate' = 0.0", "> 0"]),
+    (["slidercrank-replay", "{tmp}/bag", "--start-offset", "1e6"], {}, ["beyond the end"]),
+    (["slidercrank-replay", "{tmp}/bag", "--remap", "bad"], {}, ["--remap: 'bad' is not FROM:=TO"]),
+    (["slidercrank-bag-recover", "{tmp}/nothere"], {}, ["'{tmp}/nothere' does not exist"]),
+    (["slidercrank-bag-recover", "{tmp}/file"], {}, ["neither a bag directory nor an .mcap"]),
+    (["slidercrank-conformance", "--window", "0"], {}, ["--window: '0'", "> 0"]),
+    (["slidercrank-conformance", "--geometry", "0.2", "0.1"], {}, ["shorter than the rod"]),
+    (["slidercrank-conformance", "--json", "{tmp}/file/r.json"], {}, ["--json", "not a directory"]),
+    (["slidercrank-selfcheck", "--bogus"], {}, ["unrecognized arguments: --bogus"]),
+    (
+        ["report.py", "{tmp}/bag", "--sweep", "{tmp}/missing.json", "--out", "{tmp}/rep"],
+        {},
+        ["--sweep '{tmp}/missing.json': no such file"],
+    ),
+    (["report.py", "{tmp}/nothere", "--out", "{tmp}/rep"], {}, ["BAG '{tmp}/nothere': no such"]),
+    (["report.py", "{tmp}/bag", "--out", "{tmp}/file/rep"], {}, ["--out", "not a directory"]),
+    (["report.py", "{tmp}/bag", "--out", "{tmp}/rep", "--cycles", "0"], {}, ["--cycles: '0'"]),
+    (["paper_figures.py", "--out", "{tmp}/fig", "--bag", "{tmp}/nothere"], {}, ["--bag"]),
+    (["paper_figures.py", "--out", "{tmp}/fig", "--sweep", "{tmp}/file"], {}, ["--sweep"]),
+    (["closed_loop_offline.py", "--duration", "0"], {}, ["--duration: '0'"]),
+    (["closed_loop_offline.py", "--laws", "nope"], {}, ["--laws: unknown law 'nope'"]),
+    (["compare_strategies.py", "--workers", "0"], {}, ["--workers: '0'", ">= 1"]),
+    (["compare_strategies.py", "--params", "{tmp}/no.yaml"], {}, ["--params", "no such file"]),
+    (["sweep_open_loop.py", "--positive", "1:2:0"], {}, ["--positive", "START:STOP:STEP"]),
+    (["sweep_open_loop.py", "--out", "{tmp}/file/x"], {}, ["--out", "not a directory"]),
+    (["soak.py", "--realtime", "0", "--lockstep", "0"], {}, ["nothing to run"]),
+    (["soak.py", "--domain-id", "999"], {}, ["--domain-id: '999'"]),
+    (["soak.py", "--plant-param", "force_limit"], {}, ["'force_limit' is not KEY=VALUE"]),
+    (["bench_plant.py", "--duration", "-1"], {}, ["--duration: '-1'"]),
+    (["bench_recorder.py", "--rate", "0"], {}, ["--rate: '0'"]),
+]
+
+
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A valid bag and a plain file, for the cases that need one."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    tmp = tmp_path_factory.mktemp("bad_input")
+    with BagWriter(tmp / "bag") as w:
+        w.add_topic("/t/js", "sensor_msgs/msg/JointState", [QosProfile()])
+        for i in range(10):
+            w.write("/t/js", serialize_message(JointState()), 1_000_000 * (i + 1), 1)
+    (tmp / "file").write_text("not a directory\n")
+    return tmp
+
+
+def _tree(root: Path) -> list[str]:
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+def _argv(cmd: list[str]) -> list[str]:
+    if cmd[0].endswith(".py"):
+        return [sys.executable, str(SCRIPTS / cmd[0]), *cmd[1:]]
+    return [str(BIN / cmd[0]), *cmd[1:]]
+
+
+@pytest.mark.parametrize(("cmd", "env", "needles"), CASES, ids=[" ".join(c[0][:3]) for c in CASES])
+def test_bad_input_is_one_line_exit_1_and_nothing_made(cmd, env, needles, scratch, tmp_path):
+    cwd = tmp_path / "cwd"  # a bag or run written "here" would show up in this tree
+    cwd.mkdir()
+    argv = [a.format(tmp=scratch) for a in _argv(cmd)]
+    before = _tree(scratch)
+    res = subprocess.run(
+        argv,
+        cwd=cwd,
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        stdin=subprocess.DEVNULL,
+    )
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
+    assert len(lines) == 1, res.stderr
+    for needle in needles:
+        assert needle.format(tmp=scratch) in lines[0], lines[0]
+    assert "Traceback" not in res.stderr + res.stdout
+    message = lines[0].split(": ", 1)[1]
+    assert "slidercrank-bag-recover" not in message  # no advice that does not apply
+    assert _tree(scratch) == before and _tree(cwd) == []
+
+
+@pytest.mark.parametrize("name", ["slidercrank-plant", "slidercrank-controller"])
+def test_node_help_prints_the_parameters_and_starts_nothing(name):
+    res = subprocess.run(
+        [str(BIN / name), "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        stdin=subprocess.DEVNULL,
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith(f"usage: {name} [--ros-args")
+    key = "force_limit = 5.0 [N]" if name == "slidercrank-plant" else "pulse_max = 5.0 [N]"
+    assert key in res.stdout
+    assert "--params-file FILE / -p name:=value" in res.stdout
+    assert res.stderr == ""  # no node was made: nothing was logged
+
+
+def test_replay_help_lists_remap():
+    res = subprocess.run(
+        [str(BIN / "slidercrank-replay"), "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert res.returncode == 0 and "--remap FROM:=TO" in res.stdout
