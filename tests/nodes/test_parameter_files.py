@@ -38,11 +38,13 @@ CASES = [
     ("controller", "pulse_min: 6.0", ["'pulse_min' = 6.0", "'pulse_max' = 5.0"]),
     ("controller", "gain: 2.0", ["unknown parameter 'gain'"]),
     ("recorder", "polling_interval: fast", ["'polling_interval' = 'fast'", "double"]),
-    ("recorder", "polling_interval: -1.0", ["polling_interval = -1.0", "> 0"]),
-    ("recorder", "subscription_depth: 0", ["subscription_depth = 0", ">= 1"]),
+    ("recorder", "polling_interval: -1.0", ["'polling_interval' = -1.0", "> 0"]),
+    ("recorder", "subscription_depth: 0", ["'subscription_depth' = 0", ">= 1"]),
+    ("recorder", "chunk_interval: .nan", ["'chunk_interval' = nan", "finite"]),
     ("recorder", "polling_intervall: 1.0", ["unknown parameter 'polling_intervall'"]),
     ("replay", "rate: fast", ["'rate' = 'fast'", "double"]),
-    ("replay", "rate: -2.0", ["rate = -2.0", "> 0"]),
+    ("replay", "rate: -2.0", ["'rate' = -2.0", "> 0"]),
+    ("replay", "delay: .inf", ["'delay' = inf", "finite"]),
     ("replay", "rates: 2.0", ["unknown parameter 'rates'"]),
 ]
 
@@ -114,3 +116,38 @@ def test_bad_command_line_override_exits_1_the_same_way(node, arg, needle):
     assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
     assert needle in res.stderr
     assert "Traceback" not in res.stderr
+
+
+CONFIG = Path(__file__).resolve().parents[2] / "ros_ws" / "src"
+
+
+@pytest.mark.parametrize(
+    ("node", "file_line", "arg", "needle"),
+    [
+        # rcl drops a -p rule whose type differs from the file's value; it must not pass silently.
+        ("plant", None, "force_limit:=abc", "'force_limit' = 'abc'"),
+        ("plant", None, "rate_hz:=1e9", "'rate_hz' = 1000000000.0"),
+        ("controller", None, "pulse_positive:=abc", "'pulse_positive' = 'abc'"),
+        ("recorder", "polling_interval: 1.0", "polling_interval:=fast", "'polling_interval'"),
+        ("replay", "rate: 1.0", "rate:=fast", "'rate' = 'fast'"),
+    ],
+)
+def test_override_next_to_a_parameter_file_is_not_dropped(
+    node, file_line, arg, needle, tmp_path, tiny_bag
+):
+    if file_line is None:  # the package's own file, as the README runs it
+        params = CONFIG / f"slidercrank_{node}" / "config" / f"{node}.yaml"
+    else:
+        params = tmp_path / "params.yaml"
+        params.write_text(f"/**:\n  ros__parameters:\n    {file_line}\n", encoding="utf-8")
+    argv = [sys.executable, "-m", MODULES[node]]
+    if node == "recorder":
+        argv += ["-a", "-o", str(tmp_path / "bag")]
+    if node == "replay":
+        argv += [str(tiny_bag)]
+    argv += ["--ros-args", "--params-file", str(params), "-p", arg]
+    res = subprocess.run(argv, capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL)
+    assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
+    assert needle in res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "bag").exists()
