@@ -149,3 +149,37 @@ def test_no_samples_no_commands_and_stale_reported(pair):
     fake.send(*sample_to_msgs(sample, 0))
     spin(lambda: len(fake.commands) == 2, what="answer after the plant came back")
     assert ctrl.restarts == 1
+
+
+def test_two_plants_are_noticed_and_never_commanded(pair, rclpy_context):
+    start, spin = pair
+    ctrl, fake = start()
+    sample = PlantCore(PlantParams(), 1.5).sample()
+    fake.send(*sample_to_msgs(sample, 1_000_000))
+    spin(lambda: len(fake.commands) == 1, what="the answer while one plant publishes")
+    second = FakePlant(rclpy_context)  # a second plant in the same namespace
+    try:
+        spin(
+            lambda: bool(fake.status) and fake.status[-1].sensor_publishers == 2,
+            what="a status counting two sensor publishers",
+        )
+        status = fake.status[-1]
+        assert "2 publishers of the sensor topics in /slidercrank" in status.warning
+        assert "commanding nothing" in status.warning
+        assert ctrl.mixed_sources
+        for k in range(2, 12):  # both plants' samples arrive; none is answered
+            fake.send(*sample_to_msgs(sample, k * 1_000_000))
+            second.send(*sample_to_msgs(sample, k * 1_000_000 + 500_000))
+        n_status = len(fake.status)
+        spin(lambda: len(fake.status) > n_status + 2, what="statuses after the mixed samples")
+        assert len(fake.commands) == 1
+        assert not fake.status[-1].samples_stale  # samples arrive: not "plant lost"
+    finally:
+        second.destroy_node()
+    spin(
+        lambda: bool(fake.status) and fake.status[-1].sensor_publishers == 1,
+        what="one sensor publisher again",
+    )
+    assert fake.status[-1].warning == ""
+    fake.send(*sample_to_msgs(sample, 20 * 1_000_000))
+    spin(lambda: len(fake.commands) == 2, what="commanding again with one plant")

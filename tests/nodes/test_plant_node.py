@@ -183,6 +183,14 @@ def test_reset_puts_the_mechanism_at_the_requested_state(graph):
     bad = client.call_async(ResetPlant.Request(theta0=float("nan"), theta_dot0=0.0))
     spin_until(bad.done, what="refused reset")
     assert not bad.result().success and "finite" in bad.result().message
+    # Physically absurd is refused like NaN, with the limit (at 1e20 rad a step moves nothing).
+    absurd = client.call_async(ResetPlant.Request(theta0=1e20, theta_dot0=0.0))
+    spin_until(absurd.done, what="refused absurd reset")
+    assert not absurd.result().success
+    assert absurd.result().message == "theta0 = 1e+20 rad is beyond the limit +-1e+06 rad"
+    fast = client.call_async(ResetPlant.Request(theta0=0.3, theta_dot0=1e9))
+    spin_until(fast.done, what="refused fast reset")
+    assert not fast.result().success and "beyond max_speed 500 rad/s" in fast.result().message
 
 
 def test_inactive_publishes_states_and_ignores_commands(graph):
