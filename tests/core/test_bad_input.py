@@ -233,3 +233,50 @@ def test_recovery_of_a_wrong_path_says_so(tmp_path, name):
         (tmp_path / name).write_text("x")
     with pytest.raises(BagError, match=r"does not exist|neither a bag directory nor an \.mcap"):
         recover.recover_bag(tmp_path / name, log=lambda *_: None)
+
+
+# --- the report of a recovered or mixed bag -----------------------------------------------------
+
+
+def test_report_says_recovered_and_never_gives_a_negative_loss(tmp_path):
+    import dataclasses
+
+    import numpy as np
+
+    from slidercrank_bringup import analysis as ana
+    from slidercrank_bringup.report import markdown, summary_dict
+    from slidercrank_controller.controller import ActAndWaitController
+    from slidercrank_controller.params import ControllerParams
+    from slidercrank_plant.oscillation import rest_angle
+    from slidercrank_plant.params import PlantParams
+    from slidercrank_plant.plant import PlantCore
+
+    params = PlantParams()
+    run = ana.run_data_from_offline(
+        PlantCore(params, rest_angle(params) + 0.05), ActAndWaitController(ControllerParams()), 2.0
+    )
+    ns = run.namespace.rstrip("/")
+    n = len(run.samples)
+    stamps = run.time_origin_ns + np.arange(n, dtype=np.int64) * 1_000_000
+    # Two plants in one bag: every stamp twice, the counter says n.
+    mixed = np.sort(np.concatenate([stamps, stamps + 500_000]))
+    run = dataclasses.replace(
+        run,
+        plant_status=ana.StatusArrays(
+            t=np.array([(n - 1) * 1e-3]), fields={"samples_published": np.array([float(n)])}
+        ),
+        recorded={**run.recorded, f"{ns}/joint_states": mixed.size},
+        topic_stamps={**run.topic_stamps, f"{ns}/joint_states": mixed},
+        custom_data={recover.RECOVERED_KEY: "run_0.mcap: kept 3 messages; recorder died (pid 7)"},
+    )
+    an = ana.analyse(run)
+    assert an.topics[f"{ns}/joint_states"].lost is None  # not -n
+    s = summary_dict(run, an)
+    assert s["recovered"].startswith("run_0.mcap: kept 3 messages")
+    assert s["topics_over_counted"] == [f"{ns}/joint_states"]
+    assert s["messages_lost_total"] is None or s["messages_lost_total"] >= 0
+    text = markdown(s, tmp_path / "bag")
+    assert "this bag was recovered after its recorder stopped" in text
+    assert "recorder died (pid 7)" in text
+    assert "more than one publisher (two plants?)" in text
+    assert all(t["lost"] is None or t["lost"] >= 0 for t in s["topics"].values())
