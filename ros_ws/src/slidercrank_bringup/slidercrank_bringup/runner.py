@@ -144,6 +144,9 @@ class _Monitor:
 
     def close(self) -> None:
         self.executor.shutdown()
+        # The spin thread must be gone before the process can end (an rclpy wait set still
+        # held by a daemon thread at exit aborts the interpreter).
+        self._thread.join(timeout=5.0)
         self.node.destroy_node()
         self._rclpy.try_shutdown()
 
