@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 
 from helpers import wait_until
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.controller_node import ControllerNode
+from slidercrank_controller.controller_node import MIX_MIN_MESSAGES, ControllerNode
 from slidercrank_controller.params import ControllerParams
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_plant import interface as itf
@@ -163,17 +163,41 @@ def test_two_plants_are_noticed_and_never_commanded(pair, rclpy_context):
             lambda: bool(fake.status) and fake.status[-1].sensor_publishers == 2,
             what="a status counting two sensor publishers",
         )
+        # A publisher that sends nothing (a killed plant lingers on the graph until its DDS
+        # lease runs out) stops nothing: the one live stream is still answered.
+        k = 2
+        for _ in range(3 * MIX_MIN_MESSAGES):
+            fake.send(*sample_to_msgs(sample, k * 1_000_000))
+            k += 1
+        spin(lambda: len(fake.commands) == 1 + 3 * MIX_MIN_MESSAGES, what="answers, one stream")
+        n_status = len(fake.status)
+        spin(lambda: len(fake.status) > n_status + 2, what="statuses after one stream")
+        assert fake.status[-1].warning == "" and not ctrl.mixed_sources
+        # Both plants publish: their samples interleave.
+        while not ctrl.mixed_sources:
+            for _ in range(MIX_MIN_MESSAGES):
+                fake.send(*sample_to_msgs(sample, k * 1_000_000))
+                second.send(*sample_to_msgs(sample, k * 1_000_000 + 500_000))
+                k += 1
+            spin(lambda n=n_status: len(fake.status) > n, what="a status after mixed samples")
+            n_status = len(fake.status)
+            assert k < 10_000, "the two streams were never noticed"
+        spin(lambda: "samples interleave" in fake.status[-1].warning, what="the warning")
         status = fake.status[-1]
+        assert status.sensor_publishers == 2
         assert "2 publishers of the sensor topics in /slidercrank" in status.warning
         assert "commanding nothing" in status.warning
-        assert ctrl.mixed_sources
-        for k in range(2, 12):  # both plants' samples arrive; none is answered
+        n_status = len(fake.status)
+        spin(lambda: len(fake.status) > n_status + 1, what="commands in flight to arrive")
+        answered = len(fake.commands)
+        for _ in range(3 * MIX_MIN_MESSAGES):  # both plants' samples arrive; none is answered
             fake.send(*sample_to_msgs(sample, k * 1_000_000))
             second.send(*sample_to_msgs(sample, k * 1_000_000 + 500_000))
+            k += 1
         n_status = len(fake.status)
-        spin(lambda: len(fake.status) > n_status + 2, what="statuses after the mixed samples")
-        assert len(fake.commands) == 1
-        assert not fake.status[-1].samples_stale  # samples arrive: not "plant lost"
+        spin(lambda: len(fake.status) > n_status + 2, what="statuses while mixed")
+        assert len(fake.commands) == answered
+        assert ctrl.mixed_sources and not fake.status[-1].samples_stale  # not "plant lost"
     finally:
         second.destroy_node()
     spin(
@@ -181,5 +205,5 @@ def test_two_plants_are_noticed_and_never_commanded(pair, rclpy_context):
         what="one sensor publisher again",
     )
     assert fake.status[-1].warning == ""
-    fake.send(*sample_to_msgs(sample, 20 * 1_000_000))
-    spin(lambda: len(fake.commands) == 2, what="commanding again with one plant")
+    fake.send(*sample_to_msgs(sample, (k + 10) * 1_000_000))
+    spin(lambda: len(fake.commands) == answered + 1, what="commanding again with one plant")

@@ -13,6 +13,7 @@ its initial state, since the mechanism did too.
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import time
@@ -23,6 +24,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
 from slidercrank_controller.controller import ActAndWaitController
@@ -44,6 +46,11 @@ from slidercrank_plant.sample import Sample
 
 _TABLES = (ControllerParams, ControllerNodeParams)
 ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last commands
+# Two plants: at least this many joint_states in one status period to judge, and this many
+# publication sequence numbers going backwards among them (one stream never does).
+MIX_MIN_MESSAGES = 20
+MIX_MIN_REVERSALS = 2
+WATCH_LIMIT = 20_000
 
 
 class ControllerNode(Node):
@@ -74,6 +81,8 @@ class ControllerNode(Node):
         self.mixed_sources = False
         self.sensor_publishers = 0
         self._warning = ""
+        self._watcher: Subscription | None = None
+        self._sequences: list[int] = []
 
         self._pub_cmd = self.create_publisher(
             ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, itf.COMMAND_QOS
@@ -175,17 +184,43 @@ class ControllerNode(Node):
             self._pub_tp.publish(turning_point_msg(event, js.header.stamp))
 
     def _check_sources(self) -> None:
-        """Count the publishers of the sensor topics; more than one: stop commanding, say why.
+        """Two live plants in this namespace: stop commanding and say why (status timer).
 
-        Two plants (or a plant and a replay) on one domain and namespace would interleave their
-        samples: pairing drops half of them and the law sees a meaningless mechanism.
+        Two plants (or a plant and a replay) on one domain and namespace interleave their
+        samples: pairing drops half of them and the law sees a meaningless mechanism. The graph
+        alone cannot tell: a plant that was killed stays on it as a publisher until its DDS lease
+        runs out (tens of seconds), while a new one already publishes. So while more than one
+        publisher is seen, a raw watcher of ``joint_states`` (never the hot path) collects the
+        publication sequence numbers: each publisher numbers its own messages, so two live
+        streams show them going back and forth, one stream never does.
         """
-        counts = {
-            topic: self.count_publishers(topic)
-            for topic in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD)
-        }
-        self.sensor_publishers = max(counts.values())
-        mixed = self.sensor_publishers > 1
+        counts = [
+            self.count_publishers(topic) for topic in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD)
+        ]
+        self.sensor_publishers = max(counts)
+        if self.sensor_publishers <= 1:
+            if self._watcher is not None:
+                self.destroy_subscription(self._watcher)
+                self._watcher = None
+            if self.mixed_sources:
+                self.get_logger().warn("one sensor publisher again: commanding resumes")
+            self.mixed_sources, self._warning = False, ""
+            return
+        if self._watcher is None:
+            self._sequences.clear()
+            self._watcher = self.create_subscription(
+                JointState,
+                itf.TOPIC_JOINT_STATES,
+                self._watch,
+                itf.SENSOR_QOS,
+                raw=True,
+            )
+            return
+        seqs, self._sequences = self._sequences, []
+        if len(seqs) < MIX_MIN_MESSAGES:
+            return  # too few to judge: keep the current verdict
+        back = sum(1 for a, b in itertools.pairwise(seqs) if b < a)
+        mixed = back >= MIX_MIN_REVERSALS
         if mixed and not self.mixed_sources:
             nodes = [
                 f"{i.node_namespace.rstrip('/')}/{i.node_name}"
@@ -195,14 +230,18 @@ class ControllerNode(Node):
             ]
             self._warning = (
                 f"{self.sensor_publishers} publishers of the sensor topics in "
-                f"{self.get_namespace()} (joint_states: {', '.join(nodes) or '?'}): a second "
-                "plant? commanding nothing until one is left"
+                f"{self.get_namespace()} (joint_states: {', '.join(nodes) or '?'}) and their "
+                "samples interleave: a second plant? commanding nothing until one is left"
             )
             self.get_logger().error(self._warning)
         elif not mixed and self.mixed_sources:
-            self.get_logger().warn("one sensor publisher again: commanding resumes")
+            self.get_logger().warn("one sample stream again: commanding resumes")
             self._warning = ""
         self.mixed_sources = mixed
+
+    def _watch(self, data: bytes, info: dict[str, int]) -> None:
+        if len(self._sequences) < WATCH_LIMIT:  # bounded if the status timer is late
+            self._sequences.append(int(info.get("publication_sequence_number", 0)))
 
     def _publish_status(self) -> None:
         self._check_sources()
