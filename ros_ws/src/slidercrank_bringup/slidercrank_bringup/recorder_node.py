@@ -29,6 +29,9 @@ Behaviour, and where it follows rosbag2 Jazzy:
 - Status: a ``diagnostic_msgs/DiagnosticArray`` on ``status_topic`` every ``status_period`` s
   with the per-topic counts (received, written, dropped, gaps, missed at start); WARN once
   anything was lost, ERROR when the bag cannot be written. On exit a table of the same.
+- The bag directory is locked (``flock``) from before its first file until the process ends,
+  with the marker ``recording.lock`` beside the files until the bag is finished cleanly, so
+  ``slidercrank-bag-recover`` never touches a live bag (:mod:`slidercrank_bringup.bag_lock`).
 - SIGINT/SIGTERM: the bag is finished (summary, metadata.yaml) and the process exits 0.
   An unwritable output, a full disk or any write error: a message naming the file and the
   reason, exit code 1; the bag keeps what was written (``slidercrank-bag-recover``). Nothing of
