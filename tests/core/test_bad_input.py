@@ -19,9 +19,10 @@ from slidercrank_bringup.bag_lock import MARKER_NAME, BagLock, read_marker
 from slidercrank_plant.cli_args import (
     DOMAIN_ID_MAX,
     ArgumentParser,
+    Range,
     UsageError,
     check_domain_env,
-    check_number,
+    check_values,
     domain_id,
     existing_path,
     number,
@@ -58,11 +59,14 @@ def test_domain_ids_outside_0_to_232_are_refused():
     check_domain_env({})
 
 
-def test_check_number_names_the_parameter_value_and_range():
+def test_check_values_names_the_parameter_value_and_range():
+    ranges = {"rate": Range(0.0, min_inclusive=False), "depth": Range(1, integer=True)}
     with pytest.raises(UsageError) as err:
-        check_number("parameter 'rate'", float("nan"), 0.0, min_inclusive=False)
+        check_values({"rate": float("nan"), "depth": 3}, ranges)
     assert str(err.value) == "parameter 'rate' = nan is not allowed: expected a finite number > 0"
-    check_number("parameter 'rate'", 2.0, 0.0, min_inclusive=False)
+    with pytest.raises(UsageError, match=r"'depth' = 0 is not allowed: expected an integer >= 1"):
+        check_values({"rate": 1.0, "depth": 0}, ranges)
+    check_values({"rate": 2.0, "depth": 1}, ranges)
 
 
 def test_output_dir_checks_without_creating(tmp_path):

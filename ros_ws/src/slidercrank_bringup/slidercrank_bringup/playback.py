@@ -84,28 +84,17 @@ def bag_topics(files: Sequence[Path]) -> dict[str, BagTopic]:
     return {n: BagTopic(t.name, t.type, t.offered_qos_profiles, counts[n]) for n, t in out.items()}
 
 
+def bag_time_range(files: Sequence[Path]) -> tuple[int, int]:
+    """The first and the last log time of the bag [ns since the epoch]."""
+    infos = [c.info for c in (summarize_complete_file(f) for f in files) if c.info.message_count]
+    if not infos:
+        raise BagError("the bag has no messages")
+    return min(i.starting_time_ns for i in infos), max(i.end_time_ns for i in infos)
+
+
 def bag_start_time(files: Sequence[Path]) -> int:
     """The first log time of the bag [ns since the epoch]."""
-    starts = [
-        c.info.starting_time_ns
-        for c in (summarize_complete_file(f) for f in files)
-        if c.info.message_count
-    ]
-    if not starts:
-        raise BagError("the bag has no messages")
-    return min(starts)
-
-
-def bag_end_time(files: Sequence[Path]) -> int:
-    """The last log time of the bag [ns since the epoch]."""
-    ends = [
-        c.info.end_time_ns
-        for c in (summarize_complete_file(f) for f in files)
-        if c.info.message_count
-    ]
-    if not ends:
-        raise BagError("the bag has no messages")
-    return max(ends)
+    return bag_time_range(files)[0]
 
 
 def iter_bag_messages(

@@ -70,7 +70,7 @@ from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
 from slidercrank_bringup.bag_lock import BagLock
 from slidercrank_bringup.provenance import run_info
 from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
-from slidercrank_plant.cli_args import ArgumentParser, check_number
+from slidercrank_plant.cli_args import ArgumentParser, Range, check_values
 from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_main import run_node, strip_ros_args
 from slidercrank_plant.ros_params import (
@@ -115,17 +115,17 @@ PARAMETERS: dict[str, tuple[Any, int, str]] = {
 
 COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
 
-# name: (lower limit, exclusive?, integer?); every number must be finite as well. Checked
+# What each numeric parameter may be (finite always). Checked
 # before the bag directory is created.
-_LIMITS: dict[str, tuple[float, bool, bool]] = {
-    "polling_interval": (0.0, True, False),
-    "status_period": (0.0, True, False),
-    "subscription_depth": (1, False, True),
-    "max_bag_size": (0, False, True),
-    "max_bag_duration": (0.0, False, False),
-    "chunk_size": (1024, False, True),
-    "chunk_interval": (0.0, True, False),
-    "queue_limit": (1, False, True),
+_LIMITS: dict[str, Range] = {
+    "polling_interval": Range(0.0, min_inclusive=False),
+    "status_period": Range(0.0, min_inclusive=False),
+    "subscription_depth": Range(1, integer=True),
+    "max_bag_size": Range(0, integer=True),
+    "max_bag_duration": Range(0.0),
+    "chunk_size": Range(1024, integer=True),
+    "chunk_interval": Range(0.0, min_inclusive=False),
+    "queue_limit": Range(1, integer=True),
 }
 
 
@@ -228,10 +228,7 @@ class RecorderNode(Node):
             exclude_regex=p["exclude_regex"],
             include_hidden=p["include_hidden_topics"],
         )
-        for name, (low, strict, integer) in _LIMITS.items():
-            check_number(
-                f"parameter {name!r}", p[name], low, min_inclusive=not strict, integer=integer
-            )
+        check_values(p, _LIMITS)
         if 0 < p["max_bag_size"] < 1024:  # rosbag2_storage_mcap's get_minimum_split_file_size()
             raise ValueError(f"parameter 'max_bag_size' = {p['max_bag_size']} B is below 1024 B")
         if p["chunk_compression"] not in COMPRESSIONS:

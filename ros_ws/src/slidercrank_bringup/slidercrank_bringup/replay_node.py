@@ -47,9 +47,9 @@ from slidercrank_bringup.playback import (
     BagTopic,
     PlaybackSchedule,
     PlaybackStats,
-    bag_end_time,
     bag_mcap_files,
     bag_start_time,
+    bag_time_range,
     bag_topics,
     iter_bag_messages,
     parse_remaps,
@@ -58,7 +58,7 @@ from slidercrank_bringup.playback import (
 )
 from slidercrank_bringup.recorder_node import declare_table, message_class
 from slidercrank_bringup.recording import TopicSelection
-from slidercrank_plant.cli_args import ArgumentParser, UsageError, check_number, fail
+from slidercrank_plant.cli_args import ArgumentParser, Range, UsageError, check_values, fail
 from slidercrank_plant.ros_main import run_node, strip_ros_args
 from slidercrank_plant.ros_params import command_line_overrides
 
@@ -86,14 +86,14 @@ PARAMETERS: dict[str, tuple[Any, int, str]] = {
 }
 
 
-# name: (lower limit, exclusive?, integer?); every number must be finite as well.
-_LIMITS: dict[str, tuple[float, bool, bool]] = {
-    "rate": (0.0, True, False),
-    "start_offset": (0.0, False, False),
-    "clock": (0.0, False, False),
-    "delay": (0.0, False, False),
-    "wait_for_subscribers": (0.0, False, False),
-    "publisher_depth": (1, False, True),
+# What each numeric parameter may be (finite always).
+_LIMITS: dict[str, Range] = {
+    "rate": Range(0.0, min_inclusive=False),
+    "start_offset": Range(0.0),
+    "clock": Range(0.0),
+    "delay": Range(0.0),
+    "wait_for_subscribers": Range(0.0),
+    "publisher_depth": Range(1, integer=True),
 }
 
 
@@ -122,10 +122,7 @@ class ReplayNode(Node):
         p = declare_table(self, PARAMETERS)
         if not p["bag"]:
             raise ValueError("no bag given: slidercrank-replay BAG (a bag directory or .mcap file)")
-        for name, (low, strict, integer) in _LIMITS.items():
-            check_number(
-                f"parameter {name!r}", p[name], low, min_inclusive=not strict, integer=integer
-            )
+        check_values(p, _LIMITS)
         self.p = p
         self.files = bag_mcap_files(p["bag"])
         selected = bool(p["topics"] or p["regex"])
@@ -141,7 +138,8 @@ class ReplayNode(Node):
             if selected or p["exclude_topics"] or p["exclude_regex"]
             else None
         )
-        span_s = (bag_end_time(self.files) - bag_start_time(self.files)) / 1e9
+        first, last = bag_time_range(self.files)
+        span_s = (last - first) / 1e9
         if p["start_offset"] > span_s:
             raise ValueError(
                 f"parameter 'start_offset' = {p['start_offset']!r} s is beyond the end of the "

@@ -35,10 +35,9 @@ from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import SampleFormatError, msgs_to_sample, ns_from_time
 from slidercrank_plant.params import ParameterError
-from slidercrank_plant.ros_main import node_command_line, run_node
+from slidercrank_plant.ros_main import run_table_node
 from slidercrank_plant.ros_params import (
     check_unknown,
-    command_line_overrides,
     declare_table,
     updated_table,
 )
@@ -289,18 +288,12 @@ def _finite(sample: Sample) -> bool:
 
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    argv = list(sys.argv if args is None else args)
-    code = node_command_line(
-        argv,
+    return run_table_node(
+        ControllerNode,
         "slidercrank-controller",
         "The act-and-wait controller node (docs/controller.md).",
         _TABLES,
-    )
-    if code is not None:
-        return code
-    rules = command_line_overrides(argv)
-    return run_node(
-        lambda: ControllerNode(parameter_overrides=rules), "slidercrank-controller", argv
+        args,
     )
 
 

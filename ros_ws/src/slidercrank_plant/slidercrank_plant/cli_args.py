@@ -6,7 +6,8 @@ what is allowed; no traceback for a user's error; nothing is created before the 
 
 * :class:`ArgumentParser`: argparse with that convention (argparse itself prints the usage and
   exits 2).
-* ``type=`` callables for argparse: :func:`number`, :func:`domain_id`.
+* ``type=`` callables for argparse: :func:`number`, :func:`domain_id`; :func:`check_values`
+  for numbers that come as ROS parameters (a :class:`Range` each).
 * Checks of paths and the environment, raising :class:`UsageError`: :func:`output_dir`,
   :func:`existing_path`, :func:`check_domain_env`.
 """
@@ -17,9 +18,10 @@ import argparse
 import math
 import os
 import sys
-from collections.abc import Callable, MutableMapping
+from collections.abc import Callable, Mapping, MutableMapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 EXIT_USAGE = 1
 # ROS 2 on Linux: domain ids 0..101 are safe; up to 232 work with few participants per host;
@@ -45,87 +47,71 @@ def fail(prog: str, exc: BaseException | str) -> int:
     return EXIT_USAGE
 
 
-def _allowed(
-    minimum: float | None,
-    maximum: float | None,
-    min_inclusive: bool,
-    max_inclusive: bool,
-    integer: bool,
-    unit: str,
-) -> str:
-    kind = "an integer" if integer else "a finite number"
-    parts = []
-    if minimum is not None:
-        parts.append(f"{'>=' if min_inclusive else '>'} {minimum:g}")
-    if maximum is not None:
-        parts.append(f"{'<=' if max_inclusive else '<'} {maximum:g}")
-    text = f"{kind} {' and '.join(parts)}" if parts else kind
-    return f"{text} [{unit}]" if unit else text
+@dataclass(frozen=True)
+class Range:
+    """What a number may be: finite, within optional limits, perhaps an integer; with a unit."""
 
+    minimum: float | None = None
+    maximum: float | None = None
+    min_inclusive: bool = True
+    max_inclusive: bool = True
+    integer: bool = False
+    unit: str = ""
 
-def _within(
-    value: float,
-    minimum: float | None,
-    maximum: float | None,
-    min_inclusive: bool,
-    max_inclusive: bool,
-) -> bool:
-    ok = math.isfinite(value)
-    if ok and minimum is not None:
-        ok = value >= minimum if min_inclusive else value > minimum
-    if ok and maximum is not None:
-        ok = value <= maximum if max_inclusive else value < maximum
-    return ok
+    def allowed(self) -> str:
+        """The range in words, e.g. ``a finite number > 0 and <= 100 [s]``."""
+        kind = "an integer" if self.integer else "a finite number"
+        parts = []
+        if self.minimum is not None:
+            parts.append(f"{'>=' if self.min_inclusive else '>'} {self.minimum:g}")
+        if self.maximum is not None:
+            parts.append(f"{'<=' if self.max_inclusive else '<'} {self.maximum:g}")
+        text = f"{kind} {' and '.join(parts)}" if parts else kind
+        return f"{text} [{self.unit}]" if self.unit else text
+
+    def contains(self, value: float) -> bool:
+        """Whether ``value`` is allowed."""
+        ok = math.isfinite(value) and (not self.integer or float(value).is_integer())
+        if ok and self.minimum is not None:
+            ok = value >= self.minimum if self.min_inclusive else value > self.minimum
+        if ok and self.maximum is not None:
+            ok = value <= self.maximum if self.max_inclusive else value < self.maximum
+        return ok
 
 
 def number(
-    minimum: float | None = None,
-    maximum: float | None = None,
-    *,
-    min_inclusive: bool = True,
-    max_inclusive: bool = True,
-    integer: bool = False,
-    unit: str = "",
+    minimum: float | None = None, maximum: float | None = None, **kw: Any
 ) -> Callable[[str], float]:
-    """An argparse ``type=`` for a finite number (or integer) within limits.
+    """An argparse ``type=`` for a number in :class:`Range` ``(minimum, maximum, **kw)``.
 
     The error names the value and the allowed range; argparse adds the argument's name.
     """
-    allowed = _allowed(minimum, maximum, min_inclusive, max_inclusive, integer, unit)
+    rng = Range(minimum, maximum, **kw)
 
     def parse(text: str) -> float:
         try:
-            value: float = int(text) if integer else float(text)
+            value: float = int(text) if rng.integer else float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{text!r} is not allowed: expected {allowed}"
-            ) from None
-        if not _within(value, minimum, maximum, min_inclusive, max_inclusive):
-            raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected {allowed}")
+            value = math.nan
+        if not rng.contains(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected {rng.allowed()}")
         return value
 
-    parse.__name__ = "integer" if integer else "number"  # argparse's fallback message uses it
+    parse.__name__ = "integer" if rng.integer else "number"  # argparse's fallback message uses it
     return parse
 
 
-def check_number(
-    label: str,
-    value: float,
-    minimum: float | None = None,
-    maximum: float | None = None,
-    *,
-    min_inclusive: bool = True,
-    max_inclusive: bool = True,
-    integer: bool = False,
-    unit: str = "",
-) -> None:
-    """Check a number that did not come through argparse (a ROS parameter of a tool).
+def check_values(values: Mapping[str, Any], ranges: Mapping[str, Range]) -> None:
+    """Check numbers that did not come through argparse (the ROS parameters of a tool).
 
-    :raises UsageError: ``<label> = <value> is not allowed: expected <range>``.
+    :raises UsageError: ``parameter '<name>' = <value> is not allowed: expected <range>``.
     """
-    if not _within(float(value), minimum, maximum, min_inclusive, max_inclusive):
-        allowed = _allowed(minimum, maximum, min_inclusive, max_inclusive, integer, unit)
-        raise UsageError(f"{label} = {value!r} is not allowed: expected {allowed}")
+    for name, rng in ranges.items():
+        value = values[name]
+        if not rng.contains(float(value)):
+            raise UsageError(
+                f"parameter {name!r} = {value!r} is not allowed: expected {rng.allowed()}"
+            )
 
 
 def domain_id(text: str) -> int:

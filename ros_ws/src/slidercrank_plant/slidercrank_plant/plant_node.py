@@ -47,10 +47,9 @@ from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams, reset_refusal
 from slidercrank_plant.rig import RigParams
-from slidercrank_plant.ros_main import node_command_line, run_node
+from slidercrank_plant.ros_main import run_table_node
 from slidercrank_plant.ros_params import (
     check_unknown,
-    command_line_overrides,
     declare_table,
     updated_table,
 )
@@ -513,17 +512,13 @@ class PlantNode(LifecycleNode):
 
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    argv = list(sys.argv if args is None else args)
-    code = node_command_line(
-        argv,
+    return run_table_node(
+        PlantNode,
         "slidercrank-plant",
         "The slider-crank emulator (1 kHz plant node, docs/contract.md).",
         _TABLES,
+        args,
     )
-    if code is not None:
-        return code
-    rules = command_line_overrides(argv)
-    return run_node(lambda: PlantNode(parameter_overrides=rules), "slidercrank-plant", argv)
 
 
 if __name__ == "__main__":

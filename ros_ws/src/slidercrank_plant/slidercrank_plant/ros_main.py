@@ -32,6 +32,7 @@ from slidercrank_plant.cli_args import ArgumentParser, UsageError, check_domain_
 from slidercrank_plant.params import ParameterError, parameter_specs
 from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_plant.ros_params import command_line_overrides
 
 N = TypeVar("N", bound=Node)
 
@@ -149,6 +150,27 @@ def node_command_line(
     except SystemExit as exc:
         return int(exc.code or 0)
     return None
+
+
+def run_table_node(
+    node_class: Callable[..., N],
+    prog: str,
+    description: str,
+    tables: Iterable[type],
+    args: list[str] | None = None,
+) -> int:
+    """The ``main()`` of a node whose parameters are the tables ``tables`` (plant, controller).
+
+    ``--help`` lists the parameters; any other argument outside ``--ros-args`` is refused; the
+    ``-p`` rules are passed as explicit overrides, so that rcl cannot drop one silently next to
+    a ``--params-file`` (:func:`slidercrank_plant.ros_params.command_line_overrides`).
+    """
+    argv = list(sys.argv if args is None else args)
+    code = node_command_line(argv, prog, description, tables)
+    if code is not None:
+        return code
+    rules = command_line_overrides(argv)
+    return run_node(lambda: node_class(parameter_overrides=rules), prog, argv)
 
 
 def strip_ros_args(argv: list[str], prog: str) -> list[str] | None:
