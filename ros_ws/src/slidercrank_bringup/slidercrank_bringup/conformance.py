@@ -576,6 +576,7 @@ class Suite:
         try:
             self._discover()
             self._observe()
+            self._refuse_crowded()
             if not self.read_only:
                 self._commands()
         except SuiteError as exc:
@@ -741,9 +742,28 @@ class Suite:
         for clause in ("QOS-JOINT-STATES", "QOS-ROD-LOAD"):
             if self.runnable(clause):
                 self.put(clause, qos.get(clause, Verdict(False, "no publisher to inspect")))
+        self._refuse_crowded(crowded)
+
+    def _refuse_crowded(self, crowded: list[str] | None = None) -> None:
+        """Stop when a sensor topic has more than one publisher (also one discovered late).
+
+        A second plant (or a replay) in the namespace: every sample clause would judge two
+        interleaved streams, so nothing further is measured.
+        """
+        if crowded is None:
+            crowded = []
+            for key in ("joint_states", "rod_load"):
+                full = _join(self.ns, resolve(self.contract.topics[key]["name"]))
+                pubs = self.endpoints(resolve(self.contract.topics[key]["name"]), True)
+                if len(pubs) > 1:
+                    who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in pubs]
+                    crowded.append(f"{full}: {len(pubs)} publishers {who}")
+            if crowded:  # found after the interface check passed: it does not hold
+                self.put(
+                    "IF-SENSOR-TOPICS",
+                    Verdict(False, f"{'; '.join(crowded)} (want exactly one, the driver)"),
+                )
         if crowded:
-            # A second plant (or a replay) in the namespace: every sample clause would judge
-            # two interleaved streams, so nothing further is measured.
             raise SuiteError(
                 f"a second plant on this domain and namespace? {'; '.join(crowded)}: the samples "
                 "would mix, no further clause is checked"
