@@ -66,7 +66,8 @@ packaging_files() {
 all_fp() {
   local files
   mapfile -t files < <(packaging_files)
-  fingerprint "$lock" "$msgs_src" "$repo/scripts/setup.sh" "${files[@]}"
+  fingerprint "$lock" "$msgs_src" "$repo/scripts/setup.sh" "${files[@]}" \
+    "$repo/tests/live_client/package-lock.json"
 }
 
 if [ "$check_only" = 1 ]; then
@@ -168,7 +169,25 @@ if ! stamp_ok pkgs "$pkgs_fp"; then
   stamp_set pkgs "$pkgs_fp"
 fi
 
-# --- 6. self-check: messages import, one custom message crosses two processes -------------------
+# --- 6. the Foxglove WebSocket client of the live-view tests (node, npm ci) ----------------------
+# tests/live_client pins @foxglove/ws-protocol and a ROS 2 CDR reader in its package-lock.json.
+client_dir="$repo/tests/live_client"
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  say "node/npm missing (needed by the live-view tests): installing nodejs and npm with apt-get"
+  { apt-get update -qq && apt-get install -y -qq nodejs npm; } \
+    || die "could not install nodejs and npm; install Node.js >= 18 with npm and re-run."
+fi
+client_fp="$(fingerprint "$client_dir/package.json" "$client_dir/package-lock.json")"
+if ! stamp_ok live_client "$client_fp" || [ ! -d "$client_dir/node_modules/@foxglove/ws-protocol" ]; then
+  say "installing the live-view test client (npm ci in tests/live_client)"
+  if ! (cd "$client_dir" && npm ci --no-audit --no-fund --loglevel=error); then
+    die "npm ci failed in tests/live_client. Is the npm registry reachable (npm needs https \
+access to it)? Re-run scripts/setup.sh once the network is back."
+  fi
+  stamp_set live_client "$client_fp"
+fi
+
+# --- 7. self-check: messages import, one custom message crosses two processes -------------------
 if ! stamp_ok complete "$(all_fp)"; then
   say "self-check: importing the interfaces and exchanging one message across two processes"
   env -i HOME="$HOME" PATH=/usr/bin:/bin "$vpy" -m slidercrank_bringup.selfcheck \

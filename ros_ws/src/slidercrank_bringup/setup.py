@@ -13,7 +13,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
-        (f"share/{package_name}/config", glob("config/*.yaml")),
+        (f"share/{package_name}/config", glob("config/*.yaml") + glob("config/*.json")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -22,6 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "slidercrank-record = slidercrank_bringup.recorder_node:main",
+            "slidercrank-live = slidercrank_bringup.live_node:main",
             "slidercrank-replay = slidercrank_bringup.replay_node:main",
             "slidercrank-bag-recover = slidercrank_bringup.recover:main",
             "slidercrank-run = slidercrank_bringup.runner:main",

@@ -63,6 +63,12 @@ from rclpy.qos import (
 
 from slidercrank_bringup import bag_format
 from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
+from slidercrank_bringup.live import (
+    LIVE_PARAMETERS,
+    add_live_arguments,
+    diagnostic_status,
+    live_view_from,
+)
 from slidercrank_bringup.provenance import run_info
 from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
 from slidercrank_plant.raw_spin import spin_draining
@@ -100,6 +106,7 @@ PARAMETERS: dict[str, tuple[Any, int, str]] = {
         ParameterType.PARAMETER_STRING_ARRAY,
         "files (e.g. the run's YAML) attached to the bag and copied into custom_data",
     ),
+    **LIVE_PARAMETERS,  # --live: the topics to Foxglove as well (slidercrank_bringup.live)
 }
 
 
@@ -228,6 +235,8 @@ class RecorderNode(Node):
                 raise ValueError(f"run_config_files: cannot read '{path}': {exc.strerror}") from exc
             attachments.append((path.name, data))
             custom[f"slidercrank.config.{path.name}"] = data.decode("utf-8", errors="replace")
+        # Before the bag exists: a port in use stops the recorder without leaving an empty bag.
+        self.live = live_view_from(p, self.get_logger().info) if p["live"] else None
         output = p["output"] or bag_format.default_bag_name()
         bag = BagWriter(
             output,
@@ -284,6 +293,8 @@ class RecorderNode(Node):
                 type_description_hash=hashes.pop() if len(hashes) == 1 else None,
             )
             self._subscribed[name] = stats
+            if self.live is not None:
+                self.live.add_topic(name, type_name)
             self.create_subscription(
                 msg_type,
                 name,
@@ -298,7 +309,7 @@ class RecorderNode(Node):
         self.get_logger().warning(f"not recording {name}: {why}")
 
     def _callback(self, stats: TopicStats) -> Any:
-        push = self.sink.push
+        push = self.sink.push if self.live is None else self.live.tee(self.sink.push, stats.topic)
         if self._use_sim_time:
             clock = self.get_clock()
 
@@ -353,6 +364,9 @@ class RecorderNode(Node):
                 values=values,
             )
         ]
+        if self.live is not None:
+            name = f"{self.get_fully_qualified_name()}: live view"
+            msg.status.append(diagnostic_status(self.live, name))
         self._status_pub.publish(msg)
 
     def _tick(self) -> None:
@@ -368,6 +382,8 @@ class RecorderNode(Node):
     def record(self, stop: threading.Event) -> int:
         """Record until ``stop`` is set or the bag fails; finish the bag; return the exit code."""
         spin_draining(self, lambda: stop.is_set() or self.sink.error is not None, self._tick)
+        if self.live is not None:
+            self.live.close()
         for sub in list(self.subscriptions):
             if sub.raw:
                 self.destroy_subscription(sub)
@@ -407,6 +423,7 @@ def _parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[Parameter]]:
     parser.add_argument("--custom-data", nargs="+", metavar="KEY=VALUE")
     parser.add_argument("--run-config", dest="run_config_files", nargs="+", metavar="FILE")
     parser.add_argument("--use-sim-time", action="store_true", default=None)
+    add_live_arguments(parser, with_switch=True)
     args = parser.parse_args(argv)
     overrides: list[Parameter] = []
     for name in PARAMETERS:
@@ -432,7 +449,7 @@ def main(argv: list[str] | None = None) -> int:
         "slidercrank-record",
         argv,
         run=lambda node, stop: node.record(stop),
-        errors=(BagError, ValueError),
+        errors=(BagError, ValueError, OSError),
     )
 
 

@@ -6,6 +6,8 @@
   report: ``runs/<timestamp>/`` holds ``bag/``, ``report.md``, ``summary.json``, figures and logs.
 * ``slidercrank-run graph [--lockstep]``: the same graph without the time limit or the report,
   until Ctrl-C.
+* ``--live [--live-port 8765] [--live-host 127.0.0.1]`` (both): the recorder also serves every
+  topic to Foxglove (``ws://localhost:8765``, :mod:`slidercrank_bringup.live`).
 
 Discovery stays on this host and, unless ``ROS_DOMAIN_ID`` is set, the run picks a private
 random domain id (printed), so two runs on one machine never mix.
@@ -33,7 +35,10 @@ from slidercrank_bringup.graph import (
     NodeSpec,
     load_graph,
 )
+from slidercrank_bringup.live import DEFAULT_HOST, DEFAULT_PORT
 from slidercrank_plant.ros_env import apply_isolation_defaults, random_domain_id
+
+LAYOUT = DEFAULT_GRAPH.parent / "foxglove_layout.json"
 
 STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
 
@@ -230,9 +235,24 @@ def record_run(
     return failure
 
 
+def add_live(specs: dict[str, NodeSpec], host: str, port: int) -> str:
+    """Let the graph's recorder serve the live view; return its address."""
+    if "recorder" not in specs:
+        raise GraphConfigError("--live needs the graph file's recorder (it serves the view)")
+    specs["recorder"].args += ["--live", "--live-host", host, "--live-port", str(port)]
+    return f"ws://{'localhost' if host == '127.0.0.1' else host}:{port}"
+
+
+def _live_option(specs: dict[str, NodeSpec], args: argparse.Namespace) -> None:
+    if args.live:
+        url = add_live(specs, args.live_host, args.live_port)
+        print(f"live view: {url} (Foxglove: open connection; layout: {LAYOUT})", flush=True)
+
+
 def run_main(args: argparse.Namespace) -> int:
     """The main job: a recorded closed-loop start-up and its report."""
     specs = load_graph(args.graph)
+    _live_option(specs, args)
     run_dir = Path(args.out) / datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=False)
     env = graph_env(args.domain_id)
@@ -284,6 +304,7 @@ def run_main(args: argparse.Namespace) -> int:
 def run_graph(args: argparse.Namespace) -> int:
     """Start the graph file's nodes and keep them running until Ctrl-C or a node fails."""
     specs = load_graph(args.graph)
+    _live_option(specs, args)
     env = graph_env(args.domain_id)
     if args.lockstep:
         for s in specs.values():
@@ -339,6 +360,15 @@ def main(argv: list[str] | None = None) -> int:
             type=int,
             default=None,
             help="ROS domain id (default: $ROS_DOMAIN_ID or a random private one)",
+        )
+        p.add_argument(
+            "--live", action="store_true", help="serve every topic to Foxglove (WebSocket)"
+        )
+        p.add_argument("--live-port", type=int, default=DEFAULT_PORT, help="(default 8765)")
+        p.add_argument(
+            "--live-host",
+            default=DEFAULT_HOST,
+            help="address of the live view (default 127.0.0.1: this machine only)",
         )
         if name == "main":
             p.add_argument(

@@ -1,0 +1,178 @@
+"""``slidercrank-live``: every topic of a running graph to Foxglove, as a node of its own.
+
+For a graph whose recorder is not this project's (a rig's), or to watch without recording::
+
+    slidercrank-live                                  # ws://127.0.0.1:8765, every topic
+    slidercrank-live --live-port 9000 -e '^/rig/'     # other port, some topics
+    slidercrank-live --live-host 0.0.0.0              # open it to the network (deliberately)
+
+The node subscribes raw to every topic that has a publisher (found by polling the graph, QoS
+adapted to the offers as the recorder does) and hands each message to a
+:class:`~slidercrank_bringup.live.LiveView`; it publishes the view's counters on
+``/diagnostics`` and is spun by :func:`~slidercrank_plant.raw_spin.spin_draining`. The same view
+runs inside the recorder with ``slidercrank-record --live`` (``slidercrank-run ... --live``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from slidercrank_bringup.live import (
+    LIVE_PARAMETERS,
+    add_live_arguments,
+    diagnostic_status,
+    live_view_from,
+)
+from slidercrank_bringup.recorder_node import (
+    adapted_request,
+    declare_table,
+    message_class,
+)
+from slidercrank_bringup.recording import TopicSelection
+from slidercrank_plant.raw_spin import spin_draining
+from slidercrank_plant.ros_main import run_node, strip_ros_args
+
+NODE_NAME = "slidercrank_live"
+
+PARAMETERS: dict[str, tuple[Any, int, str]] = {
+    **{k: v for k, v in LIVE_PARAMETERS.items() if k != "live"},
+    "regex": ("", ParameterType.PARAMETER_STRING, "serve topics matching this regex"),
+    "exclude_regex": ("", ParameterType.PARAMETER_STRING, "do not serve topics matching this"),
+    "include_hidden_topics": (False, ParameterType.PARAMETER_BOOL, "also serve hidden topics"),
+    "polling_interval": (0.2, ParameterType.PARAMETER_DOUBLE, "graph poll period [s]"),
+    "subscription_depth": (1000, ParameterType.PARAMETER_INTEGER, "keep-last depth [messages]"),
+    "status_period": (1.0, ParameterType.PARAMETER_DOUBLE, "status publication period [s]"),
+}
+
+
+class LiveNode(Node):
+    """Raw subscriptions to every topic, handed to a :class:`LiveView`."""
+
+    def __init__(self, parameter_overrides: list[Parameter] | None = None) -> None:
+        super().__init__(
+            NODE_NAME,
+            parameter_overrides=parameter_overrides or [],
+            start_parameter_services=False,  # spin_draining serves subscriptions only
+        )
+        p = declare_table(self, PARAMETERS)
+        for name in ("polling_interval", "status_period"):
+            if p[name] <= 0.0:
+                raise ValueError(f"{name} = {p[name]} s must be > 0")
+        self.selection = TopicSelection(
+            all=not p["regex"],
+            regex=p["regex"],
+            exclude_regex=p["exclude_regex"],
+            include_hidden=p["include_hidden_topics"],
+        )
+        self._depth = int(p["subscription_depth"])
+        self._poll_s, self._status_s = float(p["polling_interval"]), float(p["status_period"])
+        self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.view = live_view_from(p, self.get_logger().info)
+        self._served: set[str] = set()
+        self._skipped: set[str] = set()
+        self._status_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._next_poll = 0.0
+        self._next_status = time.monotonic() + self._status_s
+
+    def poll_graph(self) -> None:
+        """Subscribe to newly seen topics that have a publisher and an installed type."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._served or name in self._skipped or not self.selection.matches(name):
+                continue
+            endpoints = self.get_publishers_info_by_topic(name)
+            if not endpoints or len(types) != 1:
+                continue
+            if all(e.node_name == self.get_name() for e in endpoints):
+                continue  # our own /diagnostics alone
+            try:
+                msg_type = message_class(types[0])
+            except (ImportError, ValueError) as exc:
+                self._skipped.add(name)
+                self.get_logger().warning(f"not serving {name}: {exc}")
+                continue
+            self.view.add_topic(name, types[0])
+            qos = adapted_request([e.qos_profile for e in endpoints], self._depth)
+            self.create_subscription(msg_type, name, self._callback(name), qos, raw=True)
+            self._served.add(name)
+
+    def _callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
+        offer = self.view.offer
+        if self._use_sim_time:
+            clock = self.get_clock()
+            return lambda data, info: offer(topic, data, clock.now().nanoseconds)
+        return lambda data, info: offer(topic, data, info["received_timestamp"])
+
+    def publish_status(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [diagnostic_status(self.view, f"{self.get_fully_qualified_name()}: live")]
+        self._status_pub.publish(msg)
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_poll:
+            self.poll_graph()
+            self._next_poll = now + self._poll_s
+        if now >= self._next_status:
+            self.publish_status()
+            self._next_status = now + self._status_s
+
+    def serve(self, stop: threading.Event) -> int:
+        """Serve until ``stop`` is set; return the exit code."""
+        try:
+            spin_draining(self, stop.is_set, self._tick)
+        finally:
+            self.view.close()
+        s = self.view.stats()
+        self.get_logger().info(
+            f"live view closed: {s['forwarded']} of {s['offered']} messages forwarded, "
+            f"{s['clients_seen']} client(s), {s['outbox_full_reports']} outbox overflow report(s)"
+        )
+        return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point ``slidercrank-live``."""
+    argv = list(sys.argv if argv is None else argv)
+    plain = strip_ros_args(argv, "slidercrank-live")
+    if plain is None:
+        return 1
+    parser = argparse.ArgumentParser(
+        prog="slidercrank-live",
+        description="Serve every topic of the graph to Foxglove (Foxglove WebSocket protocol).",
+        epilog="Every option is also a ROS parameter: --ros-args -p live_port:=9000.",
+    )
+    add_live_arguments(parser, with_switch=False)
+    parser.add_argument("-e", "--regex")
+    parser.add_argument("-x", "--exclude-regex")
+    parser.add_argument("--include-hidden-topics", action="store_true", default=None)
+    parser.add_argument("--use-sim-time", action="store_true", default=None)
+    args = parser.parse_args(plain)
+    overrides = [
+        Parameter(name, value=getattr(args, name))
+        for name in PARAMETERS
+        if getattr(args, name, None) is not None
+    ]
+    if args.use_sim_time:
+        overrides.append(Parameter("use_sim_time", value=True))
+    return run_node(
+        lambda: LiveNode(overrides),
+        "slidercrank-live",
+        argv,
+        run=lambda node, stop: node.serve(stop),
+        errors=(OSError, ValueError),
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
