@@ -47,12 +47,17 @@ const state = {
   bytes: {}, // topic -> payload bytes received
   decodeErrors: {}, // topic -> first error text
   messages: {}, // topic -> [{logTime, message}]
+  statuses: [], // status messages of the server
+  resubscribed: {}, // topic -> times a refused subscription was sent again
 };
 const readers = new Map(); // subscription id -> {topic, reader}
+const decoders = new Map(); // channel id -> MessageReader (null: the schema did not parse)
 
 function plain(_key, value) {
-  // JSON for what the CDR reader returns: 64-bit integers are BigInt, arrays are typed arrays.
+  // JSON for what the CDR reader returns: 64-bit integers are BigInt, arrays are typed arrays,
+  // and NaN / Infinity have no JSON number.
   if (typeof value === "bigint") return { $bigint: value.toString() };
+  if (typeof value === "number" && !Number.isFinite(value)) return { $float: String(value) };
   if (ArrayBuffer.isView(value)) return Array.from(value, (v) => (typeof v === "bigint" ? { $bigint: v.toString() } : v));
   return value;
 }
@@ -97,8 +102,25 @@ function connect() {
   client.on("serverInfo", (info) => {
     state.serverInfo = info;
   });
+  const byId = new Map(); // channel id -> channel
+  const subscribe = (ch) => {
+    const sub = client.subscribe(ch.id);
+    readers.set(sub, { topic: ch.topic, reader: decoders.get(ch.id) });
+  };
+  client.on("status", (status) => {
+    state.statuses.push(status);
+    // foxglove-sdk 0.30 sends "advertise" before it files the channel for the client: a
+    // subscription that arrives in between is refused with this error. Ask once more.
+    const refused = /^Unknown channel ID: (\d+)/.exec(status.message);
+    const ch = refused && byId.get(Number(refused[1]));
+    if (ch) {
+      state.resubscribed[ch.topic] = (state.resubscribed[ch.topic] ?? 0) + 1;
+      setTimeout(() => subscribe(ch), 20);
+    }
+  });
   client.on("advertise", (channels) => {
     for (const ch of channels) {
+      byId.set(ch.id, ch);
       state.channels[ch.topic] = ch;
       state.counts[ch.topic] = 0;
       state.bytes[ch.topic] = 0;
@@ -109,7 +131,8 @@ function connect() {
       } catch (err) {
         state.decodeErrors[ch.topic] = `schema: ${err.message}`;
       }
-      readers.set(client.subscribe(ch.id), { topic: ch.topic, reader });
+      decoders.set(ch.id, reader);
+      subscribe(ch);
     }
   });
   client.on("message", ({ subscriptionId, timestamp, data }) => {
