@@ -344,3 +344,79 @@ def test_a_stalled_then_vanished_client_costs_the_graph_nothing_and_is_counted(
     assert np.array_equal(cmd["sequence"], np.arange(len(cmd)))
     # and the bag holds the warning too (the recorder records its own /diagnostics)
     assert any(int(r["live/outbox_full_reports"]) for r in _live_statuses(bag))
+
+
+# ---- the layout: every path names a field of a topic this graph records and serves --------------
+_PRIMITIVES = {
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
+    "uint32", "int64", "uint64", "string", "wstring",
+}  # fmt: skip
+
+
+def _msg_fields(schema: str, type_name: str) -> dict[str, dict[str, tuple[str, bool]]]:
+    """Fields of every type in a ros2msg schema: type -> field -> (field type, is array)."""
+    pkg = type_name.split("/")[0]
+    sections = re.split(r"\n=+\nMSG: ", schema)
+    out: dict[str, dict[str, tuple[str, bool]]] = {}
+    for i, text in enumerate(sections):
+        name, body = (type_name, text) if i == 0 else text.split("\n", 1)
+        fields = {}
+        for line in body.splitlines():
+            line = line.split("#", 1)[0].strip()
+            if not line or "=" in line.split()[1 if len(line.split()) > 1 else 0]:
+                continue  # blank, comment or constant
+            ftype, fname = line.split()[:2]
+            array = "[" in ftype
+            ftype = ftype.split("[")[0]
+            if ftype not in _PRIMITIVES and "/" not in ftype:
+                ftype = f"{name.split('/')[0] if i else pkg}/{ftype}"
+            fields[fname] = (ftype.replace("/msg/", "/"), array)
+        out[name.replace("/msg/", "/")] = fields
+    return out
+
+
+def _check_path(path: str, schemas: dict[str, tuple[str, str, bytes, str]]) -> None:
+    m = re.fullmatch(r"(/[\w/]+?)(\{(\w+)==\w+\})?((?:\.\w+|\[\d+\])*)", path)
+    assert m, path
+    topic, _, filter_field, rest = m.groups()
+    assert topic in schemas, f"{path}: {topic} is not recorded"
+    name, encoding, data, _ = schemas[topic]
+    assert encoding == "ros2msg"
+    types = _msg_fields(data.decode(), name)
+    current, array = name.replace("/msg/", "/"), False
+    if filter_field:
+        assert filter_field in types[current], path
+    for step in re.findall(r"\.\w+|\[\d+\]", rest):
+        if step.startswith("["):
+            assert array, f"{path}: {step} indexes a non-array"
+            array = False
+            continue
+        assert not array and current in types, f"{path}: {step}"
+        assert step[1:] in types[current], f"{path}: {current} has no field {step[1:]}"
+        current, array = types[current][step[1:]]
+
+
+def test_every_path_of_the_layout_names_a_field_of_a_recorded_topic(watched_run):
+    from slidercrank_bringup.foxglove_layout import SCRIPT_TOPIC, build_layout
+
+    run_dir, got = watched_run
+    schemas = _bag_schemas(run_dir / "bag")
+    layout = build_layout(NS)
+    paths = []
+    for panel in layout["configById"].values():
+        paths += [s["value"] for s in panel.get("paths", [])]
+        paths += [panel[k] for k in ("path", "topicPath", "topicToRender") if k in panel]
+    assert len(paths) >= 20
+    checked = 0
+    for path in paths:
+        if path.startswith(SCRIPT_TOPIC):
+            assert path.removeprefix(SCRIPT_TOPIC) in (".rod_load", ".k_r")
+            continue
+        _check_path(path, schemas)
+        assert path.split(".")[0].split("{")[0] in got["channels"]  # served live as well
+        checked += 1
+    assert checked >= 15
+    (script,) = layout["userNodes"].values()
+    (inp,) = re.findall(r'inputs = \["([^"]+)"\]', script["sourceCode"])
+    for field in ("wrench.force.x", "wrench.force.y", "wrench.force.z", "header"):
+        _check_path(f"{inp}.{field}", schemas)
