@@ -76,7 +76,8 @@ def _stack(direction: str, ids: list[str]) -> Any:
 
 
 def _script(rod_load_topic: str, k: float, r: float) -> str:
-    return f"""// |rod load| and the k·r line of the paper's Fig. 7 (k = {k:g} N/m, r = {r:g} m from plant.yaml).
+    return f"""// |rod load| and the k·r line of the paper's Fig. 7
+// (k = {k:g} N/m, r = {r:g} m: the plant's parameter file).
 import {{ Input }} from "./types";
 
 export const inputs = ["{rod_load_topic}"];
@@ -90,7 +91,8 @@ type Output = {{
 
 export default function script(event: Input<"{rod_load_topic}">): Output {{
   const f = event.message.wrench.force;
-  return {{ header: event.message.header, rod_load: Math.hypot(f.x, f.y, f.z), k_r: {round(k * r, 9)!r} }};
+  const rod_load = Math.hypot(f.x, f.y, f.z);
+  return {{ header: event.message.header, rod_load, k_r: {round(k * r, 9)!r} }};
 }}
 """
 
@@ -154,7 +156,9 @@ def build_layout(namespace: str = NAMESPACE, params: PlantParams | None = None) 
             "foxglovePanelTitle": "Crank",
             "path": f"{cs}.rotating",
             "style": "background",
-            "rules": [{"operator": "=", "rawValue": "true", "color": "#2ca02c", "label": "rotating"}],
+            "rules": [
+                {"operator": "=", "rawValue": "true", "color": "#2ca02c", "label": "rotating"}
+            ],
             "fallbackColor": "#7f7f7f",
             "fallbackLabel": "oscillating",
         },
