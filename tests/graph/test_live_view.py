@@ -28,7 +28,7 @@ from live_ws import RawClient
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from helpers import REPO, wait_until
+from helpers import REPO, Process, console_script, wait_until
 from slidercrank_bringup.baglib import bag_mcap_files, read_bag
 from slidercrank_bringup.graph import load_graph
 from slidercrank_bringup.runner import add_live, record_run
@@ -50,26 +50,27 @@ CLIENT = REPO / "tests" / "live_client" / "client.mjs"
 LIVE_LINE = re.compile(r"live view on ws://127\.0\.0\.1:(\d+)")
 
 
-def _specs(*live_args: str) -> dict:
+def _specs(*live_args: str, live: bool = True) -> dict:
     specs = load_graph()
     for spec in specs.values():
         spec.namespace = NS
-    add_live(specs, "127.0.0.1", 0)  # any free port: the recorder logs the one it took
-    specs["recorder"].args += list(live_args)
+    if live:
+        add_live(specs, "127.0.0.1", 0)  # any free port: the recorder logs the one it took
+        specs["recorder"].args += list(live_args)
     return specs
 
 
 class _Run:
     """record_run in a thread; the test thread talks to the live view meanwhile."""
 
-    def __init__(self, run_dir: Path, duration: float, *live_args: str) -> None:
+    def __init__(self, run_dir: Path, duration: float, *live_args: str, live: bool = True) -> None:
         self.run_dir = run_dir
         self.failure: str | None = "not finished"
         self.stop = threading.Event()
 
         def target() -> None:
             self.failure = record_run(
-                _specs(*live_args),
+                _specs(*live_args, live=live),
                 run_dir,
                 lockstep=True,
                 duration=duration,
@@ -420,3 +421,51 @@ def test_every_path_of_the_layout_names_a_field_of_a_recorded_topic(watched_run)
     (inp,) = re.findall(r'inputs = \["([^"]+)"\]', script["sourceCode"])
     for field in ("wrench.force.x", "wrench.force.y", "wrench.force.z", "header"):
         _check_path(f"{inp}.{field}", schemas)
+
+
+def test_slidercrank_live_serves_a_graph_it_is_not_part_of(tmp_path):
+    # The rig case: the graph records without a live view; slidercrank-live joins it as a node.
+    run = _Run(tmp_path, 6.0, live=False)
+    wanted = rf"^{NS}/|^/clock$|^/diagnostics$"
+    live = Process(
+        [console_script("slidercrank-live"), "--live-port", "0", "-e", wanted, "--use-sim-time"],
+        log=tmp_path / "live.log",
+    )
+    try:
+        found: list[int] = []
+
+        def seen() -> bool:
+            m = LIVE_LINE.search(live.output())
+            found.extend([int(m.group(1))] if m else [])
+            return bool(found) or live.popen.poll() is not None
+
+        wait_until(seen, 60.0, what="slidercrank-live's address line")
+        assert found, live.output()
+        out = tmp_path / "client.json"
+        client = subprocess.run(
+            ["node", str(CLIENT), "--url", f"ws://127.0.0.1:{found[0]}", "--out", str(out),
+             "--topics", ",".join(GRAPH_TOPICS), "--per-topic", "3", "--timeout", "120"],
+            capture_output=True, text=True, timeout=180, check=False,
+        )  # fmt: skip
+        run.join()
+    finally:
+        code = live.stop()
+    assert client.returncode == 0, (client.stdout, client.stderr, live.output()[-3000:])
+    assert code == 0, live.output()[-3000:]
+    assert "live view closed:" in live.output()
+    got = json.loads(out.read_text())
+    schemas = _bag_schemas(tmp_path / "bag")
+    bag = _bag_messages(tmp_path / "bag", set(GRAPH_TOPICS))
+    by_topic: dict[str, list[Any]] = {}
+    for (topic, _), msgs in bag.items():
+        by_topic.setdefault(topic, []).extend(msgs)
+    for topic in GRAPH_TOPICS:
+        ch = got["channels"][topic]
+        assert (ch["schemaName"], ch["schema"].encode()) == schemas[topic][:3:2], topic
+        kept = got["messages"][topic]
+        assert len(kept) == 3, topic
+        for k in kept:  # its own log times: compare by value with the recorder's copy
+            msg = _from_client(k["message"])
+            if topic == "/diagnostics" and "live" in msg["status"][0]["name"]:
+                continue  # slidercrank-live's own status: not in the recorder's copy yet
+            assert any(not _differences(msg, m) for m in by_topic[topic]), topic
