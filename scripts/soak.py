@@ -5,6 +5,13 @@ lockstep; what was lost, the loop timing, CPU and memory of each process, bag gr
     .venv/bin/python scripts/soak.py                          # 600 s realtime + 60 s lockstep
     .venv/bin/python scripts/soak.py --realtime 30 --lockstep 10 --out runs/soak-short
     .venv/bin/python scripts/soak.py --plant-param command_timeout=0.5
+    .venv/bin/python scripts/soak.py --realtime 30 --lockstep 0 --live            # + live view
+    .venv/bin/python scripts/soak.py --realtime 30 --lockstep 0 --live --live-stall 2
+
+``--live``: the recorder also serves the live view (slidercrank_bringup.live) and a Foxglove
+WebSocket client (tests/live_client, node) watches every topic for the whole run, so the view's
+cost is in the recorder's CPU figure and the client's is reported as a process of its own;
+``--live-stall S``: that client stops reading S seconds after its first message (a stalled viewer).
 
 Durations are mechanism time (the runner stops after that many seconds of samples). Each run is
 the main job's :func:`slidercrank_bringup.runner.record_run` with the graph file's nodes; once a
@@ -33,7 +40,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
+import subprocess
 import sys
 import time
 from datetime import datetime
@@ -46,7 +55,7 @@ import yaml
 from slidercrank_bringup.bag_format import read_metadata_yaml
 from slidercrank_bringup.baglib import TopicArrays, read_bag
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
-from slidercrank_bringup.runner import graph_env, record_run
+from slidercrank_bringup.runner import add_live, graph_env, record_run
 from slidercrank_plant.hardware import Fault
 
 NS = "/slidercrank"
@@ -78,11 +87,46 @@ def proc_sample(pid: int) -> tuple[float, int] | None:
     return cpu, rss
 
 
+LIVE_CLIENT = Path(__file__).resolve().parents[1] / "tests" / "live_client" / "client.mjs"
+LIVE_LINE = re.compile(r"live view on (ws://\S+)")
+
+
+class LiveWatcher:
+    """The node Foxglove client of tests/live_client, started once the recorder serves."""
+
+    def __init__(self, recorder_log: Path, log: Path, stall_s: float | None) -> None:
+        self.recorder_log, self.log, self.stall_s = recorder_log, log, stall_s
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def poll(self) -> None:
+        if self.proc is not None or not self.recorder_log.exists():
+            return
+        m = LIVE_LINE.search(self.recorder_log.read_text(errors="replace"))
+        if m:
+            argv = ["node", str(LIVE_CLIENT), "--url", m.group(1), "--duration", "86400"]
+            argv += ["--stall", f"{self.stall_s:g}"] if self.stall_s is not None else []
+            with open(self.log, "wb") as out:
+                self.proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT)
+
+    def stop(self) -> str:
+        """End the client; return what it printed (messages and bytes per topic)."""
+        if self.proc is None:
+            return "the live client never started"
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        return self.log.read_text(errors="replace")
+
+
 class Sampler:
     """Once a second (record_run's ``on_tick``): every node process, this process, bag, load."""
 
-    def __init__(self, bag_dir: Path) -> None:
+    def __init__(self, bag_dir: Path, live: LiveWatcher | None = None) -> None:
         self.bag_dir = bag_dir
+        self.live = live
         self.t0 = time.monotonic()
         self.procs: dict[str, list[tuple[float, float, int]]] = {}  # key: (t, cpu s, rss B)
         self.bag: list[tuple[float, int]] = []
@@ -92,6 +136,10 @@ class Sampler:
         t = time.monotonic() - self.t0
         pids = {key: p.popen.pid for key, p in graph.procs.items() if p.returncode is None}
         pids["soak (monitor)"] = os.getpid()
+        if self.live is not None:
+            self.live.poll()
+            if self.live.proc is not None:
+                pids["live client (node)"] = self.live.proc.pid
         for key, pid in pids.items():
             s = proc_sample(pid)
             if s is not None:
@@ -327,6 +375,20 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
     }
 
 
+def _live_status(bag: Path) -> dict[str, str]:
+    """The recorder's last live-view status in the bag (counts, drops)."""
+    from rosbags.highlevel import AnyReader
+
+    last: dict[str, str] = {}
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/diagnostics"]
+        for conn, _, raw in reader.messages(connections=conns):
+            for st in reader.deserialize(raw, conn.msgtype).status:
+                if st.name.endswith(": live view"):
+                    last = {kv.key: kv.value for kv in st.values} | {"message": st.message}
+    return last
+
+
 def _fault_onsets(fault: np.ndarray, samples: np.ndarray) -> list[tuple[int, int]]:
     """(fault code, samples published at the first status showing it) for each latch."""
     f = fault.astype(int)
@@ -417,6 +479,18 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{_f(pr['rss_mb_after_warmup'], 1)} / {_f(pr['rss_mb_last'], 1)} / "
                 f"{_f(pr['rss_mb_max'], 1)} | {_f(pr['rss_slope_mb_per_min'], 3)} |"
             )
+        if "live" in run:
+            lv = run["live"]["recorder"]
+            lines += [
+                "",
+                f"Live view: {lv.get('message')}; forwarded {lv.get('live/forwarded')} of "
+                f"{lv.get('live/offered')} messages; outbox overflow reports "
+                f"{lv.get('live/outbox_full_reports')} {lv.get('live/outbox_full_clients', '')}",
+                "",
+                "```",
+                run["live"]["client"].strip(),
+                "```",
+            ]
         b = run["bag"]
         lines += [
             "",
@@ -439,7 +513,12 @@ def run_one(
         specs["plant"].parameters[key] = yaml.safe_load(value)
     run_dir = out / ("lockstep" if lockstep else "realtime")
     run_dir.mkdir(parents=True, exist_ok=False)
-    sampler = Sampler(run_dir / "bag")
+    live = None
+    if args.live:
+        add_live(specs, "127.0.0.1", 0)  # a free port; the watcher reads it from the log
+        live = LiveWatcher(run_dir / "logs" / "recorder.log", run_dir / "live_client.log",
+                           args.live_stall)  # fmt: skip
+    sampler = Sampler(run_dir / "bag", live)
     print(f"soak: {'lockstep' if lockstep else 'realtime'} for {duration:g} s", flush=True)
     t0 = time.monotonic()
     failure = record_run(
@@ -452,10 +531,13 @@ def run_one(
         on_tick=sampler,
     )
     wall = time.monotonic() - t0
+    live_report = live.stop() if live is not None else None
     if failure is not None:
         raise RuntimeError(f"the {'lockstep' if lockstep else 'realtime'} run failed: {failure}")
     print(f"  recorded in {wall:.0f} s wall; analysing", flush=True)
     result = analyse(run_dir, sampler, lockstep, wall)
+    if live is not None:
+        result["live"] = {"client": live_report, "recorder": _live_status(run_dir / "bag")}
     if args.delete_bags:
         shutil.rmtree(run_dir / "bag")
     return result
@@ -476,6 +558,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--progress", action="store_true", help="the runner's live progress")
     parser.add_argument("--delete-bags", action="store_true", help="remove the bags afterwards")
+    parser.add_argument("--live", action="store_true", help="live view on, watched by a client")
+    parser.add_argument(
+        "--live-stall", type=float, default=None, metavar="S", help="the client stalls after S s"
+    )
     args = parser.parse_args(argv)
     out = args.out or Path("runs") / datetime.now().strftime("soak-%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)

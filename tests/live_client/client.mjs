@@ -4,8 +4,10 @@
 //       connect (both subprotocol names), subscribe to every advertised channel, decode each
 //       message with its ros2msg schema (ROS 2 CDR), and write the channels and the first
 //       --per-topic decoded messages of every topic to --out once each of --topics has that many
-//   node client.mjs --url ws://127.0.0.1:8765 --duration 30
-//       watch: subscribe to everything for --duration s, print messages and bytes per topic
+//   node client.mjs --url ws://127.0.0.1:8765 --duration 30 [--stall 2]
+//       watch: subscribe to everything for --duration s (SIGTERM ends it too), print messages and
+//       bytes per topic; --stall S: stop reading S seconds after the first message (a stalled
+//       viewer: the server's outbox for it fills)
 //
 // Exit 0 when done, 2 when --timeout s passed first (the output is written either way).
 import { writeFileSync } from "node:fs";
@@ -31,6 +33,7 @@ const { values: opt } = parseArgs({
     topics: { type: "string", default: "" },
     "per-topic": { type: "string", default: "5" },
     duration: { type: "string" },
+    stall: { type: "string" },
     timeout: { type: "string", default: "120" },
   },
 });
@@ -135,7 +138,11 @@ function connect() {
       subscribe(ch);
     }
   });
+  let stallTimer = null;
   client.on("message", ({ subscriptionId, timestamp, data }) => {
+    if (opt.stall !== undefined && stallTimer === null) {
+      stallTimer = setTimeout(() => ws._socket.pause(), 1000 * Number(opt.stall));
+    }
     const sub = readers.get(subscriptionId);
     if (sub === undefined) return;
     state.counts[sub.topic] += 1;
@@ -154,4 +161,5 @@ function connect() {
 }
 
 setTimeout(() => finish(watchS === undefined ? 2 : 0), 1000 * (watchS ?? Number(opt.timeout)));
+process.on("SIGTERM", () => finish(watchS === undefined ? 2 : 0));
 connect();
