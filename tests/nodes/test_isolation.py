@@ -47,6 +47,7 @@ ARGS: dict[str, list[str] | None] = {
     "slidercrank-plant": [],
     "slidercrank-controller": [],
     "slidercrank-record": ["-a", "-o", "{tmp}/bag"],
+    "slidercrank-live": ["--live-port", "0"],
     "slidercrank-replay": ["{tmp}/no-bag"],
     "slidercrank-run": ["main", "--out", "{tmp}/runs", "--duration", "1", "--quiet"],
     "slidercrank-conformance": [],

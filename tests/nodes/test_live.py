@@ -1,0 +1,115 @@
+"""Nodes tier: the live view in-process (no graph): binding, thinning, counters, a raw client.
+
+The protocol itself is the SDK's; these tests pin what this project decides around it: bound to
+127.0.0.1 unless told otherwise, a port in use is an error naming it, the 1 kHz topics thinned
+1 in n and everything else not, and what a client is handed is counted.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from live_ws import RawClient
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from helpers import wait_until
+from slidercrank_bringup.live import LiveView, is_high_rate
+from slidercrank_msgs.msg import TurningPoint
+
+
+def _listening_hosts(port: int) -> set[str]:
+    """Local addresses of the IPv4 sockets listening on ``port`` (from /proc/net/tcp)."""
+    hosts = set()
+    with open("/proc/net/tcp") as f:
+        table = f.read().splitlines()[1:]
+    for line in table:
+        local, state = line.split()[1], line.split()[3]
+        addr, p = local.split(":")
+        if state == "0A" and int(p, 16) == port:  # 0A = LISTEN
+            hosts.add(".".join(str(int(addr[i : i + 2], 16)) for i in (6, 4, 2, 0)))
+    return hosts
+
+
+@pytest.fixture
+def view():
+    views: list[LiveView] = []
+
+    def make(**kw) -> LiveView:
+        views.append(LiveView(port=0, **kw).start())
+        return views[-1]
+
+    yield make
+    for v in views:
+        v.close()
+
+
+def test_bound_to_this_machine_only_unless_told_otherwise(view):
+    default = view()
+    assert _listening_hosts(default.port) == {"127.0.0.1"}
+    opened = view(host="0.0.0.0")
+    assert _listening_hosts(opened.port) == {"0.0.0.0"}
+
+
+def test_a_port_in_use_is_an_error_naming_the_address(view):
+    taken = view().port
+    with pytest.raises(OSError, match=rf"cannot serve on 127\.0\.0\.1:{taken}"):
+        LiveView(port=taken).start()
+
+
+def test_invalid_settings_are_refused():
+    bad = (({"thin": 0}, "thinning"), ({"backlog": 0}, "backlog"), ({"port": 70000}, "port"))
+    for kw, text in bad:
+        with pytest.raises(ValueError, match=text):
+            LiveView(**kw)
+
+
+def test_only_the_1khz_topics_are_thinned():
+    assert is_high_rate("/slidercrank/joint_states") and is_high_rate("/rig/rod_load")
+    assert is_high_rate("/clock") and is_high_rate("/x/actuator_command")
+    for topic in ("/slidercrank/turning_point", "/slidercrank/plant_status", "/diagnostics"):
+        assert not is_high_rate(topic)
+
+
+def test_a_subscribed_client_is_handed_every_forwarded_message_and_counted(view):
+    v = view(thin=5)
+    js, tp = "/t/joint_states", "/t/turning_point"
+    v.add_topic(js, "sensor_msgs/msg/JointState")
+    v.add_topic(tp, "slidercrank_msgs/msg/TurningPoint")
+    v.add_topic(js, "sensor_msgs/msg/JointState")  # idempotent
+    a, b = serialize_message(JointState(name=["crank_joint"])), serialize_message(TurningPoint())
+    v.offer("/t/unknown", a, 1)  # not added: ignored
+    client = RawClient(v.port)
+    try:
+        client.read_until_advertised({js, tp}, timeout=10.0)
+        assert client.channels[js]["encoding"] == "cdr"
+        assert client.channels[js]["schemaEncoding"] == "ros2msg"
+        assert client.channels[tp]["schemaName"] == "slidercrank_msgs/msg/TurningPoint"
+        client.subscribe([js, tp])
+        wait_until(lambda: v.stats()["clients"] == 1 and len(v.stats()["handed"]) == 1, 10.0,
+                   what="the subscription")  # fmt: skip
+        wait_until(lambda: sum(len(s) for s in v._subscribers.values()) == 2, 10.0,
+                   what="both subscriptions")  # fmt: skip
+        for k in range(100):
+            v.offer(js, a, 1_000 + k)
+        for k in range(7):
+            v.offer(tp, b, 2_000 + k)
+        s = v.stats()
+        assert s["topics"][js] == {"offered": 100, "forwarded": 20, "every": 5}
+        assert s["topics"][tp] == {"offered": 7, "forwarded": 7, "every": 1}
+        assert list(s["handed"].values()) == [27]
+        assert s["errors"] == 0 and s["outbox_full_reports"] == 0
+        frames = 0
+        deadline = time.monotonic() + 10.0
+        while frames < 27 and time.monotonic() < deadline:
+            op, _ = client.frame()
+            frames += op == 2  # binary: message data
+        assert frames == 27
+        values = dict(v.status_values())
+        assert values["live/forwarded"] == "27" and values["live/offered"] == "107"
+        assert values[f"live{js}/forwarded"] == "20 of 100 (1 in 5)"
+    finally:
+        client.vanish()
+    wait_until(lambda: v.stats()["clients"] == 0, 10.0, what="the client to leave")
+    assert v.stats()["clients_seen"] == 1
