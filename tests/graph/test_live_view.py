@@ -176,17 +176,22 @@ def _bag_schemas(bag: Path) -> dict[str, tuple[str, str, bytes, str]]:
     return out
 
 
+def _watch(port: int, out: Path, per_topic: int) -> subprocess.CompletedProcess[str]:
+    """The node client until it holds ``per_topic`` decoded messages of every graph topic."""
+    return subprocess.run(
+        ["node", str(CLIENT), "--url", f"ws://127.0.0.1:{port}", "--out", str(out),
+         "--topics", ",".join(GRAPH_TOPICS), "--per-topic", str(per_topic), "--timeout", "120"],
+        capture_output=True, text=True, timeout=180, check=False,
+    )  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def watched_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("live")
-    run = _Run(run_dir, 6.0)
+    run = _Run(run_dir, 8.0)  # long enough for 3 of the 1 Hz (wall) /diagnostics on a fast machine
     port = run.live_port()
     out = run_dir / "client.json"
-    client = subprocess.run(
-        ["node", str(CLIENT), "--url", f"ws://127.0.0.1:{port}", "--out", str(out),
-         "--topics", ",".join(GRAPH_TOPICS), "--per-topic", "5", "--timeout", "120"],
-        capture_output=True, text=True, timeout=180, check=False,
-    )  # fmt: skip
+    client = _watch(port, out, per_topic=3)
     run.join()
     assert client.returncode == 0, (client.stdout, client.stderr, out.read_text()[:2000])
     return run_dir, json.loads(out.read_text())
@@ -227,7 +232,7 @@ def test_decoded_messages_of_every_topic_equal_the_bag(watched_run):
             diffs = [_differences(_from_client(kept["message"]), c) for c in candidates]
             assert [] in diffs, (topic, kept["logTime"], diffs)
             compared += 1
-    assert compared >= 5 * len(GRAPH_TOPICS)
+    assert compared >= 3 * len(GRAPH_TOPICS)
     # Real values, not empty messages: a joint state with θ and x_p, a turning point's load.
     js = _from_client(got["messages"][f"{NS}/joint_states"][-1]["message"])
     assert js["name"] == ["crank_joint", "piston_joint"] and len(js["position"]) == 2
@@ -442,11 +447,7 @@ def test_slidercrank_live_serves_a_graph_it_is_not_part_of(tmp_path):
         wait_until(seen, 60.0, what="slidercrank-live's address line")
         assert found, live.output()
         out = tmp_path / "client.json"
-        client = subprocess.run(
-            ["node", str(CLIENT), "--url", f"ws://127.0.0.1:{found[0]}", "--out", str(out),
-             "--topics", ",".join(GRAPH_TOPICS), "--per-topic", "3", "--timeout", "120"],
-            capture_output=True, text=True, timeout=180, check=False,
-        )  # fmt: skip
+        client = _watch(found[0], out, per_topic=3)
         run.join()
     finally:
         code = live.stop()
