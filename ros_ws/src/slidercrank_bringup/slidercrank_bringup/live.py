@@ -35,15 +35,16 @@ import sys
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import foxglove
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from foxglove import Channel, Context, Schema
-from foxglove.websocket import ChannelView, Client, StatusLevel
 from rcl_interfaces.msg import ParameterType
 
 from slidercrank_bringup.bag_format import MessageDefinitionSource
+
+if TYPE_CHECKING:  # the SDK itself is imported when a view starts: a recorder without --live
+    from foxglove import Channel  # never loads it
+    from foxglove.websocket import ChannelView, Client
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
@@ -121,6 +122,8 @@ def _route_sdk_logs() -> None:
         logger.propagate = False  # the SDK's INFO chatter stays out of the node's output
         logger.setLevel(logging.INFO)
         logger.addHandler(_OverflowLog(_on_outbox_full))
+        import foxglove
+
         foxglove.set_log_level(logging.INFO)
 
 
@@ -165,7 +168,7 @@ class LiveView:
         self._high_rate = high_rate
         self._definitions = definitions or MessageDefinitionSource()
         self._log = log or (lambda text: print(text, file=sys.stderr, flush=True))
-        self._context = Context()
+        self._context: Any = None
         self._server: Any = None
         self._topics: dict[str, _Topic] = {}
         self._lock = threading.Lock()  # clients: the SDK calls the listener from its threads
@@ -182,7 +185,10 @@ class LiveView:
 
         :raises OSError: when the address cannot be bound (port in use ...), naming it.
         """
+        import foxglove
+
         _route_sdk_logs()
+        self._context = foxglove.Context()
         try:
             self._server = foxglove.start_server(
                 name=SERVER_NAME,
@@ -222,6 +228,10 @@ class LiveView:
         """Advertise ``topic`` with the ``ros2msg`` schema of ``type_name`` (idempotent)."""
         if topic in self._topics:
             return
+        if self._context is None:
+            raise RuntimeError("live view: add_topic before start()")
+        from foxglove import Channel, Schema
+
         d = self._definitions.definition(type_name)
         channel = Channel(
             topic,
@@ -294,6 +304,8 @@ class LiveView:
         self._log(text)
         server = self._server
         if server is not None:
+            from foxglove.websocket import StatusLevel
+
             server.publish_status(text, StatusLevel.Warning, id="slidercrank-live-outbox")
 
     # -- figures ---------------------------------------------------------------------------
