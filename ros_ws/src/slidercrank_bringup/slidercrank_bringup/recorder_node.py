@@ -17,8 +17,9 @@ Behaviour, and where it follows rosbag2 Jazzy:
 - Subscriptions are raw (serialized CDR in, written as is). Their QoS adapts to the offers
   (rosbag2's ``adapt_request_to_offers``): reliable when every publisher is reliable, else best
   effort; transient-local when every publisher is, else volatile. History keep-last with
-  ``subscription_depth`` (rosbag2 uses 10; deeper so that a scheduling hiccup of the recorder
-  does not overwrite messages). The offered profiles go into the bag.
+  ``subscription_depth`` (rosbag2 uses 10; here ``interface.MARGIN_SAMPLES``, 10 s at 1 kHz, the
+  reader's half of the recorder's margin: a recorder whose Python thread falls behind while its
+  DDS threads run overwrites nothing for that long). The offered profiles go into the bag.
 - Times, as rosbag2's recorder: ``publish_time`` = the publisher's ``source_timestamp``;
   ``log_time`` = the middleware's ``received_timestamp`` (wall clock), or the node's clock when
   ``use_sim_time`` is true - in a lockstep run (the plant publishes ``/clock``) log times are then
@@ -27,8 +28,10 @@ Behaviour, and where it follows rosbag2 Jazzy:
   (/clock and the data are different topics, with no order between them); the messages' header
   stamps carry the exact sample time.
 - Status: a ``diagnostic_msgs/DiagnosticArray`` on ``status_topic`` every ``status_period`` s
-  with the per-topic counts (received, written, dropped, gaps, missed at start); WARN once
-  anything was lost, ERROR when the bag cannot be written. On exit a table of the same.
+  with the per-topic counts (received, written, dropped, gaps, missed at start, the largest
+  backlog in messages and seconds); WARN once anything was lost or the recorder fell further
+  behind than ``interface.RECORDER_MARGIN_S``, ERROR when the bag cannot be written. On exit a
+  table of the same.
 - SIGINT/SIGTERM: the bag is finished (summary, metadata.yaml) and the process exits 0.
   An unwritable output, a full disk or any write error: a message naming the file and the
   reason, exit code 1; the bag keeps what was written (``slidercrank-bag-recover``). Nothing of
@@ -65,6 +68,7 @@ from slidercrank_bringup import bag_format
 from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
 from slidercrank_bringup.provenance import run_info
 from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
+from slidercrank_plant import interface as itf
 from slidercrank_plant.raw_spin import spin_draining
 from slidercrank_plant.ros_main import run_node, strip_ros_args
 from slidercrank_plant.ros_params import IMPLICIT_PARAMETERS, overrides_of
@@ -91,7 +95,11 @@ PARAMETERS: dict[str, tuple[Any, int, str]] = {
         "longest time a chunk stays open, what a kill can lose [s]",
     ),
     "queue_limit": (100_000, ParameterType.PARAMETER_INTEGER, "writer queue [messages]"),
-    "subscription_depth": (1000, ParameterType.PARAMETER_INTEGER, "keep-last depth [messages]"),
+    "subscription_depth": (
+        itf.MARGIN_SAMPLES,
+        ParameterType.PARAMETER_INTEGER,
+        "keep-last depth [messages]; the default holds interface.RECORDER_MARGIN_S at 1 kHz",
+    ),
     "status_period": (1.0, ParameterType.PARAMETER_DOUBLE, "status publication period [s]"),
     "status_topic": ("/diagnostics", ParameterType.PARAMETER_STRING, "'' = no status"),
     "custom_data": ([], ParameterType.PARAMETER_STRING_ARRAY, "KEY=VALUE entries for the bag"),
@@ -298,7 +306,9 @@ class RecorderNode(Node):
         self.get_logger().warning(f"not recording {name}: {why}")
 
     def _callback(self, stats: TopicStats) -> Any:
+        """The function called for each raw message taken of one topic (the place for a tap)."""
         push = self.sink.push
+        now_ns = time.time_ns
         if self._use_sim_time:
             clock = self.get_clock()
 
@@ -309,6 +319,7 @@ class RecorderNode(Node):
                     clock.now().nanoseconds,
                     info["source_timestamp"],
                     info.get("publication_sequence_number"),
+                    now_ns(),
                 )
 
             return on_message_sim
@@ -320,6 +331,7 @@ class RecorderNode(Node):
                 info["received_timestamp"],
                 info["source_timestamp"],
                 info.get("publication_sequence_number"),
+                now_ns(),
             )
 
         return on_message
@@ -334,15 +346,25 @@ class RecorderNode(Node):
             level, text = DiagnosticStatus.ERROR, f"bag write failed: {self.sink.error}"
         elif lost:
             level, text = DiagnosticStatus.WARN, f"{lost} messages lost"
+        elif self.sink.max_lag_s() > itf.RECORDER_MARGIN_S:
+            level = DiagnosticStatus.WARN
+            text = (
+                f"fell {self.sink.max_lag_s():.1f} s behind, beyond the "
+                f"{itf.RECORDER_MARGIN_S:g} s margin (nothing lost)"
+            )
         else:
             level, text = DiagnosticStatus.OK, f"recording {len(self._subscribed)} topics"
         values = [
             KeyValue(key="bag", value=str(self.sink.bag.bag_dir)),
             *(KeyValue(key=f"total/{k}", value=str(v)) for k, v in totals.items()),
+            KeyValue(key="margin_s", value=f"{itf.RECORDER_MARGIN_S:g}"),
+            KeyValue(key="max_lag_s", value=f"{self.sink.max_lag_s():.4f}"),
         ]
         for st in self.sink.stats.values():
-            for key in ("received", "written", "dropped", "gaps", "missed_at_start"):
-                values.append(KeyValue(key=f"{st.topic}/{key}", value=str(getattr(st, key))))
+            d = st.as_dict()
+            for key in ("received", "written", "dropped", "gaps", "missed_at_start", "max_backlog"):
+                values.append(KeyValue(key=f"{st.topic}/{key}", value=str(d[key])))
+            values.append(KeyValue(key=f"{st.topic}/max_lag_s", value=f"{d['max_lag_s']:.4f}"))
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [

@@ -17,6 +17,14 @@ Loss accounting per topic, all in messages:
   with several publishers the numbers interleave and are not checked);
 - ``missed_at_start``: messages the single publisher had sent before the recorder matched it
   (first sequence number - 1), which volatile QoS never delivers.
+
+How far behind the recorder was, per topic (the margin in use, against the guarantee of
+``interface.RECORDER_MARGIN_S``):
+
+- ``max_lag_s``: the largest time between a message's send (its ``source_timestamp``) and its
+  take by the recorder (wall clock);
+- ``max_backlog``: the messages of the topic that were sent but not yet taken at that take
+  (those sent from that message's send time up to the take time, that message included).
 """
 
 from __future__ import annotations
@@ -97,10 +105,17 @@ class TopicStats:
     bytes: int = 0
     publishers: int = 0
     last_sequence: int | None = None
+    max_lag_ns: int = 0
+    max_backlog: int = 0
+    probe_end: int = 0  # take time of the largest lag while its backlog is being counted [ns]
+    probe_count: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        d.pop("last_sequence")
+        for key in ("last_sequence", "max_lag_ns", "probe_end", "probe_count"):
+            d.pop(key)
+        d["max_lag_s"] = self.max_lag_ns * 1e-9
+        d["max_backlog"] = max(self.max_backlog, self.probe_count if self.probe_end else 0)
         return d
 
 
@@ -165,10 +180,26 @@ class RecordingSink:
         log_time: int,
         publish_time: int,
         sequence: int | None = None,
+        take_time: int = 0,
     ) -> None:
-        """Queue one serialized message of topic ``st`` (never blocks, never raises)."""
+        """Queue one serialized message of topic ``st`` (never blocks, never raises).
+
+        :param take_time: wall-clock time the message was taken [ns] (0: no lag figures).
+        """
         st.received += 1
         st.bytes += len(data)
+        if take_time and publish_time:
+            if st.probe_end:  # counting the backlog behind the largest lag so far
+                if publish_time <= st.probe_end:
+                    st.probe_count += 1
+                else:
+                    st.max_backlog = max(st.max_backlog, st.probe_count)
+                    st.probe_end = 0
+            if take_time - publish_time > st.max_lag_ns:
+                st.max_lag_ns = take_time - publish_time
+                if st.probe_end:
+                    st.max_backlog = max(st.max_backlog, st.probe_count)
+                st.probe_end, st.probe_count = take_time, 1
         if sequence is not None and sequence > 0:
             last = st.last_sequence
             if st.publishers == 1:
@@ -231,6 +262,10 @@ class RecordingSink:
         keys = ("received", "written", "dropped", "gaps", "missed_at_start", "bytes")
         return {k: sum(getattr(s, k) for s in self.stats.values()) for k in keys}
 
+    def max_lag_s(self) -> float:
+        """The largest lag of any topic [s] (see the module docstring)."""
+        return max((s.max_lag_ns for s in self.stats.values()), default=0) * 1e-9
+
     def summary(self) -> dict[str, Any]:
         """Per-topic and total counts, the bag's files and the error if any (JSON-able)."""
         return {
@@ -239,6 +274,7 @@ class RecordingSink:
             "topics": [s.as_dict() for s in self.stats.values()],
             "totals": self.totals(),
             "max_queue": self.max_queue,
+            "max_lag_s": self.max_lag_s(),
             "error": self.error,
         }
 
@@ -273,16 +309,18 @@ class RecordingSink:
 
 def format_summary(summary: Mapping[str, Any]) -> str:
     """A table of the per-topic counts for the console."""
-    rows = [("topic", "type", "received", "written", "dropped", "gaps", "missed@start")]
+    rows = [("topic", "type", "received", "written", "dropped", "gaps", "missed@start",
+             "max backlog [msgs / s]")]  # fmt: skip
     for t in summary["topics"]:
         rows.append(
             (t["topic"], t["type"], str(t["received"]), str(t["written"]), str(t["dropped"]),
-             str(t["gaps"]), str(t["missed_at_start"]))
+             str(t["gaps"]), str(t["missed_at_start"]),
+             f"{t.get('max_backlog', 0)} / {t.get('max_lag_s', 0.0):.3f}")
         )  # fmt: skip
     tot = summary["totals"]
     rows.append(
         ("total", "", str(tot["received"]), str(tot["written"]), str(tot["dropped"]),
-         str(tot["gaps"]), str(tot["missed_at_start"]))
+         str(tot["gaps"]), str(tot["missed_at_start"]), "")
     )  # fmt: skip
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]

@@ -73,10 +73,10 @@ class ControllerNode(Node):
             ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, itf.STATUS_QOS
         )
         self.create_subscription(
-            JointState, itf.TOPIC_JOINT_STATES, self._on_joint_state, itf.SENSOR_QOS
+            JointState, itf.TOPIC_JOINT_STATES, self._on_joint_state, itf.CONTROL_READER_QOS
         )
         self.create_subscription(
-            WrenchStamped, itf.TOPIC_ROD_LOAD, self._on_rod_load, itf.SENSOR_QOS
+            WrenchStamped, itf.TOPIC_ROD_LOAD, self._on_rod_load, itf.CONTROL_READER_QOS
         )
         # The status and the staleness check run on the steady clock: they must tick when the
         # samples (and, in lockstep, simulated time) stop.

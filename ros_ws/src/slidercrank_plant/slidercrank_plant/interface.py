@@ -9,7 +9,27 @@ as in every ROS 2 graph.
 
 from __future__ import annotations
 
+import math
+import os
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+MARGIN_ENV = "SLIDERCRANK_RECORDER_MARGIN_S"
+DEFAULT_RECORDER_MARGIN_S = 10.0
+
+
+def _margin_from_env() -> float:
+    text = os.environ.get(MARGIN_ENV, "")
+    if not text:
+        return DEFAULT_RECORDER_MARGIN_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and 0.0 < value <= 600.0):
+        raise ValueError(f"{MARGIN_ENV} = {text!r}: expected seconds in (0, 600]")
+    return value
+
 
 DEFAULT_NAMESPACE = "/slidercrank"
 PLANT_NODE_NAME = "plant"
@@ -32,57 +52,57 @@ PISTON_JOINT = "piston_joint"
 JOINT_NAMES = (CRANK_JOINT, PISTON_JOINT)
 ROD_LOAD_FRAME = "piston_pin"
 
-# Sensor topics: reliable, so a recorder or a lockstep controller loses nothing; a 1 s history
-# (1000 samples at 1 kHz) rides out the 10-30 ms scheduling spikes seen on a shared machine
-# without the writer dropping unacknowledged samples. Volatile: a late joiner wants live data.
-SENSOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+# How far behind its publishers the recorder may fall without losing a message, and the sample
+# rate that margin is sized for: every topic with a publisher counter keeps this much history on
+# BOTH sides, since for reliable keep-last the writer overwrites samples not yet acknowledged (a
+# recorder process that is not run at all) and the reader overwrites samples not yet taken (a
+# recorder whose DDS threads run but whose Python thread is behind). Keep-last, never keep-all:
+# a keep-all writer whose history is full blocks ``publish`` (up to max_blocking_time), and the
+# plant's sample loop must never wait on a reader. Beyond the margin messages are lost, and the
+# recorder counts them (sequence gaps). ``SLIDERCRANK_RECORDER_MARGIN_S`` changes the margin for
+# every process started with it (a test uses a small one); docs/contract.md §3.
+RECORDER_MARGIN_S = _margin_from_env()
+NOMINAL_RATE_HZ = 1000.0  # the contract's sample rate (plant.yaml rate_hz)
+MARGIN_SAMPLES = max(1, round(RECORDER_MARGIN_S * NOMINAL_RATE_HZ))  # 10 000 by default
+STATUS_RATE_HZ = 10.0  # plant and controller status, plant diagnostics (at most)
+MARGIN_STATUS = max(10, round(RECORDER_MARGIN_S * STATUS_RATE_HZ))  # 100 by default
 
-# Commands: reliable (lockstep waits for each answer; a lost one would stall a step), and as
-# deep as the sensor topics: a subscriber (the plant, a recorder) that is not run for a while
-# must still find every command when it resumes (100 lost some in a loaded 10-minute soak).
-COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 
-# Events (turning points): reliable, and transient-local so a late recorder or monitor still gets
-# the recent ones.
-EVENT_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+def _reliable(depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=durability,
+    )
 
-# Low-rate status: reliable, transient-local (a late subscriber gets the recent ones at once);
-# 10 deep (1 s) so a recorder that stalls loses none (depth 1 lost some in a loaded soak).
-STATUS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 
-# /diagnostics as diagnostic_updater publishes it: reliable, volatile, depth 10.
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+# Sensor topics (1 kHz): reliable, so a recorder or a lockstep controller loses nothing; the
+# recorder's margin deep. Volatile: a late joiner wants live data.
+SENSOR_QOS = _reliable(MARGIN_SAMPLES)
 
-# /clock (lockstep): reliable so a recorder keeps every tick; rclpy's time source subscribes best
-# effort, which a reliable writer serves.
-CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+# Commands (one per sample): reliable (lockstep waits for each answer; a lost one would stall a
+# step), the recorder's margin deep like the samples.
+COMMAND_QOS = _reliable(MARGIN_SAMPLES)
+
+# What a control loop reads with (the controller's sensor subscriptions, the plant's command
+# subscription): it wants the newest sample, never a backlog of seconds to work through, so its
+# reader keeps 0.1 s (the contract's command timeout: an older sample cannot be answered in time
+# anyway). Reliable, volatile: matches the writers above; a reader this shallow acknowledges what
+# it overwrote, so it never holds a writer's history. Lockstep has one sample in flight at a time.
+CONTROL_READER_QOS = _reliable(100)
+
+# Events (turning points, a few per crank revolution): reliable, and transient-local so a late
+# recorder or monitor still gets the recent ones; at least the margin at 10 Hz.
+EVENT_QOS = _reliable(max(100, MARGIN_STATUS), DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Low-rate status (10 Hz): reliable, transient-local (a late subscriber gets the recent ones at
+# once); the margin deep.
+STATUS_QOS = _reliable(MARGIN_STATUS, DurabilityPolicy.TRANSIENT_LOCAL)
+
+# /diagnostics as diagnostic_updater publishes it (reliable, volatile), the margin deep at 10 Hz.
+DIAGNOSTICS_QOS = _reliable(MARGIN_STATUS)
+
+# /clock (lockstep, one tick per sample): reliable so a recorder keeps every tick, the margin
+# deep; rclpy's time source subscribes best effort, which a reliable writer serves.
+CLOCK_QOS = _reliable(MARGIN_SAMPLES)

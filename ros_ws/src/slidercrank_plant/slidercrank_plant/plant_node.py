@@ -162,7 +162,7 @@ class PlantNode(LifecycleNode):
             self.create_publisher(Clock, itf.TOPIC_CLOCK, itf.CLOCK_QOS) if self._lockstep else None
         )
         self._sub_cmd = self.create_subscription(
-            ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, self._on_command, itf.COMMAND_QOS
+            ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, self._on_command, itf.CONTROL_READER_QOS
         )
         self._srv_reset = self.create_service(ResetPlant, itf.SERVICE_RESET, self._on_reset)
         self._srv_clear = self.create_service(
