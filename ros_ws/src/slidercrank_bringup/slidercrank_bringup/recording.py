@@ -12,7 +12,7 @@ Loss accounting per topic, all in messages:
 - ``received``: taken from the middleware;
 - ``written``: in the bag (``received = written + dropped`` once the bag is closed);
 - ``dropped``: received but not written (queue full, or the bag failed);
-- ``gaps``: holes in the publisher's sequence numbers while the topic had exactly one publisher
+- ``gaps``: holes in the publisher's sequence numbers while the topic had at most one publisher
   (lost between publisher and recorder; rclpy does not say which publisher sent a message, so
   with several publishers the numbers interleave and are not checked);
 - ``missed_at_start``: messages the single publisher had sent before the recorder matched it
@@ -202,7 +202,10 @@ class RecordingSink:
                 st.probe_end, st.probe_count = take_time, 1
         if sequence is not None and sequence > 0:
             last = st.last_sequence
-            if st.publishers == 1:
+            # At most one publisher: also while the graph poll sees none for a moment, as after
+            # a writer and this reader lost each other (a participant lease ran out) and matched
+            # again, where the jump in the numbers is exactly what was lost meanwhile.
+            if st.publishers <= 1:
                 if last is None:
                     st.missed_at_start += sequence - 1
                 elif sequence > last + 1:

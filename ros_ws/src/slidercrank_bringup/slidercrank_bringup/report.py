@@ -85,7 +85,9 @@ def summary_dict(
         for name, c in an.topics.items()
     }
     sensor = [f"{run.namespace.rstrip('/')}/{t}" for t in (an_mod.JOINT_STATES, an_mod.ROD_LOAD)]
-    lost_known = [topics[t]["lost"] for t in topics if topics[t]["lost"] is not None]
+    # A counter that trails the bag (its last status came before the last messages) gives a
+    # negative difference: no loss, and it must not hide another topic's loss in the total.
+    lost_known = [max(0, topics[t]["lost"]) for t in topics if topics[t]["lost"] is not None]
     out: dict[str, Any] = {
         "generated": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "clock_mode": tm.clock_mode,

@@ -20,7 +20,6 @@ import time
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -33,12 +32,14 @@ from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import SampleFormatError, msgs_to_sample, ns_from_time
 from slidercrank_plant.params import ParameterError
-from slidercrank_plant.ros_main import run_node
+from slidercrank_plant.ros_main import run_node, wait_all_acked
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_plant.sample import Sample
 
 _TABLES = (ControllerParams, ControllerNodeParams)
-ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last commands
+# At shutdown, wait this long for subscribers to acknowledge the last commands: as long as a
+# recorder may be behind.
+ACK_TIMEOUT_S = itf.RECORDER_MARGIN_S
 
 
 class ControllerNode(Node):
@@ -182,8 +183,7 @@ class ControllerNode(Node):
     def destroy_node(self) -> None:
         """Let subscribers acknowledge the last commands and events, then go."""
         if self.context.ok():
-            for pub in (self._pub_cmd, self._pub_tp):
-                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+            wait_all_acked((self._pub_cmd, self._pub_tp), ACK_TIMEOUT_S)
         super().destroy_node()
 
 

@@ -31,7 +31,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import State as LifecycleStateMsg
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -48,7 +47,7 @@ from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
 from slidercrank_plant.rig import RigParams
-from slidercrank_plant.ros_main import run_node
+from slidercrank_plant.ros_main import run_node, wait_all_acked
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_plant.sample import Sample
 
@@ -56,7 +55,9 @@ _TABLES = (PlantParams, RigParams, PlantNodeParams)
 GIL_SWITCH_S = 0.0002  # interpreter switch interval while the sample loop runs [s]
 STALL_S = 0.005  # realtime: a loop pass this much later than the previous one is a stall
 _PUBLISH_RING = 4096  # recent samples whose publish time is kept (answers to older ones: stale)
-ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last samples
+# At shutdown, wait this long for subscribers to acknowledge the last samples: as long as a
+# recorder may be behind (what it has not taken yet dies with this process otherwise).
+ACK_TIMEOUT_S = itf.RECORDER_MARGIN_S
 
 
 class _TimingWindow:
@@ -221,9 +222,9 @@ class PlantNode(LifecycleNode):
         self._stop_loop()
         # Without this the last sample of one topic can die with the participant while the
         # other topic's arrived: a recorder would see one more rod load than joint states.
-        for pub in (getattr(self, n, None) for n in ("_pub_js", "_pub_rod", "_pub_clock")):
-            if pub is not None and self.context.ok():
-                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        if self.context.ok():
+            pubs = (getattr(self, n, None) for n in ("_pub_js", "_pub_rod", "_pub_clock"))
+            wait_all_acked(pubs, ACK_TIMEOUT_S)
         super().destroy_node()
 
     def _stop_loop(self) -> None:

@@ -17,10 +17,12 @@ from __future__ import annotations
 import signal
 import sys
 import threading
-from collections.abc import Callable
-from typing import TypeVar
+import time
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -94,6 +96,23 @@ def run_node(
             node.destroy_node()
         rclpy.try_shutdown()
     return 1 if getattr(node, "crashed", False) else 0
+
+
+def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
+    """Wait until every reliable subscriber acknowledged everything ``publishers`` sent.
+
+    One deadline for all of them: a subscriber that never answers (stopped, or gone before its
+    lease ran out) costs ``timeout_s`` once, not once per publisher.
+
+    :returns: true when everything was acknowledged in time.
+    """
+    deadline = time.monotonic() + timeout_s
+    ok = True
+    for pub in publishers:
+        if pub is not None:
+            left = max(0.0, deadline - time.monotonic())
+            ok = bool(pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))) and ok
+    return ok
 
 
 def strip_ros_args(argv: list[str], prog: str) -> list[str] | None:
