@@ -14,7 +14,8 @@ and the load average. Afterwards the bag is read and compared with the publisher
 - published vs recorded per topic: ``plant_status.samples_published`` (joint_states, rod_load,
   /clock), ``controller_status.commands_sent`` (actuator_command, by sequence number),
   ``controller_status.turning_points``, the plant's status schedule; the recorder's own drop and
-  sequence-gap counts as a second opinion;
+  sequence-gap counts as a second opinion, and the largest backlog it had per topic (messages
+  and seconds: how much of its margin ``interface.RECORDER_MARGIN_S`` was in use);
 - plant: achieved rate, deadline misses, faults; lateness of each sample behind its schedule;
 - period jitter |interval - period| from the JointState stamps, send times and receive times, and
   the plant's own per-window figures;
@@ -48,6 +49,7 @@ from slidercrank_bringup.baglib import TopicArrays, read_bag
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
 from slidercrank_bringup.runner import graph_env, record_run
 from slidercrank_plant.hardware import Fault
+from slidercrank_plant.interface import RECORDER_MARGIN_S
 
 NS = "/slidercrank"
 JS, ROD, CMD = f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command"
@@ -216,6 +218,8 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         row["recorder_dropped"] = r.get("dropped")
         row["recorder_gaps"] = r.get("gaps")
         row["recorder_missed_at_start"] = r.get("missed_at_start")
+        row["recorder_max_backlog"] = r.get("max_backlog")
+        row["recorder_max_lag_s"] = r.get("max_lag_s")
 
     # Plant: rate over the whole run from its status (send times are wall time in both modes).
     n = ps["samples_published"]
@@ -308,6 +312,8 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         "mechanism_s": sim_s,
         "simulated_s_per_wall_s": sim_s / sim_wall if sim_wall > 0 else float("nan"),
         "topics": topics,
+        "recorder_margin_s": RECORDER_MARGIN_S,
+        "recorder_max_lag_s": recorder.get("max_lag_s"),
         "lost_total": int(sum(r.get("lost") or 0 for r in topics.values())),
         "plant": plant,
         "timing": timing,
@@ -367,15 +373,20 @@ def markdown(report: dict[str, Any]) -> str:
             "",
             f"**Lost: {run['lost_total']}**",
             "",
+            f"Recorder margin {run.get('recorder_margin_s', '-')} s; the largest backlog it had "
+            "is per topic below (messages sent but not yet taken, and how long ago the oldest "
+            "of them was sent).",
+            "",
             "| topic | published | recorded | lost | in bag | recorder drops / gaps / missed at "
-            "start | source |",
-            "|---|---|---|---|---|---|---|",
+            "start | largest backlog [messages / s] | source |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for topic, r in run["topics"].items():
             lines.append(
                 f"| {topic} | {_f(r.get('published'))} | {_f(r.get('recorded'))} | "
                 f"{_f(r.get('lost'))} | {r['recorded_total']} | {_f(r.get('recorder_dropped'))} "
                 f"/ {_f(r.get('recorder_gaps'))} / {_f(r.get('recorder_missed_at_start'))} | "
+                f"{_f(r.get('recorder_max_backlog'))} / {_f(r.get('recorder_max_lag_s'), 3)} | "
                 f"{r['source']} |"
             )
         lines += [

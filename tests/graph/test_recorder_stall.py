@@ -143,7 +143,7 @@ def stall_recorder(g: Graph, probe: Probe, samples: int) -> tuple[int, int, floa
     :returns: the plant's sample counter seen just after the stop and just before the continue,
         and the length of the stall [s].
     """
-    wait_until(lambda: probe.samples() >= 2000, START_TIMEOUT, alive(g), "2000 samples")
+    wait_until(lambda: probe.samples() >= 4000, START_TIMEOUT, alive(g), "4000 samples")
     rec = g.procs["recorder"].popen.pid
     os.killpg(rec, signal.SIGSTOP)
     t_stop = time.monotonic()
@@ -223,8 +223,12 @@ def test_a_recorder_stopped_for_3000_samples_loses_nothing_and_the_plant_runs_on
     # in lockstep; in realtime its own send times kept the nominal rate through the stall.
     ps = a[PLANT_STATUS]
     if clock_mode == "realtime":
-        rate = plant_rate_over(ps, n_stop, n_cont)
-        assert rate == pytest.approx(float(ps["nominal_rate"][-1]), rel=0.05)
+        # Against the plant's own rate over as many samples just before the stall (the same
+        # machine, the same minute), since a loaded 2-core machine may hold it below 1 kHz
+        # anyway: a plant that waited for the stopped recorder would fall far below that.
+        before = plant_rate_over(ps, max(1, 2 * n_stop - n_cont), n_stop)
+        during = plant_rate_over(ps, n_stop, n_cont)
+        assert during >= 0.5 * before, (during, before)
     else:
         assert int(ps["commands_received"][-1]) >= int(ps["samples_published"][-1]) - 1
     assert int(ps["fault"].max()) == Fault.NONE
