@@ -314,7 +314,9 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         "topics": topics,
         "recorder_margin_s": RECORDER_MARGIN_S,
         "recorder_max_lag_s": recorder.get("max_lag_s"),
-        "lost_total": int(sum(r.get("lost") or 0 for r in topics.values())),
+        # A counter that trails the bag (a controller restart resets its turning points) gives
+        # a negative difference: no loss, and it must not offset another topic's loss.
+        "lost_total": int(sum(max(0, r.get("lost") or 0) for r in topics.values())),
         "plant": plant,
         "timing": timing,
         "latency": latency,
