@@ -161,14 +161,18 @@ def count_published_vs_recorded(a: dict[str, TopicArrays], meta: dict, every: in
             "recorded_total": counts[CLOCK],
             "source": "one tick per sample (plant_status.samples_published)",
         }
-    n_status = (n_pub - 1) // every + 1
-    got = int(np.count_nonzero(ps["samples_published"] <= n_pub))
+    # One status per `every` samples, right after sample k % every == 0: the samples in the bag
+    # say how many there were at least, also when the status stream itself stopped arriving
+    # (then the last status recorded understates what was published).
+    n_samples = max(n_pub, len(a[JS]))
+    n_status = (n_samples - 1) // every + 1
+    got = len(ps)
     out[PLANT_STATUS] = {
         "published": n_status,
         "recorded": got,
-        "lost": n_status - got,
+        "lost": max(0, n_status - got),
         "recorded_total": counts[PLANT_STATUS],
-        "source": f"one status per {every} samples",
+        "source": f"one status per {every} samples (of those in the bag)",
     }
     cs = a[CTRL_STATUS]
     sent = int(cs["commands_sent"][-1])
