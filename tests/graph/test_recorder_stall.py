@@ -1,16 +1,17 @@
 """Graph tier: the recorder falls behind on purpose (issue 17).
 
 The graph file's recorder, controller and plant run as separate processes (as the main job starts
-them); the test stops the recorder with SIGSTOP for 3 000 samples of the plant's own counter
-(3 s in realtime, 3 s of mechanism time in lockstep), then continues it with SIGCONT. Within the
+them); the test stops the recorder with SIGSTOP for 3 000 samples of the plant's own counter or
+3 s, whichever comes first (3 s in realtime; in lockstep a stopped recorder slows the plant, see
+docs/recording-margin.md), then continues it with SIGCONT. Within the
 margin (``interface.RECORDER_MARGIN_S``, 10 s) nothing may be lost: the bag holds every sample,
 command and status the publishers counted, the recorder counts no gap and reports the backlog
 it worked off; the plant and the controller never waited for it. Past the margin (a graph started
 with a small ``SLIDERCRANK_RECORDER_MARGIN_S``, stopped for four margins) the loss is counted the
 same by the publishers' counters, the recorder's gaps, its diagnostics and the report's table.
 
-Every wait is on the plant's counters (statuses), never a sleep; no figure depends on how fast
-this machine is: the stall is measured in samples, not seconds.
+Every wait is on the plant's counters (statuses), never a sleep; no assertion depends on how fast
+this machine is (the realtime rate is compared with the plant's own rate just before the stall).
 """
 
 from __future__ import annotations
