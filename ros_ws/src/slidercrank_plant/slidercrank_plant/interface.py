@@ -86,11 +86,12 @@ SENSOR_QOS = _reliable(MARGIN_SAMPLES)
 COMMAND_QOS = _reliable(MARGIN_SAMPLES)
 
 # What a control loop reads with (the controller's sensor subscriptions, the plant's command
-# subscription): it wants the newest sample, never a backlog of seconds to work through, so its
-# reader keeps 0.1 s (the contract's command timeout: an older sample cannot be answered in time
-# anyway). Reliable, volatile: matches the writers above; a reader this shallow acknowledges what
-# it overwrote, so it never holds a writer's history. Lockstep has one sample in flight at a time.
-CONTROL_READER_QOS = _reliable(100)
+# subscription): 1 s, the depth these readers had before the recorder's margin grew. Deep enough
+# that a scheduling hiccup drops no sample (a dropped half of a pair is a dropped sample for the
+# controller), never a 10 s backlog to work through; whether a loop that is behind answers each
+# sample or only the newest is the loop's business (issue 11). Reliable, volatile: matches the
+# writers above; a reader that overwrites acknowledges anyway, so it never holds a writer's history.
+CONTROL_READER_QOS = _reliable(1000)
 
 # Events (turning points, a few per crank revolution): reliable, and transient-local so a late
 # recorder or monitor still gets the recent ones; at least the margin at 10 Hz.
