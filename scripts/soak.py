@@ -21,7 +21,8 @@ and the load average. Afterwards the bag is read and compared with the publisher
 - published vs recorded per topic: ``plant_status.samples_published`` (joint_states, rod_load,
   /clock), ``controller_status.commands_sent`` (actuator_command, by sequence number),
   ``controller_status.turning_points``, the plant's status schedule; the recorder's own drop and
-  sequence-gap counts as a second opinion;
+  sequence-gap counts as a second opinion, and the largest backlog it had per topic (messages
+  and seconds: how much of its margin ``interface.RECORDER_MARGIN_S`` was in use);
 - plant: achieved rate, deadline misses, faults; lateness of each sample behind its schedule;
 - period jitter |interval - period| from the JointState stamps, send times and receive times, and
   the plant's own per-window figures;
@@ -66,6 +67,7 @@ from slidercrank_plant.cli_args import (
     output_dir,
 )
 from slidercrank_plant.hardware import Fault
+from slidercrank_plant.interface import RECORDER_MARGIN_S
 
 NS = "/slidercrank"
 JS, ROD, CMD = f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command"
@@ -216,14 +218,18 @@ def count_published_vs_recorded(a: dict[str, TopicArrays], meta: dict, every: in
             "recorded_total": counts[CLOCK],
             "source": "one tick per sample (plant_status.samples_published)",
         }
-    n_status = (n_pub - 1) // every + 1
-    got = int(np.count_nonzero(ps["samples_published"] <= n_pub))
+    # One status per `every` samples, right after sample k % every == 0: the samples in the bag
+    # say how many there were at least, also when the status stream itself stopped arriving
+    # (then the last status recorded understates what was published).
+    n_samples = max(n_pub, len(a[JS]))
+    n_status = (n_samples - 1) // every + 1
+    got = len(ps)
     out[PLANT_STATUS] = {
         "published": n_status,
         "recorded": got,
-        "lost": n_status - got,
+        "lost": max(0, n_status - got),
         "recorded_total": counts[PLANT_STATUS],
-        "source": f"one status per {every} samples",
+        "source": f"one status per {every} samples (of those in the bag)",
     }
     cs = a[CTRL_STATUS]
     sent = int(cs["commands_sent"][-1])
@@ -273,6 +279,8 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         row["recorder_dropped"] = r.get("dropped")
         row["recorder_gaps"] = r.get("gaps")
         row["recorder_missed_at_start"] = r.get("missed_at_start")
+        row["recorder_max_backlog"] = r.get("max_backlog")
+        row["recorder_max_lag_s"] = r.get("max_lag_s")
 
     # Plant: rate over the whole run from its status (send times are wall time in both modes).
     n = ps["samples_published"]
@@ -365,7 +373,11 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         "mechanism_s": sim_s,
         "simulated_s_per_wall_s": sim_s / sim_wall if sim_wall > 0 else float("nan"),
         "topics": topics,
-        "lost_total": int(sum(r.get("lost") or 0 for r in topics.values())),
+        "recorder_margin_s": RECORDER_MARGIN_S,
+        "recorder_max_lag_s": recorder.get("max_lag_s"),
+        # A counter that trails the bag (a controller restart resets its turning points) gives
+        # a negative difference: no loss, and it must not offset another topic's loss.
+        "lost_total": int(sum(max(0, r.get("lost") or 0) for r in topics.values())),
         "plant": plant,
         "timing": timing,
         "latency": latency,
@@ -438,15 +450,20 @@ def markdown(report: dict[str, Any]) -> str:
             "",
             f"**Lost: {run['lost_total']}**",
             "",
+            f"Recorder margin {run.get('recorder_margin_s', '-')} s; the largest backlog it had "
+            "is per topic below (messages sent but not yet taken, and how long ago the oldest "
+            "of them was sent).",
+            "",
             "| topic | published | recorded | lost | in bag | recorder drops / gaps / missed at "
-            "start | source |",
-            "|---|---|---|---|---|---|---|",
+            "start | largest backlog [messages / s] | source |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for topic, r in run["topics"].items():
             lines.append(
                 f"| {topic} | {_f(r.get('published'))} | {_f(r.get('recorded'))} | "
                 f"{_f(r.get('lost'))} | {r['recorded_total']} | {_f(r.get('recorder_dropped'))} "
                 f"/ {_f(r.get('recorder_gaps'))} / {_f(r.get('recorder_missed_at_start'))} | "
+                f"{_f(r.get('recorder_max_backlog'))} / {_f(r.get('recorder_max_lag_s'), 3)} | "
                 f"{r['source']} |"
             )
         lines += [

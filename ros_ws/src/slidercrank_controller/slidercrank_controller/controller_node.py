@@ -21,7 +21,6 @@ import time
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
@@ -35,7 +34,7 @@ from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import SampleFormatError, msgs_to_sample, ns_from_time
 from slidercrank_plant.params import ParameterError
-from slidercrank_plant.ros_main import run_table_node
+from slidercrank_plant.ros_main import run_table_node, wait_all_acked
 from slidercrank_plant.ros_params import (
     check_unknown,
     declare_table,
@@ -44,7 +43,9 @@ from slidercrank_plant.ros_params import (
 from slidercrank_plant.sample import Sample
 
 _TABLES = (ControllerParams, ControllerNodeParams)
-ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last commands
+# At shutdown, wait this long for subscribers to acknowledge the last commands: as long as a
+# recorder may be behind.
+ACK_TIMEOUT_S = itf.RECORDER_MARGIN_S
 # Two plants: at least this many joint_states in one status period to judge, and this many
 # publication sequence numbers going backwards among them (one stream never does).
 MIX_MIN_MESSAGES = 20
@@ -91,10 +92,10 @@ class ControllerNode(Node):
             ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, itf.STATUS_QOS
         )
         self.create_subscription(
-            JointState, itf.TOPIC_JOINT_STATES, self._on_joint_state, itf.SENSOR_QOS
+            JointState, itf.TOPIC_JOINT_STATES, self._on_joint_state, itf.CONTROL_READER_QOS
         )
         self.create_subscription(
-            WrenchStamped, itf.TOPIC_ROD_LOAD, self._on_rod_load, itf.SENSOR_QOS
+            WrenchStamped, itf.TOPIC_ROD_LOAD, self._on_rod_load, itf.CONTROL_READER_QOS
         )
         # The status and the staleness check run on the steady clock: they must tick when the
         # samples (and, in lockstep, simulated time) stop.
@@ -266,8 +267,7 @@ class ControllerNode(Node):
     def destroy_node(self) -> None:
         """Let subscribers acknowledge the last commands and events, then go."""
         if self.context.ok():
-            for pub in (self._pub_cmd, self._pub_tp):
-                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+            wait_all_acked((self._pub_cmd, self._pub_tp), ACK_TIMEOUT_S)
         super().destroy_node()
 
 

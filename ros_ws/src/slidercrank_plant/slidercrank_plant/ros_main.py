@@ -18,10 +18,12 @@ import argparse
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterable
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -171,6 +173,23 @@ def run_table_node(
         return code
     rules = command_line_overrides(argv)
     return run_node(lambda: node_class(parameter_overrides=rules), prog, argv)
+
+
+def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
+    """Wait until every reliable subscriber acknowledged everything ``publishers`` sent.
+
+    One deadline for all of them: a subscriber that never answers (stopped, or gone before its
+    lease ran out) costs ``timeout_s`` once, not once per publisher.
+
+    :returns: true when everything was acknowledged in time.
+    """
+    deadline = time.monotonic() + timeout_s
+    ok = True
+    for pub in publishers:
+        if pub is not None:
+            left = max(0.0, deadline - time.monotonic())
+            ok = bool(pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))) and ok
+    return ok
 
 
 def strip_ros_args(argv: list[str], prog: str) -> list[str] | None:
