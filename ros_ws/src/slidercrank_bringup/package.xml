@@ -22,6 +22,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- Not in rosdep; pip, at the versions of requirements/jazzy.lock: mcap (zstandard, lz4),
+       dask + distributed, pyarrow, tqdm, bokeh (Dask dashboard) for slidercrank-study,
        mcap-ros2-support, rosbags. -->
 
   <test_depend>python3-pytest</test_depend>

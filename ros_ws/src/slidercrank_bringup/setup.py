@@ -14,6 +14,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/config", glob("config/*.yaml")),
+        (f"share/{package_name}/config/studies", glob("config/studies/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -27,6 +28,7 @@ setup(
             "slidercrank-run = slidercrank_bringup.runner:main",
             "slidercrank-selfcheck = slidercrank_bringup.selfcheck:main",
             "slidercrank-conformance = slidercrank_bringup.conformance:main",
+            "slidercrank-study = slidercrank_bringup.study:main",
         ],
     },
 )
