@@ -755,11 +755,13 @@ def run_dask(
     else:
         client = Client(scheduler)
     try:
-        n = len(client.scheduler_info()["workers"])
+        info = client.scheduler_info()
         where = scheduler or f"embedded LocalCluster ({workers} processes x 1 thread)"
-        log(f"[study] Dask: {where}, {n} workers")
-        if _dashboard_available() and client.dashboard_link:
+        log(f"[study] Dask: {where}, {len(info['workers'])} workers")
+        if "dashboard" in info.get("services", {}):
             log(f"[study] Dask dashboard: {client.dashboard_link}")
+        elif _dashboard_available():
+            log("[study] Dask dashboard unavailable (the scheduler serves none)")
         else:
             log("[study] Dask dashboard unavailable (bokeh is not installed)")
         ready()

@@ -1,0 +1,266 @@
+"""slidercrank-study: validation, determinism across executors, resume, failing tasks."""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from slidercrank_bringup import analysis as ana
+from slidercrank_bringup import study as st
+from slidercrank_bringup.offline import run_lockstep_offline
+from slidercrank_controller.params import ControllerParams
+from slidercrank_plant.params import PlantParams
+from slidercrank_plant.plant_config import PlantNodeParams
+from slidercrank_plant.rig import RigParams
+
+SMALL = """
+study: small
+seed: 7
+duration: 2.0
+axes:
+  - name: strategy
+    cases:
+      default: {}
+      energy: {controller: {startup: energy}}
+  - name: k_factor
+    param: plant.k
+    relative: true
+    values: [0.95, 1.05]
+random:
+  draws: 1
+  params:
+    node.rest_offset: {uniform: [0.03, 0.07]}
+base:
+  rig: {theta_noise_std: 1.0e-4, rod_load_noise_std: 0.05}
+"""
+
+FAILING = """
+study: failing
+seed: 1
+duration: 1.0
+axes:
+  - name: case
+    cases:
+      ok: {}
+      infeasible: {controller: {startup: energy, energy_force: 0.5}}
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "study.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _bits(table: Any) -> dict[str, list[Any]]:
+    """Every column but the CPU time, floats as their bit patterns (NaN == NaN)."""
+    out: dict[str, list[Any]] = {}
+    for name in table.column_names:
+        if name == "cpu_s":
+            continue
+        values = table.column(name).to_pylist()
+        if values and isinstance(values[0], float):
+            values = np.asarray(values, dtype=np.float64).view(np.uint64).tolist()
+        out[name] = values
+    return out
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Any:
+    from dask.distributed import LocalCluster
+
+    c = LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    yield c
+    c.close()
+
+
+def test_task_is_the_lockstep_loop_with_the_report_figures(tmp_path: Path) -> None:
+    study = st.load_study(_write(tmp_path, SMALL))
+    assert len(study.tasks) == 4
+    task = study.tasks[3]  # energy start-up, k 5 % above the controller's model
+    assert task.labels["strategy"] == "energy" and task.labels["k_factor"] == 1.05
+    p = task.spec["params"]
+    assert p["plant"]["k"] == pytest.approx(1.05 * 760.0)
+    assert p["controller"]["model_k"] == 760.0  # the model stays nominal: a model error
+    assert 0.03 <= p["node"]["rest_offset"] <= 0.07
+    result = st.run_task(task.spec)
+    plant = PlantParams(**p["plant"])
+    run = run_lockstep_offline(
+        plant,
+        RigParams(**p["rig"]),
+        PlantNodeParams(**p["node"]),
+        ControllerParams(**p["controller"]),
+        2000,
+    )
+    a = ana.analyse(ana.run_data_from_samples(run.samples, run.commands, run.events, plant))
+    assert result["time_to_rotation_s"] == a.onset.t_confirmed
+    assert result["startup_peak_N"] == a.rod_load.startup_peak
+    assert result["tp_load_mean_N"] == a.rod_load.turning_points_mean
+    assert result["startup_success"] is True
+    assert 0.3 < result["time_to_rotation_s"] < 1.5  # the energy start-up rotates within ~0.6 s
+    # A model 5 % off in k costs the energy start-up its low peak (docs/beyond-the-paper.md:
+    # 8-15 N at +-5 %, against 4.1 N with the exact model).
+    assert 8.0 < result["startup_peak_N"] < 17.0
+
+
+def test_bit_identical_serial_one_and_two_workers(tmp_path: Path, cluster: Any) -> None:
+    path = _write(tmp_path, SMALL)
+    study = st.load_study(path)
+    serial = st.run_study(study, tmp_path / "serial", serial=True, progress=False, log=str)
+    one = st.run_study(study, tmp_path / "one", workers=1, progress=False, log=str)
+    two = st.run_study(
+        study, tmp_path / "two", scheduler=cluster.scheduler_address, progress=False, log=str
+    )
+    assert serial.table.num_rows == one.table.num_rows == two.table.num_rows == 4
+    assert _bits(serial.table) == _bits(one.table) == _bits(two.table)
+    assert serial.table.column("task").to_pylist() == [0, 1, 2, 3]
+    assert len(cluster.scheduler_info["workers"]) == 2
+    # The energy start-up rotates, the default law does not within 2 s.
+    success = dict(
+        zip(
+            serial.table.column("task").to_pylist(),
+            serial.table.column("startup_success").to_pylist(),
+            strict=True,
+        )
+    )
+    assert success == {0: False, 1: False, 2: True, 3: True}
+
+
+def test_seeds_come_from_the_study_not_the_worker(tmp_path: Path) -> None:
+    a = st.load_study(_write(tmp_path, SMALL, "a.yaml"))
+    b = st.load_study(_write(tmp_path, SMALL.replace("seed: 7", "seed: 8"), "b.yaml"))
+    again = st.load_study(_write(tmp_path, SMALL, "c.yaml"))
+    assert [t.id for t in a.tasks] == [t.id for t in again.tasks]
+    seeds = [t.labels["rig.seed"] for t in a.tasks]
+    assert len(set(seeds)) == 4  # each task its own noise seed
+    assert seeds != [t.labels["rig.seed"] for t in b.tasks]
+    # One draw per draw index: the same start for every strategy and k (common random numbers).
+    assert len({t.labels["node.rest_offset"] for t in a.tasks}) == 1
+
+
+def test_resume_after_a_crash_skips_finished_tasks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    study = st.load_study(_write(tmp_path, SMALL))
+    out = tmp_path / "out"
+    real_write = st.Store.write
+    written: list[int] = []
+
+    def crash_after_two(self: st.Store, task: st.Task, result: dict[str, Any]) -> None:
+        if len(written) == 2:
+            raise KeyboardInterrupt  # the study is stopped after two finished tasks
+        real_write(self, task, result)
+        written.append(task.index)
+
+    monkeypatch.setattr(st.Store, "write", crash_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        st.run_study(study, out, serial=True, progress=False, log=str)
+    monkeypatch.setattr(st.Store, "write", real_write)
+    assert len(list((out / "parts").glob("*.parquet"))) == 2
+
+    ran: list[str] = []
+    real_run = st.run_task
+
+    def counting(spec: dict[str, Any]) -> dict[str, Any]:
+        ran.append(st.task_id(spec))
+        return real_run(spec)
+
+    monkeypatch.setattr(st, "run_task", counting)
+    resumed = st.run_study(study, out, serial=True, progress=False, log=str)
+    assert (resumed.skipped, resumed.ran) == (2, 2)
+    assert sorted(ran) == sorted(t.id for t in study.tasks if t.index not in written)
+    fresh = st.run_study(study, tmp_path / "fresh", serial=True, progress=False, log=str)
+    assert _bits(resumed.table) == _bits(fresh.table)
+    # Everything done: a third run computes nothing and keeps the table.
+    ran.clear()
+    third = st.run_study(study, out, serial=True, progress=False, log=str)
+    assert (third.skipped, third.ran, ran) == (4, 0, [])
+    assert _bits(third.table) == _bits(fresh.table)
+    assert _bits(pq.read_table(out / "results.parquet")) == _bits(fresh.table)
+
+
+def test_failing_task_is_reported_and_the_study_goes_on(
+    tmp_path: Path, cluster: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path, FAILING)
+    out = tmp_path / "out"
+    rc = st.main(
+        [str(path), "--out", str(out), "--scheduler", cluster.scheduler_address, "--no-progress"]
+    )
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "1 task(s) failed" in err and "'case': 'infeasible'" in err
+    assert "launch of 0.5 N cannot carry the crank" in err
+    table = pq.read_table(out / "results.parquet")
+    assert table.column("case").to_pylist() == ["ok"]
+    assert math.isfinite(table.column("startup_peak_N")[0].as_py())
+    (record,) = st.Store(out).failures({t.id for t in st.load_study(path).tasks})
+    assert record["labels"]["case"] == "infeasible"
+    assert record["params"]["controller"]["energy_force"] == 0.5
+    assert "Traceback" in record["traceback"]
+
+
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [
+        ("seed: 1\nsweep: 3\n", "unknown key 'sweep' (= 3); allowed: study, description, seed"),
+        (
+            "seed: 1\nbase: {plant: {spring: 700.0}}\n",
+            "base.plant: unknown parameter 'spring' (= 700.0) for PlantParams",
+        ),
+        (
+            "seed: 1\naxes: [{param: plant.k, values: [760.0, -1.0]}]\n",
+            "parameter 'k' = -1.0 N/m is below the minimum 0.0 N/m",
+        ),
+        (
+            "seed: 1\naxes: [{param: rig.noise, values: [0.1]}]\n",
+            "axes[0].param: unknown parameter 'noise' of section 'rig' (RigParams); allowed: seed,",
+        ),
+        (
+            "seed: 1\naxes: [{param: plant.k, grid: {start: 700, stop: 800}}]\n",
+            "axes[0].grid = {'start': 700, 'stop': 800} is not allowed; allowed: exactly one of",
+        ),
+        (
+            "seed: -2\n",
+            "seed = -2 is not allowed; allowed: an integer >= 0",
+        ),
+        (
+            "seed: 1\nrandom: {draws: 2, params: {plant.c: {gauss: [1, 0.1]}}}\n",
+            "random.params.plant.c: unknown key 'gauss' (= [1, 0.1]); allowed: uniform, normal",
+        ),
+        (
+            "seed: 1\ncontroller_file: nowhere.yaml\n",
+            "controller_file = 'nowhere.yaml' is not allowed; allowed: an existing file",
+        ),
+        (
+            "seed: 1\noutputs: [rod_load]\n",
+            "outputs[] = 'rod_load' is not allowed; allowed: startup_success, rotating_at_end",
+        ),
+        (
+            "seed: 1\nplots: [{kind: heatmap, x: startup_peak_N, y: startup_peak_N}]\n",
+            "plots[0]: a heatmap needs x, y, value; 'value' is missing",
+        ),
+    ],
+)
+def test_bad_study_file_stops_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], change: str, expected: str
+) -> None:
+    path = _write(tmp_path, "study: bad\nduration: 1.0\n" + change)
+    out = tmp_path / "out"
+    assert st.main([str(path), "--out", str(out), "--serial"]) == 1
+    err = capsys.readouterr().err
+    assert expected in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
