@@ -264,3 +264,15 @@ def test_bad_study_file_stops_before_any_work(
     assert expected in err, err
     assert len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "tasks"),
+    [("fig9_fine", 23 * 12), ("robustness_model_error", 4 * 9 * 9), ("rig_imperfections", 96)],
+)
+def test_shipped_studies_are_valid(name: str, tasks: int) -> None:
+    folder = Path(st.__file__).resolve().parents[1] / "config" / "studies"
+    study = st.load_study(folder / f"{name}.yaml")
+    assert len(study.tasks) == tasks
+    assert len({t.id for t in study.tasks}) == tasks
+    assert study.plots

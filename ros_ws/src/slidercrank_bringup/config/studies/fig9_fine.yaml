@@ -1,5 +1,5 @@
 # Study (a): the paper's Fig. 9 at fine resolution: open loop, fixed pulse heights F+ (launch from
-# the BDC side) and F- (from the TDC side), 0.9 .. 2 N each in 0.05 N steps, from rest
+# the BDC side) and F- (from the TDC side), 0.9 .. 2 N, F+ in 0.05 N and F- in 0.1 N steps, from rest
 # (resting angle + 0.05 rad), 40 s each as scripts/sweep_open_loop.py.
 # Run: nice -n 10 slidercrank-study ros_ws/src/slidercrank_bringup/config/studies/fig9_fine.yaml --figures docs/studies
 study: fig9_fine
@@ -15,7 +15,7 @@ axes:
     grid: {start: 0.9, stop: 2.0, step: 0.05}
   - name: F_neg
     param: controller.pulse_negative
-    grid: {start: -0.9, stop: -2.0, step: -0.05}
+    grid: {start: -0.9, stop: -2.0, step: -0.1}
 outputs: [startup_success, time_to_rotation_s, startup_peak_N, steady_frequency_Hz,
           tp_load_mean_N, tp_load_max_N, cycle_peak_mean_N, cycle_peak_max_N]
 plots:

@@ -1,7 +1,7 @@
 # Study (c): rig imperfections (sensor noise, encoder quantisation, actuator lag and delay) vs the
 # steady rod load, for the default law, the energy start-up and the extremum-seeking law.
-# Noise "1x" is the rig of scripts/compare_strategies.py --rig (1 mrad, 20 um, 0.2 N); every
-# combination runs with 2 noise seeds drawn from the study seed.
+# Noise "1x" is the rig of scripts/compare_strategies.py --rig (1 mrad, 20 um, 0.2 N); each task
+# has its own noise seed (from the study seed and the task index).
 # Run: nice -n 10 slidercrank-study ros_ws/src/slidercrank_bringup/config/studies/rig_imperfections.yaml --figures docs/studies
 study: rig_imperfections
 description: rig imperfection levels x strategies, from rest, steady rod load
@@ -30,19 +30,15 @@ axes:
     cases:
       "off": {}
       12bit_10um: {rig: {theta_resolution: 1.5339807878856412e-3, x_p_resolution: 10.0e-6}}
-random:             # 2 noise seeds per combination, the same two for every combination
-  draws: 2
-  params:
-    rig.seed: {integers: [0, 1000000000]}
 outputs: [startup_success, time_to_rotation_s, startup_peak_N, steady_frequency_Hz,
           tp_load_mean_N, tp_load_max_N, cycle_peak_mean_N, cycle_peak_max_N, peak_force_N]
 plots:
   - {kind: heatmap, x: noise, y: actuator, value: tp_load_mean_N, facet: strategy,
      mask: startup_success, file: rig-steady-tp-load.png,
-     title: "steady rod load at the turning points [N] (mean over quantisation and seeds)"}
+     title: "steady rod load at the turning points [N] (mean over quantisation)"}
   - {kind: heatmap, x: noise, y: actuator, value: cycle_peak_mean_N, facet: strategy,
      mask: startup_success, file: rig-steady-cycle-peak.png,
-     title: "steady cycle-peak rod load [N] (mean over quantisation and seeds)"}
+     title: "steady cycle-peak rod load [N] (mean over quantisation)"}
   - {kind: heatmap, x: noise, y: actuator, value: startup_peak_N, facet: strategy,
      file: rig-startup-peak.png, title: "start-up peak rod load [N] (mean)"}
   - {kind: heatmap, x: noise, y: actuator, value: startup_success, facet: strategy,
