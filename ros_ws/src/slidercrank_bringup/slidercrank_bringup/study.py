@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -58,6 +59,9 @@ SECTIONS: dict[str, type] = {
     "rig": RigParams,
     "node": PlantNodeParams,
 }
+
+#: Tasks kept in flight per Dask worker.
+IN_FLIGHT_PER_WORKER = 4
 
 #: Bumped when the figures or the loop change meaning, so old part files are not reused.
 FORMAT_VERSION = 1
@@ -717,6 +721,10 @@ def _dashboard_available() -> bool:
     return True
 
 
+def _warm_up() -> None:
+    import slidercrank_bringup.study  # noqa: F401 - the worker imports the task's modules once
+
+
 def run_serial(todo: Sequence[Task], on_result: Callable[[Task, dict[str, Any]], None]) -> None:
     """Run the tasks one after the other in this process (``--serial``, no Dask)."""
     for task in todo:
@@ -764,21 +772,33 @@ def run_dask(
             log("[study] Dask dashboard unavailable (the scheduler serves none)")
         else:
             log("[study] Dask dashboard unavailable (bokeh is not installed)")
+        client.run(_warm_up)  # imports on every worker, so runs/s excludes them
         ready()
-        by_key = {}
-        futures = []
-        for task in todo:
-            fut = client.submit(run_task, task.spec, key=f"slidercrank-study-{task.id}", pure=False)
-            by_key[fut.key] = task
-            futures.append(fut)
-        for fut in as_completed(futures):
-            task = by_key[fut.key]
+        # A bounded window of tasks in flight: the scheduler holds a few per worker, not 10^5
+        # task specs, and a stopped study loses only those.
+        window = max(4, IN_FLIGHT_PER_WORKER * max(1, len(info["workers"])))
+        pending = iter(todo)
+        by_key: dict[str, Task] = {}
+
+        def submit(n: int) -> list[Any]:
+            futures = []
+            for task in itertools.islice(pending, n):
+                key = f"slidercrank-study-{task.id}"
+                futures.append(client.submit(run_task, task.spec, key=key, pure=False))
+                by_key[key] = task
+            return futures
+
+        running = as_completed(submit(window))
+        for fut in running:
+            task = by_key.pop(fut.key)
             try:
                 result = fut.result()
             except Exception as exc:  # a lost worker fails one task
                 result = {"error": f"{type(exc).__name__}: {exc}", "traceback": ""}
-            on_result(task, result)
             fut.release()
+            on_result(task, result)
+            for nxt in submit(1):
+                running.add(nxt)
     finally:
         client.close()
         if cluster is not None:
