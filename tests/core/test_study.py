@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import logging
 import math
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +42,16 @@ random:
     node.rest_offset: {uniform: [0.03, 0.07]}
 base:
   rig: {theta_noise_std: 1.0e-4, rod_load_noise_std: 0.05}
+"""
+
+KILLED = """
+study: killed
+seed: 3
+duration: 0.5
+random:
+  draws: 24
+  params:
+    node.rest_offset: {uniform: [0.03, 0.07]}
 """
 
 FAILING = """
@@ -189,6 +203,28 @@ def test_resume_after_a_crash_skips_finished_tasks(
     assert (third.skipped, third.ran, ran) == (4, 0, [])
     assert _bits(third.table) == _bits(fresh.table)
     assert _bits(pq.read_table(out / "results.parquet")) == _bits(fresh.table)
+
+
+def test_sigkilled_study_resumes_where_it_stopped(tmp_path: Path) -> None:
+    path = _write(tmp_path, KILLED)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "slidercrank_bringup.study", str(path), "--serial"]
+    proc = subprocess.Popen([*cmd, "--out", str(out), "--no-progress"], stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120.0
+        while len(list((out / "parts").glob("*.parquet"))) < 3:  # wait for 3 finished tasks
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    finished = {p.stem for p in (out / "parts").glob("*.parquet")}
+    study = st.load_study(path)
+    assert 3 <= len(finished) < len(study.tasks)
+    resumed = st.run_study(study, out, serial=True, progress=False, log=str)
+    assert (resumed.skipped, resumed.ran) == (len(finished), len(study.tasks) - len(finished))
+    fresh = st.run_study(study, tmp_path / "fresh", serial=True, progress=False, log=str)
+    assert _bits(resumed.table) == _bits(fresh.table)
 
 
 def test_failing_task_is_reported_and_the_study_goes_on(
