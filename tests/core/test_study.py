@@ -307,8 +307,7 @@ def test_bad_study_file_stops_before_any_work(
     [("fig9_fine", 23 * 12), ("robustness_model_error", 4 * 9 * 9), ("rig_imperfections", 96)],
 )
 def test_shipped_studies_are_valid(name: str, tasks: int) -> None:
-    folder = Path(st.__file__).resolve().parents[1] / "config" / "studies"
-    study = st.load_study(folder / f"{name}.yaml")
+    study = st.load_study(st.STUDIES_DIR / f"{name}.yaml")
     assert len(study.tasks) == tasks
     assert len({t.id for t in study.tasks}) == tasks
     assert study.plots

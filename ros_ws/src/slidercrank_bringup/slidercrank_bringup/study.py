@@ -52,6 +52,9 @@ from slidercrank_plant.rig import RigParams
 #: The plant node's parameter file in the source tree (physics, node and rig tables).
 PLANT_YAML = Path(__file__).resolve().parents[2] / "slidercrank_plant" / "config" / "plant.yaml"
 
+#: The shipped study files (move with this module: config/studies/ of its package).
+STUDIES_DIR = Path(__file__).resolve().parents[1] / "config" / "studies"
+
 #: Parameter sections of a study and the table that validates each.
 SECTIONS: dict[str, type] = {
     "plant": PlantParams,
