@@ -1,5 +1,6 @@
 # Study (a): the paper's Fig. 9 at fine resolution: open loop, fixed pulse heights F+ (launch from
-# the BDC side) and F- (from the TDC side), 0.9 .. 2 N, F+ in 0.05 N and F- in 0.1 N steps, from rest
+# the BDC side) and F- (from the TDC side), 0.9 .. 2 N each in 0.1 N steps (step: 0.05 gives 529
+# runs, ~10 min on 2 idle cores; 0.1 N = 144 runs fits a shared machine), from rest
 # (resting angle + 0.05 rad), 40 s each as scripts/sweep_open_loop.py.
 # Run: nice -n 10 slidercrank-study ros_ws/src/slidercrank_bringup/config/studies/fig9_fine.yaml --figures docs/studies
 study: fig9_fine
@@ -12,7 +13,7 @@ base:
 axes:
   - name: F_pos
     param: controller.pulse_positive
-    grid: {start: 0.9, stop: 2.0, step: 0.05}
+    grid: {start: 0.9, stop: 2.0, step: 0.1}
   - name: F_neg
     param: controller.pulse_negative
     grid: {start: -0.9, stop: -2.0, step: -0.1}
