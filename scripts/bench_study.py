@@ -141,15 +141,19 @@ def main(argv: list[str] | None = None) -> int:
             t_compare.append(time.process_time() - t0)
 
         rates: dict[int, list[float]] = {1: [], 2: []}
+        shares: dict[int, list[float]] = {1: [], 2: []}  # CPU the workers got: Σ cpu_s / wall
         for rep in range(args.repeats):
             for workers in (1, 2):
                 out = tmp / f"w{workers}-{rep}"
                 o = st.run_study(study, out, workers=workers, progress=False, log=lambda _: None)
                 assert o.ran == len(study.tasks) and not o.failed
                 rates[workers].append(o.ran / o.wall_s)
+                cpu = float(np.sum(o.table.column("cpu_s").to_numpy()))
+                shares[workers].append(cpu / o.wall_s)
                 print(
                     f"  {workers} worker(s), repeat {rep + 1}: {o.ran} runs in {o.wall_s:.1f} s "
-                    f"= {o.ran / o.wall_s:.2f} runs/s (load {_load()})",
+                    f"= {o.ran / o.wall_s:.2f} runs/s, workers got {cpu / o.wall_s:.2f} cores "
+                    f"(load {_load()})",
                     flush=True,
                 )
         costs = step_costs()
@@ -166,6 +170,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| runs/s, 1 worker (median of {args.repeats}) | {r1:.3f} |")
     print(f"| runs/s, 2 workers (median of {args.repeats}) | {r2:.3f} |")
     print(f"| 2 workers / 1 worker | {r2 / r1:.2f}x (target >= 1.8x on an idle machine) |")
+    c1, c2 = (float(np.median(shares[w])) for w in (1, 2))
+    print(f"| cores the workers got (Σ task CPU / wall), 1 / 2 workers | {c1:.2f} / {c2:.2f} |")
+    print(
+        f"| runs per CPU-second of the workers, 1 / 2 workers | {r1 / c1:.3f} / {r2 / c2:.3f} "
+        "(equal: Dask adds no per-run cost; the speed-up is the CPU the machine gives) |"
+    )
     print(f"| CPU s per task, study (lockstep loop + report figures) | {np.mean(t_study):.3f} |")
     print(
         f"| CPU s per task, compare_strategies.measure (run_data_from_offline) | "
