@@ -18,12 +18,10 @@ axes:
     cases:
       "0": {}
       "1x": {rig: {theta_noise_std: 1.0e-3, x_p_noise_std: 20.0e-6, rod_load_noise_std: 0.2}}
-      "2x": {rig: {theta_noise_std: 2.0e-3, x_p_noise_std: 40.0e-6, rod_load_noise_std: 0.4}}
       "4x": {rig: {theta_noise_std: 4.0e-3, x_p_noise_std: 80.0e-6, rod_load_noise_std: 0.8}}
   - name: actuator
     cases:
       ideal: {}
-      lag_2ms: {rig: {actuator_time_constant: 0.002}}
       lag_5ms: {rig: {actuator_time_constant: 0.005}}
       lag_5ms_delay_2: {rig: {actuator_time_constant: 0.005, actuator_delay_steps: 2}}
   - name: quantisation
