@@ -304,7 +304,7 @@ def test_bad_study_file_stops_before_any_work(
 
 @pytest.mark.parametrize(
     ("name", "tasks"),
-    [("fig9_fine", 12 * 12), ("robustness_model_error", 4 * 9 * 9), ("rig_imperfections", 54)],
+    [("fig9_fine", 12 * 12), ("robustness_model_error", 4 * 9 * 9), ("rig_imperfections", 36)],
 )
 def test_shipped_studies_are_valid(name: str, tasks: int) -> None:
     study = st.load_study(st.STUDIES_DIR / f"{name}.yaml")

@@ -1,5 +1,6 @@
 # Study (c): rig imperfections (sensor noise, encoder quantisation, actuator lag and delay) vs the
-# steady rod load, for the default law, the energy start-up and the extremum-seeking law.
+# steady rod load, for the default law and the extremum-seeking law (the energy start-up under lag
+# and delay: docs/beyond-the-paper.md).
 # Noise "1x" is the rig of scripts/compare_strategies.py --rig (1 mrad, 20 um, 0.2 N); each task
 # has its own noise seed (from the study seed and the task index).
 # Run: nice -n 10 slidercrank-study ros_ws/src/slidercrank_bringup/config/studies/rig_imperfections.yaml --figures docs/studies
@@ -12,7 +13,6 @@ axes:
   - name: strategy
     cases:
       default: {controller: {law: resonance, startup: law}}
-      startup_energy: {controller: {law: resonance, startup: energy}}
       law_extremum: {controller: {law: extremum, startup: law}}
   - name: noise
     cases:
