@@ -923,7 +923,11 @@ def plot_study(study: Study, table: Any, folder: Path) -> list[Path]:
         ncol = min(n, 4)
         nrow = math.ceil(n / ncol)
         fig, axs = plt.subplots(
-            nrow, ncol, figsize=(4.2 * ncol, 3.6 * nrow), squeeze=False, constrained_layout=True
+            nrow,
+            ncol,
+            figsize=(max(6.4, 4.2 * ncol), 3.6 * nrow),
+            squeeze=False,
+            constrained_layout=True,
         )
         vmin = vmax = None
         if spec.kind == "heatmap":
