@@ -1082,11 +1082,13 @@ def main(argv: list[str] | None = None) -> int:
         scheduler=args.scheduler,
         progress=not args.no_progress,
     )
-    rate = outcome.ran / outcome.wall_s if outcome.wall_s > 0 and outcome.ran else math.nan
+    now = "nothing to run"
+    if outcome.ran:
+        rate = outcome.ran / outcome.wall_s if outcome.wall_s > 0 else math.inf
+        now = f"{outcome.ran} run now in {outcome.wall_s:.1f} s, {rate:.2f} runs/s"
     print(
         f"[study] {study.name}: {outcome.table.num_rows}/{outcome.total} tasks have results "
-        f"({outcome.ran} run now in {outcome.wall_s:.1f} s, {rate:.2f} runs/s; "
-        f"{outcome.skipped} from before) -> {out / 'results.parquet'}"
+        f"({now}; {outcome.skipped} from before) -> {out / 'results.parquet'}"
     )
     if study.plots and outcome.table.num_rows:
         for p in plot_study(study, outcome.table, args.figures or out):
