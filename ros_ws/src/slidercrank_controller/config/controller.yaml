@@ -65,3 +65,4 @@
     status_rate_hz: 10.0         # controller_status rate [Hz]
     sample_timeout: 0.5          # wall time without samples before the plant counts as lost [s]
     max_unpaired: 1000           # sensor messages kept while waiting for their pair
+    thread_priority: 50          # SCHED_FIFO priority of the hot loop (0 = normal; README)

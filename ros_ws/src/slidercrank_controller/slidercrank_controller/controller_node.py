@@ -9,12 +9,22 @@ never fed to the core. When samples stop, the controller publishes no command at
 watchdog, not the controller, decides what is safe. When they resume after the plant was lost
 (stamps from the start again, or a hole longer than ``sample_timeout``), the core restarts from
 its initial state, since the mechanism did too.
+
+The hot path works on CDR bytes (:mod:`slidercrank_plant.cdr`): raw subscriptions, a fast decode
+of the plant's own JointState layout (the full ``deserialize_message`` for any other valid
+JointState: other joint order, extra joints; warned once), pairing by stamp in O(1), the command
+published pre-serialized. In its own process (:func:`main`) the node drains every queued message
+of a wake-up, steps the core through all of them in order, and answers only the newest pair: a
+controller that fell behind answers the present, not a backlog sample by sample; the older pairs
+are counted as ``skipped``. In lockstep there is never more than one pair to answer. Driven by an
+executor instead (one message per callback), it answers every pair at once.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 
 from geometry_msgs.msg import WrenchStamped
@@ -23,17 +33,26 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.convert import command_msg, status_msg, turning_point_msg
+from slidercrank_controller.convert import status_msg, turning_point_msg
 from slidercrank_controller.node_config import ControllerNodeParams
 from slidercrank_controller.params import ControllerParams
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_plant import interface as itf
-from slidercrank_plant.convert import SampleFormatError, msgs_to_sample, ns_from_time
+from slidercrank_plant.cdr import decode_joint_state, decode_wrench, encode_command
+from slidercrank_plant.convert import (
+    NS_PER_S,
+    SampleFormatError,
+    joint_values,
+    ns_from_time,
+    time_from_ns,
+)
 from slidercrank_plant.params import ParameterError
-from slidercrank_plant.ros_main import run_node
+from slidercrank_plant.realtime import refusal_warning, set_thread_priority
+from slidercrank_plant.ros_main import run_node, serve_draining
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_plant.sample import Sample
 
@@ -44,8 +63,10 @@ ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledg
 class ControllerNode(Node):
     """Act-and-wait controller on the graph (see the module docstring)."""
 
-    def __init__(self, **kwargs: object) -> None:
-        """:param kwargs: passed on to the node (``context``, ``parameter_overrides`` ...)."""
+    def __init__(self, *, batched: bool = False, **kwargs: object) -> None:
+        """:param batched: answer only the newest pair of each wake-up (:meth:`after_wake`
+            called by the spin loop); otherwise every pair is answered in its callback.
+        :param kwargs: passed on to the node (``context``, ``parameter_overrides`` ...)."""
         kwargs.setdefault("namespace", itf.DEFAULT_NAMESPACE)
         super().__init__(itf.CONTROLLER_NODE_NAME, **kwargs)
         check_unknown(self, _TABLES)
@@ -58,12 +79,18 @@ class ControllerNode(Node):
         self.dropped = 0
         self.sent = 0
         self.restarts = 0
+        self.skipped = 0  # pairs stepped through the core but not answered (a newer one was)
+        self._batched = batched
+        self._answer: tuple[int, float] | None = None  # (stamp, force) of the newest pair
+        self._unanswered = 0  # pairs since the last answer
+        self._full_decode_warned = False
         self._sequence = 0
         self._last_ns: int | None = None
         self._last_wall = time.monotonic()
         self._stale = True
-        self._unpaired_js: dict[int, JointState] = {}
-        self._unpaired_wrench: dict[int, WrenchStamped] = {}
+        # Halves waiting for their other half, by stamp (insertion order = arrival order).
+        self._unpaired_js: dict[int, tuple[float, ...]] = {}
+        self._unpaired_wrench: dict[int, tuple[float, float]] = {}
 
         self._pub_cmd = self.create_publisher(
             ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, itf.COMMAND_QOS
@@ -73,10 +100,10 @@ class ControllerNode(Node):
             ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, itf.STATUS_QOS
         )
         self.create_subscription(
-            JointState, itf.TOPIC_JOINT_STATES, self._on_joint_state, itf.SENSOR_QOS
+            JointState, itf.TOPIC_JOINT_STATES, self._on_joint_state, itf.SENSOR_QOS, raw=True
         )
         self.create_subscription(
-            WrenchStamped, itf.TOPIC_ROD_LOAD, self._on_rod_load, itf.SENSOR_QOS
+            WrenchStamped, itf.TOPIC_ROD_LOAD, self._on_rod_load, itf.SENSOR_QOS, raw=True
         )
         # The status and the staleness check run on the steady clock: they must tick when the
         # samples (and, in lockstep, simulated time) stop.
@@ -97,34 +124,73 @@ class ControllerNode(Node):
         self.law_params = law_params
         return SetParametersResult(successful=True)
 
-    # --- pairing -------------------------------------------------------------------------------
-    def _on_joint_state(self, msg: JointState) -> None:
-        stamp = ns_from_time(msg.header.stamp)
+    # --- decoding and pairing (raw CDR) -------------------------------------------------------
+    def _on_joint_state(self, data: bytes) -> None:
+        fast = decode_joint_state(data)
+        if fast is not None:  # crank_joint, piston_joint; position, velocity, effort
+            stamp, (theta, x_p, theta_dot, v_p, _crank_effort, force) = fast
+            values: tuple[float, ...] = (theta, theta_dot, x_p, v_p, force)
+        else:
+            try:
+                msg = deserialize_message(data, JointState)
+                stamp, values = ns_from_time(msg.header.stamp), joint_values(msg)
+            except (SampleFormatError, RuntimeError, ValueError) as exc:
+                self.dropped += 1
+                self.get_logger().warn(f"sample dropped: {exc}", throttle_duration_sec=1.0)
+                return
+            if not self._full_decode_warned:
+                self._full_decode_warned = True
+                self.get_logger().warn(
+                    f"JointState layout differs from the emulator's ({list(msg.name)}, frame "
+                    f"{msg.header.frame_id!r}): decoding each message in full (slower)"
+                )
         wrench = self._unpaired_wrench.pop(stamp, None)
         if wrench is None:
-            self._keep(self._unpaired_js, stamp, msg)
+            self._keep(self._unpaired_js, stamp, values)
         else:
-            self._on_pair(stamp, msg, wrench)
+            self._on_pair(stamp, values, wrench)
 
-    def _on_rod_load(self, msg: WrenchStamped) -> None:
-        stamp = ns_from_time(msg.header.stamp)
+    def _on_rod_load(self, data: bytes) -> None:
+        fast = decode_wrench(data)
+        if fast is None:
+            msg = deserialize_message(data, WrenchStamped)
+            stamp, force = ns_from_time(msg.header.stamp), (msg.wrench.force.x, msg.wrench.force.y)
+        else:
+            stamp, force = fast[0], (fast[1][0], fast[1][1])
         js = self._unpaired_js.pop(stamp, None)
         if js is None:
-            self._keep(self._unpaired_wrench, stamp, msg)
+            self._keep(self._unpaired_wrench, stamp, force)
         else:
-            self._on_pair(stamp, js, msg)
+            self._on_pair(stamp, js, force)
 
-    def _keep(self, store: dict[int, object], stamp: int, msg: object) -> None:
+    def _keep(
+        self, store: dict[int, tuple[float, ...]], stamp: int, half: tuple[float, ...]
+    ) -> None:
         if stamp in store:  # a second message with this stamp: a duplicate
             self.dropped += 1
             return
-        store[stamp] = msg
-        while len(store) > self.cfg.max_unpaired:  # the other half never came
-            del store[min(store)]
+        store[stamp] = half
+        if len(store) > self.cfg.max_unpaired:  # the other half never came: evict the oldest
+            del store[next(iter(store))]
             self.dropped += 1
 
+    def _prune(self, stamp: int) -> None:
+        """Drop the halves older than ``stamp``: they can no longer be used in order.
+
+        The stores are in arrival order, which is stamp order, so this looks at the front only
+        (O(1) per sample; an out-of-order half behind a newer one goes when it reaches the
+        front, or by ``max_unpaired``).
+        """
+        for store in (self._unpaired_js, self._unpaired_wrench):
+            while store:
+                oldest = next(iter(store))
+                if oldest >= stamp:
+                    break
+                del store[oldest]
+                self.dropped += 1
+
     # --- one sample ----------------------------------------------------------------------------
-    def _on_pair(self, stamp: int, js: JointState, wrench: WrenchStamped) -> None:
+    def _on_pair(self, stamp: int, js: tuple[float, ...], wrench: tuple[float, float]) -> None:
         self.received += 1
         if self._last_ns is not None:
             # The plant restarted (stamps from the start again after it was lost) or the stream
@@ -137,30 +203,39 @@ class ControllerNode(Node):
                 self.core.reset()
                 self.restarts += 1
                 self._last_ns = None
+                self._answer, self._unanswered = None, 0
         self._last_wall = time.monotonic()
         self._stale = False
-        try:
-            sample = msgs_to_sample(js, wrench)
-        except SampleFormatError as exc:
-            self.dropped += 1
-            self.get_logger().warn(f"sample dropped: {exc}", throttle_duration_sec=1.0)
-            return
+        theta, theta_dot, x_p, v_p, force = js
+        sample = Sample(stamp / NS_PER_S, theta, theta_dot, x_p, v_p, wrench[0], wrench[1], force)
         if not _finite(sample) or (self._last_ns is not None and stamp <= self._last_ns):
             self.dropped += 1
             return
         self._last_ns = stamp
-        # Pairs older than this one can no longer be used in order.
-        for store in (self._unpaired_js, self._unpaired_wrench):
-            for old in [s for s in store if s < stamp]:
-                del store[old]
-                self.dropped += 1
+        self._prune(stamp)
+        # (issue 13: a `refuse` check — two plants on one namespace — belongs here, before the
+        # core sees the sample.)
         force = self.core.step(sample)
-        now = self.get_clock().now().to_msg()
-        self._pub_cmd.publish(command_msg(force, js.header.stamp, self._sequence, now))
+        self._answer = (stamp, force)
+        self._unanswered += 1
+        if self.core.last_events:
+            sample_stamp = time_from_ns(stamp)
+            for event in self.core.last_events:
+                self._pub_tp.publish(turning_point_msg(event, sample_stamp))
+        if not self._batched:
+            self.after_wake()
+
+    def after_wake(self) -> None:
+        """Answer the newest pair not answered yet (the older ones of this wake-up are skipped)."""
+        if self._answer is None:
+            return
+        stamp, force = self._answer
+        self.skipped += self._unanswered - 1
+        self._answer, self._unanswered = None, 0
+        now = self.get_clock().now().nanoseconds
+        self._pub_cmd.publish(encode_command(now, stamp, self._sequence, force))
         self._sequence += 1
         self.sent += 1
-        for event in self.core.last_events:
-            self._pub_tp.publish(turning_point_msg(event, js.header.stamp))
 
     def _publish_status(self) -> None:
         if time.monotonic() - self._last_wall > self.cfg.sample_timeout and not self._stale:
@@ -188,23 +263,31 @@ class ControllerNode(Node):
 
 
 def _finite(sample: Sample) -> bool:
-    return all(
-        math.isfinite(v)
-        for v in (
-            sample.t,
-            sample.theta,
-            sample.theta_dot,
-            sample.x_p,
-            sample.v_p,
-            sample.rod_load_x,
-            sample.rod_load_y,
-        )
+    # The sum of finite floats is finite except on overflow (then a false "not finite": the
+    # values are beyond any mechanism anyway); NaN or inf anywhere makes it non-finite.
+    return math.isfinite(
+        sample.t
+        + sample.theta
+        + sample.theta_dot
+        + sample.x_p
+        + sample.v_p
+        + sample.rod_load_x
+        + sample.rod_load_y
     )
+
+
+def _serve(node: ControllerNode, stop: threading.Event) -> int:
+    refused = set_thread_priority(node.cfg.thread_priority)
+    if refused is not None:
+        node.get_logger().warn(refusal_warning(node.cfg.thread_priority, refused))
+    return serve_draining(node, stop, after_wake=node.after_wake)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    return run_node(ControllerNode, "slidercrank-controller", args)
+    return run_node(
+        lambda: ControllerNode(batched=True), "slidercrank-controller", args, run=_serve
+    )
 
 
 if __name__ == "__main__":

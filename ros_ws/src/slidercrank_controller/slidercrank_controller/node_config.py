@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from slidercrank_plant.params import check_fields, field_meta
+from slidercrank_plant.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,6 +33,18 @@ class ControllerNodeParams:
         default=1000,
         metadata=field_meta(
             "sensor messages kept while waiting for the other half of their sample", "", 1, 10000
+        ),
+    )
+
+    thread_priority: int = field(
+        default=DEFAULT_THREAD_PRIORITY,
+        metadata=field_meta(
+            "SCHED_FIFO priority of the hot loop (the process's main thread), as ros2_control's "
+            "thread_priority (needs root or an rtprio limit; refused: a warning, normal "
+            "priority); 0 = normal scheduling",
+            "",
+            0,
+            PRIORITY_MAX,
         ),
     )
 

@@ -28,6 +28,7 @@
     theta0: 1.5                   # otherwise at theta0 [rad]
     theta_dot0: 0.0               # initial crank speed [rad/s]
     max_speed: 500.0              # physical range of the crank speed [rad/s]
+    thread_priority: 50           # SCHED_FIFO priority of the sample thread (0 = normal; README)
     # --- rig imperfection (slidercrank_plant.rig.RigParams); all 0 = a perfect rig
     seed: 0
     theta_resolution: 0.0         # [rad]

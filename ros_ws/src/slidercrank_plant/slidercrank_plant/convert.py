@@ -48,13 +48,11 @@ class SampleFormatError(ValueError):
     """A JointState/WrenchStamped pair that does not carry a sample of the contract."""
 
 
-def msgs_to_sample(js: JointState, wrench: WrenchStamped) -> Sample:
-    """Rebuild the sample from its two messages (time from the shared stamp).
+def joint_values(js: JointState) -> tuple[float, float, float, float, float]:
+    """``(theta, theta_dot, x_p, v_p, force)`` of a JointState of any joint order and extra joints.
 
-    :raises SampleFormatError: joints missing, arrays too short or stamps different.
+    :raises SampleFormatError: joints missing or arrays too short.
     """
-    if js.header.stamp != wrench.header.stamp:
-        raise SampleFormatError("JointState and WrenchStamped stamps differ")
     names = list(js.name)
     try:
         ic, ip = names.index(CRANK_JOINT), names.index(PISTON_JOINT)
@@ -64,12 +62,23 @@ def msgs_to_sample(js: JointState, wrench: WrenchStamped) -> Sample:
     if len(js.position) != n or len(js.velocity) != n:
         raise SampleFormatError("JointState position/velocity arrays do not match its names")
     force = js.effort[ip] if len(js.effort) == n else float("nan")
+    return js.position[ic], js.velocity[ic], js.position[ip], js.velocity[ip], force
+
+
+def msgs_to_sample(js: JointState, wrench: WrenchStamped) -> Sample:
+    """Rebuild the sample from its two messages (time from the shared stamp).
+
+    :raises SampleFormatError: joints missing, arrays too short or stamps different.
+    """
+    if js.header.stamp != wrench.header.stamp:
+        raise SampleFormatError("JointState and WrenchStamped stamps differ")
+    theta, theta_dot, x_p, v_p, force = joint_values(js)
     return Sample(
         t=ns_from_time(js.header.stamp) / NS_PER_S,
-        theta=js.position[ic],
-        theta_dot=js.velocity[ic],
-        x_p=js.position[ip],
-        v_p=js.velocity[ip],
+        theta=theta,
+        theta_dot=theta_dot,
+        x_p=x_p,
+        v_p=v_p,
         rod_load_x=wrench.wrench.force.x,
         rod_load_y=wrench.wrench.force.y,
         force=force,

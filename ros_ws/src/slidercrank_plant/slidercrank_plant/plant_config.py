@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from slidercrank_plant.params import check_fields, field_meta
+from slidercrank_plant.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
 
 CLOCK_MODES = ("realtime", "lockstep")
 
@@ -115,6 +116,18 @@ class PlantNodeParams:
             0.0,
             1.0e5,
             min_inclusive=False,
+        ),
+    )
+
+    thread_priority: int = field(
+        default=DEFAULT_THREAD_PRIORITY,
+        metadata=field_meta(
+            "SCHED_FIFO priority of the sample thread, as ros2_control's thread_priority "
+            "(needs root or an rtprio limit; refused: a warning, normal priority); 0 = normal "
+            "scheduling",
+            "",
+            0,
+            PRIORITY_MAX,
         ),
     )
 

@@ -5,16 +5,23 @@ published, commands ignored, force 0 N) → *active* (commands applied). With ``
 configures and activates itself, since there is no lifecycle CLI here.
 
 Samples come from a dedicated loop thread, not an rclpy timer (a wall timer reached only ~965 Hz
-here because rcl drops missed periods):
+here because rcl drops missed periods). The thread is the whole hot path: it waits on a wait set
+of its own holding the command subscription (a raw one, unknown to any executor), takes every
+command as CDR bytes while it waits for its next deadline, and publishes pre-serialized CDR
+(:mod:`slidercrank_plant.cdr`); no message object is built per sample. It runs under
+``SCHED_FIFO`` at ``thread_priority`` where the system allows it
+(:mod:`slidercrank_plant.realtime`).
 
-* ``realtime``: the thread sleeps to absolute 1 ms deadlines; a sample more than one period late
+* ``realtime``: the thread waits to absolute 1 ms deadlines; a sample more than one period late
   counts as a deadline miss; stamps are the sample instants on the wall clock, exactly 1 ms apart.
+  Every command taken goes through the guard, so the step applies the latest one.
 * ``lockstep``: simulated time, published on ``/clock``; the thread publishes sample k, waits for
   the command answering k, applies it over the next step. Nothing else paces it, so a run is as
   fast as the round trip and bit-for-bit repeatable.
 
-The executor thread serves commands, services and lifecycle transitions; both threads share the
-core under one lock. All physics and hardware behaviour is in the functional core
+The executor (main thread) serves only services, parameters and lifecycle transitions, blocked
+in its wait set otherwise, so it does not compete with the loop for the GIL; both threads share
+the core under one lock. All physics and hardware behaviour is in the functional core
 (:mod:`slidercrank_plant.plant`, :mod:`slidercrank_plant.hardware`).
 """
 
@@ -32,21 +39,27 @@ from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import State as LifecycleStateMsg
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from rclpy.type_support import check_is_valid_msg_type
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant import interface as itf
-from slidercrank_plant.convert import ns_from_time, sample_to_msgs, time_from_ns
+from slidercrank_plant.cdr import decode_command, encode_clock, encode_joint_state, encode_wrench
+from slidercrank_plant.convert import ns_from_time, time_from_ns
 from slidercrank_plant.hardware import ActuatorGuard, ActuatorLimits, Fault
 from slidercrank_plant.integrator import NonFiniteStateError
 from slidercrank_plant.oscillation import rest_angle
 from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
+from slidercrank_plant.realtime import refusal_warning, set_thread_priority
 from slidercrank_plant.rig import RigParams
 from slidercrank_plant.ros_main import run_node
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
@@ -57,6 +70,7 @@ GIL_SWITCH_S = 0.0002  # interpreter switch interval while the sample loop runs 
 STALL_S = 0.005  # realtime: a loop pass this much later than the previous one is a stall
 _PUBLISH_RING = 4096  # recent samples whose publish time is kept (answers to older ones: stale)
 ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last samples
+SERVE_WAIT_S = 0.1  # the main thread's executor wait (services, parameters, lifecycle)
 
 
 class _TimingWindow:
@@ -109,7 +123,8 @@ class PlantNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._dt_ns = round(1e9 / self.cfg.rate_hz)
         self._lock = threading.Lock()
-        self._answered = threading.Condition(self._lock)
+        self._cmd_sub: _rclpy.Subscription | None = None
+        self._wake = _rclpy.GuardCondition(self.context.handle)  # wakes the loop's wait
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._core: PlantCore | None = None
@@ -161,9 +176,16 @@ class PlantNode(LifecycleNode):
         self._pub_clock = (
             self.create_publisher(Clock, itf.TOPIC_CLOCK, itf.CLOCK_QOS) if self._lockstep else None
         )
-        self._sub_cmd = self.create_subscription(
-            ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, self._on_command, itf.COMMAND_QOS
-        )
+        # Taken by the loop thread only (raw, from its own wait set): not on the node, so no
+        # executor sees it.
+        check_is_valid_msg_type(ActuatorCommand)  # loads its type support
+        with self.handle:
+            self._cmd_sub = _rclpy.Subscription(
+                self.handle,
+                ActuatorCommand,
+                self.resolve_topic_name(itf.TOPIC_ACTUATOR_COMMAND),
+                itf.COMMAND_QOS.get_c_qos_profile(),
+            )
         self._srv_reset = self.create_service(ResetPlant, itf.SERVICE_RESET, self._on_reset)
         self._srv_clear = self.create_service(
             ClearFault, itf.SERVICE_CLEAR_FAULT, self._on_clear_fault
@@ -194,7 +216,7 @@ class PlantNode(LifecycleNode):
         with self._lock:
             self.guard.set_active(False, self._plant_now())
             self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_INACTIVE
-            self._answered.notify_all()
+        self._wake.trigger_guard_condition()
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -204,7 +226,9 @@ class PlantNode(LifecycleNode):
             self.destroy_publisher(pub)
         if self._pub_clock is not None:
             self.destroy_publisher(self._pub_clock)
-        self.destroy_subscription(self._sub_cmd)
+        if self._cmd_sub is not None:
+            self._cmd_sub.destroy_when_not_in_use()
+            self._cmd_sub = None
         self.destroy_service(self._srv_reset)
         self.destroy_service(self._srv_clear)
         self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_UNCONFIGURED
@@ -230,7 +254,7 @@ class PlantNode(LifecycleNode):
         self._stop.set()
         with self._lock:
             self.guard.set_active(False, self._plant_now())
-            self._answered.notify_all()
+        self._wake.trigger_guard_condition()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=5.0)
         self._thread = None
@@ -259,31 +283,51 @@ class PlantNode(LifecycleNode):
             return self._k * self._dt_ns / 1e9
         return time.monotonic() - self._t0_wall
 
-    # --- callbacks (executor thread) -------------------------------------------------------------
-    def _on_command(self, msg: ActuatorCommand) -> None:
+    # --- commands (loop thread) ----------------------------------------------------------------
+    def _take_commands(self, wait_set: _rclpy.WaitSet, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` for commands (or a wake-up) and handle all that are queued."""
+        assert self._cmd_sub is not None
+        wait_set.clear_entities()
+        wait_set.add_subscription(self._cmd_sub)
+        wait_set.add_guard_condition(self._wake)
+        wait_set.wait(max(0, int(timeout_s * 1e9)))
+        taken = []
+        with self._cmd_sub:
+            while (t := self._cmd_sub.take_message(ActuatorCommand, True)) is not None:
+                taken.append(t[0])
+        if not taken:
+            return
         now_wall = time.monotonic()
-        answered_ns = ns_from_time(msg.sample_stamp)
         with self._lock:
-            k_answered, rest = divmod(answered_ns - self._stamp_base_ns, self._dt_ns)
-            published = self._published_at(k_answered) if rest == 0 else None
-            # An answer is stale only if its sample went out longer ago than the timeout both
-            # in wall time and in samples since: a stall of this process (wall time passes, no
-            # samples) or its catch-up afterwards (samples pass quickly) does not make a prompt
-            # answer stale. A sample not (or no longer) known — not published yet, off the
-            # 1 ms grid, far in the past — is rejected.
-            age = (
-                float("nan")
-                if published is None
-                else max(0.0, min(now_wall - published, (self._k - k_answered) * self._dt_ns / 1e9))
-            )
-            if self._lockstep and k_answered != self._k:
-                age = float("nan")  # lockstep: only the answer to the current sample counts
-            self.guard.command(msg.force, self._plant_now(), age)
-            if published is not None:
-                self._timing.latencies.append(now_wall - published)
-            if self._lockstep and k_answered == self._k:
-                self._answer_k = self._k
-                self._answered.notify_all()
+            for data in taken:
+                decoded = decode_command(data)
+                if decoded is None:  # not this project's layout: the full decode
+                    msg = deserialize_message(data, ActuatorCommand)
+                    self._on_command(msg.force, ns_from_time(msg.sample_stamp), now_wall)
+                else:
+                    self._on_command(decoded[3], decoded[1], now_wall)
+
+    def _on_command(self, force: float, answered_ns: int, now_wall: float) -> None:
+        """One command (lock held). Commands are handled in arrival order: the latest wins."""
+        k_answered, rest = divmod(answered_ns - self._stamp_base_ns, self._dt_ns)
+        published = self._published_at(k_answered) if rest == 0 else None
+        # An answer is stale only if its sample went out longer ago than the timeout both
+        # in wall time and in samples since: a stall of this process (wall time passes, no
+        # samples) or its catch-up afterwards (samples pass quickly) does not make a prompt
+        # answer stale. A sample not (or no longer) known — not published yet, off the
+        # 1 ms grid, far in the past — is rejected.
+        age = (
+            float("nan")
+            if published is None
+            else max(0.0, min(now_wall - published, (self._k - k_answered) * self._dt_ns / 1e9))
+        )
+        if self._lockstep and k_answered != self._k:
+            age = float("nan")  # lockstep: only the answer to the current sample counts
+        self.guard.command(force, self._plant_now(), age)
+        if published is not None:
+            self._timing.latencies.append(now_wall - published)
+        if self._lockstep and k_answered == self._k:
+            self._answer_k = self._k
 
     def _published_at(self, k: int) -> float | None:
         """Wall time sample ``k`` was published, if it is among the recent ones."""
@@ -315,7 +359,7 @@ class PlantNode(LifecycleNode):
         with self._lock:
             message = self.guard.fault_message
             cleared = self.guard.clear_fault(self._plant_now())
-            self._answered.notify_all()
+        self._wake.trigger_guard_condition()
         res.success = True
         res.cleared_fault = int(cleared)
         res.message = f"cleared: {message}" if cleared is not Fault.NONE else "no fault was latched"
@@ -330,7 +374,7 @@ class PlantNode(LifecycleNode):
                 not self._autostart_pending.is_set()
                 and self._pub_js.get_subscription_count() >= need
                 and self._pub_rod.get_subscription_count() >= need
-                and (self._sub_cmd.get_publisher_count() >= 1 or not self._lockstep)
+                and (self._cmd_sub.get_publisher_count() >= 1 or not self._lockstep)
             ):
                 return True
             self._stop.wait(0.01)
@@ -339,8 +383,15 @@ class PlantNode(LifecycleNode):
     def _publish(self, sample: Sample) -> None:
         stamp_ns = self._stamp_base_ns + self._k * self._dt_ns
         if self._pub_clock is not None:
-            self._pub_clock.publish(Clock(clock=time_from_ns(stamp_ns)))
-        js, wrench = sample_to_msgs(sample, stamp_ns)
+            self._pub_clock.publish(encode_clock(stamp_ns))
+        # The layout of slidercrank_plant.convert.sample_to_msgs, serialized directly.
+        js = encode_joint_state(
+            stamp_ns,
+            (sample.theta, sample.x_p),
+            (sample.theta_dot, sample.v_p),
+            (0.0, sample.force),
+        )
+        wrench = encode_wrench(stamp_ns, (sample.rod_load_x, sample.rod_load_y, 0.0))
         # Taken before sending: an answer may be received (clock read) before publish() returns.
         now = time.monotonic()
         self._pub_js.publish(js)
@@ -354,6 +405,9 @@ class PlantNode(LifecycleNode):
             self._publish_status(stamp_ns, sample, now)
 
     def _run(self) -> None:
+        refused = set_thread_priority(self.cfg.thread_priority)
+        if refused is not None:
+            self.get_logger().warn(refusal_warning(self.cfg.thread_priority, refused))
         try:
             self._loop()
         except Exception:  # a dead loop must take the process down, not leave a silent node
@@ -374,42 +428,17 @@ class PlantNode(LifecycleNode):
             self.guard.set_active(self.guard.active, self._plant_now())
             sample = self._core.sample()
             self._publish(sample)
+        wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.context.handle)
         while not self._stop.is_set():
             if self._lockstep:
-                with self._lock:
-                    # Always the full wait while active without a fault: right after
-                    # clear_fault or activate (coming from the nominal-rate run below), a wait
-                    # of one dt latched a new timeout before the first answer could arrive.
-                    got = self._answered.wait_for(
-                        lambda: (
-                            self._answer_k >= self._k
-                            or self._stop.is_set()
-                            or not self.guard.active
-                            or self.guard.fault is not Fault.NONE
-                        ),
-                        timeout=self.cfg.lockstep_wait_timeout,
-                    )
-                    if self._stop.is_set():
-                        break
-                    answered = self._answer_k >= self._k
-                    if not got and self.guard.active and self.guard.fault is Fault.NONE:
-                        self.guard.latch(
-                            Fault.COMMAND_TIMEOUT,
-                            f"lockstep: no command answered sample {self._k} within "
-                            f"{self.cfg.lockstep_wait_timeout:g} s; force set to 0 N",
-                        )
-                        self.guard.counters.timeouts += 1
-                    if not answered and (
-                        not self.guard.active or self.guard.fault is not Fault.NONE
-                    ):
-                        # Not waiting on anyone: run on at the nominal rate.
-                        self._answered.wait(timeout=dt)
+                self._await_answer(wait_set, dt)
+                if self._stop.is_set():
+                    break
             else:
                 deadline = self._t0_wall + (self._k + 1) * dt
-                delay = deadline - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                elif -delay > dt:
+                while (delay := deadline - time.monotonic()) > 0 and not self._stop.is_set():
+                    self._take_commands(wait_set, delay)
+                if -delay > dt:
                     self._deadline_misses += 1
                 # A gap between two passes of this loop well beyond one period means this process
                 # was not run: no controller could have answered meanwhile, so that time does
@@ -422,6 +451,37 @@ class PlantNode(LifecycleNode):
                         self.guard.excuse(gap - dt)
             with self._lock:
                 self._step_once()
+
+    def _waiting_on_nobody(self) -> bool:
+        return self._stop.is_set() or not self.guard.active or self.guard.fault is not Fault.NONE
+
+    def _await_answer(self, wait_set: _rclpy.WaitSet, dt: float) -> None:
+        """Lockstep: take commands until sample ``_k`` is answered (or nobody is waited on)."""
+        # Always the full wait while active without a fault: right after clear_fault or
+        # activate (coming from the nominal-rate run below), a wait of one dt latched a new
+        # timeout before the first answer could arrive.
+        end = time.monotonic() + self.cfg.lockstep_wait_timeout
+        while not (self._answer_k >= self._k or self._waiting_on_nobody()):
+            remaining = end - time.monotonic()
+            if remaining <= 0:
+                break
+            self._take_commands(wait_set, remaining)
+        with self._lock:
+            if self._stop.is_set():
+                return
+            answered = self._answer_k >= self._k
+            if not answered and self.guard.active and self.guard.fault is Fault.NONE:
+                self.guard.latch(
+                    Fault.COMMAND_TIMEOUT,
+                    f"lockstep: no command answered sample {self._k} within "
+                    f"{self.cfg.lockstep_wait_timeout:g} s; force set to 0 N",
+                )
+                self.guard.counters.timeouts += 1
+            idle = not answered
+        if idle:  # not waiting on anyone: run on at the nominal rate
+            end = time.monotonic() + dt
+            while (remaining := end - time.monotonic()) > 0 and not self._stop.is_set():
+                self._take_commands(wait_set, remaining)
 
     def _step_once(self) -> None:
         """Advance one step with the guarded force and publish the new sample (lock held)."""
@@ -512,9 +572,27 @@ class PlantNode(LifecycleNode):
         self._pub_diag.publish(arr)
 
 
+def serve(node: PlantNode, stop: threading.Event) -> int:
+    """The main thread: services, parameters and lifecycle, until ``stop`` or a shutdown.
+
+    Nothing on it runs at the sample rate (the loop thread takes the commands), so it waits in
+    the executor's wait set, without the GIL, and wakes only for a request.
+    """
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while not stop.is_set() and node.context.ok() and not node.crashed:
+            executor.spin_once(timeout_sec=SERVE_WAIT_S)
+    except ExternalShutdownException:
+        pass
+    finally:
+        executor.remove_node(node)
+    return 1 if node.crashed else 0
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    return run_node(PlantNode, "slidercrank-plant", args)
+    return run_node(PlantNode, "slidercrank-plant", args, run=serve)
 
 
 if __name__ == "__main__":

@@ -46,6 +46,7 @@ def spin_draining(
     should_stop: Callable[[], bool],
     on_tick: Callable[[], None] | None = None,
     tick_s: float = 0.05,
+    after_wake: Callable[[], None] | None = None,
 ) -> None:
     """Serve ``node``'s subscriptions until ``should_stop()`` returns true.
 
@@ -54,6 +55,8 @@ def spin_draining(
     :param on_tick: called about every ``tick_s`` seconds, on this thread (it may create
         subscriptions: the wait set is rebuilt when their number changes).
     :param tick_s: period of ``on_tick`` and longest wait [s].
+    :param after_wake: called once all messages of a wake-up were handled (a node that wants
+        to act on the newest of them only, not on each in turn).
     """
     context = node.context
     wait_set = None
@@ -80,9 +83,7 @@ def spin_draining(
         timeout_ns = max(0, int((next_tick - time.monotonic()) * 1e9))
         wait_set.wait(timeout_ns)
         ready = wait_set.get_ready_entities("subscription")
-        if not ready:
-            continue
-        for sub in subs:
+        for sub in subs if ready else ():
             if sub.handle.pointer not in ready:
                 continue
             key = id(sub)
@@ -99,3 +100,5 @@ def spin_draining(
                         callback(taken[0], taken[1])
                     else:
                         callback(taken[0])
+        if after_wake is not None:  # also after a tick: its executor may have taken a message
+            after_wake()

@@ -71,16 +71,7 @@ def run_node(
         node = make_node()
         if run is not None:
             return run(node, stop)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-
-        def serve_the_rest() -> None:
-            # Services, timers, lifecycle and parameter requests: a little of the executor's
-            # work per tick (it may take a subscription message too, on this same thread).
-            for _ in range(EXECUTOR_CALLS_PER_TICK):
-                executor.spin_once(timeout_sec=0.0)
-
-        spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=TICK_S)
+        serve_draining(node, stop)
     except ParameterError as exc:
         print(f"{prog}: invalid parameters: {exc}", file=sys.stderr, flush=True)
         return 1
@@ -94,6 +85,27 @@ def run_node(
             node.destroy_node()
         rclpy.try_shutdown()
     return 1 if getattr(node, "crashed", False) else 0
+
+
+def serve_draining(
+    node: Node, stop: threading.Event, after_wake: Callable[[], None] | None = None
+) -> int:
+    """The default spin: drain the subscriptions, let an executor serve the rest every tick.
+
+    :param after_wake: called after each wake-up's messages were all handled (see
+        :func:`slidercrank_plant.raw_spin.spin_draining`).
+    """
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+
+    def serve_the_rest() -> None:
+        # Services, timers, lifecycle and parameter requests: a little of the executor's
+        # work per tick (it may take a subscription message too, on this same thread).
+        for _ in range(EXECUTOR_CALLS_PER_TICK):
+            executor.spin_once(timeout_sec=0.0)
+
+    spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=TICK_S, after_wake=after_wake)
+    return 0
 
 
 def strip_ros_args(argv: list[str], prog: str) -> list[str] | None:
