@@ -58,6 +58,9 @@ from slidercrank_plant.sample import Sample
 
 _TABLES = (ControllerParams, ControllerNodeParams)
 ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last commands
+# The executor serves only the status timer (<= 100 Hz), parameters and /clock's time source
+# (drained on the hot path anyway): 50 turns a second, not the default 200 (each ~0.2 ms).
+SERVE_TICK_S = 0.02
 
 
 class ControllerNode(Node):
@@ -280,7 +283,7 @@ def _serve(node: ControllerNode, stop: threading.Event) -> int:
     refused = set_thread_priority(node.cfg.thread_priority)
     if refused is not None:
         node.get_logger().warn(refusal_warning(node.cfg.thread_priority, refused))
-    return serve_draining(node, stop, after_wake=node.after_wake)
+    return serve_draining(node, stop, after_wake=node.after_wake, tick_s=SERVE_TICK_S)
 
 
 def main(args: list[str] | None = None) -> int:

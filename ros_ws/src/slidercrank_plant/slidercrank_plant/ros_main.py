@@ -88,12 +88,18 @@ def run_node(
 
 
 def serve_draining(
-    node: Node, stop: threading.Event, after_wake: Callable[[], None] | None = None
+    node: Node,
+    stop: threading.Event,
+    after_wake: Callable[[], None] | None = None,
+    tick_s: float = TICK_S,
 ) -> int:
     """The default spin: drain the subscriptions, let an executor serve the rest every tick.
 
     :param after_wake: called after each wake-up's messages were all handled (see
         :func:`slidercrank_plant.raw_spin.spin_draining`).
+    :param tick_s: period of the executor's turns [s]; each costs ~0.2 ms of CPU here (it
+        rebuilds its wait set of every entity of the node), so a node whose executor serves
+        only low-rate work takes a longer tick.
     """
     executor = SingleThreadedExecutor()
     executor.add_node(node)

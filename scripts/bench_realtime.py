@@ -1,0 +1,322 @@
+#!/usr/bin/env python3
+"""The realtime graph against the floor of rclpy + Fast DDS, measured side by side in one run.
+
+    .venv/bin/python scripts/bench_realtime.py                    # floor, graph 30 s, floor
+    .venv/bin/python scripts/bench_realtime.py --seconds 20 --lockstep 10 --out runs/bench-rt
+
+The floor is the graph's message pattern with nothing else: three processes (plant, controller,
+recorder) exchanging pre-serialized CDR at 1 kHz through raw takes from a wait set, no executor,
+no message objects, no physics (the lead's ``rclpy_floor.py``, re-implemented here so the
+benchmark needs nothing outside the repo). It runs before and after the graph; the graph is the
+main job's recorded run (:func:`slidercrank_bringup.runner.record_run`, through
+``scripts/soak.py``'s sampler and analysis). Printed: CPU per process (% of one core), the total
+and the ratio graph / floor, sample -> answer latency p50 / p99 against the floor's, deadline
+misses, losses; optionally the lockstep rate. Targets (issue 11): CPU <= 1.2 x floor, p50 <=
+floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms. The machine may be shared: only the ratios of one
+run mean anything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import struct
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import soak
+
+from slidercrank_bringup.runner import graph_env
+
+FLOOR_ROLES = ("recorder", "controller", "plant")
+
+
+# --- the floor (one role per process) -----------------------------------------------------------
+def _floor_role(role: str, seconds: float) -> dict[str, Any]:
+    import rclpy
+    from geometry_msgs.msg import PointStamped, WrenchStamped
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from slidercrank_plant.interface import JOINT_NAMES, ROD_LOAD_FRAME, SENSOR_QOS
+
+    rclpy.init()
+    node = rclpy.create_node("floor_" + role, start_parameter_services=False)
+    qos = SENSOR_QOS  # reliable, keep last 1000, as the graph's sensor and command topics
+    js = JointState(name=list(JOINT_NAMES), position=[0.1, 0.2], velocity=[0.3, 0.4])
+    js.effort = [0.0, 1.0]
+    wr = WrenchStamped()
+    wr.header.frame_id = ROD_LOAD_FRAME
+    js_b, wr_b, cmd_b = (bytearray(serialize_message(m)) for m in (js, wr, PointStamped()))
+
+    def drain(sub: Any) -> list[bytes]:
+        out = []
+        with sub.handle:
+            while (t := sub.handle.take_message(sub.msg_type, True)) is not None:
+                out.append(t[0])
+        return out
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    result: dict[str, Any] = {"role": role}
+    if role == "plant":
+        pj = node.create_publisher(JointState, "js", qos)
+        pw = node.create_publisher(WrenchStamped, "wr", qos)
+        sc = node.create_subscription(PointStamped, "cmd", lambda m: None, qos, raw=True)
+        t_wait = time.monotonic() + 20
+        while time.monotonic() < t_wait and (
+            pj.get_subscription_count() < 2 or pw.get_subscription_count() < 2
+        ):
+            time.sleep(0.05)
+        time.sleep(1.0)
+        ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+        sent: dict[int, float] = {}
+        lat: list[float] = []
+        misses, k, n = 0, 0, int(seconds * 1000)
+        t0, c0 = time.monotonic(), cpu()
+        while k < n:
+            deadline = t0 + (k + 1) * 1e-3
+            while (rem := deadline - time.monotonic()) > 0:
+                ws.clear_entities()
+                ws.add_subscription(sc.handle)
+                ws.wait(int(rem * 1e9))
+                for m in drain(sc):
+                    kk = struct.unpack_from("<I", m, 8)[0]
+                    if kk in sent:
+                        lat.append(time.monotonic() - sent.pop(kk))
+            if -rem > 1e-3:
+                misses += 1
+            k += 1
+            struct.pack_into("<iI", js_b, 4, 0, k)
+            struct.pack_into("<iI", wr_b, 4, 0, k)
+            sent[k] = time.monotonic()
+            pj.publish(bytes(js_b))
+            pw.publish(bytes(wr_b))
+        el, c = time.monotonic() - t0, cpu() - c0
+        lat.sort()
+
+        def q(f: float) -> float:
+            return 1e3 * lat[min(len(lat) - 1, int(f * len(lat)))] if lat else float("nan")
+
+        result.update(
+            rate_hz=n / el,
+            cpu_percent=100 * c / el,
+            deadline_misses=misses,
+            samples=n,
+            answered=len(lat),
+            latency_ms={"p50": q(0.5), "p99": q(0.99), "max": q(1.0)},
+        )
+        time.sleep(0.5)
+    else:
+        if role == "controller":
+            subs = [
+                node.create_subscription(JointState, "js", lambda m: None, qos, raw=True),
+                node.create_subscription(WrenchStamped, "wr", lambda m: None, qos, raw=True),
+            ]
+            pc = node.create_publisher(PointStamped, "cmd", qos)
+        else:
+            subs = [
+                node.create_subscription(t, name, lambda m: None, qos, raw=True)
+                for t, name in ((JointState, "js"), (WrenchStamped, "wr"), (PointStamped, "cmd"))
+            ]
+        ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, node.context.handle)
+        pend: list[dict[int, bytes]] = [{}, {}]
+        taken, first, last, c_first, c_last = 0, None, None, 0.0, 0.0
+        end = time.monotonic() + seconds + 25
+        while time.monotonic() < end:
+            ws.clear_entities()
+            for s in subs:
+                ws.add_subscription(s.handle)
+            ws.wait(100_000_000)
+            got = 0
+            for i, s in enumerate(subs):
+                msgs = drain(s)
+                got += len(msgs)
+                taken += len(msgs)
+                if role == "controller":
+                    for m in msgs:
+                        pend[i][struct.unpack_from("<I", m, 8)[0]] = m
+            if got:
+                if first is None:
+                    first, c_first = time.monotonic(), cpu()
+                last, c_last = time.monotonic(), cpu()
+            elif last is not None and time.monotonic() - last > 2.0:
+                break
+            if role == "controller":
+                for kk in sorted(set(pend[0]) & set(pend[1])):
+                    pend[0].pop(kk)
+                    pend[1].pop(kk)
+                    struct.pack_into("<iI", cmd_b, 4, 0, kk)
+                    pc.publish(bytes(cmd_b))
+        span = (last - first) if first and last and last > first else float("nan")
+        result.update(cpu_percent=100 * (c_last - c_first) / span, messages_taken=taken)
+    node.destroy_node()
+    rclpy.shutdown()
+    return result
+
+
+def run_floor(seconds: float, env: dict[str, str]) -> dict[str, Any]:
+    """The three floor roles as child processes; their figures."""
+    procs = {
+        r: subprocess.Popen(
+            [sys.executable, __file__, "--floor-role", r, "--seconds", str(seconds)],
+            env=env,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for r in FLOOR_ROLES
+    }
+    out: dict[str, Any] = {}
+    for r, p in procs.items():
+        try:
+            so, _ = p.communicate(timeout=seconds + 60)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            so, _ = p.communicate()
+        lines = [ln for ln in so.splitlines() if ln.startswith("{")]
+        out[r] = json.loads(lines[-1]) if lines else {"role": r, "error": f"exit {p.returncode}"}
+    pl = out["plant"]
+    return {
+        "cpu_percent": {r: out[r].get("cpu_percent", float("nan")) for r in FLOOR_ROLES},
+        "cpu_percent_total": sum(out[r].get("cpu_percent", float("nan")) for r in FLOOR_ROLES),
+        "latency_ms": pl.get("latency_ms", {}),
+        "deadline_misses": pl.get("deadline_misses"),
+        "samples": pl.get("samples"),
+        "recorder_took": out["recorder"].get("messages_taken"),
+    }
+
+
+# --- the report --------------------------------------------------------------------------------
+def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, Any]:
+    """Graph vs the mean of the floor runs: CPU per role and in total, latency, targets."""
+
+    def mean(values: list[float]) -> float:
+        return sum(values) / len(values)
+
+    floor_cpu = {r: mean([f["cpu_percent"][r] for f in floors]) for r in FLOOR_ROLES}
+    floor_total = sum(floor_cpu.values())
+    graph_cpu = {r: graph["processes"][r]["cpu_percent_mean"] for r in FLOOR_ROLES}
+    graph_total = sum(graph_cpu.values())
+    f50 = mean([f["latency_ms"]["p50"] for f in floors])
+    f99 = mean([f["latency_ms"]["p99"] for f in floors])
+    lat = graph["latency"]["sample_sent_to_command_received_ms"]
+    own = graph["plant"]["own_command_latency_ms"]
+    return {
+        "cpu_percent": {"floor": floor_cpu, "graph": graph_cpu},
+        "cpu_total": {"floor": floor_total, "graph": graph_total},
+        "cpu_ratio": graph_total / floor_total,
+        "latency_ms": {
+            "floor_p50": f50,
+            "floor_p99": f99,
+            "graph_p50": lat["p50"],
+            "graph_p99": lat["p99"],
+            "graph_max": lat["max"],
+            "plant_own_p50_median": own["p50_median"],
+            "plant_own_p99_median": own["p99_median"],
+        },
+        "targets": {
+            "cpu <= 1.2 x floor": graph_total <= 1.2 * floor_total,
+            "p50 <= floor p50 + 1 ms": lat["p50"] <= f50 + 1.0,
+            "p99 <= 2 x floor p99 + 2 ms": lat["p99"] <= 2 * f99 + 2.0,
+        },
+        "deadline_misses": {
+            "floor": [f["deadline_misses"] for f in floors],
+            "graph": graph["plant"]["deadline_misses"],
+            "graph_samples": graph["plant"]["samples_published"],
+        },
+        "lost": graph["lost_total"],
+    }
+
+
+def _row(*cells: object) -> str:
+    return "| " + " | ".join(f"{c:.2f}" if isinstance(c, float) else str(c) for c in cells) + " |"
+
+
+def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: Any) -> None:
+    c = cmp["cpu_percent"]
+    print("\n| process | floor CPU [% of a core] | graph CPU | graph / floor |")
+    print("|---|---|---|---|")
+    for r in FLOOR_ROLES:
+        print(_row(r, c["floor"][r], c["graph"][r], c["graph"][r] / c["floor"][r]))
+    t = cmp["cpu_total"]
+    print(_row("**total**", t["floor"], t["graph"], cmp["cpu_ratio"]))
+    lat = cmp["latency_ms"]
+    print("\n| sample -> answer [ms] | p50 | p99 |")
+    print("|---|---|---|")
+    for i, f in enumerate(floors):
+        print(
+            _row(
+                f"floor run {i + 1} (at the plant)", f["latency_ms"]["p50"], f["latency_ms"]["p99"]
+            )
+        )
+    print(_row("graph (sample sent -> command received)", lat["graph_p50"], lat["graph_p99"]))
+    print(
+        _row(
+            "graph, plant's own (median of 0.1 s windows)",
+            lat["plant_own_p50_median"],
+            lat["plant_own_p99_median"],
+        )
+    )
+    d = cmp["deadline_misses"]
+    print(
+        f"\ndeadline misses (> 1 ms late): floor {d['floor']} of {floors[0]['samples']}, "
+        f"graph {d['graph']} of {d['graph_samples']}; graph lost {cmp['lost']}"
+    )
+    for name, ok in cmp["targets"].items():
+        print(f"target {name}: {'holds' if ok else 'MISSED'}")
+    if lockstep is not None:
+        print(f"lockstep: {lockstep:.2f} simulated s per wall s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Floor, graph, floor (and a lockstep run); print and write the comparison."""
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--seconds", type=float, default=30.0, help="realtime graph run [s] (30)")
+    ap.add_argument("--floor-seconds", type=float, default=15.0, help="each floor run [s] (15)")
+    ap.add_argument("--lockstep", type=float, default=0.0, help="a lockstep run too [s] (0)")
+    ap.add_argument("--out", type=Path, default=None, help="(runs/bench-realtime-<date-time>)")
+    ap.add_argument("--floor-role", choices=FLOOR_ROLES, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.floor_role:
+        print(json.dumps(_floor_role(args.floor_role, args.seconds)), flush=True)
+        return 0
+    out = args.out or Path("runs") / datetime.now().strftime("bench-realtime-%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    env = graph_env(None)
+    soak_args = argparse.Namespace(
+        graph=soak.DEFAULT_GRAPH, plant_param=[], progress=False, delete_bags=True
+    )
+    floors = []
+    print(f"bench: floor {args.floor_seconds:g} s", flush=True)
+    floors.append(run_floor(args.floor_seconds, env))
+    graph = soak.run_one(soak_args, out, False, args.seconds, env)
+    print(f"bench: floor {args.floor_seconds:g} s", flush=True)
+    floors.append(run_floor(args.floor_seconds, env))
+    lockstep = None
+    if args.lockstep > 0:
+        lock = soak.run_one(soak_args, out, True, args.lockstep, env)
+        lockstep = lock["simulated_s_per_wall_s"]
+    cmp = compare(floors, graph)
+    cmp["lockstep_simulated_s_per_wall_s"] = lockstep
+    cmp["load_average_1min"] = graph["load_average_1min"]
+    print_report(cmp, floors, lockstep)
+    (out / "bench.json").write_text(
+        json.dumps({"floors": floors, "comparison": cmp}, indent=1), encoding="utf-8"
+    )
+    print(f"\nbench: wrote {out / 'bench.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
