@@ -235,7 +235,10 @@ class ControllerNode(Node):
         stamp, force = self._answer
         self.skipped += self._unanswered - 1
         self._answer, self._unanswered = None, 0
-        now = self.get_clock().now().nanoseconds
+        # The node's clock (simulated time in lockstep); rclpy's Clock.now() costs ~25 us, so
+        # the system clock it would return anyway is read directly when no /clock drives it.
+        clock = self.get_clock()
+        now = clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
         self._pub_cmd.publish(encode_command(now, stamp, self._sequence, force))
         self._sequence += 1
         self.sent += 1

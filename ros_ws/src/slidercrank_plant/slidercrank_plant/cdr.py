@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import operator
 import struct
+from collections.abc import Callable
 
 from slidercrank_plant.interface import JOINT_NAMES, ROD_LOAD_FRAME
 
@@ -62,6 +63,7 @@ class _Layout:
         self._field_index: list[int] = []
         self._constant_index: list[int] = []
         self._items = 0
+        self.pack: Callable[..., bytes]  # pack(*values): the bytes of the fields in order
 
     def const(self, data: bytes) -> _Layout:
         self._fmt += f"{len(data)}s"
@@ -93,19 +95,18 @@ class _Layout:
         assert self.struct.size == self.size
         self._constant_pairs = list(zip(self._constant_index, self.constants, strict=True))
         self._fields = operator.itemgetter(*self._field_index)
-        self._slots = sorted(
-            [(i, True) for i in self._constant_index] + [(i, False) for i in self._field_index]
+        # pack(v0, v1, ...) as one call of the struct with the constants in place (a loop
+        # merging them per call cost as much as the packing).
+        slots = sorted(
+            [(i, f"c[{k}]") for k, i in enumerate(self._constant_index)]
+            + [(i, f"v{k}") for k, i in enumerate(self._field_index)]
         )
+        names = ", ".join(f"v{k}" for k in range(len(self._field_index)))
+        source = f"def pack({names}):\n    return s({', '.join(arg for _, arg in slots)})\n"
+        namespace: dict[str, object] = {"s": self.struct.pack, "c": tuple(self.constants)}
+        exec(source, namespace)  # generated from the layout above, no outside input
+        self.pack = namespace["pack"]  # type: ignore[assignment]
         return self
-
-    def pack(self, *values: float | int) -> bytes:
-        """The bytes of ``values`` (the fields in order) within the constants."""
-        args: list[object] = []
-        it = iter(values)
-        constants = iter(self.constants)
-        for _, is_constant in self._slots:
-            args.append(next(constants) if is_constant else next(it))
-        return self.struct.pack(*args)
 
     def unpack(self, data: bytes) -> tuple[object, ...] | None:
         """The field values, or ``None`` when any constant part differs from the layout's."""

@@ -112,10 +112,15 @@ class _TimingWindow:
 class PlantNode(LifecycleNode):
     """Emulated slider-crank actuator hardware (see the module docstring)."""
 
-    def __init__(self, **kwargs: object) -> None:
-        """:param kwargs: passed on to the node (``context``, ``parameter_overrides`` ...)."""
+    def __init__(self, *, own_process: bool = False, **kwargs: object) -> None:
+        """:param own_process: the node is its process's only business (``slidercrank-plant``):
+            the sample thread takes ``thread_priority``. Embedded in another process (tests, a
+            composition) it leaves scheduling to its host, since a SCHED_FIFO thread that
+            shares the host's GIL would take the interpreter from the host's own threads.
+        :param kwargs: passed on to the node (``context``, ``parameter_overrides`` ...)."""
         kwargs.setdefault("namespace", itf.DEFAULT_NAMESPACE)
         super().__init__(itf.PLANT_NODE_NAME, **kwargs)
+        self._own_process = own_process
         check_unknown(self, _TABLES)
         self.physics = declare_table(self, PlantParams)
         self.rig = declare_table(self, RigParams)
@@ -405,7 +410,7 @@ class PlantNode(LifecycleNode):
             self._publish_status(stamp_ns, sample, now)
 
     def _run(self) -> None:
-        refused = set_thread_priority(self.cfg.thread_priority)
+        refused = set_thread_priority(self.cfg.thread_priority if self._own_process else 0)
         if refused is not None:
             self.get_logger().warn(refusal_warning(self.cfg.thread_priority, refused))
         try:
@@ -478,9 +483,11 @@ class PlantNode(LifecycleNode):
                 )
                 self.guard.counters.timeouts += 1
             idle = not answered
-        if idle:  # not waiting on anyone: run on at the nominal rate
+        if idle:  # not waiting on anyone: run on at the nominal rate (or the answers' pace)
             end = time.monotonic() + dt
-            while (remaining := end - time.monotonic()) > 0 and not self._stop.is_set():
+            while (remaining := end - time.monotonic()) > 0 and not (
+                self._stop.is_set() or self._answer_k >= self._k
+            ):
                 self._take_commands(wait_set, remaining)
 
     def _step_once(self) -> None:
@@ -592,7 +599,7 @@ def serve(node: PlantNode, stop: threading.Event) -> int:
 
 def main(args: list[str] | None = None) -> int:
     """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
-    return run_node(PlantNode, "slidercrank-plant", args, run=serve)
+    return run_node(lambda: PlantNode(own_process=True), "slidercrank-plant", args, run=serve)
 
 
 if __name__ == "__main__":

@@ -60,8 +60,10 @@ def spin_draining(
     """
     context = node.context
     wait_set = None
-    size = -1
-    wants_info: dict[int, bool] = {}
+    known: list[Subscription] = []
+    # Per subscription, looked up once (at 2 kHz the attribute lookups cost as much as a take):
+    # (handle, its pointer, message type, raw, callback, whether it takes the message info).
+    entries: list[tuple[object, int, type, bool, Callable[..., None], bool]] = []
     next_tick = time.monotonic()
     while not should_stop() and context.ok():
         now = time.monotonic()
@@ -73,27 +75,27 @@ def spin_draining(
         if not subs:
             time.sleep(max(0.0, min(tick_s, next_tick - time.monotonic())))
             continue
-        if len(subs) != size:
-            size = len(subs)
-            wait_set = _rclpy.WaitSet(size, 0, 0, 0, 0, 0, context.handle)
+        if subs != known:  # (list equality tests identity first: cheap when unchanged)
+            if len(subs) != len(known):
+                wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+            known = subs
+            entries = [
+                (s.handle, s.handle.pointer, s.msg_type, s.raw, s.callback, _wants_info(s.callback))
+                for s in subs
+            ]
         assert wait_set is not None
         wait_set.clear_entities()
-        for sub in subs:
-            wait_set.add_subscription(sub.handle)
+        for entry in entries:
+            wait_set.add_subscription(entry[0])
         timeout_ns = max(0, int((next_tick - time.monotonic()) * 1e9))
         wait_set.wait(timeout_ns)
         ready = wait_set.get_ready_entities("subscription")
-        for sub in subs if ready else ():
-            if sub.handle.pointer not in ready:
+        for handle, pointer, msg_type, raw, callback, with_info in entries if ready else ():
+            if pointer not in ready:
                 continue
-            key = id(sub)
-            if key not in wants_info:
-                wants_info[key] = _wants_info(sub.callback)
-            with_info = wants_info[key]
-            callback = sub.callback
-            with sub.handle:
+            with handle:
                 for _ in range(MAX_TAKE_PER_WAKE):
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    taken = handle.take_message(msg_type, raw)
                     if taken is None:
                         break
                     if with_info:
