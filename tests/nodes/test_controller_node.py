@@ -17,6 +17,7 @@ from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.controller_node import ControllerNode
 from slidercrank_controller.params import ControllerParams
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
+from slidercrank_plant import cdr
 from slidercrank_plant import interface as itf
 from slidercrank_plant.convert import ns_from_time, sample_to_msgs
 from slidercrank_plant.oscillation import rest_angle
@@ -114,6 +115,105 @@ def test_answers_every_sample_like_the_core_with_its_stamp(pair):
     assert [c.sequence for c in fake.commands] == list(range(n))
     spin(lambda: len(fake.events) >= 10, what="turning-point events")
     assert all(e.side in (TurningPoint.SIDE_BDC, TurningPoint.SIDE_TDC) for e in fake.events)
+    # rclpy-serialized messages (padding uninitialised) take the fast decode.
+    assert _ctrl.full_decodes == 0 and _ctrl.skipped == 0
+
+
+def _rig_layout(js: JointState) -> JointState:
+    """The same sample as a rig driver might send it: other order, extra joints, a frame id."""
+    pos, vel, eff = list(js.position), list(js.velocity), list(js.effort)
+    rig = JointState(
+        name=["encoder_aux", "piston_joint", "crank_joint"],
+        position=[7.0, pos[1], pos[0]],
+        velocity=[8.0, vel[1], vel[0]],
+        effort=[9.0, eff[1], eff[0]],
+    )
+    rig.header.stamp = js.header.stamp
+    rig.header.frame_id = "rig_base"
+    return rig
+
+
+def test_any_valid_joint_state_layout_is_answered_as_the_emulators(pair):
+    start, spin = pair
+    ctrl, fake = start()
+    params = PlantParams()
+    core = PlantCore(params, rest_angle(params) + 0.05)
+    reference = ActAndWaitController(ControllerParams())
+    sample = core.sample()
+    n = 400
+    for k in range(n):
+        js, wrench = sample_to_msgs(sample, k * 1_000_000)
+        fake.send(js if k % 3 == 0 else _rig_layout(js), wrench)  # layouts mixed
+        spin(lambda k=k: len(fake.commands) > k, what=f"the answer to sample {k}")
+        expected = reference.step(dataclasses.replace(sample, t=k * 1e-3))
+        assert fake.commands[k].force == expected
+        sample = core.step(fake.commands[k].force)
+    assert ctrl.full_decodes == n - len(range(0, n, 3))
+    assert ctrl.layout_warnings == 1  # one warning, however many such messages
+    assert ctrl.dropped == 0
+
+
+def test_a_joint_state_without_the_joints_is_dropped(pair):
+    start, spin = pair
+    ctrl, fake = start()
+    sample = PlantCore(PlantParams(), 1.5).sample()
+    js, wrench = sample_to_msgs(sample, 1_000_000)
+    js.name = ["crank_joint", "slider"]
+    fake.send(js, wrench)
+    spin(lambda: ctrl.dropped == 1, what="the drop")
+    fake.send(*sample_to_msgs(sample, 2_000_000))
+    spin(lambda: len(fake.commands) == 1, what="the answer to the good sample")
+    assert ns_from_time(fake.commands[0].sample_stamp) == 2_000_000
+
+
+def test_behind_it_answers_the_newest_pair_and_counts_the_skipped(rclpy_context):
+    """In its own process the controller handles a whole wake-up, then answers once."""
+    ctrl = ControllerNode(context=rclpy_context, batched=True)
+    peer = FakePlant(rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(peer)
+    try:
+        wait_until(
+            lambda: ctrl.count_subscribers(f"{itf.DEFAULT_NAMESPACE}/actuator_command") >= 1,
+            20.0,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "matching",
+        )
+        params = PlantParams()
+        core = PlantCore(params, rest_angle(params) + 0.05)
+        reference = ActAndWaitController(ControllerParams())
+        sample = core.sample()
+        for k in range(5):  # five pairs queued while the controller was not run
+            stamp = k * 1_000_000
+            ctrl._on_joint_state(
+                cdr.encode_joint_state(
+                    stamp,
+                    (sample.theta, sample.x_p),
+                    (sample.theta_dot, sample.v_p),
+                    (0.0, sample.force),
+                )
+            )
+            ctrl._on_rod_load(cdr.encode_wrench(stamp, (sample.rod_load_x, sample.rod_load_y, 0)))
+            force = reference.step(dataclasses.replace(sample, t=stamp / 1e9))
+            sample = core.step(0.0)
+        assert peer.commands == [] and ctrl.received == 5  # stepped, not answered yet
+        ctrl.after_wake()
+        wait_until(
+            lambda: len(peer.commands) == 1,
+            20.0,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "the answer",
+        )
+        assert ns_from_time(peer.commands[0].sample_stamp) == 4_000_000
+        assert peer.commands[0].force == force  # the core saw all five, in order
+        assert ctrl.skipped == 4 and ctrl.sent == 1 and peer.commands[0].sequence == 0
+        ctrl.after_wake()  # nothing new: nothing sent
+        assert ctrl.sent == 1
+    finally:
+        executor.remove_node(peer)
+        peer.destroy_node()
+        ctrl.destroy_node()
+        executor.shutdown()
 
 
 def test_bad_samples_are_dropped_and_counted_never_answered(pair):

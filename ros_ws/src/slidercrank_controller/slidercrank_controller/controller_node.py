@@ -86,7 +86,8 @@ class ControllerNode(Node):
         self._batched = batched
         self._answer: tuple[int, float] | None = None  # (stamp, force) of the newest pair
         self._unanswered = 0  # pairs since the last answer
-        self._full_decode_warned = False
+        self.full_decodes = 0  # JointStates not in the emulator's layout (decoded in full)
+        self.layout_warnings = 0  # warnings about that (one)
         self._sequence = 0
         self._last_ns: int | None = None
         self._last_wall = time.monotonic()
@@ -141,8 +142,9 @@ class ControllerNode(Node):
                 self.dropped += 1
                 self.get_logger().warn(f"sample dropped: {exc}", throttle_duration_sec=1.0)
                 return
-            if not self._full_decode_warned:
-                self._full_decode_warned = True
+            self.full_decodes += 1
+            if self.layout_warnings == 0:
+                self.layout_warnings += 1
                 self.get_logger().warn(
                     f"JointState layout differs from the emulator's ({list(msg.name)}, frame "
                     f"{msg.header.frame_id!r}): decoding each message in full (slower)"

@@ -1,0 +1,73 @@
+"""Core tier: the SCHED_FIFO request of the hot loops and its fallback when it is refused."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from slidercrank_plant.realtime import (
+    PRIORITY_MAX,
+    refusal_warning,
+    set_thread_priority,
+)
+
+# Run in a child process: a test must not change the scheduling of the test runner itself.
+_CHILD = """
+import json, os, resource, sys
+from slidercrank_plant.realtime import set_thread_priority
+priority, drop = int(sys.argv[1]), sys.argv[2] == "drop"
+if drop:
+    # No real-time priority for this process, as for an ordinary user: a zero rtprio limit
+    # and, when started as root (which the limit does not bind), an unprivileged user.
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+    if os.geteuid() == 0:
+        os.setgid(65534)
+        os.setuid(65534)
+refused = set_thread_priority(priority)
+print(json.dumps({"refused": refused, "policy": os.sched_getscheduler(0),
+                  "priority": os.sched_getparam(0).sched_priority}))
+"""
+
+
+def _child(priority: int, drop: bool) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(priority), "drop" if drop else "keep"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    return json.loads(out.stdout)
+
+
+def test_zero_leaves_the_scheduling_alone() -> None:
+    before = os.sched_getscheduler(0)
+    assert set_thread_priority(0) is None
+    assert os.sched_getscheduler(0) == before
+
+
+def test_a_priority_outside_the_fifo_range_is_refused_with_the_reason() -> None:
+    for bad in (-1, PRIORITY_MAX + 1):
+        reason = set_thread_priority(bad)
+        assert reason is not None and "outside 1..99" in reason
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_refused_without_privileges_the_thread_keeps_normal_priority() -> None:
+    result = _child(50, drop=True)
+    assert result["refused"] is not None
+    assert "rtprio limit 0" in result["refused"] and "ulimit -r" in result["refused"]
+    assert result["policy"] == os.SCHED_OTHER and result["priority"] == 0
+    warning = refusal_warning(50, result["refused"])
+    assert warning.startswith("SCHED_FIFO priority 50 refused: ")
+    assert warning.endswith("running at normal priority") and "\n" not in warning
+
+
+def test_granted_the_thread_runs_fifo_at_that_priority() -> None:
+    result = _child(37, drop=False)
+    if result["refused"] is None:  # root, CAP_SYS_NICE or an rtprio limit >= 37
+        assert (result["policy"], result["priority"]) == (os.SCHED_FIFO, 37)
+    else:  # an unprivileged runner: then it must be the documented fallback
+        assert (result["policy"], result["priority"]) == (os.SCHED_OTHER, 0)
