@@ -9,6 +9,7 @@ import sys
 
 from slidercrank_plant.realtime import (
     PRIORITY_MAX,
+    raise_dds_threads,
     refusal_warning,
     set_thread_priority,
 )
@@ -71,3 +72,40 @@ def test_granted_the_thread_runs_fifo_at_that_priority() -> None:
         assert (result["policy"], result["priority"]) == (os.SCHED_FIFO, 37)
     else:  # an unprivileged runner: then it must be the documented fallback
         assert (result["policy"], result["priority"]) == (os.SCHED_OTHER, 0)
+
+
+_DDS_CHILD = """
+import json, os, threading
+from slidercrank_plant.realtime import raise_dds_threads
+ready, done, tids = threading.Event(), threading.Event(), []
+def worker(name):
+    tid = threading.get_native_id()
+    with open(f"/proc/self/task/{tid}/comm", "w") as f:
+        f.write(name)  # as Fast DDS names its threads
+    tids.append((name, tid))
+    if len(tids) == 2:
+        ready.set()
+    done.wait()
+for name in ("dds.shm.7411", "worker"):
+    threading.Thread(target=worker, args=(name,), daemon=True).start()
+ready.wait(30)
+raised = raise_dds_threads(23)
+policy = {name: [os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority]
+          for name, tid in tids}
+done.set()
+print(json.dumps({"raised": raised, "policy": policy, "main": os.sched_getscheduler(0)}))
+"""
+
+
+def test_fast_dds_threads_follow_the_hot_loop_and_only_they() -> None:
+    assert raise_dds_threads(0) == []
+    out = subprocess.run(
+        [sys.executable, "-c", _DDS_CHILD], capture_output=True, text=True, timeout=60, check=True
+    )
+    result = json.loads(out.stdout)
+    assert result["policy"]["worker"] == [os.SCHED_OTHER, 0] and result["main"] == os.SCHED_OTHER
+    if result["raised"]:  # granted (root, CAP_SYS_NICE or rtprio >= 23)
+        assert result["raised"] == ["dds.shm.7411"]
+        assert result["policy"]["dds.shm.7411"] == [os.SCHED_FIFO, 23]
+    else:
+        assert result["policy"]["dds.shm.7411"] == [os.SCHED_OTHER, 0]

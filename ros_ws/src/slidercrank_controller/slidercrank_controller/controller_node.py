@@ -51,7 +51,7 @@ from slidercrank_plant.convert import (
     time_from_ns,
 )
 from slidercrank_plant.params import ParameterError
-from slidercrank_plant.realtime import refusal_warning, set_thread_priority
+from slidercrank_plant.realtime import raise_dds_threads, refusal_warning, set_thread_priority
 from slidercrank_plant.ros_main import run_node, serve_draining
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_plant.sample import Sample
@@ -86,6 +86,7 @@ class ControllerNode(Node):
         self._batched = batched
         self._answer: tuple[int, float] | None = None  # (stamp, force) of the newest pair
         self._unanswered = 0  # pairs since the last answer
+        self.dds_priority = 0  # SCHED_FIFO priority of Fast DDS's threads (set by main)
         self.full_decodes = 0  # JointStates not in the emulator's layout (decoded in full)
         self.layout_warnings = 0  # warnings about that (one)
         self._sequence = 0
@@ -235,6 +236,8 @@ class ControllerNode(Node):
         if self._answer is None:
             return
         stamp, force = self._answer
+        if self.sent == 0:  # the graph is matched now: Fast DDS's threads are all there
+            raise_dds_threads(self.dds_priority)
         self.skipped += self._unanswered - 1
         self._answer, self._unanswered = None, 0
         # The node's clock (simulated time in lockstep); rclpy's Clock.now() costs ~25 us, so
@@ -288,6 +291,9 @@ def _serve(node: ControllerNode, stop: threading.Event) -> int:
     refused = set_thread_priority(node.cfg.thread_priority)
     if refused is not None:
         node.get_logger().warn(refusal_warning(node.cfg.thread_priority, refused))
+    else:
+        node.dds_priority = node.cfg.thread_priority
+        raise_dds_threads(node.dds_priority)
     return serve_draining(node, stop, after_wake=node.after_wake, tick_s=SERVE_TICK_S)
 
 

@@ -59,7 +59,7 @@ from slidercrank_plant.oscillation import rest_angle
 from slidercrank_plant.params import ParameterError, PlantParams
 from slidercrank_plant.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
-from slidercrank_plant.realtime import refusal_warning, set_thread_priority
+from slidercrank_plant.realtime import raise_dds_threads, refusal_warning, set_thread_priority
 from slidercrank_plant.rig import RigParams
 from slidercrank_plant.ros_main import run_node
 from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
@@ -121,6 +121,7 @@ class PlantNode(LifecycleNode):
         kwargs.setdefault("namespace", itf.DEFAULT_NAMESPACE)
         super().__init__(itf.PLANT_NODE_NAME, **kwargs)
         self._own_process = own_process
+        self._priority = 0  # SCHED_FIFO priority the loop thread got (0: normal scheduling)
         check_unknown(self, _TABLES)
         self.physics = declare_table(self, PlantParams)
         self.rig = declare_table(self, RigParams)
@@ -410,9 +411,12 @@ class PlantNode(LifecycleNode):
             self._publish_status(stamp_ns, sample, now)
 
     def _run(self) -> None:
-        refused = set_thread_priority(self.cfg.thread_priority if self._own_process else 0)
+        self._priority = self.cfg.thread_priority if self._own_process else 0
+        refused = set_thread_priority(self._priority)
         if refused is not None:
             self.get_logger().warn(refusal_warning(self.cfg.thread_priority, refused))
+            self._priority = 0
+        raise_dds_threads(self._priority)
         try:
             self._loop()
         except Exception:  # a dead loop must take the process down, not leave a silent node
@@ -425,6 +429,7 @@ class PlantNode(LifecycleNode):
         dt = self._dt_ns / 1e9
         if not self._wait_for_graph():
             return
+        raise_dds_threads(self._priority)  # (threads Fast DDS added while matching)
         self._stamp_base_ns = 0 if self._lockstep else time.time_ns()
         self._t0_wall = time.monotonic()
         self._last_pass = self._t0_wall  # realtime: when the loop last ran

@@ -37,6 +37,33 @@ def set_thread_priority(priority: int) -> str | None:
     return None
 
 
+def raise_dds_threads(priority: int) -> list[str]:
+    """Put this process's Fast DDS threads (named ``dds.*``) under ``SCHED_FIFO`` too.
+
+    A sample or a command reaches the hot loop through Fast DDS's receive threads (``dds.shm.*``,
+    ``dds.udp.*``), which wake its wait set; at normal priority on a busy machine they waited
+    behind every other process (0.5 s once, a command timeout), so a real-time hot loop alone
+    did not help. Call it after the node exists and again once the graph is matched (Fast DDS
+    may add threads). Silently leaves a thread alone when refused (the caller has warned).
+
+    :returns: the names of the threads now at ``priority``.
+    """
+    if priority == 0:
+        return []
+    param = os.sched_param(priority)
+    raised = []
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/comm", encoding="utf-8") as f:
+                name = f.read().strip()
+            if name.startswith("dds."):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+                raised.append(name)
+        except OSError:  # gone meanwhile, or refused
+            continue
+    return raised
+
+
 def refusal_warning(priority: int, reason: str) -> str:
     """The one-line warning a node logs when its real-time priority was refused."""
     return f"SCHED_FIFO priority {priority} refused: {reason}; running at normal priority"
