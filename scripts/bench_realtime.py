@@ -208,7 +208,10 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
     graph_total = sum(graph_cpu.values())
     f50 = mean([f["latency_ms"]["p50"] for f in floors])
     f99 = mean([f["latency_ms"]["p99"] for f in floors])
-    lat = graph["latency"]["sample_sent_to_command_received_ms"]
+    # From the bag's send times (plant's sample, controller's command): independent of when the
+    # recorder got them; the command's way back to the plant (~0.1 ms) is left out.
+    lat = graph["latency"]["sample_sent_to_command_sent_ms"]
+    received = graph["latency"]["sample_sent_to_command_received_ms"]
     own = graph["plant"]["own_command_latency_ms"]
     return {
         "cpu_percent": {"floor": floor_cpu, "graph": graph_cpu},
@@ -220,6 +223,8 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
             "graph_p50": lat["p50"],
             "graph_p99": lat["p99"],
             "graph_max": lat["max"],
+            "graph_received_by_recorder_p50": received["p50"],
+            "graph_received_by_recorder_p99": received["p99"],
             "plant_own_p50_median": own["p50_median"],
             "plant_own_p99_median": own["p99_median"],
         },
@@ -258,7 +263,14 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
                 f"floor run {i + 1} (at the plant)", f["latency_ms"]["p50"], f["latency_ms"]["p99"]
             )
         )
-    print(_row("graph (sample sent -> command received)", lat["graph_p50"], lat["graph_p99"]))
+    print(_row("graph (sample sent -> command sent, bag)", lat["graph_p50"], lat["graph_p99"]))
+    print(
+        _row(
+            "graph (sample sent -> command received by the recorder)",
+            lat["graph_received_by_recorder_p50"],
+            lat["graph_received_by_recorder_p99"],
+        )
+    )
     print(
         _row(
             "graph, plant's own (median of 0.1 s windows)",
