@@ -80,7 +80,11 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
     lockstep_run, rclpy_context, tmp_path
 ):
     """Plant topics from the lockstep bag, replayed into a new controller process at the recorded
-    timing, give back the recorded commands sample for sample."""
+    timing, give back the recorded commands sample for sample.
+
+    In realtime the controller answers the newest pair of each wake-up (docs/contract.md §6): a
+    replay that delivers a burst gets one answer for it, but the core has stepped through every
+    sample, so each answer equals the recorded command of the sample it answers."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
@@ -127,8 +131,14 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
             log=tmp_path / "replay.log",
         )
         n = len(recorded_cmd)
+        last_ns = (n - 1) * 1_000_000
         try:
-            wait_until(lambda: len(got) >= n, 120.0, spin, f"{n} commands from the replay")
+            wait_until(
+                lambda: bool(got) and _ns(got[-1].sample_stamp) == last_ns,
+                120.0,
+                spin,
+                f"the answer to the last of {n} replayed samples",
+            )
         except AssertionError as exc:
             raise AssertionError(
                 f"{exc}; got {len(got)}\nreplay:\n{replay.output()[-2000:]}\n"
@@ -141,8 +151,14 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
         ctrl.stop()
         executor.remove_node(node)
         node.destroy_node()
-    forces = np.asarray([c.force for c in got[:n]])
-    assert np.array_equal(forces, np.asarray(recorded_cmd["force"]))
-    assert [c.sample_stamp.sec * 1_000_000_000 + c.sample_stamp.nanosec for c in got[:n]] == [
-        k * 1_000_000 for k in range(n)
-    ]
+    answered = [_ns(c.sample_stamp) for c in got]
+    assert answered == sorted(set(answered))  # in order, each sample answered at most once
+    assert all(a % 1_000_000 == 0 for a in answered) and answered[-1] == last_ns
+    k = np.asarray(answered) // 1_000_000
+    assert np.array_equal(np.asarray([c.force for c in got]), np.asarray(recorded_cmd["force"])[k])
+    assert [c.sequence for c in got] == list(range(len(got)))
+    assert len(got) >= n // 20  # the comparison covered many samples, not just the last
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec

@@ -288,12 +288,15 @@ def _finite(sample: Sample) -> bool:
 
 
 def _serve(node: ControllerNode, stop: threading.Event) -> int:
-    refused = set_thread_priority(node.cfg.thread_priority)
+    # On simulated time (lockstep) there is no deadline, and at SCHED_FIFO the flat-out loop
+    # outran a recorder at normal priority on a loaded machine: normal scheduling there.
+    priority = 0 if node.get_parameter("use_sim_time").value else node.cfg.thread_priority
+    refused = set_thread_priority(priority)
     if refused is not None:
-        node.get_logger().warn(refusal_warning(node.cfg.thread_priority, refused))
+        node.get_logger().warn(refusal_warning(priority, refused))
     else:
-        node.dds_priority = node.cfg.thread_priority
-        raise_dds_threads(node.dds_priority)
+        node.dds_priority = priority
+        raise_dds_threads(priority)
     return serve_draining(node, stop, after_wake=node.after_wake, tick_s=SERVE_TICK_S)
 
 

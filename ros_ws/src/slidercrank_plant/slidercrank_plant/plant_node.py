@@ -411,7 +411,10 @@ class PlantNode(LifecycleNode):
             self._publish_status(stamp_ns, sample, now)
 
     def _run(self) -> None:
-        self._priority = self.cfg.thread_priority if self._own_process else 0
+        # Lockstep has no deadline and runs flat out: at SCHED_FIFO it outran a recorder at
+        # normal priority on a loaded machine (messages lost), so it keeps normal scheduling.
+        realtime = self._own_process and not self._lockstep
+        self._priority = self.cfg.thread_priority if realtime else 0
         refused = set_thread_priority(self._priority)
         if refused is not None:
             self.get_logger().warn(refusal_warning(self.cfg.thread_priority, refused))
