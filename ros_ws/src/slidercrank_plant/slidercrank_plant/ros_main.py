@@ -81,16 +81,7 @@ def run_node(
         node = make_node()
         if run is not None:
             return run(node, stop)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-
-        def serve_the_rest() -> None:
-            # Services, timers, lifecycle and parameter requests: a little of the executor's
-            # work per tick (it may take a subscription message too, on this same thread).
-            for _ in range(EXECUTOR_CALLS_PER_TICK):
-                executor.spin_once(timeout_sec=0.0)
-
-        spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=TICK_S)
+        serve_draining(node, stop)
     except ParameterError as exc:
         print(f"{prog}: invalid parameters: {exc}", file=sys.stderr, flush=True)
         return 1
@@ -104,6 +95,33 @@ def run_node(
             node.destroy_node()
         rclpy.try_shutdown()
     return 1 if getattr(node, "crashed", False) else 0
+
+
+def serve_draining(
+    node: Node,
+    stop: threading.Event,
+    after_wake: Callable[[], None] | None = None,
+    tick_s: float = TICK_S,
+) -> int:
+    """The default spin: drain the subscriptions, let an executor serve the rest every tick.
+
+    :param after_wake: called after each wake-up's messages were all handled (see
+        :func:`slidercrank_plant.raw_spin.spin_draining`).
+    :param tick_s: period of the executor's turns [s]; each costs ~0.2 ms of CPU here (it
+        rebuilds its wait set of every entity of the node), so a node whose executor serves
+        only low-rate work takes a longer tick.
+    """
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+
+    def serve_the_rest() -> None:
+        # Services, timers, lifecycle and parameter requests: a little of the executor's
+        # work per tick (it may take a subscription message too, on this same thread).
+        for _ in range(EXECUTOR_CALLS_PER_TICK):
+            executor.spin_once(timeout_sec=0.0)
+
+    spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=TICK_S, after_wake=after_wake)
+    return 0
 
 
 def parameter_help(tables: Iterable[type]) -> str:
@@ -160,19 +178,26 @@ def run_table_node(
     description: str,
     tables: Iterable[type],
     args: list[str] | None = None,
+    *,
+    run: Callable[[N, threading.Event], int] | None = None,
+    node_kwargs: dict[str, Any] | None = None,
 ) -> int:
     """The ``main()`` of a node whose parameters are the tables ``tables`` (plant, controller).
 
     ``--help`` lists the parameters; any other argument outside ``--ros-args`` is refused; the
     ``-p`` rules are passed as explicit overrides, so that rcl cannot drop one silently next to
     a ``--params-file`` (:func:`slidercrank_plant.ros_params.command_line_overrides`).
+
+    :param run: the node's own loop (see :func:`run_node`).
+    :param node_kwargs: further keyword arguments of ``node_class``.
     """
     argv = list(sys.argv if args is None else args)
     code = node_command_line(argv, prog, description, tables)
     if code is not None:
         return code
     rules = command_line_overrides(argv)
-    return run_node(lambda: node_class(parameter_overrides=rules), prog, argv)
+    kwargs = dict(node_kwargs or {})
+    return run_node(lambda: node_class(parameter_overrides=rules, **kwargs), prog, argv, run=run)
 
 
 def wait_all_acked(publishers: Iterable[Any], timeout_s: float) -> bool:
