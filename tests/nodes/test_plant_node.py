@@ -120,35 +120,59 @@ def test_lockstep_runs_are_bit_identical(graph):
     assert first == offline
 
 
+# Lockstep tests that are not about the lockstep wait itself give it a wall-clock timeout far
+# beyond any stall of a loaded machine: every sample is answered, so it never runs out, and what
+# they prove is decided on the plant's own (simulated) clock.
+NEVER_S = 120.0  # lockstep_wait_timeout [s]
+
+
 def test_watchdog_zeroes_the_force_and_latches_a_fault(graph):
-    start, spin_until = graph
-    plant, peer = start(
-        clock_mode="lockstep",
-        command_timeout=0.05,
-        lockstep_wait_timeout=0.2,
-        force_of=lambda js: 1.0,
-    )
-    spin_until(lambda: len(peer.joint_states) > 100, what="samples")
-    assert peer.joint_states[50].effort[1] == 1.0  # the command is applied (zero-order hold)
-    peer.answering = False
-    spin_until(lambda: plant.guard.fault is Fault.COMMAND_TIMEOUT, what="the timeout fault")
-    n = len(peer.joint_states)
-    spin_until(lambda: len(peer.joint_states) > n + 20, what="samples after the fault")
-    assert all(js.effort[1] == 0.0 for js in peer.joint_states[n:])
-    # Commands are ignored while the fault is latched ...
-    peer.answering = True
-    spin_until(lambda: len(peer.joint_states) > n + 60, what="more samples")
-    assert peer.joint_states[-1].effort[1] == 0.0
+    # Plant time (lockstep): valid answers up to sample 99, then only NaN (rejected: they do not
+    # feed the watchdog), valid ones again from sample 300 (ignored while the fault is latched).
+    def force_of(js: JointState) -> float:
+        k = ns_from_time(js.header.stamp) // 1_000_000
+        return 1.0 if k < 100 or k >= 300 else math.nan
+
+    plant, peer = start_lockstep(graph, command_timeout=0.05, force_of=force_of)
+    _, spin_until = graph
+    spin_until(lambda: len(peer.joint_states) > 400, what="400 samples")
+    efforts = [js.effort[1] for js in peer.joint_states[:400]]
+    # Sample k carries the force applied over step k-1 -> k. The last valid answer (to sample 99,
+    # plant time 99 ms) is held through the NaNs until 50 ms of plant time have passed.
+    drop = next(k for k in range(100, 400) if efforts[k] == 0.0)
+    assert efforts[1:drop] == [1.0] * (drop - 1)
+    assert 149 <= drop <= 151, f"the force dropped at sample {drop}, 0.05 s after sample 99?"
+    assert efforts[drop:] == [0.0] * (400 - drop)  # valid answers from 300 on are ignored
+    assert plant.guard.fault is Fault.COMMAND_TIMEOUT and plant.guard.counters.timeouts == 1
     spin_until(lambda: any(s.fault == Fault.COMMAND_TIMEOUT for s in peer.status), what="status")
     # ... until the clear-fault service restores actuation.
     client = peer.create_client(ClearFault, itf.SERVICE_CLEAR_FAULT)
     spin_until(client.service_is_ready, what="clear_fault service")
+    k_request = plant._k  # faulted, the plant runs on: the clear takes effect after this sample
     future = client.call_async(ClearFault.Request())
     spin_until(future.done, what="clear_fault response")
     assert future.result().cleared_fault == Fault.COMMAND_TIMEOUT
-    m = len(peer.joint_states)
-    spin_until(lambda: len(peer.joint_states) > m + 20, what="samples after clearing")
-    assert peer.joint_states[-1].effort[1] == 1.0
+    # The peer may still be working off samples published before the clear (the faulted plant
+    # runs at the nominal rate): wait for the first applied command, then 100 samples more.
+    spin_until(lambda: peer.joint_states[-1].effort[1] == 1.0, what="the command applied again")
+    j = next(i for i in range(len(peer.joint_states) - 1, -1, -1) if efforts_at(peer, i) == 0.0)
+    j += 1
+    spin_until(lambda: len(peer.joint_states) > j + 100, what="samples after clearing")
+    assert ns_from_time(peer.joint_states[j].header.stamp) // 1_000_000 > k_request
+    assert all(efforts_at(peer, i) == 0.0 for i in range(drop, j))  # latched until cleared
+    assert all(efforts_at(peer, i) == 1.0 for i in range(j, j + 100))  # then applied again
+    assert plant.guard.fault is Fault.NONE and plant.guard.counters.timeouts == 1
+
+
+def efforts_at(peer: Peer, i: int) -> float:
+    return peer.joint_states[i].effort[1]
+
+
+def start_lockstep(graph, **params: object):
+    """A lockstep plant whose wall-clock wait never runs out (see NEVER_S) and its peer."""
+    start, _ = graph
+    params.setdefault("lockstep_wait_timeout", NEVER_S)
+    return start(clock_mode="lockstep", **params)
 
 
 def test_nan_commands_are_rejected_and_clamps_counted(graph):
@@ -186,18 +210,33 @@ def test_reset_puts_the_mechanism_at_the_requested_state(graph):
 
 
 def test_inactive_publishes_states_and_ignores_commands(graph):
-    start, spin_until = graph
-    plant, peer = start(clock_mode="realtime", autostart=False, force_of=lambda js: 2.0)
+    # Lockstep: which command meets which lifecycle state is then decided by the plant's steps,
+    # not by how fast this process answers (in realtime a late answer is stale and a starved
+    # test process tripped the 0.1 s watchdog before its first command was applied).
+    _, spin_until = graph
+    plant, peer = start_lockstep(graph, autostart=False, force_of=lambda js: 2.0)
     plant.trigger_configure()
     spin_until(lambda: len(peer.joint_states) > 50, what="states while inactive")
     assert all(js.effort[1] == 0.0 for js in peer.joint_states)
-    assert plant.guard.counters.ignored > 0
+    c = plant.guard.counters
+    # Inactive, the plant runs on at the nominal rate without waiting for answers: one in time
+    # is ignored, one after the step answers an old sample (rejected); none is applied.
+    spin_until(lambda: c.received >= 20, what="commands while inactive")
+    assert c.received == c.ignored + c.rejected
     plant.trigger_activate()
     spin_until(lambda: peer.joint_states[-1].effort[1] == 2.0, what="commands applied once active")
+    first = next(i for i, js in enumerate(peer.joint_states) if js.effort[1] == 2.0)
+    spin_until(lambda: len(peer.joint_states) > first + 100, what="samples while active")
+    n_active = len(peer.joint_states)
+    # Active, every sample waits for its answer: the force never lapses.
+    assert all(js.effort[1] == 2.0 for js in peer.joint_states[first:n_active])
+    assert plant.guard.fault is Fault.NONE
     plant.trigger_deactivate()
     # Samples already in flight may still carry the force; once one shows 0 N, all later do.
     spin_until(lambda: peer.joint_states[-1].effort[1] == 0.0, what="0 N once inactive")
     n = len(peer.joint_states)
+    applied, received = c.received - c.ignored - c.rejected, c.received
+    spin_until(lambda: c.received > received + 20, what="commands after deactivation")
     spin_until(lambda: len(peer.joint_states) > n + 50, what="states after deactivation")
     assert all(js.effort[1] == 0.0 for js in peer.joint_states[n:])
-    assert plant.guard.counters.ignored > 0
+    assert c.received - c.ignored - c.rejected == applied  # none applied since
