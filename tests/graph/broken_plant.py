@@ -6,7 +6,8 @@ suite must fail on exactly the clauses that cover them and pass every other:
 1. **wrong units**: the piston position and velocity of ``joint_states`` in millimetres
    (mm, mm/s) instead of metres;
 2. **no watchdog**: the force is held for ever without fresh commands (no command timeout, no
-   fault), although the ``command_timeout`` parameter still says 0.1 s;
+   fault), although the ``command_timeout`` parameter still says 0.1 s; in lockstep it waits
+   for ever for an answer (the ``lockstep_wait_timeout`` latches nothing either);
 3. **wrong QoS**: ``joint_states`` and ``rod_load`` offered best effort instead of reliable.
 
 Run as a process: ``python broken_plant.py --ros-args ...`` (same parameters as the plant).
@@ -45,6 +46,10 @@ class NoWatchdogGuard(ActuatorGuard):
         if not self.active or self.fault is not Fault.NONE:
             return 0.0
         return self._held
+
+    def latch(self, fault: Fault, message: str) -> None:
+        if fault is not Fault.COMMAND_TIMEOUT:  # the lockstep wait's timeout latches nothing
+            super().latch(fault, message)
 
 
 class BrokenPlantNode(PlantNode):

@@ -149,25 +149,33 @@ def test_emulator_lockstep_conforms(tmp_path):
 
 def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
     # Wrong units (mm), no watchdog, best-effort sensor QoS (tests/graph/broken_plant.py).
-    p = plant(tmp_path, "broken", *REALTIME_SHARED_MACHINE, script="broken_plant.py")
+    # In lockstep: what is proven is the suite's verdict on each defect, not the machine's
+    # timing, and in realtime a stalled run failed CMD-RESPONSE on this machine's load (which
+    # then blocked the watchdog clauses). Lockstep's no-watchdog shows twice: no answer -> the
+    # plant waits for ever holding the force (CMD-WATCHDOG); NaN answers -> the held force is
+    # never dropped on plant time (CMD-WATCHDOG-FRESH).
+    p = plant(tmp_path, "broken", "-p", "clock_mode:=lockstep", script="broken_plant.py")
     try:
-        rc, report = run_suite(tmp_path, "broken", "--window", "2", *STALL_ALLOWANCE)
+        rc, report = run_suite(tmp_path, "broken", "--window", "2")
     finally:
         p.stop()
     units = {"DATA-RANGE", "DATA-KINEMATICS-POSITION", "DATA-KINEMATICS-VELOCITY"}
     watchdog = {"CMD-WATCHDOG", "CMD-WATCHDOG-FRESH"}
     qos = {"QOS-JOINT-STATES", "QOS-ROD-LOAD"}
-    assert by_status(report, "fail") == units | watchdog | qos, statuses(report)
     # Without a watchdog no fault can be provoked: what needs one is blocked, not passed.
-    assert by_status(report, "blocked") == {"FAULT-LATCHED", "SRV-CLEAR-FAULT"}
-    assert by_status(report, "pass") == ALL - units - watchdog - qos - {
-        "FAULT-LATCHED",
-        "SRV-CLEAR-FAULT",
-    }
+    blocked = {"FAULT-LATCHED", "SRV-CLEAR-FAULT"}
+    assert report["header"]["clock mode"] == "lockstep"
+    assert by_status(report, "fail") == units | watchdog | qos, statuses(report)
+    assert by_status(report, "blocked") == blocked, statuses(report)
+    assert by_status(report, "n/a") == LOCKSTEP_NOT_APPLICABLE, statuses(report)
+    assert by_status(report, "pass") == (
+        ALL - units - watchdog - qos - blocked - LOCKSTEP_NOT_APPLICABLE
+    ), statuses(report)
     assert rc == 1 and not report["conforms"]
     details = {c["id"]: c["detail"] for c in report["clauses"]}
     assert "best_effort" in details["QOS-JOINT-STATES"]
     assert "never dropped to 0 N" in details["CMD-WATCHDOG"]
+    assert "never dropped to 0 N" in details["CMD-WATCHDOG-FRESH"]
 
 
 class Watcher:
