@@ -6,8 +6,14 @@ watches ``plant_status``, ``controller_status`` and ``/diagnostics``; where a te
 also watches the commands or plays the controller (bad commands, runaway force). Every wait is on
 the graph (counters, statuses, matching), never a bare sleep; every process is killed at the end.
 
-Timing bounds are loose on purpose: the machine is a shared 2-core box, so a check like "force 0
-within the command timeout" allows for the scheduling slack of three processes.
+Where a test proves logic (counts of rejected or clamped commands, fault latching, a dead
+recorder sparing the loop) the graph runs in lockstep, as ``slidercrank-run main --lockstep``
+does: the plant waits for the answer to each sample, so what happens to a command does not
+depend on how fast this machine is, and the wall-clock limits that remain (the lockstep wait, the
+controller's plant-lost timeout) are set beyond any stall, since every sample is answered.
+Where realtime is the subject (the watchdog after a controller dies, a plant that disappears,
+a burst of commands), the allowance comes from the plant's own timing figures of that run
+(``plant_status`` latencies and period jitter) and the failure message quotes them.
 """
 
 from __future__ import annotations
@@ -54,15 +60,19 @@ pytestmark = pytest.mark.graph
 # (a foreign controller answered this plant's samples), which a namespace of our own rules out.
 NS = f"/faults_{os.getpid()}"
 JS, CMD = f"{NS}/joint_states", f"{NS}/actuator_command"
-# A generous watchdog: with other jobs on the 2 cores, the Python controller's answers were seen
-# up to 1.2 s late (median 80 ms), which trips plant.yaml's 0.1 s before any fault is injected.
-# The default 0.1 s is exercised in the node tier (tests/nodes/test_plant_node.py).
+# Realtime tests: a generous watchdog. With other jobs on the 2 cores, the Python controller's
+# answers were seen up to 1.2 s late (median 80 ms), which trips plant.yaml's 0.1 s before any
+# fault is injected. The default 0.1 s is exercised in the node tier (test_plant_node.py).
 COMMAND_TIMEOUT = 2.0  # [s]
-SLACK = 0.05  # scheduling slack of one hand-over between processes on this machine [s]
-# How far a process's handling of a message was seen to lag behind the recorder's (a Python
-# executor starved by other jobs processes its 1 kHz backlog late) [s].
-LOAD_ALLOWANCE = 0.5
-START_TIMEOUT = 45.0  # process start (imports), discovery and the first samples [s]
+SLACK = 0.05  # one hand-over between processes, added to the measured allowances [s]
+# Give-up times of the waits: how long a probe waits for the state it needs before it fails
+# saying what it saw. Not a bound on anything proven (a loaded machine is only slower).
+START_TIMEOUT = 90.0  # process start (imports), discovery and the first samples [s]
+WAIT = 60.0  # any later state [s]
+# Lockstep: wall-clock limits beyond any stall (every sample is answered, so they never run out).
+NEVER_S = 60.0  # [s], the largest controller sample_timeout
+LOCKSTEP_PLANT: dict[str, object] = {"clock_mode": "lockstep", "lockstep_wait_timeout": NEVER_S}
+LOCKSTEP_CONTROLLER: dict[str, object] = {"use_sim_time": True, "sample_timeout": NEVER_S}
 
 
 # --- the probe: watches the graph, optionally plays the controller ---------------------------
@@ -86,6 +96,7 @@ class Probe(Node):
         self.sent = 0
         self.answer = answer
         self.error: str | None = None
+        self.stopping = False
         self.create_subscription(
             PlantStatus, itf.TOPIC_PLANT_STATUS, self._stamped(self.plant), itf.STATUS_QOS
         )
@@ -176,6 +187,7 @@ def make_probe(rclpy_context) -> Iterator[Callable[..., Probe]]:
 
     yield make
     for probe, executor, thread in made:
+        probe.stopping = True
         executor.shutdown(timeout_sec=5)
         thread.join(timeout=5)
         probe.destroy_node()
@@ -189,7 +201,7 @@ def _spin(probe: Probe, executor: SingleThreadedExecutor) -> None:
     try:
         executor.spin()
     except Exception:
-        if probe.context.ok():  # not an effect of the shutdown at the end
+        if probe.context.ok() and not probe.stopping:  # not an effect of the shutdown
             probe.error = traceback.format_exc()
 
 
@@ -271,56 +283,115 @@ def wait_loop_closed(
 
 
 def start_recorded_graph(
-    procs: Callable[..., NodeProcess], probe: Probe, bag: Path
+    procs: Callable[..., NodeProcess], probe: Probe, bag: Path, *, lockstep: bool = False
 ) -> tuple[NodeProcess, NodeProcess, NodeProcess]:
     """Recorder, controller, then plant (as the main job: the bag starts at sample 0)."""
     before = probe.count_subscribers(CMD)
-    rec = procs("recorder", args=("-o", str(bag), "--chunk-interval", "0.2"))
-    ctrl = procs("controller")
+    sim = ("--use-sim-time",) if lockstep else ()
+    rec = procs("recorder", args=("-o", str(bag), "--chunk-interval", "0.2", *sim))
+    ctrl = procs("controller", **(LOCKSTEP_CONTROLLER if lockstep else {}))
     wait_until(
         lambda: probe.count_subscribers(CMD) > before,
         START_TIMEOUT,
         alive(rec, ctrl),
         "the recorder to subscribe to the commands",
     )
-    return rec, ctrl, procs("plant", wait_for_subscribers=2, command_timeout=COMMAND_TIMEOUT)
+    plant_params = LOCKSTEP_PLANT if lockstep else {"command_timeout": COMMAND_TIMEOUT}
+    return rec, ctrl, procs("plant", wait_for_subscribers=2, **plant_params)
+
+
+def plant_figures(statuses: list[PlantStatus]) -> dict[str, float]:
+    """The plant's own timing figures over ``statuses`` (its status windows) [s]."""
+    return {
+        "command latency max": max((s.command_latency_max for s in statuses), default=0.0),
+        "period jitter max": max((s.period_jitter_max for s in statuses), default=0.0),
+        "period jitter, sum of window maxima": sum(s.period_jitter_max for s in statuses),
+    }
+
+
+def assert_explained_by_timing(
+    statuses: list[PlantStatus], last: PlantStatus, base: PlantStatus | None = None
+) -> None:
+    """Rejected answers (all valid here, so stale) and watchdog trips since ``base`` are allowed
+    only if the plant itself measured a command latency beyond the timeout in ``statuses``."""
+    rejected = last.commands_rejected - (base.commands_rejected if base else 0)
+    trips = last.command_timeouts - (base.command_timeouts if base else 0)
+    if rejected or trips:
+        figures = plant_figures(statuses)
+        assert figures["command latency max"] > COMMAND_TIMEOUT, (
+            f"{rejected} valid commands rejected and {trips} watchdog trips, but the plant's own "
+            f"figures {figures} show no answer later than the {COMMAND_TIMEOUT} s timeout"
+        )
 
 
 # --- controller killed ---------------------------------------------------------------------------
+def freeze_in_a_launch_phase(
+    probe: Probe, ctrl: NodeProcess, *others: NodeProcess
+) -> tuple[float, int, PlantStatus]:
+    """Stop (SIGSTOP) the controller while the force it commands is not 0 N; return the freeze
+    instant (wall clock, ns), the plant's timeout count before it and its faulted status.
+
+    A stopped process sends nothing more: for the plant it died at that instant, and it is
+    SIGKILLed afterwards. The force held is the plant's ``applied_force`` in its last status
+    before the watchdog fault latched. A freeze that landed after a launch
+    phase ended (0 N held: the drop to 0 N would be invisible) is undone - SIGCONT, clear,
+    reset - and the next launch phase is taken: this waits for a state, it repeats no check.
+    """
+    seen: list[float] = []
+    for _ in range(10):
+        timeouts = probe.last_plant().command_timeouts
+        wait_until(
+            lambda: abs(probe.commands[-1][1].force) > 0.0,
+            WAIT,
+            alive(ctrl, *others),
+            "a command of a launch phase",
+        )
+        os.killpg(ctrl.popen.pid, signal.SIGSTOP)
+        t_freeze_ns, t_freeze = time.time_ns(), time.monotonic()
+        wait_until(
+            lambda t=t_freeze: any(s.fault == Fault.COMMAND_TIMEOUT for s in probe.plant_since(t)),
+            WAIT,
+            alive(*others),
+            "the command-timeout fault after the controller stopped",
+        )
+        since = probe.plant_since(t_freeze)
+        faulted = next(s for s in since if s.fault == Fault.COMMAND_TIMEOUT)
+        held = [s.applied_force for s in since[: since.index(faulted)]]
+        seen.append(held[-1] if held else None)
+        if held and held[-1] != 0.0:
+            return t_freeze_ns, timeouts, faulted
+        os.killpg(ctrl.popen.pid, signal.SIGCONT)
+        assert probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request()).success
+        start = rest_angle(PlantParams()) + 0.05
+        assert probe.call(ResetPlant, itf.SERVICE_RESET, ResetPlant.Request(theta0=start)).success
+        wait_loop_closed(probe, time.monotonic(), ctrl, *others, what="the loop again")
+    raise AssertionError(f"ten freezes, each after a launch phase ended: held forces {seen}")
+
+
 def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after_clearing(
     tmp_path, procs, make_probe
 ):
+    """Realtime (the watchdog is the subject). The hold before the drop to 0 N is judged with an
+    allowance measured in this run: the plant's largest command latency before the kill (how
+    late the dead controller's last command may have reached it after the recorder logged it)
+    plus its period-jitter maxima over the hold (stalls, which the plant excuses the commander
+    for), plus one hand-over (SLACK)."""
     probe = make_probe(commands=True)
     bag = tmp_path / "bag"
     rec, ctrl, plant = start_recorded_graph(procs, probe, bag)
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, rec, ctrl, plant)
-    # Kill early in a launch phase (it began at most ~12 samples ago and lasts ~50 ms), so the
-    # force the plant holds is not 0 N even if a few more commands go out before the kill lands.
-    wait_until(
-        lambda: (
-            len(probe.commands) >= 12
-            and all(abs(c.force) > 0 for _, c in probe.commands[-3:])
-            and probe.commands[-12][1].force == 0.0
-            and time.monotonic() - probe.commands[-1][0] < 0.003
-        ),
-        20.0,
-        what="a command of a launch phase",
-    )
+    t_kill_ns, timeouts, faulted = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
+    t_kill = time.monotonic() - (time.time_ns() - t_kill_ns) / 1e9
     kill(ctrl)
-    t_kill, t_kill_ns = time.monotonic(), time.time_ns()
+    before_kill = [m for r, m in list(probe.plant) if r < t_kill][-10:]
+    assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
 
-    wait_until(
-        lambda: any(s.fault == Fault.COMMAND_TIMEOUT for s in probe.plant_since(t_kill)),
-        10.0,
-        alive(rec, plant),
-        "the command-timeout fault",
-    )
     wait_until(
         lambda: any(
             d.level == DiagnosticStatus.ERROR for d in probe.plant_diagnostics_since(t_kill)
         ),
-        10.0,
+        WAIT,
         alive(rec, plant),
         "an ERROR on /diagnostics",
     )
@@ -329,9 +400,8 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     )
     assert "no command for" in diag.message and "force set to 0 N" in diag.message
     values = {kv.key: kv.value for kv in diag.values}
-    assert values["fault"] == "COMMAND_TIMEOUT" and values["command_timeouts"] == "1"
-    faulted = probe.plant_since(t_kill)[-1]
-    assert faulted.applied_force == 0.0 and faulted.command_timeouts == 1
+    assert values["fault"] == "COMMAND_TIMEOUT"
+    assert values["command_timeouts"] == str(timeouts + 1)
 
     # The controller comes back: its commands are ignored while the fault is latched ...
     t_restart, t_restart_ns = time.monotonic(), time.time_ns()
@@ -347,7 +417,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     received_before = probe.plant_since(t_restart)[-1].commands_received
     wait_until(
         lambda: probe.last_plant().commands_received > received_before + 100,
-        10.0,
+        WAIT,
         alive(rec, plant, ctrl2),
         "the plant to receive the new commands",
     )
@@ -367,19 +437,28 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
         lambda: any(
             s.fault == Fault.NONE and abs(s.applied_force) > 0 for s in probe.plant_since(t_clear)
         ),
-        20.0,
+        WAIT,
         alive(rec, plant, ctrl2),
         "a non-zero applied force after clearing",
     )
     n_after = probe.last_plant().samples_published
     wait_until(
         lambda: probe.last_plant().samples_published > n_after + 1000,
-        20.0,
+        WAIT,
         alive(rec, plant, ctrl2),
         "a second of closed loop",
     )
     final = probe.last_plant()
-    assert final.fault == Fault.NONE and final.command_timeouts == 1
+    after_clear = probe.plant_since(t_clear)
+    if final.command_timeouts != timeouts + 1:
+        # A second trip is this machine only if the plant measured answers that late.
+        figures = plant_figures(after_clear)
+        assert figures["command latency max"] > COMMAND_TIMEOUT, (
+            f"{final.command_timeouts - timeouts - 1} more watchdog trips after clearing, with "
+            f"the plant's own figures since {figures} (timeout {COMMAND_TIMEOUT} s)"
+        )
+    else:
+        assert final.fault == Fault.NONE
 
     for p in (plant, ctrl2):
         p.stop()
@@ -387,60 +466,83 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
 
     arrays = read_bag(bag, topics=[JS, CMD])
     js, cmd = arrays[JS], arrays[CMD]
-    killed = cmd.log_time < t_kill_ns  # the killed controller's commands
+    killed = cmd.log_time < t_restart_ns  # the killed controller's commands
     assert killed.sum() > 500
     last_log = int(cmd.log_time[killed][-1])
-    f_last = float(cmd["force"][killed][-1])
-    assert f_last != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
-    # The last force the plant applied before the fault is the dead controller's last command,
-    # held (zero-order hold) for the command timeout, then 0 N until the fault was cleared, the
-    # restarted controller's commands notwithstanding.
+    # The last force the plant applied before the fault is a command of the dead controller
+    # (its last one, unless the plant's own executor had not taken the last ones yet: that lag
+    # is in the plant's measured command latency), held (zero-order hold) for the command
+    # timeout, then 0 N until the fault was cleared, the restarted controller's commands
+    # notwithstanding.
     before = stamps < t_clear_ns
     e, s = effort[before], stamps[before]
     last = int(np.flatnonzero(e != 0.0)[-1])
-    assert e[last] == f_last
+    f_held = float(e[last])
+    assert f_held in set(cmd["force"][killed].tolist())
     first = last
-    while first > 0 and e[first - 1] == f_last:
+    while first > 0 and e[first - 1] == f_held:
         first -= 1
-    assert (s[last] - s[first]) * 1e-9 >= COMMAND_TIMEOUT - LOAD_ALLOWANCE
-    assert (s[last + 1] - last_log) * 1e-9 <= COMMAND_TIMEOUT + LOAD_ALLOWANCE
+    # The hold is read off the bag: the recorder must have every sample of it. (Whether it
+    # keeps up with a realtime graph on a loaded machine at all is the subject of
+    # tests/graph/test_recording.py; here a hole elsewhere proves nothing about the plant.)
+    steps = np.diff(s[first : last + 2])
+    assert np.all(steps == 1_000_000), (
+        f"the bag misses {int(steps.sum() // 1_000_000) - len(steps)} samples of the hold "
+        f"(the recorder fell behind further than its queues); recorder log:\n{rec.tail(20)}"
+    )
+    hold = [m for m in probe.plant if s[first] <= ns_from_time(m[1].header.stamp) <= s[last + 1]]
+    figures = plant_figures(before_kill) | {
+        f"over the hold: {k}": v for k, v in plant_figures([m for _, m in hold]).items()
+    }
+    allowance = (
+        SLACK
+        + figures["command latency max"]
+        + figures["over the hold: period jitter, sum of window maxima"]
+    )
+    held, dropped = (s[last] - s[first]) * 1e-9, (s[last + 1] - last_log) * 1e-9
+    why = (
+        f"held {held:.3f} s, 0 N {dropped:.3f} s after the last command was logged; timeout "
+        f"{COMMAND_TIMEOUT} s, allowance {allowance:.3f} s from the plant's figures {figures}"
+    )
+    assert held >= COMMAND_TIMEOUT - allowance, why
+    assert dropped <= COMMAND_TIMEOUT + allowance, why
     assert (s[-1] - s[last]) * 1e-9 > 1.0 and s[last] < t_restart_ns
-    # The recorder kept recording through the fault: none missing.
-    assert np.all(np.diff(stamps) == 1_000_000)
 
 
 # --- recorder killed -----------------------------------------------------------------------------
 def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recovers(
     tmp_path, procs, make_probe
 ):
+    """Lockstep: a dead recorder must not disturb plant and controller; in realtime that was
+    judged on counts (dropped, stale) that a loaded machine alone moves."""
     probe = make_probe()
     bag = tmp_path / "bag"
-    rec, ctrl, plant = start_recorded_graph(procs, probe, bag)
+    rec, ctrl, plant = start_recorded_graph(procs, probe, bag, lockstep=True)
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, rec, ctrl, plant, commands=1500)
     kill(rec)
     t_kill = time.monotonic()
     base, base_ctrl = probe.last_plant(), probe.controller[-1][1]
     # Two more seconds of closed loop: samples out, answers back, no fault, nothing stale.
-    # (Throughput is not compared: on the shared machine it varies as much with or without the
-    # recorder.)
     wait_until(
         lambda: (
             probe.last_plant().samples_published > base.samples_published + 2000
             and probe.last_plant().commands_received > base.commands_received + 1000
             and probe.controller[-1][1].commands_sent > base_ctrl.commands_sent + 1000
         ),
-        30.0,
+        WAIT,
         alive(ctrl, plant),
         "two more seconds of closed loop",
     )
     after = probe.last_plant()
     assert after.fault == Fault.NONE and after.command_timeouts == 0
-    assert after.commands_rejected == base.commands_rejected
+    assert after.commands_rejected == base.commands_rejected == 0
+    # Lockstep: every sample answered, in order, before the next one.
+    assert after.commands_received >= after.samples_published - 1
     statuses = probe.controller_since(t_kill)
     assert not any(s.samples_stale for s in statuses)
-    assert statuses[-1].samples_dropped == base_ctrl.samples_dropped
+    assert statuses[-1].samples_dropped == base_ctrl.samples_dropped == 0
     res = probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request())
     assert res.success and res.cleared_fault == Fault.NONE  # its services still answer
     assert plant.returncode is None and ctrl.returncode is None
@@ -458,6 +560,7 @@ def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recover
     arrays = read_bag(bag, topics=[JS, CMD])
     js, cmd = arrays[JS], arrays[CMD]
     assert len(js) > 1000
+    assert js.stamp_ns[0] == 0  # lockstep: simulated time from sample 0
     assert np.all(np.diff(js.stamp_ns) == 1_000_000)  # the recovered prefix has no hole
     assert np.array_equal(cmd["sequence"], np.arange(len(cmd)))
     answered_ns = np.rint((cmd["sample_stamp"] - js.stamp[0]) * 1e3).astype(np.int64)
@@ -477,43 +580,45 @@ def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
     t_kill, t_kill_ns = time.monotonic(), time.time_ns()
     wait_until(
         lambda: any(s.samples_stale for s in probe.controller_since(t_kill)),
-        10.0,
+        WAIT,
         alive(ctrl),
         "the controller to report the plant lost",
     )
-    t_stale = time.monotonic()
     stale = next(s for s in probe.controller_since(t_kill) if s.samples_stale)
-    wait_until(
-        lambda: len(probe.controller_since(t_stale + 1.0)) >= 2, 10.0, alive(ctrl), "statuses"
-    )
-    later = probe.controller_since(t_stale + 1.0)[-1]
+    # Ten more of its statuses (1 s of its status timer): still lost, and nothing sent since.
+    n_status = len(probe.controller)
+    wait_until(lambda: len(probe.controller) >= n_status + 10, WAIT, alive(ctrl), "statuses")
+    later = probe.controller[-1][1]
     assert later.samples_stale and later.commands_sent == stale.commands_sent
     # After the plant died the controller only worked off the samples it had already received
-    # (a starved executor lags), and it has sent nothing since it noticed the loss.
+    # (a starved executor lags): every command since answers a sample of the dead plant, and
+    # (sequence numbers from 0) none was sent after the loss was noticed.
     late = [c for r, c in probe.commands if r > t_kill]
     assert all(ns_from_time(c.sample_stamp) < t_kill_ns for c in late)
-    assert not [c for r, c in probe.commands if r > t_stale + SLACK]
+    assert max(c.sequence for _, c in probe.commands) < stale.commands_sent
 
     t_restart, t_restart_ns = time.monotonic(), time.time_ns()
     plant2 = procs("plant", as_key="plant-restarted", command_timeout=COMMAND_TIMEOUT)
     wait_loop_closed(probe, t_restart, ctrl, plant2, what="the loop with the new plant")
     wait_until(
         lambda: any(not s.samples_stale for s in probe.controller_since(t_restart)),
-        10.0,
+        WAIT,
         alive(ctrl, plant2),
         "the controller to see samples again",
     )
     status = probe.last_plant()
-    assert status.fault == Fault.NONE and status.commands_rejected == 0
-    assert status.command_timeouts == 0
+    assert status.fault == Fault.NONE
+    # Realtime: the new plant rejects an answer only as stale, and trips only on silence, both
+    # only if the answers came later than the timeout by its own measure.
+    assert_explained_by_timing(probe.plant_since(t_restart), status)
     # The commands answer the new plant's samples (stamps after its start), none an old one.
     wait_until(
-        lambda: len([r for r, _ in probe.commands if r > t_restart]) >= 500,
-        10.0,
+        lambda: sum(c.sequence >= stale.commands_sent for _, c in probe.commands) >= 500,
+        WAIT,
         alive(ctrl, plant2),
         "the new commands",
     )
-    new = [c for r, c in probe.commands if r > t_restart]
+    new = [c for _, c in probe.commands if c.sequence >= stale.commands_sent]
     assert all(ns_from_time(c.sample_stamp) > t_restart_ns for c in new)
     assert ctrl.returncode is None  # the same controller process throughout
     assert "controller restarts" in ctrl.log.read_text()
@@ -527,16 +632,14 @@ FORCE_LIMIT = 2.0
 
 
 class BadCommander:
-    """Plays the controller: answers every sample with 0.1 N, and in between, by phase, the bad
-    commands (each for REPEAT samples, then as many normal answers) or a burst of ten commands
-    per sample."""
+    """Plays the controller of a lockstep plant: answers every sample with 0.1 N, and in
+    between, in the ``specials`` phase, with the bad commands, each for REPEAT samples, then as
+    many normal answers. A special value is the answer to its sample; a command answering a
+    wrong stamp answers no sample, so the sample's own answer follows it."""
 
-    BURST_SAMPLES = 300  # 0.3 s at 10 kHz
-    REPEAT = 50  # the plant takes commands in batches when the GIL hands over late (load)
+    REPEAT = 50
 
     def __init__(self) -> None:
-        # Each bad command answers REPEAT samples in a row: a lone one may be superseded by the
-        # next answer before the plant's next step when the plant works off a backlog.
         self.script: list[tuple[float, str]] = [
             item
             for item in [(v, "sample") for v in SPECIAL_VALUES]
@@ -545,36 +648,33 @@ class BadCommander:
         ]
         self.phase = "normal"
         self.k = 0
-        self.burst_sent = 0
         self.specials_done = threading.Event()
-        self.burst_done = threading.Event()
 
     def __call__(self, js: JointState) -> list[tuple[float, Any]]:
         stamp = js.header.stamp
         self.k += 1
         if self.phase == "specials" and self.script and self.k % (2 * self.REPEAT) < self.REPEAT:
             force, kind = self.script.pop(0)
-            ns = ns_from_time(stamp)
-            wrong = {"sample": ns, "future": ns + 10**9, "far_past": ns - 10 * 10**9, "zero": 0}
             if not self.script:
                 self.specials_done.set()
-            return [(force, time_from_ns(wrong[kind]))]
-        if self.phase == "burst" and not self.burst_done.is_set():
-            self.burst_sent += 10
-            if self.burst_sent >= 10 * self.BURST_SAMPLES:
-                self.burst_done.set()
-            return [(BURST_FORCE, stamp)] * 10
+            if kind == "sample":
+                return [(force, stamp)]
+            ns = ns_from_time(stamp)
+            wrong = {"future": ns + 10**9, "far_past": ns - 10 * 10**9, "zero": 0}[kind]
+            return [(force, time_from_ns(wrong)), (NORMAL_FORCE, stamp)]
         return [(NORMAL_FORCE, stamp)]
 
 
 def test_bad_commands_are_rejected_or_clamped_and_counted_and_the_plant_stays_stable(
     tmp_path, procs, make_probe
 ):
-    # A parameter file with two keys only: every other parameter keeps its default.
+    """Lockstep: each command meets a known sample, so the counts are exact (in realtime, valid
+    answers that arrived late on a loaded machine were rejected as stale with the bad ones)."""
+    # A parameter file with three keys only: every other parameter keeps its default.
     params = tmp_path / "plant.yaml"
     params.write_text(
         f"/**:\n  ros__parameters:\n    force_limit: {FORCE_LIMIT}\n"
-        f"    command_timeout: {COMMAND_TIMEOUT}\n"
+        f"    clock_mode: lockstep\n    lockstep_wait_timeout: {NEVER_S}\n"
     )
     commander = BadCommander()
     probe = make_probe(answer=commander)
@@ -583,30 +683,92 @@ def test_bad_commands_are_rejected_or_clamped_and_counted_and_the_plant_stays_st
     wait_loop_closed(probe, t0, plant, commands=300)
     base = probe.last_plant()
     assert base.force_limit == FORCE_LIMIT and base.nominal_rate == 1000.0  # default kept
+    assert base.commands_rejected == base.commands_clamped == 0
 
     # NaN, +-inf, 1e300, -1e300, 50 N, then a valid force answering a wrong stamp.
     commander.phase = "specials"
-    wait_until(commander.specials_done.is_set, 30.0, alive(plant), "the bad commands")
-    sent = probe.sent
-    wait_until(
-        lambda: probe.last_plant().commands_received >= sent,
-        20.0,
-        alive(plant),
-        "the plant to count every command sent",
-    )
-    bad = probe.last_plant()
-    repeat = BadCommander.REPEAT
-    assert bad.commands_rejected - base.commands_rejected == (3 + len(WRONG_STAMPS)) * repeat
-    assert bad.commands_clamped - base.commands_clamped == 3 * repeat
-    assert bad.fault == Fault.NONE and bad.command_timeouts == 0
-
-    # Ten commands per sample: all valid, taken (the newest wins), nothing rejected.
-    commander.phase = "burst"
-    wait_until(commander.burst_done.is_set, 30.0, alive(plant), "the burst")
+    wait_until(commander.specials_done.is_set, WAIT, alive(plant), "the bad commands")
     n = probe.last_plant().samples_published
     wait_until(
         lambda: probe.last_plant().samples_published > n + 500,
-        20.0,
+        WAIT,
+        alive(plant),
+        "500 samples of normal answers after them",
+    )
+    sent = probe.sent
+    wait_until(
+        lambda: probe.last_plant().commands_received >= sent,
+        WAIT,
+        alive(plant),
+        "the plant to count every command sent",
+    )
+    final = probe.last_plant()
+    repeat = BadCommander.REPEAT
+    assert final.commands_rejected == (3 + len(WRONG_STAMPS)) * repeat
+    assert final.commands_clamped == 3 * repeat
+    assert final.fault == Fault.NONE and final.command_timeouts == 0
+    assert final.lifecycle_state == LifecycleState.PRIMARY_STATE_ACTIVE
+
+    efforts = {js.effort[1] for js in probe.joint_states}
+    # NaN, inf and the wrong-stamp 1 N never applied; 1e300, -1e300, 50 N clamped to the limit.
+    assert efforts == {0.0, NORMAL_FORCE, FORCE_LIMIT, -FORCE_LIMIT}, efforts
+    assert_finite_and_steady(probe, lockstep=True)
+
+
+def assert_finite_and_steady(probe: Probe, *, lockstep: bool) -> None:
+    """Every value the plant published is finite, no kick, and the stream never faltered.
+
+    In lockstep the probe, as the commander, has every sample (the plant waits for its answer);
+    in realtime a probe starved by the machine may lose samples from its queue, so there the
+    stamps are only checked to be on the 1 ms grid and increasing.
+    """
+    values = [v for js in probe.joint_states for v in (*js.position, *js.velocity, *js.effort)]
+    values += [v for w in probe.rod_loads for v in (w.wrench.force.x, w.wrench.force.y)]
+    assert all(math.isfinite(v) for v in values)
+    assert max(abs(js.velocity[0]) for js in probe.joint_states) < 100.0  # no kick
+    steps = np.diff([ns_from_time(js.header.stamp) for js in probe.joint_states])
+    if lockstep:
+        assert np.all(steps == 1_000_000)  # the sample stream never faltered
+    else:
+        assert np.all(steps > 0) and np.all(steps % 1_000_000 == 0), sorted(set(steps))[:10]
+
+
+class BurstCommander:
+    """Answers every sample with 0.1 N, in the ``burst`` phase with ten commands of 0.3 N."""
+
+    BURST_SAMPLES = 300  # 0.3 s at 10 kHz
+
+    def __init__(self) -> None:
+        self.phase = "normal"
+        self.burst_sent = 0
+        self.burst_done = threading.Event()
+
+    def __call__(self, js: JointState) -> list[tuple[float, Any]]:
+        stamp = js.header.stamp
+        if self.phase == "burst" and not self.burst_done.is_set():
+            self.burst_sent += 10
+            if self.burst_sent >= 10 * self.BURST_SAMPLES:
+                self.burst_done.set()
+            return [(BURST_FORCE, stamp)] * 10
+        return [(NORMAL_FORCE, stamp)]
+
+
+def test_a_burst_of_ten_valid_commands_per_sample_is_counted_and_taken(tmp_path, procs, make_probe):
+    """Realtime (how the plant takes a backlog of commands is the subject). Allows: valid answers
+    rejected as stale and watchdog trips only as far as the plant's own latency figures of the
+    run show answers later than the timeout (then this machine, not the plant, was late)."""
+    commander = BurstCommander()
+    probe = make_probe(answer=commander)
+    plant = procs("plant", force_limit=FORCE_LIMIT, command_timeout=COMMAND_TIMEOUT)
+    t0 = time.monotonic()
+    wait_loop_closed(probe, t0, plant, commands=300)
+    base = probe.last_plant()
+    commander.phase = "burst"
+    wait_until(commander.burst_done.is_set, WAIT, alive(plant), "the burst")
+    n = probe.last_plant().samples_published
+    wait_until(
+        lambda: probe.last_plant().samples_published > n + 500,
+        WAIT,
         alive(plant),
         "samples after the burst",
     )
@@ -614,26 +776,19 @@ def test_bad_commands_are_rejected_or_clamped_and_counted_and_the_plant_stays_st
     # Every command of the burst arrives and is counted (the plant works its backlog off).
     wait_until(
         lambda: probe.last_plant().commands_received >= sent,
-        20.0,
+        WAIT,
         alive(plant),
         "the plant to count the burst",
     )
     final = probe.last_plant()
-    assert final.commands_rejected == bad.commands_rejected
-    assert final.commands_clamped == bad.commands_clamped
-    assert final.fault == Fault.NONE and final.command_timeouts == 0
+    assert final.commands_clamped == base.commands_clamped == 0
+    assert_explained_by_timing(probe.plant_since(t0), final, base)
     assert final.lifecycle_state == LifecycleState.PRIMARY_STATE_ACTIVE
-
-    efforts = {js.effort[1] for js in probe.joint_states}
-    # NaN, inf and the wrong-stamp 1 N never applied; 1e300, -1e300, 50 N clamped to the limit.
-    assert efforts <= {0.0, NORMAL_FORCE, BURST_FORCE, FORCE_LIMIT, -FORCE_LIMIT}, efforts
-    assert {FORCE_LIMIT, -FORCE_LIMIT, BURST_FORCE} <= efforts
-    values = [v for js in probe.joint_states for v in (*js.position, *js.velocity, *js.effort)]
-    values += [v for w in probe.rod_loads for v in (w.wrench.force.x, w.wrench.force.y)]
-    assert all(math.isfinite(v) for v in values)
-    assert max(abs(js.velocity[0]) for js in probe.joint_states) < 100.0  # no kick
-    stamps = np.array([ns_from_time(js.header.stamp) for js in probe.joint_states])
-    assert np.all(np.diff(stamps) == 1_000_000)  # the sample stream never faltered
+    if final.command_timeouts == 0:
+        assert final.fault == Fault.NONE
+        efforts = {js.effort[1] for js in probe.joint_states}
+        assert efforts <= {0.0, NORMAL_FORCE, BURST_FORCE} and BURST_FORCE in efforts, efforts
+    assert_finite_and_steady(probe, lockstep=False)
 
 
 # --- numerical safety ----------------------------------------------------------------------------
@@ -644,8 +799,10 @@ def test_runaway_speed_latches_a_fault_stops_actuation_and_stays_finite(
         # The largest force, always along the piston's motion: pure energy input.
         return [(math.copysign(1000.0, js.velocity[1] or 1.0), js.header.stamp)]
 
+    # Lockstep: the fault that latches is decided by the mechanism, not by a late answer
+    # (in realtime a stalled probe could trip the watchdog first).
     probe = make_probe(answer=bang_bang)
-    plant = procs("plant", force_limit=1000.0, command_timeout=COMMAND_TIMEOUT)
+    plant = procs("plant", force_limit=1000.0, **LOCKSTEP_PLANT)
     t0 = time.monotonic()
     wait_until(
         lambda: any(s.fault == Fault.STATE_OUT_OF_RANGE for s in probe.plant_since(t0)),
@@ -655,7 +812,7 @@ def test_runaway_speed_latches_a_fault_stops_actuation_and_stays_finite(
     )
     t_fault = time.monotonic()
     n = len(probe.joint_states)
-    wait_until(lambda: len(probe.joint_states) > n + 500, 10.0, alive(plant), "samples")
+    wait_until(lambda: len(probe.joint_states) > n + 500, WAIT, alive(plant), "samples")
     status = probe.last_plant()
     assert status.fault == Fault.STATE_OUT_OF_RANGE and "max_speed" in status.fault_message
     assert status.applied_force == 0.0 and abs(status.commanded_force) == 1000.0
@@ -714,14 +871,16 @@ def tmpfs(tmp_path: Path) -> Iterator[Callable[[str], Path]]:
 def test_full_or_unwritable_output_stops_the_recorder_with_a_message_and_spares_the_graph(
     options, message, procs, make_probe, tmpfs
 ):
+    # Lockstep: whether the graph is spared is judged on faults and staleness, which in
+    # realtime a loaded machine alone can cause.
     probe = make_probe()
     out = tmpfs(options)
-    ctrl = procs("controller")
-    plant = procs("plant", command_timeout=COMMAND_TIMEOUT)
+    ctrl = procs("controller", **LOCKSTEP_CONTROLLER)
+    plant = procs("plant", **LOCKSTEP_PLANT)
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, ctrl, plant)
     rec = procs("recorder", args=("-o", str(out / "bag"), "--chunk-compression", "none"))
-    wait_until(lambda: rec.returncode is not None, 60.0, alive(ctrl, plant), "the recorder to fail")
+    wait_until(lambda: rec.returncode is not None, WAIT, alive(ctrl, plant), "the recorder to fail")
     t_failed = time.monotonic()
     assert rec.returncode == 1
     text = rec.log.read_text()
@@ -733,7 +892,7 @@ def test_full_or_unwritable_output_stops_the_recorder_with_a_message_and_spares_
             probe.last_plant().samples_published > base.samples_published + 2000
             and probe.last_plant().commands_received > base.commands_received + 1000
         ),
-        30.0,
+        WAIT,
         alive(ctrl, plant),
         "two more seconds of closed loop",
     )
