@@ -15,6 +15,10 @@ VENV_BIN = Path(sys.executable).parent
 
 MATCH_TIMEOUT_S = 10.0
 # Discovery takes 0.05-0.2 s here, but about one run in ten waits for the next announcement (~3 s).
+# How long a wait for a state gives up after (it then fails saying what it waited for). Not a
+# bound on anything proven: a loaded machine is only slower (at a load average of 20 on the two
+# cores, 500 lockstep samples of an in-process plant took 40 s here).
+GIVE_UP_S = 120.0
 
 
 def wait_until(

@@ -12,7 +12,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from helpers import wait_until
+from helpers import GIVE_UP_S, wait_until
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.controller_node import ControllerNode
 from slidercrank_controller.params import ControllerParams
@@ -79,7 +79,7 @@ def pair(rclpy_context):
         spin(matched, what="matching")
         return ctrl, plant
 
-    def spin(pred, timeout: float = 20.0, what: str = "condition") -> None:
+    def spin(pred, timeout: float = GIVE_UP_S, what: str = "condition") -> None:
         wait_until(pred, timeout, lambda: executor.spin_once(timeout_sec=0.01), what)
 
     yield start, spin

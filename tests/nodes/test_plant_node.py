@@ -12,7 +12,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from helpers import wait_until
+from helpers import GIVE_UP_S, wait_until
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant import interface as itf
@@ -71,7 +71,7 @@ def graph(rclpy_context):
         return plant, peer
 
     def spin_until(
-        pred: Callable[[], bool], timeout: float = 20.0, what: str = "condition"
+        pred: Callable[[], bool], timeout: float = GIVE_UP_S, what: str = "condition"
     ) -> None:
         wait_until(pred, timeout, lambda: executor.spin_once(timeout_sec=0.01), what)
 
@@ -82,9 +82,26 @@ def graph(rclpy_context):
     executor.shutdown()
 
 
+# Lockstep tests that are not about the lockstep wait itself give it a wall-clock timeout far
+# beyond any stall of a loaded machine: every sample is answered, so it never runs out, and what
+# they prove is decided on the plant's own (simulated) clock.
+NEVER_S = 120.0  # lockstep_wait_timeout [s]
+
+
+def efforts_at(peer: Peer, i: int) -> float:
+    return peer.joint_states[i].effort[1]
+
+
+def start_lockstep(graph, **params: object):
+    """A lockstep plant whose wall-clock wait never runs out (see NEVER_S) and its peer."""
+    start, _ = graph
+    params.setdefault("lockstep_wait_timeout", NEVER_S)
+    return start(clock_mode="lockstep", **params)
+
+
 def test_lockstep_publishes_exactly_one_sample_per_step(graph):
-    start, spin_until = graph
-    _plant, peer = start(clock_mode="lockstep")
+    _, spin_until = graph
+    _plant, peer = start_lockstep(graph)
     n = 500  # 0.5 s of simulated time
     spin_until(lambda: len(peer.joint_states) > n, what=f"{n + 1} samples")
     stamps = [ns_from_time(js.header.stamp) for js in peer.joint_states]
@@ -97,9 +114,9 @@ def test_lockstep_publishes_exactly_one_sample_per_step(graph):
 
 
 def test_lockstep_runs_are_bit_identical(graph):
-    start, spin_until = graph
-    _plant, peer = start(
-        clock_mode="lockstep", force_limit=2.0, force_of=lambda js: 1.5 * math.sin(js.position[0])
+    _, spin_until = graph
+    _plant, peer = start_lockstep(
+        graph, force_limit=2.0, force_of=lambda js: 1.5 * math.sin(js.position[0])
     )
     spin_until(lambda: len(peer.joint_states) > 300, what="300 samples")
     first = [
@@ -118,12 +135,6 @@ def test_lockstep_runs_are_bit_identical(graph):
         s = core.step(1.5 * math.sin(s.theta))
         offline.append(((s.theta, s.x_p), (s.theta_dot, s.v_p), (0.0, s.force)))
     assert first == offline
-
-
-# Lockstep tests that are not about the lockstep wait itself give it a wall-clock timeout far
-# beyond any stall of a loaded machine: every sample is answered, so it never runs out, and what
-# they prove is decided on the plant's own (simulated) clock.
-NEVER_S = 120.0  # lockstep_wait_timeout [s]
 
 
 def test_watchdog_zeroes_the_force_and_latches_a_fault(graph):
@@ -164,21 +175,10 @@ def test_watchdog_zeroes_the_force_and_latches_a_fault(graph):
     assert plant.guard.fault is Fault.NONE and plant.guard.counters.timeouts == 1
 
 
-def efforts_at(peer: Peer, i: int) -> float:
-    return peer.joint_states[i].effort[1]
-
-
-def start_lockstep(graph, **params: object):
-    """A lockstep plant whose wall-clock wait never runs out (see NEVER_S) and its peer."""
-    start, _ = graph
-    params.setdefault("lockstep_wait_timeout", NEVER_S)
-    return start(clock_mode="lockstep", **params)
-
-
 def test_nan_commands_are_rejected_and_clamps_counted(graph):
-    start, spin_until = graph
+    _, spin_until = graph
     values = iter([float("nan"), float("inf"), 50.0, -50.0] + [0.5] * 10_000)
-    plant, peer = start(clock_mode="lockstep", force_limit=3.0, force_of=lambda js: next(values))
+    plant, peer = start_lockstep(graph, force_limit=3.0, force_of=lambda js: next(values))
     spin_until(lambda: len(peer.joint_states) > 200, what="samples")
     efforts = [js.effort[1] for js in peer.joint_states[:10]]
     # Sample k carries the force applied over step k-1 -> k, i.e. the answer to sample k-1.
@@ -191,8 +191,8 @@ def test_nan_commands_are_rejected_and_clamps_counted(graph):
 
 
 def test_reset_puts_the_mechanism_at_the_requested_state(graph):
-    start, spin_until = graph
-    _plant, peer = start(clock_mode="lockstep")
+    _, spin_until = graph
+    _plant, peer = start_lockstep(graph)
     spin_until(lambda: len(peer.joint_states) > 10, what="samples")
     client = peer.create_client(ResetPlant, itf.SERVICE_RESET)
     spin_until(client.service_is_ready, what="reset service")
