@@ -859,6 +859,11 @@ class Suite:
         start = self.mark()
         end = time.monotonic() + a.window
         min_samples = int(self.tol("DATA-LAYOUT", "min_samples"))
+        if self.mode == "lockstep" and not self.read_only:
+            # Plant time, not wall time, decides what the window holds: enough samples for the
+            # status clause's statuses however slowly a loaded machine runs the round trip.
+            per_status = float(self.param("rate_hz")) / float(self.param("status_rate_hz"))
+            min_samples = max(min_samples, round(4 * per_status))
         last_n, last_change = 0, time.monotonic()
         while time.monotonic() < end or len(self.probe.js) - start.js < min_samples:
             n = len(self.probe.js)
@@ -1429,6 +1434,11 @@ class Suite:
         if res is None:
             self.put("SRV-CLEAR-FAULT", Verdict(False, "clear_fault not answered"))
             return
+        if self.mode == "lockstep":
+            # Faulted, the plant ran on without waiting: an answer sent around the clear may
+            # answer a sample it had already left. Judge from two steps after the clear on.
+            self.wait_samples(m, 2)
+            m = self.mark()
         problems = []
         if not res.success or res.cleared_fault != FAULT_COMMAND_TIMEOUT:
             problems.append(f"response success={res.success} cleared_fault={res.cleared_fault}")
