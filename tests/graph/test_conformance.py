@@ -46,6 +46,11 @@ READ_ONLY_APPLICABLE = {
     "TIME-JITTER",
 }
 LOCKSTEP_NOT_APPLICABLE = {"TIME-RATE", "TIME-JITTER", "CMD-HOLD"}
+# Lockstep: the plant's wait for an answer is still wall time, and the suite (a Python process)
+# was seen answering up to 2.3 s late (p50 1.5 s) at a load average of 35 on the two cores,
+# which latched spontaneous timeouts under the default 2 s. 8 s keeps CMD-WATCHDOG's check of
+# the lockstep wait (it waits that long once) and no longer races the machine.
+LOCKSTEP = ("-p", "clock_mode:=lockstep", "-p", "lockstep_wait_timeout:=8.0")
 
 
 def run_suite(tmp_path: Path, name: str, *args: str, timeout: float = 120.0) -> tuple[int, dict]:
@@ -163,7 +168,7 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
 
 
 def test_emulator_lockstep_conforms(tmp_path):
-    p = plant(tmp_path, "plant", "-p", "clock_mode:=lockstep")
+    p = plant(tmp_path, "plant", *LOCKSTEP)
     try:
         rc, report = run_suite(tmp_path, "lockstep", "--window", "2")
     finally:
@@ -180,7 +185,7 @@ def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
     # then blocked the watchdog clauses). Lockstep's no-watchdog shows twice: no answer -> the
     # plant waits for ever holding the force (CMD-WATCHDOG); NaN answers -> the held force is
     # never dropped on plant time (CMD-WATCHDOG-FRESH).
-    p = plant(tmp_path, "broken", "-p", "clock_mode:=lockstep", script="broken_plant.py")
+    p = plant(tmp_path, "broken", *LOCKSTEP, script="broken_plant.py")
     try:
         rc, report = run_suite(tmp_path, "broken", "--window", "2")
     finally:
