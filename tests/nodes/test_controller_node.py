@@ -143,7 +143,15 @@ def test_no_samples_no_commands_and_stale_reported(pair):
     sample = PlantCore(PlantParams(), 1.5).sample()
     fake.send(*sample_to_msgs(sample, 1_000_000))
     spin(lambda: len(fake.commands) == 1, what="one answer")
-    spin(lambda: bool(fake.status) and fake.status[-1].samples_stale, what="stale status")
+    # A stale status computed after that answer (on the controller's clock): the controller
+    # starts out stale, and a status from before the sample may still be on its way.
+    answered = ns_from_time(fake.commands[0].header.stamp)
+    spin(
+        lambda: any(
+            st.samples_stale and ns_from_time(st.header.stamp) > answered for st in fake.status
+        ),
+        what="a stale status after the answer",
+    )
     assert len(fake.commands) == 1  # nothing is sent without a sample to answer
     # The plant comes back (a restart: stamps from 0 again): the controller answers again.
     fake.send(*sample_to_msgs(sample, 0))
