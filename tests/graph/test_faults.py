@@ -283,7 +283,12 @@ def wait_loop_closed(
 
 
 def start_recorded_graph(
-    procs: Callable[..., NodeProcess], probe: Probe, bag: Path, *, lockstep: bool = False
+    procs: Callable[..., NodeProcess],
+    probe: Probe,
+    bag: Path,
+    *,
+    lockstep: bool = False,
+    **plant_overrides: object,
 ) -> tuple[NodeProcess, NodeProcess, NodeProcess]:
     """Recorder, controller, then plant (as the main job: the bag starts at sample 0)."""
     before = probe.count_subscribers(CMD)
@@ -296,7 +301,8 @@ def start_recorded_graph(
         alive(rec, ctrl),
         "the recorder to subscribe to the commands",
     )
-    plant_params = LOCKSTEP_PLANT if lockstep else {"command_timeout": COMMAND_TIMEOUT}
+    plant_params = dict(LOCKSTEP_PLANT) if lockstep else {"command_timeout": COMMAND_TIMEOUT}
+    plant_params.update(plant_overrides)
     return rec, ctrl, procs("plant", wait_for_subscribers=2, **plant_params)
 
 
@@ -325,17 +331,24 @@ def assert_explained_by_timing(
 
 
 # --- controller killed ---------------------------------------------------------------------------
+# Lockstep: the plant notices a dead controller when no answer comes within its lockstep wait.
+# That wait is wall time: long enough that a loaded machine never trips it on a live controller
+# (answers were seen 2.3 s late at load 35), short enough to wait for it once or twice.
+KILL_WAIT_S = 8.0
+
+
 def freeze_in_a_launch_phase(
     probe: Probe, ctrl: NodeProcess, *others: NodeProcess
-) -> tuple[float, int, PlantStatus]:
-    """Stop (SIGSTOP) the controller while the force it commands is not 0 N; return the freeze
-    instant (wall clock, ns), the plant's timeout count before it and its faulted status.
+) -> tuple[int, PlantStatus, float]:
+    """Stop (SIGSTOP) the controller while the force it commands is not 0 N; return the plant's
+    timeout count before, its faulted status and the force held.
 
     A stopped process sends nothing more: for the plant it died at that instant, and it is
-    SIGKILLed afterwards. The force held is the plant's ``applied_force`` in its last status
-    before the watchdog fault latched. A freeze that landed after a launch
-    phase ended (0 N held: the drop to 0 N would be invisible) is undone - SIGCONT, clear,
-    reset - and the next launch phase is taken: this waits for a state, it repeats no check.
+    SIGKILLed afterwards. In lockstep the plant applied the last answer it got and then waits;
+    by the time its wait runs out (KILL_WAIT_S) every answer sent has arrived, so the probe's
+    last command is the force held. A freeze that landed after a launch phase ended (0 N held:
+    the drop to 0 N would be invisible) is undone - SIGCONT, clear, reset - and the next launch
+    phase is taken: this waits for a state, it repeats no check.
     """
     seen: list[float] = []
     for _ in range(10):
@@ -347,19 +360,18 @@ def freeze_in_a_launch_phase(
             "a command of a launch phase",
         )
         os.killpg(ctrl.popen.pid, signal.SIGSTOP)
-        t_freeze_ns, t_freeze = time.time_ns(), time.monotonic()
+        t_freeze = time.monotonic()
         wait_until(
             lambda t=t_freeze: any(s.fault == Fault.COMMAND_TIMEOUT for s in probe.plant_since(t)),
             WAIT,
             alive(*others),
             "the command-timeout fault after the controller stopped",
         )
-        since = probe.plant_since(t_freeze)
-        faulted = next(s for s in since if s.fault == Fault.COMMAND_TIMEOUT)
-        held = [s.applied_force for s in since[: since.index(faulted)]]
-        seen.append(held[-1] if held else None)
-        if held and held[-1] != 0.0:
-            return t_freeze_ns, timeouts, faulted
+        faulted = next(s for s in probe.plant_since(t_freeze) if s.fault == Fault.COMMAND_TIMEOUT)
+        held = probe.commands[-1][1].force
+        seen.append(held)
+        if held != 0.0:
+            return timeouts, faulted, held
         os.killpg(ctrl.popen.pid, signal.SIGCONT)
         assert probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request()).success
         start = rest_angle(PlantParams()) + 0.05
@@ -371,21 +383,22 @@ def freeze_in_a_launch_phase(
 def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after_clearing(
     tmp_path, procs, make_probe
 ):
-    """Realtime (the watchdog is the subject). The hold before the drop to 0 N is judged with an
-    allowance measured in this run: the plant's largest command latency before the kill (how
-    late the dead controller's last command may have reached it after the recorder logged it)
-    plus its period-jitter maxima over the hold (stalls, which the plant excuses the commander
-    for), plus one hand-over (SLACK)."""
+    """Lockstep: which command was the last, what the plant held and when it dropped to 0 N are
+    then decided by the plant's steps (in realtime a loaded machine tripped the watchdog on the
+    live controller too). The realtime watchdog's timing is the conformance suite's
+    CMD-WATCHDOG (tests/graph/test_conformance.py) and, on plant time, the node tier's."""
     probe = make_probe(commands=True)
     bag = tmp_path / "bag"
-    rec, ctrl, plant = start_recorded_graph(procs, probe, bag)
+    rec, ctrl, plant = start_recorded_graph(
+        procs, probe, bag, lockstep=True, lockstep_wait_timeout=KILL_WAIT_S
+    )
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, rec, ctrl, plant)
-    t_kill_ns, timeouts, faulted = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
-    t_kill = time.monotonic() - (time.time_ns() - t_kill_ns) / 1e9
+    t_kill = time.monotonic()
+    timeouts, faulted, held = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
     kill(ctrl)
-    before_kill = [m for r, m in list(probe.plant) if r < t_kill][-10:]
     assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
+    killed_sent = max(c.sequence for _, c in probe.commands) + 1
 
     wait_until(
         lambda: any(
@@ -398,14 +411,14 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     diag = next(
         d for d in probe.plant_diagnostics_since(t_kill) if d.level == DiagnosticStatus.ERROR
     )
-    assert "no command for" in diag.message and "force set to 0 N" in diag.message
+    assert "no command answered" in diag.message and "force set to 0 N" in diag.message
     values = {kv.key: kv.value for kv in diag.values}
     assert values["fault"] == "COMMAND_TIMEOUT"
     assert values["command_timeouts"] == str(timeouts + 1)
 
     # The controller comes back: its commands are ignored while the fault is latched ...
-    t_restart, t_restart_ns = time.monotonic(), time.time_ns()
-    ctrl2 = procs("controller", as_key="controller-restarted")
+    t_restart = time.monotonic()
+    ctrl2 = procs("controller", as_key="controller-restarted", **LOCKSTEP_CONTROLLER)
     wait_until(
         lambda: any(
             s.commands_sent > 300 and not s.samples_stale for s in probe.controller_since(t_restart)
@@ -424,7 +437,6 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     ignored = probe.last_plant()
     assert ignored.fault == Fault.COMMAND_TIMEOUT and ignored.applied_force == 0.0
     # ... until the fault is cleared: then they are applied again.
-    t_clear_ns = time.time_ns()
     res = probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request())
     assert res.success and res.cleared_fault == Fault.COMMAND_TIMEOUT
     # Meanwhile the unactuated mechanism came to rest, where act-and-wait has no turning point
@@ -449,16 +461,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
         "a second of closed loop",
     )
     final = probe.last_plant()
-    after_clear = probe.plant_since(t_clear)
-    if final.command_timeouts != timeouts + 1:
-        # A second trip is this machine only if the plant measured answers that late.
-        figures = plant_figures(after_clear)
-        assert figures["command latency max"] > COMMAND_TIMEOUT, (
-            f"{final.command_timeouts - timeouts - 1} more watchdog trips after clearing, with "
-            f"the plant's own figures since {figures} (timeout {COMMAND_TIMEOUT} s)"
-        )
-    else:
-        assert final.fault == Fault.NONE
+    assert final.fault == Fault.NONE and final.command_timeouts == timeouts + 1
 
     for p in (plant, ctrl2):
         p.stop()
@@ -466,48 +469,28 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
 
     arrays = read_bag(bag, topics=[JS, CMD])
     js, cmd = arrays[JS], arrays[CMD]
-    killed = cmd.log_time < t_restart_ns  # the killed controller's commands
-    assert killed.sum() > 500
-    last_log = int(cmd.log_time[killed][-1])
+    # The killed controller's commands come first, all of them, in order.
+    killed = np.arange(len(cmd)) < killed_sent
+    assert killed_sent > 500
+    assert np.array_equal(cmd["sequence"][killed], np.arange(killed_sent))
+    f_last = float(cmd["force"][killed][-1])
+    assert f_last == held != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
-    # The last force the plant applied before the fault is a command of the dead controller
-    # (its last one, unless the plant's own executor had not taken the last ones yet: that lag
-    # is in the plant's measured command latency), held (zero-order hold) for the command
-    # timeout, then 0 N until the fault was cleared, the restarted controller's commands
-    # notwithstanding.
-    before = stamps < t_clear_ns
-    e, s = effort[before], stamps[before]
-    last = int(np.flatnonzero(e != 0.0)[-1])
-    f_held = float(e[last])
-    assert f_held in set(cmd["force"][killed].tolist())
-    first = last
-    while first > 0 and e[first - 1] == f_held:
-        first -= 1
-    # The hold is read off the bag: the recorder must have every sample of it. (Whether it
-    # keeps up with a realtime graph on a loaded machine at all is the subject of
-    # tests/graph/test_recording.py; here a hole elsewhere proves nothing about the plant.)
-    steps = np.diff(s[first : last + 2])
-    assert np.all(steps == 1_000_000), (
-        f"the bag misses {int(steps.sum() // 1_000_000) - len(steps)} samples of the hold "
-        f"(the recorder fell behind further than its queues); recorder log:\n{rec.tail(20)}"
-    )
-    hold = [m for m in probe.plant if s[first] <= ns_from_time(m[1].header.stamp) <= s[last + 1]]
-    figures = plant_figures(before_kill) | {
-        f"over the hold: {k}": v for k, v in plant_figures([m for _, m in hold]).items()
-    }
-    allowance = (
-        SLACK
-        + figures["command latency max"]
-        + figures["over the hold: period jitter, sum of window maxima"]
-    )
-    held, dropped = (s[last] - s[first]) * 1e-9, (s[last + 1] - last_log) * 1e-9
-    why = (
-        f"held {held:.3f} s, 0 N {dropped:.3f} s after the last command was logged; timeout "
-        f"{COMMAND_TIMEOUT} s, allowance {allowance:.3f} s from the plant's figures {figures}"
-    )
-    assert held >= COMMAND_TIMEOUT - allowance, why
-    assert dropped <= COMMAND_TIMEOUT + allowance, why
-    assert (s[-1] - s[last]) * 1e-9 > 1.0 and s[last] < t_restart_ns
+    # Lockstep: sample j+1 carries the answer to sample j. The dead controller's last command
+    # answered sample j: sample j+1 carries it, every later one 0 N until the fault was cleared,
+    # the restarted controller's commands notwithstanding.
+    j = int(ns_from_time_ns(cmd["sample_stamp"][killed][-1]) // 1_000_000)
+    i = int(np.searchsorted(stamps, (j + 1) * 1_000_000))
+    assert stamps[i] == (j + 1) * 1_000_000 and effort[i] == f_last
+    resumed = i + 1 + int(np.flatnonzero(effort[i + 1 :] != 0.0)[0])
+    assert np.all(effort[i + 1 : resumed] == 0.0) and resumed - i > 300
+    # The recorder kept recording through the fault: none missing.
+    assert stamps[0] == 0 and np.all(np.diff(stamps) == 1_000_000)
+
+
+def ns_from_time_ns(seconds: float) -> int:
+    """A bag column of stamps in seconds, back to integer nanoseconds."""
+    return round(float(seconds) * 1e9)
 
 
 # --- recorder killed -----------------------------------------------------------------------------
