@@ -11,9 +11,11 @@ recorder sparing the loop) the graph runs in lockstep, as ``slidercrank-run main
 does: the plant waits for the answer to each sample, so what happens to a command does not
 depend on how fast this machine is, and the wall-clock limits that remain (the lockstep wait, the
 controller's plant-lost timeout) are set beyond any stall, since every sample is answered.
-Where realtime is the subject (the watchdog after a controller dies, a plant that disappears,
-a burst of commands), the allowance comes from the plant's own timing figures of that run
-(``plant_status`` latencies and period jitter) and the failure message quotes them.
+A controller killed is found out by the lockstep wait (its realtime timing is the conformance
+suite's CMD-WATCHDOG). Where realtime is the subject (a plant that disappears, a burst of
+commands), an answer rejected as stale or a watchdog trip is allowed only as far as the plant's
+own figures of that run (``plant_status`` command latency) show answers later than the timeout,
+and the failure message quotes them.
 """
 
 from __future__ import annotations
@@ -64,7 +66,6 @@ JS, CMD = f"{NS}/joint_states", f"{NS}/actuator_command"
 # answers were seen up to 1.2 s late (median 80 ms), which trips plant.yaml's 0.1 s before any
 # fault is injected. The default 0.1 s is exercised in the node tier (test_plant_node.py).
 COMMAND_TIMEOUT = 2.0  # [s]
-SLACK = 0.05  # one hand-over between processes, added to the measured allowances [s]
 # Give-up times of the waits: how long a probe waits for the state it needs before it fails
 # saying what it saw. Not a bound on anything proven (a loaded machine is only slower).
 START_TIMEOUT = 90.0  # process start (imports), discovery and the first samples [s]
@@ -311,7 +312,6 @@ def plant_figures(statuses: list[PlantStatus]) -> dict[str, float]:
     return {
         "command latency max": max((s.command_latency_max for s in statuses), default=0.0),
         "period jitter max": max((s.period_jitter_max for s in statuses), default=0.0),
-        "period jitter, sum of window maxima": sum(s.period_jitter_max for s in statuses),
     }
 
 
