@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import signal
 import subprocess
 import threading
@@ -335,24 +336,26 @@ def assert_explained_by_timing(
 # That wait is wall time: long enough that a loaded machine never trips it on a live controller
 # (answers were seen 2.3 s late at load 35), short enough to wait for it once or twice.
 KILL_WAIT_S = 8.0
+MS = 1_000_000  # one sample period [ns]
 
 
 def freeze_in_a_launch_phase(
     probe: Probe, ctrl: NodeProcess, *others: NodeProcess
-) -> tuple[int, PlantStatus, float]:
+) -> tuple[int, PlantStatus, int]:
     """Stop (SIGSTOP) the controller while the force it commands is not 0 N; return the plant's
-    timeout count before, its faulted status and the force held.
+    timeout count before, its faulted status and the sample whose answer it holds.
 
     A stopped process sends nothing more: for the plant it died at that instant, and it is
-    SIGKILLed afterwards. In lockstep the plant applied the last answer it got and then waits;
-    by the time its wait runs out (KILL_WAIT_S) every answer sent has arrived, so the probe's
-    last command is the force held. A freeze that landed after a launch phase ended (0 N held:
-    the drop to 0 N would be invisible) is undone - SIGCONT, clear, reset - and the next launch
-    phase is taken: this waits for a state, it repeats no check.
+    SIGKILLed afterwards. In lockstep the plant applied the answer to sample k-1 and waits for
+    the one to k (its fault message names k); by the time its wait runs out (KILL_WAIT_S) every
+    answer sent has arrived, so the probe has the answer held. A freeze that landed after a
+    launch phase ended (0 N held: the drop to 0 N would be invisible) is undone - SIGCONT,
+    clear, reset - and the next launch phase is taken: this waits for a state, it repeats no
+    check.
     """
     seen: list[float] = []
+    timeouts = probe.last_plant().command_timeouts
     for _ in range(10):
-        timeouts = probe.last_plant().command_timeouts
         wait_until(
             lambda: abs(probe.commands[-1][1].force) > 0.0,
             WAIT,
@@ -361,17 +364,27 @@ def freeze_in_a_launch_phase(
         )
         os.killpg(ctrl.popen.pid, signal.SIGSTOP)
         t_freeze = time.monotonic()
+
+        def tripped(s: PlantStatus, before: int = timeouts) -> bool:
+            return s.fault == Fault.COMMAND_TIMEOUT and s.command_timeouts > before
+
         wait_until(
-            lambda t=t_freeze: any(s.fault == Fault.COMMAND_TIMEOUT for s in probe.plant_since(t)),
+            lambda t=t_freeze: any(tripped(s) for s in probe.plant_since(t)),
             WAIT,
             alive(*others),
             "the command-timeout fault after the controller stopped",
         )
-        faulted = next(s for s in probe.plant_since(t_freeze) if s.fault == Fault.COMMAND_TIMEOUT)
-        held = probe.commands[-1][1].force
-        seen.append(held)
-        if held != 0.0:
-            return timeouts, faulted, held
+        faulted = next(s for s in probe.plant_since(t_freeze) if tripped(s))
+        # The plant waits at sample k and holds the answer to k-1 (after an undo the controller
+        # may also have sent answers to samples the faulted plant had left: those were rejected).
+        k = int(re.search(r"answered sample (\d+)", faulted.fault_message).group(1))
+        answers = [
+            c.force for _, c in probe.commands if ns_from_time(c.sample_stamp) == (k - 1) * MS
+        ]
+        seen.append(answers[-1] if answers else math.nan)
+        if answers and answers[-1] != 0.0:
+            return timeouts, faulted, k - 1
+        timeouts = faulted.command_timeouts
         os.killpg(ctrl.popen.pid, signal.SIGCONT)
         assert probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request()).success
         start = rest_angle(PlantParams()) + 0.05
@@ -395,7 +408,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, rec, ctrl, plant)
     t_kill = time.monotonic()
-    timeouts, faulted, held = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
+    timeouts, faulted, j = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
     kill(ctrl)
     assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
     killed_sent = max(c.sequence for _, c in probe.commands) + 1
@@ -473,24 +486,19 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     killed = np.arange(len(cmd)) < killed_sent
     assert killed_sent > 500
     assert np.array_equal(cmd["sequence"][killed], np.arange(killed_sent))
-    f_last = float(cmd["force"][killed][-1])
-    assert f_last == held != 0.0  # killed in a launch phase
+    answered = np.rint(cmd["sample_stamp"][killed] * 1e3).astype(np.int64)  # [ms] = sample
+    f_last = float(cmd["force"][killed][answered == j][-1])
+    assert f_last != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
-    # Lockstep: sample j+1 carries the answer to sample j. The dead controller's last command
-    # answered sample j: sample j+1 carries it, every later one 0 N until the fault was cleared,
-    # the restarted controller's commands notwithstanding.
-    j = int(ns_from_time_ns(cmd["sample_stamp"][killed][-1]) // 1_000_000)
-    i = int(np.searchsorted(stamps, (j + 1) * 1_000_000))
-    assert stamps[i] == (j + 1) * 1_000_000 and effort[i] == f_last
+    # Lockstep: sample j+1 carries the answer to sample j, the last one the plant got from the
+    # dead controller; every later sample 0 N until the fault was cleared, the restarted
+    # controller's commands notwithstanding.
+    i = int(np.searchsorted(stamps, (j + 1) * MS))
+    assert stamps[i] == (j + 1) * MS and effort[i] == f_last
     resumed = i + 1 + int(np.flatnonzero(effort[i + 1 :] != 0.0)[0])
     assert np.all(effort[i + 1 : resumed] == 0.0) and resumed - i > 300
     # The recorder kept recording through the fault: none missing.
     assert stamps[0] == 0 and np.all(np.diff(stamps) == 1_000_000)
-
-
-def ns_from_time_ns(seconds: float) -> int:
-    """A bag column of stamps in seconds, back to integer nanoseconds."""
-    return round(float(seconds) * 1e9)
 
 
 # --- recorder killed -----------------------------------------------------------------------------
