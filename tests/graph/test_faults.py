@@ -12,10 +12,11 @@ does: the plant waits for the answer to each sample, so what happens to a comman
 depend on how fast this machine is, and the wall-clock limits that remain (the lockstep wait, the
 controller's plant-lost timeout) are set beyond any stall, since every sample is answered.
 A controller killed is found out by the lockstep wait (its realtime timing is the conformance
-suite's CMD-WATCHDOG). Where realtime is the subject (a plant that disappears, a burst of
-commands), an answer rejected as stale or a watchdog trip is allowed only as far as the plant's
-own figures of that run (``plant_status`` command latency) show answers later than the timeout,
-and the failure message quotes them.
+suite's CMD-WATCHDOG); a plant killed by the controller's wall-clock plant-lost timeout, set
+beyond a loaded round trip. Where realtime is the subject (a burst of commands taken by the
+realtime plant), an answer rejected as stale or a watchdog trip is allowed only as far as the
+plant's own figures of that run (``plant_status`` command latency) show answers later than the
+timeout, and the failure message quotes them.
 """
 
 from __future__ import annotations
@@ -337,6 +338,7 @@ def assert_explained_by_timing(
 # (answers were seen 2.3 s late at load 35), short enough to wait for it once or twice.
 KILL_WAIT_S = 8.0
 MS = 1_000_000  # one sample period [ns]
+LOST_S = 5.0  # controller sample_timeout where a dead plant is the subject [s]
 
 
 def freeze_in_a_launch_phase(
@@ -562,13 +564,16 @@ def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recover
 def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
     tmp_path, procs, make_probe
 ):
+    """Lockstep (in realtime a loaded machine alone made the controller lose samples and the
+    new plant trip its watchdog). The controller's plant-lost timeout is wall time, as it must
+    be: LOST_S, beyond a loaded lockstep round trip, so only the dead plant makes it stale."""
     probe = make_probe(commands=True)
-    ctrl = procs("controller")
-    plant = procs("plant", command_timeout=COMMAND_TIMEOUT)
+    ctrl = procs("controller", use_sim_time=True, sample_timeout=LOST_S)
+    plant = procs("plant", **LOCKSTEP_PLANT)
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, ctrl, plant)
     kill(plant)
-    t_kill, t_kill_ns = time.monotonic(), time.time_ns()
+    t_kill = time.monotonic()
     wait_until(
         lambda: any(s.samples_stale for s in probe.controller_since(t_kill)),
         WAIT,
@@ -576,20 +581,16 @@ def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
         "the controller to report the plant lost",
     )
     stale = next(s for s in probe.controller_since(t_kill) if s.samples_stale)
-    # Ten more of its statuses (1 s of its status timer): still lost, and nothing sent since.
+    # Ten more of its statuses (1 s of its status timer): still lost, and nothing sent since
+    # (sequence numbers from 0: none at or beyond the count it had sent when it noticed).
     n_status = len(probe.controller)
     wait_until(lambda: len(probe.controller) >= n_status + 10, WAIT, alive(ctrl), "statuses")
     later = probe.controller[-1][1]
     assert later.samples_stale and later.commands_sent == stale.commands_sent
-    # After the plant died the controller only worked off the samples it had already received
-    # (a starved executor lags): every command since answers a sample of the dead plant, and
-    # (sequence numbers from 0) none was sent after the loss was noticed.
-    late = [c for r, c in probe.commands if r > t_kill]
-    assert all(ns_from_time(c.sample_stamp) < t_kill_ns for c in late)
     assert max(c.sequence for _, c in probe.commands) < stale.commands_sent
 
-    t_restart, t_restart_ns = time.monotonic(), time.time_ns()
-    plant2 = procs("plant", as_key="plant-restarted", command_timeout=COMMAND_TIMEOUT)
+    t_restart = time.monotonic()
+    plant2 = procs("plant", as_key="plant-restarted", **LOCKSTEP_PLANT)
     wait_loop_closed(probe, t_restart, ctrl, plant2, what="the loop with the new plant")
     wait_until(
         lambda: any(not s.samples_stale for s in probe.controller_since(t_restart)),
@@ -598,19 +599,17 @@ def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
         "the controller to see samples again",
     )
     status = probe.last_plant()
-    assert status.fault == Fault.NONE
-    # Realtime: the new plant rejects an answer only as stale, and trips only on silence, both
-    # only if the answers came later than the timeout by its own measure.
-    assert_explained_by_timing(probe.plant_since(t_restart), status)
-    # The commands answer the new plant's samples (stamps after its start), none an old one.
+    assert status.fault == Fault.NONE and status.commands_rejected == 0
+    assert status.command_timeouts == 0
+    # The commands answer the new plant's samples, from its sample 0 on, one each, in order.
     wait_until(
         lambda: sum(c.sequence >= stale.commands_sent for _, c in probe.commands) >= 500,
         WAIT,
         alive(ctrl, plant2),
         "the new commands",
     )
-    new = [c for _, c in probe.commands if c.sequence >= stale.commands_sent]
-    assert all(ns_from_time(c.sample_stamp) > t_restart_ns for c in new)
+    new = [c for _, c in probe.commands if c.sequence >= stale.commands_sent][:500]
+    assert [ns_from_time(c.sample_stamp) for c in new] == [k * MS for k in range(500)]
     assert ctrl.returncode is None  # the same controller process throughout
     assert "controller restarts" in ctrl.log.read_text()
 
