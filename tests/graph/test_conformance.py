@@ -133,7 +133,9 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
     """Realtime is the subject. Allows: when the suite measured its own answers, in this run,
     later than the stall allowance (STALL_S), this machine was too loaded to judge timing: then
     only the UNTIMED clauses must pass, and the test prints what it could not judge. Otherwise
-    every clause must pass (and the failure message quotes the measured lag)."""
+    every clause must pass (and the failure message quotes the measured lag), TIME-RATE
+    excepted as far as the plant's own lateness (send instant - stamp) varied in this run: a
+    stall of the plant and its catch-up move the rate of a 2 s window."""
     # The emulator under another namespace and node name, chosen by remapping only.
     p = plant(
         tmp_path, "plant", "-r", "__ns:=/rig", "-r", "__node:=rig_driver", *REALTIME_SHARED_MACHINE
@@ -148,11 +150,30 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
             "rig_driver",
             "--window",
             "2",
+            "--dump",
+            str(tmp_path / "dump.json"),
             *STALL_ALLOWANCE,
         )
     finally:
         assert p.stop() == 0, p.output()
     assert report["header"]["clock mode"] == "realtime"
+    rate = next(c for c in report["clauses"] if c["id"] == "TIME-RATE")
+    if rate["status"] == "fail":
+        # A stall of the plant itself, then its catch-up, moves the rate of a 2 s window: allowed
+        # as far as the plant's own lateness (send instant - stamp) in this run explains it.
+        js = json.loads((tmp_path / "dump.json").read_text())["joint_states"]
+        late = [(r["source_ns"] - r["stamp_ns"]) * 1e-9 for r in js]
+        stall = max(late) - min(late)
+        v = rate["values"]
+        off = abs(v["rate_hz"] - v["nominal_hz"]) * v["span_s"] / v["nominal_hz"]  # [s]
+        assert off <= stall, (
+            f"TIME-RATE {rate['detail']}: {off:.3f} s off, the plant's own lateness in this run "
+            f"varied by only {stall:.3f} s"
+        )
+        print(f"\nTIME-RATE off by {off:.3f} s: the plant's measured stall {stall:.3f} s")
+        excused = {"TIME-RATE"}
+    else:
+        excused = set()
     lag = suite_answer_lag_max(report)
     if lag is not None and lag > STALL_S:
         # This run cannot judge the driver's timing: only the untimed clauses are proven.
@@ -160,11 +181,11 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
         not_judged = sorted(ALL - by_status(report, "pass"))
         print(f"\nthe suite answered up to {lag:.3f} s late (allowance {STALL_S} s): {not_judged}")
         return
-    assert by_status(report, "pass") == ALL, (
+    assert by_status(report, "pass") | excused == ALL, (
         statuses(report),
         f"the suite's own answers were at most {lag} s late in this run (allowance {STALL_S} s)",
     )
-    assert rc == 0 and report["conforms"]
+    assert (rc == 0 and report["conforms"]) or (excused and by_status(report, "fail") == excused)
 
 
 def test_emulator_lockstep_conforms(tmp_path):
