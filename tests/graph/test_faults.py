@@ -484,12 +484,14 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
 
     arrays = read_bag(bag, topics=[JS, CMD])
     js, cmd = arrays[JS], arrays[CMD]
-    # The killed controller's commands come first, all of them, in order.
-    killed = np.arange(len(cmd)) < killed_sent
-    assert killed_sent > 500
-    assert np.array_equal(cmd["sequence"][killed], np.arange(killed_sent))
-    answered = np.rint(cmd["sample_stamp"][killed] * 1e3).astype(np.int64)  # [ms] = sample
-    f_last = float(cmd["force"][killed][answered == j][-1])
+    # The killed controller's commands come first, in order; the very last one may be missing:
+    # the writer was stopped, then killed, so a copy the recorder missed was never repeated
+    # (the restarted controller's first ones may be missing too: matched after discovery).
+    seq = cmd["sequence"]
+    n_killed = 1 + int(np.argmax(np.diff(seq) != 1)) if np.any(np.diff(seq) != 1) else len(seq)
+    assert killed_sent > 500 and n_killed in (killed_sent - 1, killed_sent), (n_killed, killed_sent)
+    assert np.array_equal(seq[:n_killed], np.arange(n_killed))
+    f_last = [c.force for _, c in probe.commands if ns_from_time(c.sample_stamp) == j * MS][-1]
     assert f_last != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
     # Lockstep: sample j+1 carries the answer to sample j, the last one the plant got from the
