@@ -6,7 +6,7 @@ hardest case), C = 0, F = 0, for 60 s. Every peer reports
 
 * speed: steps per wall second and simulated seconds per wall second,
 * accuracy: the relative error of the measured oscillation frequency against the Eq. 5
-  quadrature (:func:`slidercrank_plant.oscillation.oscillation_period`) and the largest relative
+  quadrature (:func:`slidercrank_model.oscillation.oscillation_period`) and the largest relative
   drift of the energy T + V (Eq. 1) over the run.
 
 Peers: the project core (``PlantCore`` with samples and rod load, and the bare RK6 stepper),
@@ -35,16 +35,16 @@ from typing import Any
 import numpy as np
 
 try:
-    import slidercrank_plant  # noqa: F401
+    import slidercrank_model  # noqa: F401
 except ImportError:  # not installed into this interpreter: use the source tree
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ros_ws/src/slidercrank_plant"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ros_ws/src/slidercrank_model"))
 
-from slidercrank_plant import dynamics as dyn
-from slidercrank_plant import kinematics as kin
-from slidercrank_plant import oscillation as osc
-from slidercrank_plant.integrator import MAX_STEP_ANGLE, make_batch_stepper, make_stepper
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
+from slidercrank_model import dynamics as dyn
+from slidercrank_model import kinematics as kin
+from slidercrank_model import oscillation as osc
+from slidercrank_model.integrator import MAX_STEP_ANGLE, make_batch_stepper, make_stepper
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 
 
 @dataclass(frozen=True)
@@ -534,8 +534,8 @@ def graph_run(clock: str, seconds: float) -> dict[str, float]:
 
     from slidercrank_bringup.graph import Graph, load_graph
     from slidercrank_msgs.msg import PlantStatus
-    from slidercrank_plant import interface as itf
-    from slidercrank_plant.ros_env import isolated_env
+    from slidercrank_interface import interface as itf
+    from slidercrank_interface.ros_env import isolated_env
 
     env = isolated_env()
     os.environ.update(env)

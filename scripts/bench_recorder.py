@@ -35,7 +35,7 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=10.0, help="[s]")
     parser.add_argument("--keep", action="store_true", help="keep the bag (path printed)")
     args = parser.parse_args()
-    from slidercrank_plant.ros_env import isolated_env
+    from slidercrank_interface.ros_env import isolated_env
 
     os.environ.update(isolated_env())
 
@@ -45,14 +45,14 @@ def main() -> int:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from slidercrank_bringup.bag_format import read_metadata_yaml
+    from slidercrank_bag.bag_format import read_metadata_yaml
 
     work = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
     bag = work / "bag"
     topics = ["/bench/joint_states", "/bench/rod_load"]
     rec_log = open(work / "recorder.log", "wb")  # noqa: SIM115 - closed at the end
     rec = subprocess.Popen(
-        [sys.executable, "-m", "slidercrank_bringup.recorder_node", "-o", str(bag), *topics],
+        [sys.executable, "-m", "slidercrank_bag.recorder_node", "-o", str(bag), *topics],
         stdout=rec_log, stderr=subprocess.STDOUT,
     )  # fmt: skip
     rclpy.init()
@@ -95,7 +95,7 @@ def main() -> int:
     written = {t["topic"]: t["written"] for t in summary["topics"]}
 
     play = subprocess.run(
-        [sys.executable, "-m", "slidercrank_bringup.replay_node", str(bag)],
+        [sys.executable, "-m", "slidercrank_bag.replay_node", str(bag)],
         capture_output=True, text=True, timeout=args.duration * 3 + 60, check=True,
     )  # fmt: skip
     replay = json.loads(play.stdout[play.stdout.index("{") :])

@@ -25,10 +25,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from slidercrank_controller.laws import LAW_NAMES
-from slidercrank_controller.offline import OfflineRun, run
+from slidercrank_analysis.offline import OfflineRun, run
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.turning_points import Side
-from slidercrank_plant.params import PlantParams
+from slidercrank_model.params import PlantParams
 
 
 def plot(runs: dict[str, OfflineRun], path: Path) -> None:

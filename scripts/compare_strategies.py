@@ -4,7 +4,7 @@
 Each strategy is the controller of ``--params`` (default the package's ``config/controller.yaml``)
 with a few parameters changed (:data:`STRATEGIES`), run from rest (resting angle + 0.05 rad) on
 the offline core for ``--duration`` seconds, and measured with the run analysis of
-``slidercrank_bringup.analysis`` (the one the bag report uses), so every column is measured the
+``slidercrank_analysis.analysis`` (the one the bag report uses), so every column is measured the
 same way: time to rotation (confirmed: the second dead centre passed in one direction), start-up
 peak rod load (up to that time + 0.25 s), steady frequency and rod load at the turning points and
 cycle peak (means over the last ``--cycles`` cycles, default 50 ≈ 10 s: the default law's
@@ -39,17 +39,17 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from slidercrank_bringup import analysis as ana
+from slidercrank_analysis import analysis as ana
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.offline import rest_start
+from slidercrank_analysis.offline import rest_start
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, EnergyStartup
-from slidercrank_plant import dynamics as dyn
-from slidercrank_plant.kinematics import x_p as piston_position
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
-from slidercrank_plant.rig import RigParams
-from slidercrank_plant.rod_load import rod_load
+from slidercrank_model import dynamics as dyn
+from slidercrank_model.kinematics import x_p as piston_position
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
+from slidercrank_model.imperfection import RigParams
+from slidercrank_model.rod_load import rod_load
 
 #: name -> (column title, parameter changes on top of the YAML).
 STRATEGIES: dict[str, tuple[str, dict[str, Any]]] = {
@@ -292,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         f"Offline core, Table 1, from rest (resting angle + 0.05 rad), {args.duration:g} s, "
         f"{'with sensor noise and a 2 ms actuator lag' if args.rig else 'perfect rig'}; "
         f"controller {Path(yaml).name} with the changes of compare_strategies.STRATEGIES; "
-        f"figures by slidercrank_bringup.analysis (steady: last {args.cycles} cycles)."
+        f"figures by slidercrank_analysis.analysis (steady: last {args.cycles} cycles)."
     )
     text = table(results, header)
     print()

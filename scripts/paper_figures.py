@@ -6,7 +6,7 @@
 * ``--bag``: Figs. 6b, 7, 8, 10 and 11 of the recorded run;
 * ``--sweep``: Fig. 9 from the open-loop sweep's ``sweep.json`` (``scripts/sweep_open_loop.py``).
 
-See :mod:`slidercrank_bringup.figures`. Example::
+See :mod:`slidercrank_analysis.figures`. Example::
 
     .venv/bin/python scripts/paper_figures.py --out runs/figures --bag runs/x/bag \\
         --sweep runs/sweep_open_loop/sweep.json
@@ -18,8 +18,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from slidercrank_bringup import analysis, figures
-from slidercrank_plant.params import PlantParams
+from slidercrank_analysis import analysis, figures
+from slidercrank_model.params import PlantParams
 
 
 def main(argv: list[str] | None = None) -> int:

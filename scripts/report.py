@@ -2,7 +2,7 @@
 """The run report of a recorded bag: report.md, summary.json and the paper's figures.
 
 Reads the bag, computes the figures of merit and draws Figs. 2, 3, 6b, 7, 8, 10, 11 (and Fig. 9
-with ``--sweep``), see :mod:`slidercrank_bringup.report`. Progress goes to stderr; the headline
+with ``--sweep``), see :mod:`slidercrank_analysis.report`. Progress goes to stderr; the headline
 numbers are printed at the end. Exit status 0 when rotation was reached, 3 when not.
 
 Example::
@@ -17,7 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from slidercrank_bringup.report import write_report
+from slidercrank_analysis.report import write_report
 
 
 def main(argv: list[str] | None = None) -> int:

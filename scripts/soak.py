@@ -43,11 +43,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from slidercrank_bringup.bag_format import read_metadata_yaml
-from slidercrank_bringup.baglib import TopicArrays, read_bag
+from slidercrank_bag.bag_format import read_metadata_yaml
+from slidercrank_bag.baglib import TopicArrays, read_bag
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
 from slidercrank_bringup.runner import graph_env, record_run
-from slidercrank_plant.hardware import Fault
+from slidercrank_interface.hardware import Fault
 
 NS = "/slidercrank"
 JS, ROD, CMD = f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command"

@@ -36,14 +36,14 @@ from pathlib import Path
 
 import numpy as np
 
-from slidercrank_controller.offline import (
+from slidercrank_analysis.offline import (
     PAPER_MIN_PULSES,
     PAPER_RATIO,
     SweepPoint,
     best_points,
     sweep_point,
 )
-from slidercrank_plant.params import PlantParams
+from slidercrank_model.params import PlantParams
 
 
 def _range(text: str) -> list[float]:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from slidercrank_plant.ros_env import isolated_env
+from slidercrank_interface.ros_env import isolated_env
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""Run analysis (slidercrank_bringup.analysis): synthetic series with known answers, offline runs.
+"""Run analysis (slidercrank_analysis.analysis): synthetic series with known answers, offline runs.
 
 No ROS: the arrays are built by hand or by the offline cores, exactly as a bag would give them.
 """
@@ -11,14 +11,14 @@ import math
 import numpy as np
 import pytest
 
-from slidercrank_bringup import analysis as ana
-from slidercrank_controller import offline as ctl_offline
+from slidercrank_analysis import analysis as ana
+from slidercrank_analysis import offline as ctl_offline
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.params import ControllerParams
-from slidercrank_plant.kinematics import dx_p_dtheta
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
+from slidercrank_model.kinematics import dx_p_dtheta
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 
 DT = 1e-3
 P = PlantParams()

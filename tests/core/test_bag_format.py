@@ -23,8 +23,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from slidercrank_bringup import recover
-from slidercrank_bringup.bag_format import (
+from slidercrank_bag import recover
+from slidercrank_bag.bag_format import (
     DURATION_INFINITE_NS,
     BagError,
     BagWriter,
@@ -33,14 +33,14 @@ from slidercrank_bringup.bag_format import (
     parse_qos_profiles,
     read_metadata_yaml,
 )
-from slidercrank_bringup.baglib import flatten_message, read_bag
-from slidercrank_bringup.playback import (
+from slidercrank_bag.baglib import flatten_message, read_bag
+from slidercrank_bag.playback import (
     PlaybackSchedule,
     bag_mcap_files,
     iter_bag_messages,
     parse_remaps,
 )
-from slidercrank_bringup.recording import RecordingSink, TopicSelection
+from slidercrank_bag.recording import RecordingSink, TopicSelection
 
 JS, W, CMD = "sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped", None
 CMD = "slidercrank_msgs/msg/ActuatorCommand"
@@ -322,7 +322,7 @@ def test_write_error_names_the_file_and_the_reason(tmp_path):
     # A real failing write: the file size limit makes write() fail with EFBIG like a full disk.
     script = f"""
 import resource, sys
-from slidercrank_bringup.bag_format import BagWriter, BagError, QosProfile
+from slidercrank_bag.bag_format import BagWriter, BagError, QosProfile
 resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, resource.RLIM_INFINITY))
 bag = BagWriter({str(tmp_path / "bag")!r}, chunk_size=4096, compression="none").open()
 bag.add_topic("/x", "std_msgs/msg/String", [QosProfile()])
@@ -452,7 +452,7 @@ def test_flatten_handles_times_and_indexed_arrays(store):
 
 
 def test_prefetch_keeps_order_passes_errors_and_stops_early():
-    from slidercrank_bringup.playback import prefetch
+    from slidercrank_bag.playback import prefetch
 
     assert list(prefetch(iter(range(1000)), maxsize=7)) == list(range(1000))
 

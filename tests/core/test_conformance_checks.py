@@ -13,9 +13,9 @@ import pytest
 
 from slidercrank_bringup import conformance_checks as chk
 from slidercrank_bringup.contract import ContractError, Status, exit_code, load_contract
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 
 P = PlantParams()
 G = chk.Geometry(P.r, P.l)

@@ -12,7 +12,7 @@ import itertools
 import numpy as np
 import pytest
 
-from slidercrank_controller.offline import (
+from slidercrank_analysis.offline import (
     PAPER_RATIO,
     OfflineRun,
     SweepPoint,
@@ -21,8 +21,8 @@ from slidercrank_controller.offline import (
     sweep_point,
 )
 from slidercrank_controller.params import ControllerParams
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.rig import RigParams
+from slidercrank_model.params import PlantParams
+from slidercrank_model.imperfection import RigParams
 
 P = PlantParams()
 K_R = P.max_static_spring_force  # k r = 16.8 N, the nominal load (section 3: "17 N")

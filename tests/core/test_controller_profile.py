@@ -9,11 +9,11 @@ import pytest
 
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.offline import open_loop_params
+from slidercrank_analysis.offline import open_loop_params
 from slidercrank_controller.turning_points import Side
-from slidercrank_plant import kinematics
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
+from slidercrank_model import kinematics
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 
 P = PlantParams()
 X_MID = float(kinematics.x_p(0.5 * math.pi, P))

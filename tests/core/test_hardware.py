@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from slidercrank_plant.hardware import ActuatorGuard, ActuatorLimits, CommandOutcome, Fault
+from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits, CommandOutcome, Fault
 
 
 def make(limit: float = 3.0, timeout: float = 0.1) -> ActuatorGuard:

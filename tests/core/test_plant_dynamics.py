@@ -13,12 +13,12 @@ import math
 import numpy as np
 import pytest
 
-from slidercrank_plant import dynamics as dyn
-from slidercrank_plant import kinematics as kin
-from slidercrank_plant import oscillation as osc
-from slidercrank_plant.integrator import make_acceleration, make_split_acceleration
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.rod_load import make_pin_state, make_rod_load, rod_load
+from slidercrank_model import dynamics as dyn
+from slidercrank_model import kinematics as kin
+from slidercrank_model import oscillation as osc
+from slidercrank_model.integrator import make_acceleration, make_split_acceleration
+from slidercrank_model.params import PlantParams
+from slidercrank_model.rod_load import make_pin_state, make_rod_load, rod_load
 
 THETA = np.linspace(-2.0 * math.pi, 2.0 * math.pi, 241) + 0.0123  # includes near-dead-centre
 CONVENTIONS = ("paper", "consistent")

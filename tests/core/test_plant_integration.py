@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from slidercrank_plant import dynamics as dyn
-from slidercrank_plant import kinematics as kin
-from slidercrank_plant import oscillation as osc
-from slidercrank_plant.integrator import (
+from slidercrank_model import dynamics as dyn
+from slidercrank_model import kinematics as kin
+from slidercrank_model import oscillation as osc
+from slidercrank_model.integrator import (
     MAX_STEP_ANGLE,
     MAX_SUBSTEPS,
     NonFiniteStateError,
@@ -20,11 +20,11 @@ from slidercrank_plant.integrator import (
     make_stepper,
     substeps_for,
 )
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
-from slidercrank_plant.rig import RigParams
-from slidercrank_plant.rod_load import rod_load
-from slidercrank_plant.sample import Sample
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
+from slidercrank_model.imperfection import RigParams
+from slidercrank_model.rod_load import rod_load
+from slidercrank_interface.sample import Sample
 
 DT = 1e-3
 

@@ -16,21 +16,21 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from slidercrank_bringup import analysis as ana
+from slidercrank_analysis import analysis as ana
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.extremum import ExtremumSeekingLaw
 from slidercrank_controller.laws import ResonanceLaw
-from slidercrank_controller.offline import rest_start
+from slidercrank_analysis.offline import rest_start
 from slidercrank_controller.params import ControllerParams, ParameterError
 from slidercrank_controller.startup import CoastLoss, dead_centre_speed
 from slidercrank_controller.turning_points import Side, TurningPoint
-from slidercrank_plant import dynamics as dyn
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
-from slidercrank_plant.rig import RigParams
-from slidercrank_plant.rod_load import rod_load
+from slidercrank_model import dynamics as dyn
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
+from slidercrank_model.imperfection import RigParams
+from slidercrank_model.rod_load import rod_load
 
 P = PlantParams()
 K_R = P.max_static_spring_force  # 16.8 N, the nominal load the paper's start-up transmits

@@ -24,11 +24,11 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from slidercrank_plant import interface as itf
-from slidercrank_plant.hardware import ActuatorGuard, Fault
+from slidercrank_interface import interface as itf
+from slidercrank_interface.hardware import ActuatorGuard, Fault
 from slidercrank_plant.plant_node import PlantNode
-from slidercrank_plant.ros_env import apply_isolation_defaults
-from slidercrank_plant.sample import Sample
+from slidercrank_interface.ros_env import apply_isolation_defaults
+from slidercrank_interface.sample import Sample
 
 BEST_EFFORT_SENSORS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

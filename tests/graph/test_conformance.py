@@ -18,11 +18,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from helpers import Process, console_script, wait_until
-from slidercrank_bringup.bag_format import read_metadata_yaml
+from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bringup.contract import load_contract
 from slidercrank_bringup.graph import Graph, load_graph
 from slidercrank_msgs.msg import ControllerStatus, PlantStatus
-from slidercrank_plant import interface as itf
+from slidercrank_interface import interface as itf
 
 pytestmark = pytest.mark.graph
 

@@ -35,17 +35,17 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from helpers import console_script, wait_until
-from slidercrank_bringup.bag_format import read_metadata_yaml
-from slidercrank_bringup.baglib import read_bag
+from slidercrank_bag.bag_format import read_metadata_yaml
+from slidercrank_bag.baglib import read_bag
 from slidercrank_bringup.graph import Graph, NodeProcess, load_graph
 from slidercrank_bringup.runner import STOP_ORDER
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
-from slidercrank_plant import interface as itf
-from slidercrank_plant.convert import ns_from_time, time_from_ns
-from slidercrank_plant.hardware import Fault
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import PlantParams
+from slidercrank_interface import interface as itf
+from slidercrank_interface.convert import ns_from_time, time_from_ns
+from slidercrank_interface.hardware import Fault
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
 
 pytestmark = pytest.mark.graph
 

@@ -2,7 +2,7 @@
 
 Plant, controller and recorder run as separate OS processes, exactly as the main job starts them;
 the bag's commands are then compared sample for sample with the offline loop of the same cores
-(:func:`slidercrank_bringup.offline.run_lockstep_offline`): bit-identical forces, stamps and
+(:func:`slidercrank_analysis.lockstep.run_lockstep_offline`): bit-identical forces, stamps and
 turning points.
 """
 
@@ -13,9 +13,9 @@ import os
 import numpy as np
 import pytest
 
-from slidercrank_bringup.baglib import read_bag
+from slidercrank_bag.baglib import read_bag
 from slidercrank_bringup.graph import load_graph
-from slidercrank_bringup.offline import plant_setup, run_lockstep_offline
+from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams
 
@@ -87,7 +87,7 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
 
     from helpers import Process, console_script, wait_until
     from slidercrank_msgs.msg import ActuatorCommand
-    from slidercrank_plant import interface as itf
+    from slidercrank_interface import interface as itf
 
     specs, run_dir = lockstep_run
     recorded = read_bag(run_dir / "bag", topics=["/slidercrank/actuator_command"])

@@ -21,7 +21,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from helpers import Process, wait_until
-from slidercrank_bringup.bag_format import BagWriter, QosProfile, read_metadata_yaml
+from slidercrank_bag.bag_format import BagWriter, QosProfile, read_metadata_yaml
 
 pytestmark = pytest.mark.graph
 
@@ -31,7 +31,7 @@ JS_TOPIC, RL_TOPIC = "/t/joint_states", "/t/rod_load"
 
 
 def recorder(tmp_path: Path, bag: Path, *extra: str, name: str = "recorder", **kw) -> Process:
-    argv = [PY, "-m", "slidercrank_bringup.recorder_node", "-o", str(bag), *extra]
+    argv = [PY, "-m", "slidercrank_bag.recorder_node", "-o", str(bag), *extra]
     return Process(argv, log=tmp_path / f"{name}.log", **kw)
 
 
@@ -162,7 +162,7 @@ def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
         pub.stop()
         rec.stop()
     assert not (bag / "metadata.yaml").exists()
-    from slidercrank_bringup.recover import main as recover_main
+    from slidercrank_bag.recover import main as recover_main
 
     assert recover_main([str(bag)]) == 0
     meta = read_metadata_yaml(bag)
@@ -197,7 +197,7 @@ def test_replay_at_rate_two_halves_the_intervals_and_keeps_order_and_bytes(tmp_p
     out = tmp_path / "out"
     rec = recorder(tmp_path, out, "/replayed/js", "--chunk-interval", "0.1")
     play = Process(
-        [PY, "-m", "slidercrank_bringup.replay_node", str(src), "-r", "2",
+        [PY, "-m", "slidercrank_bag.replay_node", str(src), "-r", "2",
          "--remap", "/src/js:=/replayed/js", "--wait-for-subscribers", "30"],
         log=tmp_path / "replay.log",
     )  # fmt: skip
@@ -226,7 +226,7 @@ def _limit_file_size() -> None:
 def test_write_failure_exits_nonzero_with_a_message_and_spares_the_publisher(tmp_path):
     bag = tmp_path / "bag"
     # The size limit makes write() fail with EFBIG, as a full disk fails it with ENOSPC.
-    argv = [PY, "-m", "slidercrank_bringup.recorder_node", "-o", str(bag), JS_TOPIC, RL_TOPIC,
+    argv = [PY, "-m", "slidercrank_bag.recorder_node", "-o", str(bag), JS_TOPIC, RL_TOPIC,
             "--chunk-compression", "none"]  # fmt: skip
     log = tmp_path / "recorder.log"
     import subprocess

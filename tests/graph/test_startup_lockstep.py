@@ -3,7 +3,7 @@
 The controller node runs its core unchanged with ``startup: energy`` and ``law: extremum``
 (overridden on its command line, everything else from its YAML); plant, controller and recorder
 are separate OS processes as the main job starts them. The bag is analysed as any run's
-(:mod:`slidercrank_bringup.analysis`): rotation from rest with a start-up peak rod load under
+(:mod:`slidercrank_analysis.analysis`): rotation from rest with a start-up peak rod load under
 8 N and the actuator force within 3 N; and the commands are the offline loop's, sample for
 sample (the strategy keeps the lockstep identity).
 """
@@ -15,10 +15,10 @@ import os
 import numpy as np
 import pytest
 
-from slidercrank_bringup import analysis as ana
-from slidercrank_bringup.baglib import read_bag
+from slidercrank_analysis import analysis as ana
+from slidercrank_bag.baglib import read_bag
 from slidercrank_bringup.graph import load_graph
-from slidercrank_bringup.offline import plant_setup, run_lockstep_offline
+from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams
 

@@ -15,13 +15,13 @@ from pathlib import Path
 
 import pytest
 
-from slidercrank_bringup.bag_format import BagWriter, QosProfile
+from slidercrank_bag.bag_format import BagWriter, QosProfile
 
 MODULES = {
     "plant": "slidercrank_plant.plant_node",
     "controller": "slidercrank_controller.controller_node",
-    "recorder": "slidercrank_bringup.recorder_node",
-    "replay": "slidercrank_bringup.replay_node",
+    "recorder": "slidercrank_bag.recorder_node",
+    "replay": "slidercrank_bag.replay_node",
 }
 
 # node, parameter lines, what stderr must contain (key, value, limit)

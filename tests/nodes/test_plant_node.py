@@ -15,9 +15,9 @@ from sensor_msgs.msg import JointState
 from helpers import wait_until
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
-from slidercrank_plant import interface as itf
-from slidercrank_plant.convert import ns_from_time
-from slidercrank_plant.hardware import Fault
+from slidercrank_interface import interface as itf
+from slidercrank_interface.convert import ns_from_time
+from slidercrank_interface.hardware import Fault
 from slidercrank_plant.plant_node import PlantNode
 
 
@@ -106,9 +106,9 @@ def test_lockstep_runs_are_bit_identical(graph):
         (tuple(js.position), tuple(js.velocity), tuple(js.effort)) for js in peer.joint_states[:300]
     ]
 
-    from slidercrank_plant.oscillation import rest_angle
-    from slidercrank_plant.params import PlantParams
-    from slidercrank_plant.plant import PlantCore
+    from slidercrank_model.oscillation import rest_angle
+    from slidercrank_model.params import PlantParams
+    from slidercrank_model.plant import PlantCore
 
     params = PlantParams()
     core = PlantCore(params, rest_angle(params) + 0.05)

@@ -3,7 +3,7 @@
 # one check in slidercrank_bringup.conformance (a test keeps the three in step).
 #
 # Names and QoS are NOT restated here: `name` and `qos` name constants of
-# slidercrank_plant.interface, the single source every node uses. Topic and service names are
+# slidercrank_interface.interface, the single source every node uses. Topic and service names are
 # relative (they resolve in the driver's namespace) unless they start with '/'.
 #
 # Per clause:

@@ -69,11 +69,11 @@ from slidercrank_bringup.contract import (
 )
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
-from slidercrank_plant import interface as itf
-from slidercrank_plant.convert import ns_from_time, time_from_ns
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.raw_spin import spin_draining
-from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_interface import interface as itf
+from slidercrank_interface.convert import ns_from_time, time_from_ns
+from slidercrank_model.params import PlantParams
+from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_interface.ros_env import apply_isolation_defaults
 
 NODE_NAME = "slidercrank_conformance"
 CLIENT_NODE_NAME = "slidercrank_conformance_clients"

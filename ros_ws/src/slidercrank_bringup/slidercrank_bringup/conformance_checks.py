@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from slidercrank_plant import kinematics
+from slidercrank_model import kinematics
 
 NS = 1_000_000_000
 

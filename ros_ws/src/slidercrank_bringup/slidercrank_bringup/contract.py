@@ -1,6 +1,6 @@
 """The plant contract as data: ``config/contract.yaml`` loaded, and the report of a check run.
 
-No rclpy here. The YAML names the constants of :mod:`slidercrank_plant.interface` (topic names,
+No rclpy here. The YAML names the constants of :mod:`slidercrank_interface.interface` (topic names,
 QoS profiles) instead of restating them; :func:`resolve` looks them up, so the contract, the
 emulator and every node share one source. Results have four outcomes: ``pass``, ``fail``,
 ``n/a`` (the clause does not apply: a read-only source, or the other clock) and ``blocked`` (a
@@ -97,19 +97,19 @@ class Contract:
 def _interface() -> Any:
     # Imported lazily: interface.py builds rclpy QoS profiles, and loading the contract for its
     # clause list (docs, tests) must not need a ROS environment.
-    from slidercrank_plant import interface
+    from slidercrank_interface import interface
 
     return interface
 
 
 def resolve(constant: str) -> Any:
-    """The value of a constant of :mod:`slidercrank_plant.interface` named in the contract.
+    """The value of a constant of :mod:`slidercrank_interface.interface` named in the contract.
 
     :raises ContractError: no such constant.
     """
     itf = _interface()
     if not hasattr(itf, constant):
-        raise ContractError(f"slidercrank_plant.interface has no constant {constant!r}")
+        raise ContractError(f"slidercrank_interface.interface has no constant {constant!r}")
     return getattr(itf, constant)
 
 

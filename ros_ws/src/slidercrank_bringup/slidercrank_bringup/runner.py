@@ -33,7 +33,7 @@ from slidercrank_bringup.graph import (
     NodeSpec,
     load_graph,
 )
-from slidercrank_plant.ros_env import apply_isolation_defaults, random_domain_id
+from slidercrank_interface.ros_env import apply_isolation_defaults, random_domain_id
 
 STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
 
@@ -63,7 +63,7 @@ class _Monitor:
         from rclpy.node import Node
 
         from slidercrank_msgs.msg import ControllerStatus, PlantStatus
-        from slidercrank_plant import interface as itf
+        from slidercrank_interface import interface as itf
 
         self._rclpy = rclpy
         from rclpy.signals import SignalHandlerOptions
@@ -259,7 +259,7 @@ def run_main(args: argparse.Namespace) -> int:
         print(f"logs: {run_dir / 'logs'}", file=sys.stderr)
         return 1
 
-    from slidercrank_bringup.report import write_report
+    from slidercrank_analysis.report import write_report
 
     summary = write_report(run_dir / "bag", run_dir)
     (run_dir / "run.json").write_text(

@@ -11,7 +11,7 @@ import subprocess
 import sys
 import time
 
-from slidercrank_plant.ros_env import apply_isolation_defaults, isolated_env
+from slidercrank_interface.ros_env import apply_isolation_defaults, isolated_env
 
 MATCH_TIMEOUT_S = 15.0
 EXPECTED_FORCE = 1.25

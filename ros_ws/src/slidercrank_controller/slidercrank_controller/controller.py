@@ -1,7 +1,7 @@
 """The act-and-wait controller core: one sample in, one actuator force out.
 
 :class:`ActAndWaitController` chains the pieces of this package for one
-:class:`~slidercrank_plant.sample.Sample` at a time:
+:class:`~slidercrank_interface.sample.Sample` at a time:
 
 1. :class:`~.turning_points.RotationDetector` (dead-centre passages: rotating, direction),
 2. :class:`~.turning_points.TurningPointDetector` (velocity sign change of the piston),
@@ -51,8 +51,8 @@ from slidercrank_controller.turning_points import (
     TurningPoint,
     TurningPointDetector,
 )
-from slidercrank_plant.kinematics import x_p as piston_position
-from slidercrank_plant.sample import Sample
+from slidercrank_model.kinematics import x_p as piston_position
+from slidercrank_interface.sample import Sample
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,7 +153,7 @@ def make_startup(params: ControllerParams) -> EnergyStartup | None:
     """The start-up strategy selected by ``params`` (None: the law's own loop 1)."""
     if params.mode != "closed_loop" or params.startup != "energy":
         return None
-    from slidercrank_plant.params import ParameterError
+    from slidercrank_model.params import ParameterError
 
     try:
         return EnergyStartup(

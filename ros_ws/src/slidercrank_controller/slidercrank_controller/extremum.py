@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.laws import LawStep, ResonanceLaw
 from slidercrank_controller.turning_points import Side, TurningPoint
-from slidercrank_plant.sample import Sample
+from slidercrank_interface.sample import Sample
 
 #: The cost names (``extremum_cost``).
 COST_CYCLE_PEAK = "cycle_peak"

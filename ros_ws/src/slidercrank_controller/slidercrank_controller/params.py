@@ -1,6 +1,6 @@
 """Parameters of the act-and-wait controller as one frozen, validated table (SI units).
 
-Same pattern as :class:`slidercrank_plant.params.PlantParams`, through the generic table
+Same pattern as :class:`slidercrank_model.params.PlantParams`, through the generic table
 helpers that module provides (one place for both packages): each field's metadata carries its
 description, unit, admissible range and whether a running node may change it, so the controller
 node declares the ROS parameters generically (:func:`parameter_specs`) and offline scripts load
@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from slidercrank_controller.laws import LAW_NAMES
-from slidercrank_plant.params import (
+from slidercrank_model.params import (
     ParameterError,
     ParamSpec,
     PlantParams,
@@ -28,7 +28,7 @@ from slidercrank_plant.params import (
     field_meta,
     load_ros_params_yaml,
 )
-from slidercrank_plant.params import parameter_specs as _table_specs
+from slidercrank_model.params import parameter_specs as _table_specs
 
 #: Control modes (the ``mode`` parameter).
 MODES: tuple[str, ...] = ("closed_loop", "open_loop")
@@ -63,7 +63,7 @@ def _m(
     read_only: bool = False,
     choices: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
-    # The metadata layout is the plant's (slidercrank_plant.params), so one generic
+    # The metadata layout is the plant's (slidercrank_model.params), so one generic
     # declaration routine in the nodes serves both tables.
     return field_meta(
         description,

@@ -1,6 +1,6 @@
 """Turning points of the piston and dead-centre passages of the crank, from sampled motion.
 
-Two detectors, each fed one :class:`~slidercrank_plant.sample.Sample` at a time:
+Two detectors, each fed one :class:`~slidercrank_interface.sample.Sample` at a time:
 
 * :class:`TurningPointDetector` finds where the piston's velocity changes sign (paper section 2.2:
   the "oscillating points" during start-up, the dead centres TDC/BDC once the crank rotates) and
@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
-from slidercrank_plant.sample import Sample
+from slidercrank_interface.sample import Sample
 
 
 class Side(IntEnum):

@@ -1,5 +1,5 @@
 # Plant parameters (ROS 2 --params-file format). Physics: the paper's Table 1 in SI units,
-# declared read-only by the node from slidercrank_plant.params.PlantParams (one table, one place).
+# declared read-only by the node from slidercrank_model.params.PlantParams (one table, one place).
 /**:
   ros__parameters:
     r: 0.0221        # crank radius [m] (22.1 mm)
@@ -28,7 +28,7 @@
     theta0: 1.5                   # otherwise at theta0 [rad]
     theta_dot0: 0.0               # initial crank speed [rad/s]
     max_speed: 500.0              # physical range of the crank speed [rad/s]
-    # --- rig imperfection (slidercrank_plant.rig.RigParams); all 0 = a perfect rig
+    # --- rig imperfection (slidercrank_model.imperfection.RigParams); all 0 = a perfect rig
     seed: 0
     theta_resolution: 0.0         # [rad]
     theta_noise_std: 0.0          # [rad]

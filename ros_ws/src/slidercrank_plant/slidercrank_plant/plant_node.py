@@ -15,7 +15,7 @@ here because rcl drops missed periods):
 
 The executor thread serves commands, services and lifecycle transitions; both threads share the
 core under one lock. All physics and hardware behaviour is in the functional core
-(:mod:`slidercrank_plant.plant`, :mod:`slidercrank_plant.hardware`).
+(:mod:`slidercrank_model.plant`, :mod:`slidercrank_interface.hardware`).
 """
 
 from __future__ import annotations
@@ -39,18 +39,18 @@ from sensor_msgs.msg import JointState
 
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
-from slidercrank_plant import interface as itf
-from slidercrank_plant.convert import ns_from_time, sample_to_msgs, time_from_ns
-from slidercrank_plant.hardware import ActuatorGuard, ActuatorLimits, Fault
-from slidercrank_plant.integrator import NonFiniteStateError
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import ParameterError, PlantParams
-from slidercrank_plant.plant import PlantCore
+from slidercrank_interface import interface as itf
+from slidercrank_interface.convert import ns_from_time, sample_to_msgs, time_from_ns
+from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits, Fault
+from slidercrank_model.integrator import NonFiniteStateError
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import ParameterError, PlantParams
+from slidercrank_model.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
-from slidercrank_plant.rig import RigParams
-from slidercrank_plant.ros_main import run_node
-from slidercrank_plant.ros_params import check_unknown, declare_table, updated_table
-from slidercrank_plant.sample import Sample
+from slidercrank_model.imperfection import RigParams
+from slidercrank_interface.ros_main import run_node
+from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
+from slidercrank_interface.sample import Sample
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
 GIL_SWITCH_S = 0.0002  # interpreter switch interval while the sample loop runs [s]

@@ -3,7 +3,7 @@
 The input is a :class:`RunData`: the plant's samples as columns (:class:`SampleArrays`), and,
 when they were recorded, the controller's turning-point events, its commands and both status
 topics. :func:`run_data_from_bag` builds one from a bag (through
-:func:`slidercrank_bringup.baglib.read_bag`), :func:`run_data_from_offline` from the offline
+:func:`slidercrank_bag.baglib.read_bag`), :func:`run_data_from_offline` from the offline
 plant and controller cores, so a bag of a lockstep run and the same run offline give the same
 arrays and the same figures.
 
@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from slidercrank_plant.oscillation import equivalent_crank_mass
-from slidercrank_plant.params import PlantParams
+from slidercrank_model.oscillation import equivalent_crank_mass
+from slidercrank_model.params import PlantParams
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -49,7 +49,7 @@ BoolArray = npt.NDArray[np.bool_]
 SIDE_BDC = 0
 SIDE_TDC = 1
 
-#: Topic names of the graph (default namespace ``/slidercrank``; see slidercrank_plant.interface).
+#: Topic names of the graph (default namespace ``/slidercrank``; see slidercrank_interface.interface).
 DEFAULT_NAMESPACE = "/slidercrank"
 JOINT_STATES = "joint_states"
 ROD_LOAD = "rod_load"
@@ -1132,9 +1132,9 @@ def run_data_from_offline(
     """Run the offline cores for ``duration`` [s] and collect the same arrays a bag gives.
 
     For a run that must match a lockstep graph run bit for bit, use
-    :func:`slidercrank_bringup.offline.run_lockstep_offline` and :func:`run_data_from_samples`.
+    :func:`slidercrank_analysis.lockstep.run_lockstep_offline` and :func:`run_data_from_samples`.
 
-    :param plant: a :class:`slidercrank_plant.plant.PlantCore` (stepped from its current state).
+    :param plant: a :class:`slidercrank_model.plant.PlantCore` (stepped from its current state).
     :param controller: an :class:`slidercrank_controller.controller.ActAndWaitController`, or
         None to drive the plant with ``force`` (default 0 N).
     :param force: force law ``sample -> N`` when there is no controller.
@@ -1167,7 +1167,7 @@ def run_data_from_samples(
 ) -> RunData:
     """A :class:`RunData` from lists of samples, the answer to each and turning-point events.
 
-    :param samples: :class:`slidercrank_plant.sample.Sample` objects, time ascending.
+    :param samples: :class:`slidercrank_interface.sample.Sample` objects, time ascending.
     :param commands: the force commanded in answer to each sample [N] (None: not known).
     :param events: the controller's turning-point events (None: not known).
     :param params: the mechanism parameters.
@@ -1228,7 +1228,7 @@ def run_data_from_arrays(
     recorder_summary: dict[str, Any] | None = None,
     plant_text: Mapping[str, str] | None = None,
 ) -> RunData:
-    """A :class:`RunData` from :func:`slidercrank_bringup.baglib.read_bag`'s topic arrays.
+    """A :class:`RunData` from :func:`slidercrank_bag.baglib.read_bag`'s topic arrays.
 
     JointState and WrenchStamped are paired by header stamp (a sample is one stamp on both); a
     stamp present on only one of them (a message the recorder missed) is left out of the samples
@@ -1330,7 +1330,7 @@ def run_data_from_bag(
 
     :param progress: ``progress(done, total)`` while reading (baglib's callback).
     """
-    from slidercrank_bringup import bag_format, baglib
+    from slidercrank_bag import bag_format, baglib
 
     ns = namespace.rstrip("/")
     bag_dir = Path(bag_dir)

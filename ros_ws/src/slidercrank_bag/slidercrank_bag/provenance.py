@@ -14,7 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from slidercrank_bringup.bag_format import package_version
+from slidercrank_bag.bag_format import package_version
 
 DISTRIBUTIONS = (
     "slidercrank_bringup", "slidercrank_plant", "slidercrank_controller", "ros-rclpy",

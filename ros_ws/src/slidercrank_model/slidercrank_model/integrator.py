@@ -46,7 +46,7 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from slidercrank_plant.params import PlantParams
+from slidercrank_model.params import PlantParams
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -64,7 +64,7 @@ def make_split_acceleration(p: PlantParams) -> SplitAcceleration:
     """Fast scalar Eq. 2 split into the force-free part and the force gain.
 
     Returns ``f(θ, θ̇) -> (α, γ)`` with θ̈ = α + F_act γ. Same terms as
-    :func:`slidercrank_plant.dynamics.acceleration`, written with the θ-derivatives of the
+    :func:`slidercrank_model.dynamics.acceleration`, written with the θ-derivatives of the
     body positions (tested equal to it).
     """
     r, l = float(p.r), float(p.l)

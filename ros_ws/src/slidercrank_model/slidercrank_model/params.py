@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-#: Inertia conventions of the connecting rod (issue 3 (a), see :mod:`slidercrank_plant.dynamics`).
+#: Inertia conventions of the connecting rod (issue 3 (a), see :mod:`slidercrank_model.dynamics`).
 INERTIA_CONVENTIONS: tuple[str, ...] = ("paper", "consistent")
 
 
@@ -263,7 +263,7 @@ def parameter_specs(cls: type = PlantParams) -> Iterator[ParamSpec]:
     """Iterate over the fields of a parameter dataclass with their metadata, in table order.
 
     :param cls: :class:`PlantParams` (default) or another dataclass whose fields carry the same
-        metadata (e.g. :class:`slidercrank_plant.rig.RigParams`).
+        metadata (e.g. :class:`slidercrank_model.imperfection.RigParams`).
     """
     for f in fields(cls):
         md = f.metadata

@@ -33,9 +33,9 @@ Behaviour, and where it follows rosbag2 Jazzy:
   An unwritable output, a full disk or any write error: a message naming the file and the
   reason, exit code 1; the bag keeps what was written (``slidercrank-bag-recover``). Nothing of
   this touches other processes.
-- Spinning: :func:`~slidercrank_plant.raw_spin.spin_draining` (see there for the executor
+- Spinning: :func:`~slidercrank_interface.raw_spin.spin_draining` (see there for the executor
   measurements); a writer thread takes the disk
-  (:class:`~slidercrank_bringup.recording.RecordingSink`).
+  (:class:`~slidercrank_bag.recording.RecordingSink`).
 """
 
 from __future__ import annotations
@@ -61,13 +61,13 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from slidercrank_bringup import bag_format
-from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile
-from slidercrank_bringup.provenance import run_info
-from slidercrank_bringup.recording import RecordingSink, TopicSelection, TopicStats, format_summary
-from slidercrank_plant.raw_spin import spin_draining
-from slidercrank_plant.ros_main import run_node, strip_ros_args
-from slidercrank_plant.ros_params import IMPLICIT_PARAMETERS, overrides_of
+from slidercrank_bag import bag_format
+from slidercrank_bag.bag_format import BagError, BagWriter, QosProfile
+from slidercrank_bag.provenance import run_info
+from slidercrank_bag.recording import RecordingSink, TopicSelection, TopicStats, format_summary
+from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_interface.ros_main import run_node, strip_ros_args
+from slidercrank_interface.ros_params import IMPLICIT_PARAMETERS, overrides_of
 
 NODE_NAME = "slidercrank_recorder"
 

@@ -18,9 +18,9 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from slidercrank_bringup.bag_format import BagError, QosProfile, read_metadata_yaml
-from slidercrank_bringup.recording import TopicSelection
-from slidercrank_bringup.recover import bag_files, is_complete, summarize_complete_file
+from slidercrank_bag.bag_format import BagError, QosProfile, read_metadata_yaml
+from slidercrank_bag.recording import TopicSelection
+from slidercrank_bag.recover import bag_files, is_complete, summarize_complete_file
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,6 +1,6 @@
 """Rod load: the reaction in the piston–connecting-rod pin, by Newton–Euler (SI units).
 
-Convention (as :class:`~slidercrank_plant.sample.Sample`): R = (R_x, R_y) is the force of the
+Convention (as :class:`~slidercrank_interface.sample.Sample`): R = (R_x, R_y) is the force of the
 connecting rod ON the piston at the pin B [N]; x along the slider towards TDC, y up. Gravity
 acts along −y; the piston's own weight is carried by the slider rail, not by the pin.
 
@@ -29,9 +29,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from slidercrank_plant import kinematics as kin
-from slidercrank_plant.kinematics import Angle
-from slidercrank_plant.params import PlantParams
+from slidercrank_model import kinematics as kin
+from slidercrank_model.kinematics import Angle
+from slidercrank_model.params import PlantParams
 
 
 def rod_load(

@@ -11,7 +11,7 @@
 Each option is a ROS parameter of the same name (underscores) as well.
 
 - Order and timing: log-time (receive-time) order over all files; each message is published at
-  its due time (:class:`~slidercrank_bringup.playback.PlaybackSchedule`) by sleeping to absolute
+  its due time (:class:`~slidercrank_bag.playback.PlaybackSchedule`) by sleeping to absolute
   deadlines on the monotonic clock (an rclpy timer drops periods at 1 kHz here). The summary
   says how late publications were (p50/p99/max).
 - Data: the bag's CDR bytes are published as they are (``Publisher.publish(bytes)``), nothing
@@ -43,8 +43,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from slidercrank_bringup.bag_format import BagError, QosProfile
-from slidercrank_bringup.playback import (
+from slidercrank_bag.bag_format import BagError, QosProfile
+from slidercrank_bag.playback import (
     BagTopic,
     PlaybackSchedule,
     PlaybackStats,
@@ -56,9 +56,9 @@ from slidercrank_bringup.playback import (
     prefetch,
     select_topics,
 )
-from slidercrank_bringup.recorder_node import declare_table, message_class
-from slidercrank_bringup.recording import TopicSelection
-from slidercrank_plant.ros_main import run_node, strip_ros_args
+from slidercrank_bag.recorder_node import declare_table, message_class
+from slidercrank_bag.recording import TopicSelection
+from slidercrank_interface.ros_main import run_node, strip_ros_args
 
 NODE_NAME = "slidercrank_replay"
 MAX_SLEEP_S = 0.1

@@ -1,8 +1,8 @@
 """The run report: ``report.md`` and ``summary.json`` (and the figures) of one recorded run.
 
-:func:`write_report` reads the bag (:func:`slidercrank_bringup.analysis.run_data_from_bag`),
-computes the figures of merit (:func:`slidercrank_bringup.analysis.analyse`), draws the paper's
-figures (:mod:`slidercrank_bringup.figures`) into ``<out_dir>/figures/`` and writes
+:func:`write_report` reads the bag (:func:`slidercrank_analysis.analysis.run_data_from_bag`),
+computes the figures of merit (:func:`slidercrank_analysis.analysis.analyse`), draws the paper's
+figures (:mod:`slidercrank_analysis.figures`) into ``<out_dir>/figures/`` and writes
 
 * ``summary.json`` — machine-readable: ``rotation_reached``, ``time_to_rotation_s``,
   ``steady_frequency_hz``, ``rod_load_turning_points_n``, ``rod_load_cycle_peak_n``,
@@ -27,8 +27,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from slidercrank_bringup import analysis as an_mod
-from slidercrank_bringup.analysis import Analysis, RunData
+from slidercrank_analysis import analysis as an_mod
+from slidercrank_analysis.analysis import Analysis, RunData
 
 #: The paper's numbers the report compares with (section 3, Figs. 7-10).
 PAPER = {
@@ -373,7 +373,7 @@ def write_report(
     :returns: the summary (as written to ``summary.json``).
     :raises KeyError: the bag lacks the plant's sensor topics.
     """
-    from slidercrank_bringup import figures as figs
+    from slidercrank_analysis import figures as figs
 
     bag_dir, out_dir = Path(bag_dir), Path(out_dir)
     say = progress or (lambda _line: None)

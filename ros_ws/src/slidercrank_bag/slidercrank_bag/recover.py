@@ -36,7 +36,7 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 
-from slidercrank_bringup.bag_format import (
+from slidercrank_bag.bag_format import (
     ROSBAG2_RECORD_NAME,
     RUN_RECORD_NAME,
     BagError,

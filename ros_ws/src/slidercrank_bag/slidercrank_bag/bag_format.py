@@ -27,7 +27,7 @@ given to :meth:`BagWriter.add_attachment` become MCAP attachments of the first f
 Durability: every chunk, once closed, is handed to the operating system at once (no user-space
 buffering), and a chunk is closed when it reaches ``chunk_size`` bytes or is ``chunk_interval_s``
 old. After a SIGKILL (the OS still holds what was written) or a power loss (what reached the disk),
-:mod:`slidercrank_bringup.recover` restores everything up to the last complete chunk.
+:mod:`slidercrank_bag.recover` restores everything up to the last complete chunk.
 """
 
 from __future__ import annotations
@@ -488,8 +488,8 @@ def package_version(dist: str) -> str:
 
 def default_library() -> str:
     """The MCAP header's library string: this package and the MCAP writer underneath."""
-    own = package_version("slidercrank_bringup")
-    return f"slidercrank_bringup {own}; mcap-python {package_version('mcap')}"
+    own = package_version("slidercrank_bag")
+    return f"slidercrank_bag {own}; mcap-python {package_version('mcap')}"
 
 
 def default_bag_name(now: datetime.datetime | None = None) -> str:

@@ -2,9 +2,9 @@
 
 The ros2/demos Jazzy pattern, with two changes.
 
-* The spin: subscriptions are drained by :func:`slidercrank_plant.raw_spin.spin_draining` and an
+* The spin: subscriptions are drained by :func:`slidercrank_interface.raw_spin.spin_draining` and an
   executor serves the rest every few milliseconds, since a SingleThreadedExecutor alone costs a
-  third of a core per 2 kHz of messages (measured in :mod:`slidercrank_plant.raw_spin`) and a
+  third of a core per 2 kHz of messages (measured in :mod:`slidercrank_interface.raw_spin`) and a
   node at 1 kHz fell behind on this machine.
 * The signals: rclpy's own SIGINT/SIGTERM handler shuts the context down *before* the
   ``finally`` runs, so a node could no longer wait for its subscribers to acknowledge the last
@@ -27,9 +27,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from slidercrank_plant.params import ParameterError
-from slidercrank_plant.raw_spin import spin_draining
-from slidercrank_plant.ros_env import apply_isolation_defaults
+from slidercrank_model.params import ParameterError
+from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_interface.ros_env import apply_isolation_defaults
 
 N = TypeVar("N", bound=Node)
 

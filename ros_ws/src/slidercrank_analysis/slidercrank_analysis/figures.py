@@ -3,12 +3,12 @@
 Model figures (no run needed):
 
 * Fig. 2 — crank angle θ(t) of the free, damped mechanism (F_act = 0) released at rest from
-  several angles θ_0, from :class:`slidercrank_plant.plant.PlantCore` (Eq. 2);
+  several angles θ_0, from :class:`slidercrank_model.plant.PlantCore` (Eq. 2);
 * Fig. 3 — free-oscillation frequency against the release angle θ_0 from Eq. 5, with gravity
-  and with g = 0 (:func:`slidercrank_plant.oscillation.oscillation_frequency`).
+  and with g = 0 (:func:`slidercrank_model.oscillation.oscillation_frequency`).
 
-Run figures (from a :class:`~slidercrank_bringup.analysis.RunData` and its
-:class:`~slidercrank_bringup.analysis.Analysis`, i.e. from a bag):
+Run figures (from a :class:`~slidercrank_analysis.analysis.RunData` and its
+:class:`~slidercrank_analysis.analysis.Analysis`, i.e. from a bag):
 
 * Fig. 6b — piston position at the turning points growing towards BDC/TDC (∓r);
 * Fig. 7 — rod load (piston-pin joint) against time;
@@ -38,10 +38,10 @@ matplotlib.use("Agg")  # files only; never a display (must precede pyplot)
 import matplotlib.pyplot as plt
 import numpy as np
 
-from slidercrank_bringup.analysis import Analysis, RunData
-from slidercrank_plant import oscillation
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
+from slidercrank_analysis.analysis import Analysis, RunData
+from slidercrank_model import oscillation
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 
 #: Release angles of Fig. 2 [°] (the paper does not list its own; these span both sides of the
 #: ≈ 85° rest angle, from near TDC to near BDC).

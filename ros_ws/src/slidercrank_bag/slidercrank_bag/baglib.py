@@ -30,7 +30,7 @@ import numpy as np
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from slidercrank_bringup.playback import bag_mcap_files
+from slidercrank_bag.playback import bag_mcap_files
 
 Progress = Callable[[int, int], None]
 """``progress(messages_done, messages_total)``."""

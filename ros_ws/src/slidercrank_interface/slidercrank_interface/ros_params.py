@@ -1,6 +1,6 @@
 """Declare parameter tables (frozen dataclasses with field metadata) as ROS 2 parameters.
 
-The one place where a parameter table (:func:`slidercrank_plant.params.parameter_specs`) meets
+The one place where a parameter table (:func:`slidercrank_model.params.parameter_specs`) meets
 rclpy: every field becomes a parameter with a descriptor (description with unit, range,
 read-only flag), declared once. Overrides from ``--params-file`` / ``-p`` are validated by the
 table itself *before* declaration, so a bad file fails with the table's message (key, value,
@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
-from slidercrank_plant.params import ParameterError, ParamSpec, coerce_mapping, parameter_specs
+from slidercrank_model.params import ParameterError, ParamSpec, coerce_mapping, parameter_specs
 
 T = TypeVar("T")
 

@@ -10,7 +10,7 @@ with M the reflected inertia [kg m²], M′ = dM/dθ, V′ = dV/dθ [N m] and Q 
     Q = Q_C + Q_act,   Q_C = −C (dx_p/dθ)² θ̇   (Eq. A.9),   Q_act = F_act dx_p/dθ   (virtual work)
 
 The functions below mirror the paper's terms one by one (the comments name them); the fast
-scalar version used for stepping lives in :mod:`slidercrank_plant.integrator` and is tested
+scalar version used for stepping lives in :mod:`slidercrank_model.integrator` and is tested
 against these.
 
 Paper inconsistencies handled here (the paper is the spec, not the truth):
@@ -23,7 +23,7 @@ Paper inconsistencies handled here (the paper is the spec, not the truth):
     term (König's theorem). See :attr:`PlantParams.rod_tilt_inertia`.
 (b) Eq. A.3 prints the rod's translational term as ½ ((…)² + (…)²) θ̇², without m_l; Eq. 2,
     Eq. 4 and Eq. 5 all carry m_l. A.3 is a typesetting slip: Eq. 2 is implemented.
-(c) Eq. 6 is in :mod:`slidercrank_plant.oscillation`; (d) F_s,max in :mod:`~.params`.
+(c) Eq. 6 is in :mod:`slidercrank_model.oscillation`; (d) F_s,max in :mod:`~.params`.
 
 Gravity: V contains m_r g (r/2) sin θ + m_l g (l/2) sin φ = (m_r + m_l) g (r/2) sin θ (Eq. 1 with
 l sin φ = r sin θ): gravity acts along −y in the mechanism plane; the piston's weight is carried
@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from slidercrank_plant.kinematics import Angle, a, d2x_p_dtheta2, da_dtheta, dx_p_dtheta, x_p
-from slidercrank_plant.params import PlantParams
+from slidercrank_model.kinematics import Angle, a, d2x_p_dtheta2, da_dtheta, dx_p_dtheta, x_p
+from slidercrank_model.params import PlantParams
 
 
 def mass(theta: Angle, p: PlantParams) -> Angle:
