@@ -533,9 +533,9 @@ def graph_run(clock: str, seconds: float) -> dict[str, float]:
     from rclpy.node import Node
 
     from slidercrank_bringup.graph import Graph, load_graph
-    from slidercrank_msgs.msg import PlantStatus
     from slidercrank_interface import interface as itf
     from slidercrank_interface.ros_env import isolated_env
+    from slidercrank_msgs.msg import PlantStatus
 
     env = isolated_env()
     os.environ.update(env)

@@ -24,8 +24,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from slidercrank_controller.laws import LAW_NAMES
 from slidercrank_analysis.offline import OfflineRun, run
+from slidercrank_controller.laws import LAW_NAMES
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.turning_points import Side
 from slidercrank_model.params import PlantParams

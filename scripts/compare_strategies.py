@@ -40,15 +40,15 @@ from pathlib import Path
 from typing import Any
 
 from slidercrank_analysis import analysis as ana
-from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_analysis.offline import rest_start
+from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, EnergyStartup
 from slidercrank_model import dynamics as dyn
+from slidercrank_model.imperfection import RigParams
 from slidercrank_model.kinematics import x_p as piston_position
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
-from slidercrank_model.imperfection import RigParams
 from slidercrank_model.rod_load import rod_load
 
 #: name -> (column title, parameter changes on top of the YAML).

@@ -21,8 +21,8 @@ from slidercrank_analysis.offline import (
     sweep_point,
 )
 from slidercrank_controller.params import ControllerParams
-from slidercrank_model.params import PlantParams
 from slidercrank_model.imperfection import RigParams
+from slidercrank_model.params import PlantParams
 
 P = PlantParams()
 K_R = P.max_static_spring_force  # k r = 16.8 N, the nominal load (section 3: "17 N")

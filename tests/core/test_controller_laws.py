@@ -9,14 +9,15 @@ from pathlib import Path
 
 import pytest
 
+from slidercrank_analysis.offline import open_loop_params
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.laws import PaperLaw, ResonanceLaw, signed_axial_load
-from slidercrank_analysis.offline import open_loop_params
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams, parameter_specs
 from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_interface.table import ParameterError
 from slidercrank_model import kinematics
-from slidercrank_model.params import ParameterError, PlantParams
+from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 R = 0.0221

@@ -7,9 +7,9 @@ import math
 
 import pytest
 
+from slidercrank_analysis.offline import open_loop_params
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_analysis.offline import open_loop_params
 from slidercrank_controller.turning_points import Side
 from slidercrank_model import kinematics
 from slidercrank_model.params import PlantParams

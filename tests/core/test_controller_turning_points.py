@@ -18,12 +18,12 @@ from slidercrank_controller.turning_points import (
     TurningPoint,
     TurningPointDetector,
 )
+from slidercrank_interface.sample import Sample
 from slidercrank_model import kinematics
+from slidercrank_model.imperfection import RigParams
 from slidercrank_model.oscillation import oscillation_period
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
-from slidercrank_model.imperfection import RigParams
-from slidercrank_interface.sample import Sample
 
 R = 0.0221
 DT = 1e-3

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
 from slidercrank_model import oscillation as osc
+from slidercrank_model.imperfection import RigParams
 from slidercrank_model.integrator import (
     MAX_STEP_ANGLE,
     MAX_SUBSTEPS,
@@ -22,9 +24,7 @@ from slidercrank_model.integrator import (
 )
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
-from slidercrank_model.imperfection import RigParams
 from slidercrank_model.rod_load import rod_load
-from slidercrank_interface.sample import Sample
 
 DT = 1e-3
 

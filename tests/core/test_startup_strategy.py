@@ -17,19 +17,19 @@ import numpy as np
 import pytest
 
 from slidercrank_analysis import analysis as ana
+from slidercrank_analysis.offline import rest_start
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.extremum import ExtremumSeekingLaw
 from slidercrank_controller.laws import ResonanceLaw
-from slidercrank_analysis.offline import rest_start
 from slidercrank_controller.params import ControllerParams, ParameterError
 from slidercrank_controller.startup import CoastLoss, dead_centre_speed
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_model import dynamics as dyn
+from slidercrank_model.imperfection import RigParams
 from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
-from slidercrank_model.imperfection import RigParams
 from slidercrank_model.rod_load import rod_load
 
 P = PlantParams()

@@ -26,9 +26,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from slidercrank_interface import interface as itf
 from slidercrank_interface.hardware import ActuatorGuard, Fault
-from slidercrank_plant.plant_node import PlantNode
 from slidercrank_interface.ros_env import apply_isolation_defaults
 from slidercrank_interface.sample import Sample
+from slidercrank_plant.plant_node import PlantNode
 
 BEST_EFFORT_SENSORS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

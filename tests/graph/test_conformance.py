@@ -21,8 +21,8 @@ from helpers import Process, console_script, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bringup.contract import load_contract
 from slidercrank_bringup.graph import Graph, load_graph
-from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 from slidercrank_interface import interface as itf
+from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 
 pytestmark = pytest.mark.graph
 

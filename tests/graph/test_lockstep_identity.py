@@ -13,9 +13,9 @@ import os
 import numpy as np
 import pytest
 
+from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_bag.baglib import read_bag
 from slidercrank_bringup.graph import load_graph
-from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams
 
@@ -86,8 +86,8 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
     from rclpy.qos import QoSProfile
 
     from helpers import Process, console_script, wait_until
-    from slidercrank_msgs.msg import ActuatorCommand
     from slidercrank_interface import interface as itf
+    from slidercrank_msgs.msg import ActuatorCommand
 
     specs, run_dir = lockstep_run
     recorded = read_bag(run_dir / "bag", topics=["/slidercrank/actuator_command"])

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 from slidercrank_analysis import analysis as ana
-from slidercrank_bringup.graph import load_graph
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_analysis.report import write_report
+from slidercrank_bringup.graph import load_graph
 from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams
 

@@ -16,12 +16,12 @@ from helpers import wait_until
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.controller_node import ControllerNode
 from slidercrank_controller.params import ControllerParams
-from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_interface import interface as itf
 from slidercrank_interface.convert import ns_from_time, sample_to_msgs
 from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
+from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 
 
 class FakePlant(Node):

@@ -13,11 +13,11 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from helpers import wait_until
-from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
-from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_interface import interface as itf
 from slidercrank_interface.convert import ns_from_time
 from slidercrank_interface.hardware import Fault
+from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
+from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant.plant_node import PlantNode
 
 

@@ -17,13 +17,10 @@ setup(
     ],
     install_requires=["setuptools"],
     zip_safe=True,
-    description="Recorder, replay, bag tools, graph runner and configurations of slidercrank.",
+    description="Graph runner, graph file, main job and conformance suite of slidercrank.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "slidercrank-record = slidercrank_bringup.recorder_node:main",
-            "slidercrank-replay = slidercrank_bringup.replay_node:main",
-            "slidercrank-bag-recover = slidercrank_bringup.recover:main",
             "slidercrank-run = slidercrank_bringup.runner:main",
             "slidercrank-selfcheck = slidercrank_bringup.selfcheck:main",
             "slidercrank-conformance = slidercrank_bringup.conformance:main",

@@ -3,20 +3,20 @@
 <package format="3">
   <name>slidercrank_controller</name>
   <version>0.1.0</version>
-  <description>Act-and-wait (bang-bang) controller of the slider-crank: turning-point detection, position loop and rod-load loop (Beckers et al., section 2.2).</description>
+  <description>Act-and-wait (bang-bang) controller of the slider-crank: turning-point detection, position loop and rod-load loop (Beckers et al., section 2.2). Depends on the interface and the model only, never on the emulator.</description>
   <maintainer email="dev@slidercrank.invalid">slidercrank developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend>slidercrank_interface</exec_depend>
+  <exec_depend>slidercrank_model</exec_depend>
   <exec_depend>slidercrank_msgs</exec_depend>
-  <exec_depend>slidercrank_plant</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

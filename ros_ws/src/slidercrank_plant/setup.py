@@ -17,7 +17,7 @@ setup(
     ],
     install_requires=["setuptools"],
     zip_safe=True,
-    description="Slider-crank physics core (Beckers et al., Eq. 2) and the 1 kHz plant node.",
+    description="The 1 kHz plant node that emulates the slider-crank rig's actuator hardware.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

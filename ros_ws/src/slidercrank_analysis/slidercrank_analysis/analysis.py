@@ -49,7 +49,8 @@ BoolArray = npt.NDArray[np.bool_]
 SIDE_BDC = 0
 SIDE_TDC = 1
 
-#: Topic names of the graph (default namespace ``/slidercrank``; see slidercrank_interface.interface).
+#: Topic names of the graph (default namespace ``/slidercrank``; see
+#: slidercrank_interface.interface).
 DEFAULT_NAMESPACE = "/slidercrank"
 JOINT_STATES = "joint_states"
 ROD_LOAD = "rod_load"

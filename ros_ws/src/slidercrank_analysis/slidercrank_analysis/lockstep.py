@@ -17,12 +17,13 @@ from typing import TypeVar
 from slidercrank_controller.controller import ActAndWaitController, TurningPointEvent
 from slidercrank_controller.params import ControllerParams
 from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits
+from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import coerce_mapping, load_ros_params_yaml
+from slidercrank_model.imperfection import RigParams
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams, coerce_mapping, load_ros_params_yaml
+from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
-from slidercrank_model.imperfection import RigParams
-from slidercrank_interface.sample import Sample
 
 NS_PER_S = 1_000_000_000
 T = TypeVar("T")

@@ -36,10 +36,10 @@ from slidercrank_controller.controller import ActAndWaitController, TurningPoint
 from slidercrank_controller.laws import signed_axial_load
 from slidercrank_controller.params import ControllerParams
 from slidercrank_controller.turning_points import Side
+from slidercrank_model.imperfection import RigParams
 from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
-from slidercrank_model.imperfection import RigParams
 
 #: Offset from the resting angle for a start "from rest" [rad] (as the plant node's default).
 REST_OFFSET = 0.05

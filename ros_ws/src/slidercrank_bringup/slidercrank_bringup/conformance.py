@@ -67,13 +67,13 @@ from slidercrank_bringup.contract import (
     report_json,
     resolve,
 )
-from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
-from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_interface import interface as itf
 from slidercrank_interface.convert import ns_from_time, time_from_ns
-from slidercrank_model.params import PlantParams
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_env import apply_isolation_defaults
+from slidercrank_model.params import PlantParams
+from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
+from slidercrank_msgs.srv import ClearFault, ResetPlant
 
 NODE_NAME = "slidercrank_conformance"
 CLIENT_NODE_NAME = "slidercrank_conformance_clients"

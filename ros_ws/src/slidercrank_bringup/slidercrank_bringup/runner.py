@@ -62,8 +62,8 @@ class _Monitor:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from slidercrank_msgs.msg import ControllerStatus, PlantStatus
         from slidercrank_interface import interface as itf
+        from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 
         self._rclpy = rclpy
         from rclpy.signals import SignalHandlerOptions

@@ -51,8 +51,8 @@ from slidercrank_controller.turning_points import (
     TurningPoint,
     TurningPointDetector,
 )
-from slidercrank_model.kinematics import x_p as piston_position
 from slidercrank_interface.sample import Sample
+from slidercrank_model.kinematics import x_p as piston_position
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,7 +153,7 @@ def make_startup(params: ControllerParams) -> EnergyStartup | None:
     """The start-up strategy selected by ``params`` (None: the law's own loop 1)."""
     if params.mode != "closed_loop" or params.startup != "energy":
         return None
-    from slidercrank_model.params import ParameterError
+    from slidercrank_interface.table import ParameterError
 
     try:
         return EnergyStartup(

@@ -29,13 +29,13 @@ from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.convert import command_msg, status_msg, turning_point_msg
 from slidercrank_controller.node_config import ControllerNodeParams
 from slidercrank_controller.params import ControllerParams
-from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 from slidercrank_interface import interface as itf
 from slidercrank_interface.convert import SampleFormatError, msgs_to_sample, ns_from_time
-from slidercrank_model.params import ParameterError
 from slidercrank_interface.ros_main import run_node
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import ParameterError
+from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 
 _TABLES = (ControllerParams, ControllerNodeParams)
 ACK_TIMEOUT_S = 2.0  # at shutdown, wait this long for subscribers to acknowledge the last commands

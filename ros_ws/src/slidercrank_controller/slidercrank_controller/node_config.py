@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from slidercrank_model.params import check_fields, field_meta
+from slidercrank_interface.table import check_fields, field_meta
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,16 +19,16 @@ from pathlib import Path
 from typing import Any
 
 from slidercrank_controller.laws import LAW_NAMES
-from slidercrank_model.params import (
+from slidercrank_interface.table import (
     ParameterError,
     ParamSpec,
-    PlantParams,
     check_fields,
     coerce_mapping,
     field_meta,
     load_ros_params_yaml,
 )
-from slidercrank_model.params import parameter_specs as _table_specs
+from slidercrank_interface.table import parameter_specs as _table_specs
+from slidercrank_model.params import PlantParams
 
 #: Control modes (the ``mode`` parameter).
 MODES: tuple[str, ...] = ("closed_loop", "open_loop")

@@ -83,11 +83,11 @@ from scipy.optimize import brentq
 
 from slidercrank_controller.act_and_wait import Phase, PulseHeights
 from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
 from slidercrank_model.params import PlantParams
 from slidercrank_model.rod_load import rod_load
-from slidercrank_interface.sample import Sample
 
 #: Crank angle of each dead centre [rad].
 DEAD_CENTRE_ANGLE = {Side.TDC: 0.0, Side.BDC: math.pi}

@@ -27,9 +27,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from slidercrank_model.params import ParameterError
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_env import apply_isolation_defaults
+from slidercrank_interface.table import ParameterError
 
 N = TypeVar("N", bound=Node)
 

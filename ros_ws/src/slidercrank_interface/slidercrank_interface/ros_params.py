@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
-from slidercrank_model.params import ParameterError, ParamSpec, coerce_mapping, parameter_specs
+from slidercrank_interface.table import ParameterError, ParamSpec, coerce_mapping, parameter_specs
 
 T = TypeVar("T")
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slidercrank_model.params import check_fields, field_meta
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import check_fields, field_meta
 
 
 @dataclass(frozen=True, slots=True)

@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import math
 
+from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics
+from slidercrank_model.imperfection import Rig, RigParams
 from slidercrank_model.integrator import make_acceleration, make_stepper
 from slidercrank_model.params import PlantParams
-from slidercrank_model.imperfection import Rig, RigParams
 from slidercrank_model.rod_load import make_pin_state
-from slidercrank_interface.sample import Sample
 
 
 class PlantCore:

@@ -1,15 +1,15 @@
 """The plant node's own parameters (hardware behaviour, clocks, start state) as one table.
 
 The physics parameters are :class:`slidercrank_model.params.PlantParams` (Table 1) and the rig
-imperfections :class:`slidercrank_model.imperfection.RigParams`; this table holds what a rig driver must
-expose as well (docs/contract.md): force limit, command timeout, rates.
+imperfections :class:`slidercrank_model.imperfection.RigParams`; this table holds what a rig
+driver must expose as well (docs/contract.md): force limit, command timeout, rates.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from slidercrank_model.params import check_fields, field_meta
+from slidercrank_interface.table import check_fields, field_meta
 
 CLOCK_MODES = ("realtime", "lockstep")
 

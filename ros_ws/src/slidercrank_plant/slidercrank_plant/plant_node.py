@@ -37,20 +37,21 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
-from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_interface import interface as itf
 from slidercrank_interface.convert import ns_from_time, sample_to_msgs, time_from_ns
 from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits, Fault
-from slidercrank_model.integrator import NonFiniteStateError
-from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import ParameterError, PlantParams
-from slidercrank_model.plant import PlantCore
-from slidercrank_plant.plant_config import PlantNodeParams
-from slidercrank_model.imperfection import RigParams
 from slidercrank_interface.ros_main import run_node
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import ParameterError
+from slidercrank_model.imperfection import RigParams
+from slidercrank_model.integrator import NonFiniteStateError
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
+from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
+from slidercrank_msgs.srv import ClearFault, ResetPlant
+from slidercrank_plant.plant_config import PlantNodeParams
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
 GIL_SWITCH_S = 0.0002  # interpreter switch interval while the sample loop runs [s]
