@@ -131,12 +131,12 @@ def test_controller_depends_on_interface_and_model_only() -> None:
 
 def test_rig_install_runs_the_controller_without_the_emulator() -> None:
     """Every controller module imports with the emulator, bag, analysis and bringup absent."""
-    code = f"""
+    code = """
 import importlib, pkgutil, sys
 class Absent:
     def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] in {{"slidercrank_plant", "slidercrank_bag", "slidercrank_analysis",
-                                    "slidercrank_bringup"}}:
+        if name.split(".")[0] in {"slidercrank_plant", "slidercrank_bag", "slidercrank_analysis",
+                                  "slidercrank_bringup"}:
             raise ModuleNotFoundError(name)
         return None
 sys.meta_path.insert(0, Absent())

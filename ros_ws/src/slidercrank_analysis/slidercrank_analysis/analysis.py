@@ -1009,7 +1009,11 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
         command_timeouts=last_int("command_timeouts"),
         faults=int(faulted.size),
         first_fault_s=float(plant_status.t[faulted[0]]) if faulted.size else nan,
-        first_fault=FAULT_NAMES.get(int(fault[faulted[0]]), "?") if faulted.size else "",
+        first_fault=(
+            FAULT_NAMES.get(int(fault[faulted[0]]), "?")
+            if fault is not None and faulted.size
+            else ""
+        ),
         fault_at_end=FAULT_NAMES.get(int(fault[-1]), "?")
         if fault is not None and fault[-1]
         else "",

@@ -120,7 +120,7 @@ def fig2_free_response(
 
 
 def release_frequencies(
-    params: PlantParams, release_deg: Sequence[float]
+    params: PlantParams, release_deg: Sequence[float] | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 5 frequency [Hz] at each release angle [°], with gravity and with g = 0.
 
@@ -151,8 +151,9 @@ def fig3_frequency_vs_release(
             np.arange(6.0, 175.0, 1.0),
             np.arange(175.0, 180.0, 0.25),
         )
-        release_deg = np.concatenate(grid)
-    th = np.asarray(release_deg, dtype=float)
+        th = np.concatenate(grid)
+    else:
+        th = np.asarray(release_deg, dtype=float)
     f_g, f_0 = release_frequencies(p, th)
     fig, ax = plt.subplots(figsize=_SIZE)
     ax.plot(th, f_g, "-", color="tab:blue", label=f"g = {p.g:g} m/s²")

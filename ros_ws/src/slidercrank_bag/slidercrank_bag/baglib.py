@@ -82,7 +82,9 @@ def _is_msg(value: object) -> bool:
     return hasattr(value, "__dataclass_fields__")
 
 
-def flatten_message(msg: object, prefix: str = "", out: dict[str, float] | None = None) -> dict:
+def flatten_message(
+    msg: object, prefix: str = "", out: dict[str, float] | None = None
+) -> dict[str, float]:
     """The numeric content of a rosbags message as ``{dotted.path: float}``."""
     out = {} if out is None else out
     names = getattr(msg, "name", None)

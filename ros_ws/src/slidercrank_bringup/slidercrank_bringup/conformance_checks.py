@@ -407,7 +407,7 @@ def publication_jitter(
     source_ns: Sequence[int], rate_hz: float, p99_max_s: float, max_s: float
 ) -> Verdict:
     """|send interval − period| p50/p99/max (TIME-JITTER)."""
-    d = np.diff(np.asarray(source_ns, dtype=np.int64)) / NS
+    d = np.diff(np.asarray(source_ns, dtype=np.int64)).astype(np.float64) / NS
     if len(d) == 0:
         return Verdict(False, "fewer than two samples")
     j = np.abs(d - 1.0 / rate_hz)

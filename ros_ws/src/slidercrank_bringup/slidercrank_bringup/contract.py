@@ -245,5 +245,5 @@ def report_json(results: list[Result], header: Mapping[str, Any]) -> str:
 
 def _json_default(value: object) -> object:
     if hasattr(value, "item"):  # numpy scalars
-        return value.item()  # type: ignore[attr-defined]
+        return value.item()
     return str(value)

@@ -91,10 +91,10 @@ class _Monitor:
             self.executor.spin()
 
     def _on_plant(self, msg: object) -> None:
-        self.plant = msg  # type: ignore[assignment]
+        self.plant = msg
 
     def _on_ctrl(self, msg: object) -> None:
-        self.controller = msg  # type: ignore[assignment]
+        self.controller = msg
 
     def subscribers(self, topic: str) -> int:
         """Subscribers of a topic of the graph's namespace."""
@@ -170,12 +170,12 @@ def record_run(
         raise GraphConfigError(f"the graph file lacks the node(s) {missing}")
     clock = "lockstep" if lockstep else "realtime"
     rec, ctrl, plant = specs["recorder"], specs["controller"], specs["plant"]
-    configs = [str(f) for s in (plant, ctrl) for f in s.params_files]
+    config_args = [str(f) for s in (plant, ctrl) for f in s.params_files]
     rec.args += [
         "-o",
         str(run_dir / "bag"),
         "--run-config",
-        *configs,
+        *config_args,
         "--custom-data",
         f"clock_mode={clock}",
         f"duration_s={duration:g}",

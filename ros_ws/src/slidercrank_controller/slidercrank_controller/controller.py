@@ -181,6 +181,8 @@ class ActAndWaitController:
     :param params: validated controller parameters.
     """
 
+    _heights: PulseHeights
+
     def __init__(self, params: ControllerParams) -> None:
         self._params = params
         self._x_mid = float(piston_position(0.5 * math.pi, params))

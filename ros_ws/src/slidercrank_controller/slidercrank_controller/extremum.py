@@ -89,6 +89,15 @@ class ExtremumSeekingLaw:
 
     name = "extremum"
 
+    # state of the dither period in progress (set by _restart_period)
+    _warm: bool
+    _sign: float
+    _tps: int
+    _sum: float
+    _n: int
+    _costs: dict[float, float]
+    _cycle_peak: float
+
     def __init__(
         self,
         inner: ResonanceLaw,
@@ -159,7 +168,7 @@ class ExtremumSeekingLaw:
         self._tps = 0  # turning points in the current half period
         self._sum = 0.0
         self._n = 0
-        self._costs: dict[float, float] = {}
+        self._costs = {}
         self._cycle_peak = -1.0  # < 0: no cycle started yet
 
     @property

@@ -104,7 +104,10 @@ class LawStep:
 class PulseLaw(Protocol):
     """A rule that updates the pulse heights at a turning point."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The law's name (a value of the ``law`` parameter)."""
+        ...
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """Return the heights to use from this turning point on.

@@ -21,10 +21,13 @@ Angle = TypeVar("Angle", float, npt.NDArray[np.float64])
 
 
 class Geometry(Protocol):
-    """Anything with the crank radius ``r`` and rod length ``l`` [m]."""
+    """Anything with the crank radius ``r`` and rod length ``l`` [m] (read-only is enough)."""
 
-    r: float
-    l: float
+    @property
+    def r(self) -> float: ...
+
+    @property
+    def l(self) -> float: ...  # noqa: E743 (the paper's symbol)
 
 
 def a(theta: Angle, p: Geometry) -> Angle:

@@ -12,6 +12,7 @@ keep all three.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -146,11 +147,16 @@ def oscillation_period(p: PlantParams, theta0: float, nodes: int = 64) -> float:
     span = hi - lo
     x, wts = np.polynomial.legendre.leggauss(nodes)
     v = 0.5 * math.pi * (1.0 + x)
-    d_lo = span * np.sin(0.5 * v) ** 2  # θ − θ_lo
-    d_hi = span * np.cos(0.5 * v) ** 2  # θ_hi − θ
+    d_lo: npt.NDArray[np.float64] = span * np.sin(0.5 * v) ** 2  # θ − θ_lo
+    d_hi: npt.NDArray[np.float64] = span * np.cos(0.5 * v) ** 2  # θ_hi − θ
     near_lo = v < 0.5 * math.pi
     theta = np.where(near_lo, lo + d_lo, hi - d_hi)
-    drop = np.where(near_lo, potential_drop(p, lo, -d_lo), potential_drop(p, hi, d_hi))
+    # a float angle with an array offset: numpy broadcasts, the Angle TypeVar cannot say so
+    drop = np.where(  # type: ignore[call-overload]
+        near_lo,
+        potential_drop(p, lo, -d_lo),  # type: ignore[type-var]
+        potential_drop(p, hi, d_hi),  # type: ignore[type-var]
+    )
     q = drop / (d_lo * d_hi)
     return float(2.0 * 0.5 * math.pi * np.dot(wts, np.sqrt(0.5 * dyn.mass(theta, p) / q)))
 
@@ -183,7 +189,7 @@ def equivalent_crank_mass(p: PlantParams, theta: Angle) -> Angle:
     x1 = np.asarray(dx_p_dtheta(theta, p), dtype=float)
     with np.errstate(divide="ignore"):
         out = np.where(x1 == 0.0, np.inf, p.I_r / np.where(x1 == 0.0, 1.0, x1 * x1))
-    return float(out) if out.ndim == 0 else out
+    return cast(Angle, float(out) if out.ndim == 0 else out)
 
 
 def turning_times(
