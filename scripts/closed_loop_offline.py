@@ -1,14 +1,17 @@
 #!/usr/bin/env python3
-"""Closed-loop start-up from rest on the offline core, for each law side by side.
+"""Closed-loop start-up from rest on the offline lockstep loop, for each law side by side.
 
-The mechanism starts at its resting angle + 0.05 rad, at rest; the controller runs with the
-parameters of ``--params`` (default ``ros_ws/src/slidercrank_controller/config/controller.yaml``)
-and each law of ``--laws``. Printed per law and written to ``--out/closed_loop.json``: time to
-rotation, rotation losses, steady frequency, rod load at the turning points and cycle peak (last
-``--window`` seconds), start-up peak rod load, peak actuator force, energy spent and steady
-power, final pulse heights. ``--plot`` adds ``closed_loop.png`` with the paper's start-up figures
-per law: position errors at the turning points (Fig. 6b), rod load (Fig. 7), actuator force and
-pulse heights (Fig. 8), cycle frequency (Fig. 10).
+The plant runs with the tables of ``--plant-params`` (default the plant node's ``plant.yaml``:
+physics, imperfection, start rule, rate, force limit), started from rest by the node's rule; the
+controller with the parameters of ``--params`` (default
+``ros_ws/src/slidercrank_controller/config/controller.yaml``) and each law of ``--laws``. The
+loop is :func:`slidercrank_analysis.lockstep.run_lockstep_offline` (the graph's lockstep run, bit
+for bit) and the figures are the report's (:mod:`slidercrank_analysis.merit`; steady = the last
+``--cycles`` cycles), printed per law and written to ``--out/closed_loop.json``; the "best
+window" rows show the rotating ``--window`` seconds with the lowest turning-point load. ``--plot``
+adds ``closed_loop.png`` with the paper's start-up figures per law: position errors at the
+turning points (Fig. 6b), rod load (Fig. 7), actuator force and pulse heights (Fig. 8), cycle
+frequency (Fig. 10).
 
 Example::
 
@@ -24,11 +27,12 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from slidercrank_analysis.offline import OfflineRun, run
+from slidercrank_analysis import merit
+from slidercrank_analysis.lockstep import plant_setup
+from slidercrank_analysis.offline import PLANT_YAML, OfflineRun, run
 from slidercrank_controller.laws import LAW_NAMES
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.turning_points import Side
-from slidercrank_model.params import PlantParams
 
 
 def plot(runs: dict[str, OfflineRun], path: Path) -> None:
@@ -62,7 +66,9 @@ def plot(runs: dict[str, OfflineRun], path: Path) -> None:
         ax.set_title(f"law '{law}': position errors (Fig. 6b)")
         ax.legend(fontsize=8)
         ax = axes[1][col]
-        ax.plot(res.series["t"], res.series["rod_load"], lw=0.4, label="|R|")
+        s, cmd = res.data.samples, res.data.commands
+        assert cmd is not None
+        ax.plot(s.t, s.rod_load, lw=0.4, label="|R|")
         ax.plot(
             [tp.t for tp in tps],
             [tp.rod_load for tp in tps],
@@ -74,7 +80,7 @@ def plot(runs: dict[str, OfflineRun], path: Path) -> None:
         ax.set_title("rod load (Fig. 7)")
         ax.legend(fontsize=8)
         ax = axes[2][col]
-        ax.plot(res.series["t"], res.series["force"], lw=0.4, label="force")
+        ax.plot(cmd.sample_t, cmd.force, lw=0.4, label="force")
         ax.plot(
             [e.turning_point.t for e in res.events],
             [e.pulse_height_positive for e in res.events],
@@ -141,6 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         "--params", type=Path, default=DEFAULT_YAML, help="controller parameter file (ROS 2 format)"
     )
     ap.add_argument(
+        "--plant-params",
+        type=Path,
+        default=PLANT_YAML,
+        help="plant node parameter file (ROS 2 format; default the plant's config/plant.yaml)",
+    )
+    ap.add_argument(
         "--laws",
         default=",".join(LAW_NAMES),
         help=f"comma-separated laws (default {','.join(LAW_NAMES)})",
@@ -149,7 +161,10 @@ def main(argv: list[str] | None = None) -> int:
         "--duration", type=float, default=200.0, help="simulated time [s] (default 200)"
     )
     ap.add_argument(
-        "--window", type=float, default=10.0, help="steady window at the end [s] (default 10)"
+        "--cycles", type=int, default=10, help="steady state: the last cycles (default 10)"
+    )
+    ap.add_argument(
+        "--window", type=float, default=10.0, help="length of the 'best window' [s] (default 10)"
     )
     ap.add_argument(
         "--out",
@@ -165,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     for law in laws:
         if law not in LAW_NAMES:
             ap.error(f"unknown law {law!r} (one of {', '.join(LAW_NAMES)})")
-    plant = PlantParams()
+    plant, rig, node = plant_setup(args.plant_params)
     runs: dict[str, OfflineRun] = {}
     for law in laws:
         t0 = time.monotonic()
@@ -173,9 +188,9 @@ def main(argv: list[str] | None = None) -> int:
             plant,
             replace(base, mode="closed_loop", law=law),
             args.duration,
-            steady_window=args.window,
-            keep_events=True,
-            record_every=5 if args.plot else 0,
+            rig=rig,
+            node=node,
+            cycles=args.cycles,
         )
         print(
             f"law '{law}': {args.duration:g} s simulated in {time.monotonic() - t0:.1f} s",
@@ -183,45 +198,33 @@ def main(argv: list[str] | None = None) -> int:
         )
 
     k_r = plant.max_static_spring_force
-    rows = [
-        ("time to rotation [s]", lambda r: _f(r.rotation_time, 2)),
-        ("rotation losses", lambda r: str(r.rotation_losses)),
-        ("rotating in the window", lambda r: str(r.steady.rotating)),
-        ("steady frequency [Hz]", lambda r: _f(r.steady.frequency, 3)),
-        ("rod load at TPs, mean [N]", lambda r: _f(r.steady.tp_load_mean, 2)),
-        ("rod load at TPs, p90 [N]", lambda r: _f(r.steady.tp_load_p90, 2)),
-        ("rod load at TPs, max [N]", lambda r: _f(r.steady.tp_load_max, 2)),
-        ("  (mean / k r) [%]", lambda r: _f(100.0 * r.steady.tp_load_mean / k_r, 1)),
-        ("cycle peak, mean [N]", lambda r: _f(r.steady.cycle_peak_mean, 2)),
-        ("cycle peak, max [N]", lambda r: _f(r.steady.cycle_peak_max, 2)),
-        ("start-up peak rod load [N]", lambda r: _f(r.startup_peak, 2)),
-        ("peak actuator force [N]", lambda r: _f(r.peak_force, 3)),
-        ("energy spent [J]", lambda r: _f(r.energy, 2)),
-        ("steady power [W]", lambda r: _f(r.steady.power, 3)),
-        ("pulse + at the end [N]", lambda r: _f(r.steady.pulse_positive, 3)),
-        ("pulse - at the end [N]", lambda r: _f(r.steady.pulse_negative, 3)),
-        ("best window: start [s]", lambda r: _f(_bw(r, "start_s"), 0)),
-        ("best window: R at TPs [N]", lambda r: _f(_bw(r, "tp_load_mean_N"), 2)),
-        ("best window: frequency [Hz]", lambda r: _f(_bw(r, "frequency_Hz"), 3)),
-    ]
     windows = {law: best_window(r, args.window) for law, r in runs.items()}
-
-    def _bw(r: OfflineRun, key: str) -> float | None:
-        w = windows[next(law for law, x in runs.items() if x is r)]
-        return None if w is None else w[key]
-
+    heads = {law: merit.headline(r.figures) for law, r in runs.items()}
     print(
-        f"\nstart from rest, {args.duration:g} s, steady window {args.window:g} s "
+        f"\nstart from rest, {args.duration:g} s, steady state the last {args.cycles} cycles "
         f"(k r = {k_r:.2f} N; paper: ~25 s to rotation, ~5 Hz, 1.5 N)"
     )
     print(f"{'':30s}" + "".join(f"{law:>14s}" for law in runs))
-    for name, fmt in rows:
-        print(f"{name:30s}" + "".join(f"{fmt(r):>14s}" for r in runs.values()))
+    for key, label, digits in merit.HEADLINE:
+        cells = "".join(f"{merit.format_figure(heads[law][key], digits):>14s}" for law in runs)
+        print(f"{label:30s}{cells}")
+    for key, label, digits in (
+        ("start_s", f"best {args.window:g} s window: start [s]", 0),
+        ("tp_load_mean_N", "best window: R at TPs [N]", 2),
+        ("frequency_Hz", "best window: frequency [Hz]", 3),
+    ):
+        cells = "".join(
+            f"{_f(None if windows[law] is None else windows[law][key], digits):>14s}"
+            for law in runs
+        )
+        print(f"{label:30s}{cells}")
 
     args.out.mkdir(parents=True, exist_ok=True)
     doc = {
         "params_file": str(args.params),
+        "plant_params_file": str(args.plant_params),
         "duration_s": args.duration,
+        "steady_cycles": args.cycles,
         "window_s": args.window,
         "k_r_N": k_r,
         "laws": {

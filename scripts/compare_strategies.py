@@ -39,16 +39,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from slidercrank_analysis import analysis as ana
-from slidercrank_analysis.offline import rest_start
-from slidercrank_controller.controller import ActAndWaitController
+from slidercrank_analysis import offline
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, EnergyStartup
 from slidercrank_model import dynamics as dyn
 from slidercrank_model.imperfection import RigParams
 from slidercrank_model.kinematics import x_p as piston_position
 from slidercrank_model.params import PlantParams
-from slidercrank_model.plant import PlantCore
 from slidercrank_model.rod_load import rod_load
 
 #: name -> (column title, parameter changes on top of the YAML).
@@ -87,10 +84,9 @@ def measure(
     cycles: int = 50,
 ) -> dict[str, Any]:
     """One run from rest, measured by the run analysis (steady: the last ``cycles`` cycles)."""
-    core = PlantCore(plant, rest_start(plant), rig=rig)
-    controller = ActAndWaitController(ctrl)
-    data = ana.run_data_from_offline(core, controller, duration)
-    a = ana.analyse(data, cycles=cycles)
+    res = offline.run(plant, ctrl, duration, rig=rig, cycles=cycles)
+    a, controller = res.analysis, res.lockstep.controller
+    assert controller is not None
     onset, load, act = a.onset, a.rod_load, a.actuator
     return {
         "time_to_rotation_s": onset.t_confirmed if onset.reached else None,

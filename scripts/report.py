@@ -17,6 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from slidercrank_analysis import merit
 from slidercrank_analysis.report import write_report
 
 
@@ -55,19 +56,10 @@ def main(argv: list[str] | None = None) -> int:
         if not (args.bag / "metadata.yaml").is_file():
             print("report: an unfinished bag? try: slidercrank-bag-recover BAG", file=sys.stderr)
         return 1
-    keys = (
-        "rotation_reached",
-        "time_to_rotation_s",
-        "steady_frequency_hz",
-        "rod_load_turning_points_n",
-        "rod_load_cycle_peak_n",
-        "startup_peak_rod_load_n",
-        "peak_force_n",
-        "messages_lost_total",
-    )
-    for k in keys:
-        v = summary.get(k)
-        print(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+    # The headline figures as every script prints them (slidercrank_analysis.merit).
+    for line in merit.headline_lines(summary):
+        print(line)
+    print(f"{'messages lost':30s} {summary.get('messages_lost_total')}")
     print(f"report: {args.out / 'report.md'}")
     return 0 if summary.get("rotation_reached") else 3
 

@@ -7,8 +7,10 @@ For each pair of fixed pulse heights the offline core (plant + controller, no RO
 * spinning (TDC at 60 rad/s): can these pulses *sustain* rotation (the branch below the pulses
   that start it, which a start from rest never shows),
 
-and the last seconds of each run give the steady frequency, the rod load at the turning points
-and the cycle-peak rod load. Printed and written to ``--out``: ``sweep.csv`` (one row per run),
+and the last ``--cycles`` cycles of each run give the steady frequency, the rod load at the
+turning points and the cycle-peak rod load (the report's figures,
+:mod:`slidercrank_analysis.merit`; each run is the offline lockstep loop, actuator guard
+included). Printed and written to ``--out``: ``sweep.csv`` (one row per run),
 ``sweep.json`` (rows + summary: minimal pulses that rotate from rest, minimal sustaining pulses,
 minimal rotating frequency, the lowest loads and where they are) and ``sweep.png`` (rod load
 against frequency as Fig. 9, and frequency against pulse height).
@@ -31,7 +33,6 @@ import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,7 @@ from slidercrank_analysis.offline import (
     SweepPoint,
     best_points,
     sweep_point,
+    sweep_row,
 )
 from slidercrank_model.params import PlantParams
 
@@ -58,9 +60,9 @@ def _range(text: str) -> list[float]:
     return [round(a + i * step, 10) for i in range(max(n, 0))]
 
 
-def _job(args: tuple[dict[str, object], float, float, str, float, float]) -> SweepPoint:
-    plant_kw, positive, negative, start, duration, window = args
-    return sweep_point(PlantParams(**plant_kw), positive, negative, start, duration, window)
+def _job(args: tuple[dict[str, object], float, float, str, float, int]) -> SweepPoint:
+    plant_kw, positive, negative, start, duration, cycles = args
+    return sweep_point(PlantParams(**plant_kw), positive, negative, start, duration, cycles)
 
 
 def _row(p: SweepPoint) -> dict[str, object]:
@@ -70,7 +72,7 @@ def _row(p: SweepPoint) -> dict[str, object]:
         "start": p.start,
         "time_to_rotation_s": p.rotation_time,
     }
-    row.update(asdict(p.steady))
+    row.update(sweep_row(p))
     return row
 
 
@@ -78,7 +80,7 @@ def summarise(points: list[SweepPoint]) -> dict[str, object]:
     """The sweep's headline figures (see the module docstring)."""
 
     def smallest(start: str) -> SweepPoint | None:
-        ok = [p for p in points if p.start == start and p.steady.rotating]
+        ok = [p for p in points if p.start == start and p.rotating]
         return min(ok, key=lambda p: (p.pulse_positive, -p.pulse_negative)) if ok else None
 
     def brief(p: SweepPoint | None) -> dict[str, object] | None:
@@ -89,14 +91,14 @@ def summarise(points: list[SweepPoint]) -> dict[str, object]:
             "pulse_negative_N": p.pulse_negative,
             "start": p.start,
             "time_to_rotation_s": p.rotation_time,
-            "frequency_Hz": p.steady.frequency,
-            "tp_load_mean_N": p.steady.tp_load_mean,
-            "tp_load_max_N": p.steady.tp_load_max,
-            "cycle_peak_mean_N": p.steady.cycle_peak_mean,
-            "cycle_peak_max_N": p.steady.cycle_peak_max,
+            "frequency_Hz": p.figures["steady_frequency_hz"],
+            "tp_load_mean_N": p.figures["rod_load_turning_points_n"],
+            "tp_load_max_N": p.figures["rod_load_turning_points_max_n"],
+            "cycle_peak_mean_N": p.figures["rod_load_cycle_peak_n"],
+            "cycle_peak_max_N": p.figures["rod_load_cycle_peak_max_n"],
         }
 
-    rotating = [p for p in points if p.steady.rotating]
+    rotating = [p for p in points if p.rotating]
     best = best_points(points)
     return {
         "paper": {
@@ -106,7 +108,7 @@ def summarise(points: list[SweepPoint]) -> dict[str, object]:
         },
         "min_rotating_from_rest": brief(smallest("rest")),
         "min_sustaining_spinning": brief(smallest("spin")),
-        "min_rotating_frequency_Hz": min(p.steady.frequency for p in rotating)
+        "min_rotating_frequency_Hz": min(p.figures["steady_frequency_hz"] for p in rotating)
         if rotating
         else None,
         "lowest_tp_load": brief(best["tp_load"]),
@@ -126,21 +128,21 @@ def plot(points: list[SweepPoint], path: Path) -> None:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
     for start, marker in (("rest", "o"), ("spin", "x")):
         rot = sorted(
-            (p for p in points if p.start == start and p.steady.rotating),
-            key=lambda p: p.steady.frequency,
+            (p for p in points if p.start == start and p.rotating),
+            key=lambda p: p.figures["steady_frequency_hz"],
         )
         if rot:
-            f = [p.steady.frequency for p in rot]
+            f = [p.figures["steady_frequency_hz"] for p in rot]
             ax1.plot(
                 f,
-                [p.steady.tp_load_mean for p in rot],
+                [p.figures["rod_load_turning_points_n"] for p in rot],
                 marker,
                 ms=4,
                 label=f"at turning points, mean ({start})",
             )
             ax1.plot(
                 f,
-                [p.steady.cycle_peak_mean for p in rot],
+                [p.figures["rod_load_cycle_peak_n"] for p in rot],
                 marker,
                 ms=4,
                 mfc="none",
@@ -149,7 +151,7 @@ def plot(points: list[SweepPoint], path: Path) -> None:
         mine = sorted((p for p in points if p.start == start), key=lambda p: p.pulse_positive)
         ax2.plot(
             [p.pulse_positive for p in mine],
-            [p.steady.frequency if p.steady.rotating else np.nan for p in mine],
+            [p.figures["steady_frequency_hz"] if p.rotating else np.nan for p in mine],
             marker + "-",
             ms=4,
             label=f"rotating, from {start}",
@@ -197,7 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--duration-rest", type=float, default=40.0, help="[s] (default 40)")
     ap.add_argument("--duration-spin", type=float, default=20.0, help="[s] (default 20)")
-    ap.add_argument("--window", type=float, default=5.0, help="steady window [s] (default 5)")
+    ap.add_argument(
+        "--cycles", type=int, default=20, help="steady state: the last cycles (default 20)"
+    )
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2; 1: serial)")
     ap.add_argument(
         "--out",
@@ -222,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         pairs = [(p, n) for p in args.positive for n in args.negative]
     durations = {"rest": args.duration_rest, "spin": args.duration_spin}
     plant_kw = PlantParams().to_mapping()
-    jobs = [(plant_kw, p, n, s, durations[s], args.window) for s in starts for (p, n) in pairs]
+    jobs = [(plant_kw, p, n, s, durations[s], args.cycles) for s in starts for (p, n) in pairs]
     print(
         f"sweep: {len(jobs)} runs ({len(pairs)} pulse pairs x {starts}), {args.workers} worker(s)",
         flush=True,
@@ -262,11 +266,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _progress(i: int, n: int, p: SweepPoint, t0: float) -> None:
-    s = p.steady
+    s = p.figures
     state = (
-        f"rotating f={s.frequency:6.3f} Hz  R_tp mean={s.tp_load_mean:7.2f} N  "
-        f"peak={s.cycle_peak_mean:7.2f} N"
-        if s.rotating
+        f"rotating f={s['steady_frequency_hz']:6.3f} Hz  "
+        f"R_tp mean={s['rod_load_turning_points_n']:7.2f} N  "
+        f"peak={s['rod_load_cycle_peak_n']:7.2f} N"
+        if p.rotating
         else "not rotating"
     )
     rot = f"t_rot={p.rotation_time:6.2f} s" if p.rotation_time is not None else "t_rot=   -   "

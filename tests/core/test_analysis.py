@@ -13,12 +13,9 @@ import pytest
 
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import offline as ctl_offline
-from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.params import ControllerParams
 from slidercrank_model.kinematics import dx_p_dtheta
-from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
-from slidercrank_model.plant import PlantCore
 
 DT = 1e-3
 P = PlantParams()
@@ -325,34 +322,30 @@ def test_timing_figures_skip_the_start_up_window():
 
 @pytest.fixture(scope="module")
 def closed_loop():
-    """16 s closed-loop start-up from rest (default law), as arrays and analysed."""
-    plant = PlantCore(P, rest_angle(P) + ctl_offline.REST_OFFSET)
-    run = ana.run_data_from_offline(plant, ActAndWaitController(ControllerParams()), DURATION)
-    return run, ana.analyse(run)
+    """16 s closed-loop start-up from rest (default law): the lockstep loop, as arrays, analysed."""
+    ref = ctl_offline.run(P, ControllerParams(), DURATION)
+    return ref.data, ref.analysis, ref
 
 
 def test_offline_start_up_reaches_rotation_like_the_controller_says(closed_loop):
-    run, an = closed_loop
-    ref = ctl_offline.run(P, ControllerParams(), DURATION)
-    assert ref.rotation_time is not None
+    _, an, ref = closed_loop
     assert an.onset.reached and an.onset.rotating_at_end
-    # Same definition (second dead centre passed); the controller confirms 0.01 rad later and
-    # on a sample, the analysis interpolates the crossing.
-    assert an.onset.t_confirmed == pytest.approx(ref.rotation_time, abs=2e-3)
-    assert an.onset.t_confirmed <= ref.rotation_time
+    assert ref.rotation_time == an.onset.t_confirmed
     assert an.onset.t_onset < an.onset.t_confirmed
-    # Energy and peak force: the same sums over the same samples.
-    assert an.actuator.energy_net == pytest.approx(ref.energy, rel=1e-9)
-    assert an.actuator.peak_command == pytest.approx(ref.peak_force, rel=1e-12)
-    # Start-up peak up to the rotation time (no margin) is the controller helper's figure.
-    rl0 = ana.rod_load_figures(run.samples, an.turning_points, an.onset, P, startup_margin=0.0)
-    assert rl0.startup_peak == pytest.approx(ref.startup_peak, rel=1e-12)
+    # The controller's own flag comes at a turning point after the second dead centre.
+    assert an.onset.t_confirmed < an.onset.t_controller < an.onset.t_confirmed + 0.25
+    # Energy and peak force: the same sums over the loop's commands (all within the force limit,
+    # so the guard passes them unchanged) and sample positions.
+    x = np.array([s.x_p for s in ref.lockstep.samples])
+    f = np.asarray(ref.lockstep.commands)
+    assert an.actuator.energy_net == pytest.approx(float(np.sum(f[:-1] * np.diff(x))), rel=1e-9)
+    assert an.actuator.peak_command == float(np.max(np.abs(f)))
     # The paper's start-up: the nominal load (≈ k r ≈ 17 N) is transmitted once before rotation.
     assert 0.8 * P.k * P.r < an.rod_load.startup_peak < 1.3 * P.k * P.r
 
 
 def test_offline_turning_points_from_samples_match_the_events(closed_loop):
-    run, an = closed_loop
+    run, an, _ = closed_loop
     ev = an.turning_points
     assert ev.source == "events"
     found = ana.find_turning_points(run.samples)
@@ -369,7 +362,7 @@ def test_offline_turning_points_from_samples_match_the_events(closed_loop):
 
 def test_offline_frequency_dips_before_rotation_then_jumps(closed_loop):
     """Paper Fig. 10: the frequency falls as the oscillation grows, then jumps at rotation."""
-    _, an = closed_loop
+    _, an, _ = closed_loop
     fr = an.frequency
     t_rot = an.onset.t_confirmed
     before = fr.frequency[fr.t < t_rot - 0.5]
@@ -391,7 +384,7 @@ def test_offline_frequency_dips_before_rotation_then_jumps(closed_loop):
 
 
 def test_offline_pulses_and_steady_load(closed_loop):
-    _, an = closed_loop
+    _, an, _ = closed_loop
     pf = an.pulse_figures
     assert pf.first_positive > 0.0 > pf.first_negative
     assert pf.count_positive >= 40 and abs(pf.count_positive - pf.count_negative) <= 1

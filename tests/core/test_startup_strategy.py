@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from slidercrank_analysis import analysis as ana
+from slidercrank_analysis import offline
 from slidercrank_analysis.offline import rest_start
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
@@ -48,10 +49,9 @@ def startup_run(
     theta0: float | None = None,
     rig: RigParams | None = None,
 ) -> tuple[ana.Analysis, ActAndWaitController]:
-    plant = PlantCore(P, rest_start(P) if theta0 is None else theta0, rig=rig)
-    controller = ActAndWaitController(ctrl)
-    run = ana.run_data_from_offline(plant, controller, duration)
-    return ana.analyse(run), controller
+    res = offline.run(P, ctrl, duration, theta0=theta0, rig=rig)
+    assert res.lockstep.controller is not None
+    return res.analysis, res.lockstep.controller
 
 
 # ---- the model pieces ----------------------------------------------------------------------

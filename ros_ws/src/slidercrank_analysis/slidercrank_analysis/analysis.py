@@ -3,9 +3,9 @@
 The input is a :class:`RunData`: the plant's samples as columns (:class:`SampleArrays`), and,
 when they were recorded, the controller's turning-point events, its commands and both status
 topics. :func:`run_data_from_bag` builds one from a bag (through
-:func:`slidercrank_bag.baglib.read_bag`), :func:`run_data_from_offline` from the offline
-plant and controller cores, so a bag of a lockstep run and the same run offline give the same
-arrays and the same figures.
+:func:`slidercrank_bag.baglib.read_bag`), :func:`run_data_from_samples` from the offline
+lockstep loop (:mod:`slidercrank_analysis.lockstep`), so a bag of a lockstep run and the same
+run offline give the same arrays and the same figures.
 
 What is computed, and where the paper shows it:
 
@@ -1126,42 +1126,6 @@ def truncate(run: RunData, t_end: float) -> RunData:
 
 
 # ---- building a RunData -----------------------------------------------------------------------
-
-
-def run_data_from_offline(
-    plant: Any,
-    controller: Any | None,
-    duration: float,
-    force: Callable[[Any], float] | None = None,
-) -> RunData:
-    """Run the offline cores for ``duration`` [s] and collect the same arrays a bag gives.
-
-    For a run that must match a lockstep graph run bit for bit, use
-    :func:`slidercrank_analysis.lockstep.run_lockstep_offline` and :func:`run_data_from_samples`.
-
-    :param plant: a :class:`slidercrank_model.plant.PlantCore` (stepped from its current state).
-    :param controller: an :class:`slidercrank_controller.controller.ActAndWaitController`, or
-        None to drive the plant with ``force`` (default 0 N).
-    :param force: force law ``sample -> N`` when there is no controller.
-    """
-    steps = round(duration / plant.dt)
-    sample = plant.sample()
-    samples = [sample]
-    commands: list[float] = []
-    events: list[Any] = []
-    for k in range(steps + 1):
-        if controller is not None:
-            f = controller.step(sample)
-            events.extend(controller.last_events)
-        else:
-            f = force(sample) if force is not None else 0.0
-        commands.append(f)
-        if k < steps:
-            sample = plant.step(f)
-            samples.append(sample)
-    if controller is None:
-        return run_data_from_samples(samples, None, None, plant.params)
-    return run_data_from_samples(samples, commands, events, plant.params)
 
 
 def run_data_from_samples(

@@ -20,7 +20,6 @@ from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import coerce_mapping, load_ros_params_yaml
 from slidercrank_model.imperfection import RigParams
-from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
@@ -39,6 +38,8 @@ class LockstepRun:
     """The controller's answer to each sample [N]."""
     events: list[TurningPointEvent]
     """Turning-point events in order."""
+    controller: ActAndWaitController | None = None
+    """The controller core after the last sample (its final state: heights, restarts ...)."""
 
 
 def plant_setup(plant_yaml: Path) -> tuple[PlantParams, RigParams, PlantNodeParams]:
@@ -67,7 +68,7 @@ def run_lockstep_offline(
     :param controller: the controller's parameters.
     :param steps: number of steps; ``steps + 1`` samples result.
     """
-    theta0 = rest_angle(plant) + node.rest_offset if node.start_from_rest else node.theta0
+    theta0 = node.start_angle(plant)
     dt_ns = round(1e9 / node.rate_hz)
     core = PlantCore(plant, theta0, node.theta_dot0, dt=node.dt, rig=rig)
     guard = ActuatorGuard(ActuatorLimits(node.force_limit, node.command_timeout))
@@ -89,4 +90,4 @@ def run_lockstep_offline(
         now = t_ns / 1e9
         guard.command(force, now, 0.0)
         sample = core.step(guard.force_at(now))
-    return LockstepRun(samples=samples, commands=commands, events=events)
+    return LockstepRun(samples=samples, commands=commands, events=events, controller=ctrl)

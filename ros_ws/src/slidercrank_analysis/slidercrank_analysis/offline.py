@@ -1,91 +1,38 @@
-"""Offline runs: the plant core and the controller core in one plain loop, with their figures.
+"""Offline runs for the scripts, sweeps and tests: the lockstep loop, analysed as a bag is.
 
-Shared by the tests and the scripts (``scripts/sweep_open_loop.py``,
-``scripts/closed_loop_offline.py``)::
-
-    sample = plant.sample()
-    for each step:  force = controller.step(sample);  sample = plant.step(force)
-
-This is the same computation a lockstep run through the ROS graph performs, so the figures here
-are those of the graph up to transport. No rclpy.
-
-Definitions of the reported figures (the vocabulary of ``docs/controller.md``):
-
-* **time to rotation**: time of the sample at which the controller first reports continuous
-  rotation (the second dead centre passed in one direction without turning back).
-* **steady window**: the last ``steady_window`` seconds of the run. The run counts as *rotating
-  steadily* when every turning point in it was a rotating one.
-* **rod load at the turning points**: magnitude |R| at the turning-point samples of the window
-  (mean, 90th percentile, max).
-* **cycle peak**: the largest |R| of all samples within one cycle (BDC-side turning point to the
-  next); mean and max over the complete cycles in the window.
-* **start-up peak**: the largest |R| from t = 0 up to the time to rotation (the whole run when
-  the crank never rotates): the nominal ≈ k r load the paper's conclusion mentions.
-* **energy**: actuator work ∫ F v_p dt [J], exact for the zero-order-hold force
-  (Σ F_k (x_p,k+1 - x_p,k)); **power**: that work per second over the steady window [W].
+Every run here is :func:`slidercrank_analysis.lockstep.run_lockstep_offline` (plant core,
+actuator guard, controller core, in the graph's order and arithmetic, so a lockstep graph run
+gives the same commands bit for bit) followed by :func:`slidercrank_analysis.analysis.analyse`
+and the figures of merit of :mod:`slidercrank_analysis.merit`: the numbers are the report's.
+Used by ``scripts/sweep_open_loop.py``, ``scripts/closed_loop_offline.py`` and the tests. No rclpy.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
 
-import numpy as np
-
-from slidercrank_controller.controller import ActAndWaitController, TurningPointEvent
-from slidercrank_controller.laws import signed_axial_load
+from slidercrank_analysis import merit
+from slidercrank_analysis.analysis import Analysis, RunData, analyse, run_data_from_samples
+from slidercrank_analysis.lockstep import LockstepRun, plant_setup, run_lockstep_offline
+from slidercrank_controller.controller import TurningPointEvent
 from slidercrank_controller.params import ControllerParams
-from slidercrank_controller.turning_points import Side
 from slidercrank_model.imperfection import RigParams
-from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
-from slidercrank_model.plant import PlantCore
-
-#: Offset from the resting angle for a start "from rest" [rad] (as the plant node's default).
-REST_OFFSET = 0.05
+from slidercrank_plant.plant_config import PlantNodeParams
 
 #: Crank speed at TDC for a start "spinning" [rad/s]: enough for the first revolution whatever
 #: the pulses, so the rotating branch can be mapped below the pulses that start from rest.
 SPIN_SPEED = 60.0
 
-
-@dataclass(frozen=True, slots=True)
-class SteadyFigures:
-    """Figures of the steady window of a run (see the module docstring)."""
-
-    rotating: bool
-    """Every turning point of the window was a rotating one."""
-    turning_points: int
-    """Turning points in the window."""
-    frequency: float
-    """Mean cycle frequency of the window's turning points [Hz]."""
-    frequency_spread: float
-    """Max - min of those cycle frequencies [Hz]."""
-    tp_load_mean: float
-    """Mean |R| at the turning points [N]."""
-    tp_load_p90: float
-    """90th percentile of |R| at the turning points [N]."""
-    tp_load_max: float
-    """Max |R| at the turning points [N]."""
-    signed_load_tdc: float
-    """Mean signed axial load s at the TDC-side turning points [N] (> 0: below resonance)."""
-    signed_load_bdc: float
-    """Mean signed axial load s at the BDC-side turning points [N]."""
-    cycle_peak_mean: float
-    """Mean over complete cycles of the cycle's largest |R| [N]."""
-    cycle_peak_max: float
-    """Largest |R| of the window [N]."""
-    pulse_positive: float
-    """Positive pulse height at the end [N]."""
-    pulse_negative: float
-    """Negative pulse height at the end [N]."""
-    power: float
-    """Mean actuator power over the window [W]."""
+#: The plant node's parameter file (start rule, rate, force limit of the offline loop).
+PLANT_YAML = Path(__file__).resolve().parents[2] / "slidercrank_plant" / "config" / "plant.yaml"
 
 
 @dataclass(slots=True)
 class OfflineRun:
-    """Result of :func:`run`: the headline figures, and the turning-point events if kept."""
+    """One offline lockstep run with its analysis (the report's figures)."""
 
     duration: float
     """Simulated time [s]."""
@@ -93,41 +40,55 @@ class OfflineRun:
     """Initial crank angle [rad]."""
     theta_dot0: float
     """Initial crank speed [rad/s]."""
-    rotation_time: float | None
-    """Time to rotation [s]; None when the crank never rotated."""
-    rotation_losses: int
-    """How often continuous rotation was lost after it had begun."""
-    startup_peak: float
-    """Largest |R| up to the time to rotation (whole run if none) [N]."""
-    peak_force: float
-    """Largest |F| commanded [N]."""
-    energy: float
-    """Actuator work over the run [J]."""
-    steady: SteadyFigures
-    """Figures of the steady window."""
-    events: list[TurningPointEvent] = field(default_factory=list)
-    """All turning-point events (only when ``keep_events``)."""
-    series: dict[str, list[float]] = field(default_factory=dict)
-    """Decimated time series t, theta, x_p, force, rod_load (only when ``record_every`` > 0)."""
+    lockstep: LockstepRun
+    """Samples, commands and turning-point events of the loop."""
+    data: RunData
+    """The same arrays a bag of the run gives."""
+    analysis: Analysis
+    """:func:`slidercrank_analysis.analysis.analyse` of ``data``."""
+
+    @property
+    def events(self) -> list[TurningPointEvent]:
+        """The controller's turning-point events in order."""
+        return self.lockstep.events
+
+    @property
+    def figures(self) -> dict[str, Any]:
+        """The figures of merit (:func:`slidercrank_analysis.merit.figures`)."""
+        return merit.figures(self.analysis)
+
+    @property
+    def rotation_time(self) -> float | None:
+        """Time to rotation [s] (confirmed from the samples); None when never."""
+        t: float | None = self.figures["time_to_rotation_s"]
+        return t
 
     def summary(self) -> dict[str, object]:
-        """Plain-JSON dictionary of the headline figures."""
+        """Plain-JSON dictionary: the start and the figures of merit."""
         return {
             "duration_s": self.duration,
             "theta0_rad": self.theta0,
             "theta_dot0_rad_s": self.theta_dot0,
-            "time_to_rotation_s": self.rotation_time,
-            "rotation_losses": self.rotation_losses,
-            "startup_peak_rod_load_N": self.startup_peak,
-            "peak_force_N": self.peak_force,
-            "energy_J": self.energy,
-            "steady": asdict(self.steady),
+            **self.figures,
         }
 
 
-def rest_start(plant: PlantParams, offset: float = REST_OFFSET) -> float:
-    """Initial angle of a start from rest: the resting angle plus ``offset`` [rad]."""
-    return rest_angle(plant) + offset
+def node_params(
+    theta0: float | None = None, theta_dot0: float = 0.0, base: PlantNodeParams | None = None
+) -> PlantNodeParams:
+    """The plant node's parameters for a start at ``theta0`` (None: its start rule, from rest).
+
+    :param base: the node's table (default: :data:`PLANT_YAML`'s).
+    """
+    node = base if base is not None else plant_setup(PLANT_YAML)[2]
+    if theta0 is None:
+        return replace(node, start_from_rest=True, theta_dot0=theta_dot0)
+    return replace(node, start_from_rest=False, theta0=theta0, theta_dot0=theta_dot0)
+
+
+def rest_start(plant: PlantParams, node: PlantNodeParams | None = None) -> float:
+    """Initial angle of a start from rest, by the plant node's own rule [rad]."""
+    return node_params(base=node).start_angle(plant)
 
 
 def run(
@@ -137,134 +98,34 @@ def run(
     *,
     theta0: float | None = None,
     theta_dot0: float = 0.0,
-    steady_window: float = 5.0,
     rig: RigParams | None = None,
-    keep_events: bool = False,
-    record_every: int = 0,
+    node: PlantNodeParams | None = None,
+    cycles: int = 10,
 ) -> OfflineRun:
-    """Run plant and controller together from (θ0, θ̇0) for ``duration`` seconds.
+    """Run the lockstep loop from (θ0, θ̇0) for ``duration`` seconds and analyse it.
 
     :param plant_params: the mechanism.
     :param controller_params: the controller.
     :param duration: simulated time [s].
-    :param theta0: initial crank angle [rad]; default :func:`rest_start`.
+    :param theta0: initial crank angle [rad]; default: the plant node's start from rest.
     :param theta_dot0: initial crank speed [rad/s].
-    :param steady_window: length of the window at the end that the steady figures describe [s].
-    :param rig: optional sensor/actuator imperfection of the plant.
-    :param keep_events: keep every turning-point event in the result.
-    :param record_every: keep every n-th sample in ``series`` (0: none).
+    :param rig: sensor/actuator imperfection of the plant (default none).
+    :param node: the plant node's table (rate, force limit, ...; default :data:`PLANT_YAML`'s).
+    :param cycles: the steady state is the last ``cycles`` cycles (as the report's).
     """
-    if not (duration > 0.0 and 0.0 < steady_window <= duration):
-        raise ValueError(
-            f"need 0 < steady_window ({steady_window!r} s) <= duration ({duration!r} s)"
-        )
-    th0 = rest_start(plant_params) if theta0 is None else theta0
-    plant = PlantCore(plant_params, th0, theta_dot0, rig=rig)
-    ctl = ActAndWaitController(controller_params)
-    n_steps = round(duration / plant.dt)
-    t_steady = duration - steady_window
-
-    sample = plant.sample()
-    rotation_time: float | None = None
-    losses = 0
-    was_rotating = False
-    startup_peak = sample.rod_load
-    peak_force = 0.0
-    energy = 0.0
-    steady_energy = 0.0
-    events: list[TurningPointEvent] = []
-    win_events: list[TurningPointEvent] = []
-    cycle_peaks: list[float] = []
-    cycle_peak = -1.0  # < 0: no complete cycle started in the window yet
-    window_peak = 0.0
-    series: dict[str, list[float]] = (
-        {k: [] for k in ("t", "theta", "x_p", "force", "rod_load")} if record_every else {}
-    )
-
-    for k in range(n_steps):
-        force = ctl.step(sample)
-        rotating = ctl.rotating
-        if rotating and rotation_time is None:
-            rotation_time = sample.t
-        if was_rotating and not rotating:
-            losses += 1
-        was_rotating = rotating
-        in_window = sample.t >= t_steady
-        for ev in ctl.last_events:
-            if keep_events:
-                events.append(ev)
-            if in_window:
-                win_events.append(ev)
-                if ev.turning_point.side is Side.BDC:
-                    if cycle_peak >= 0.0:
-                        cycle_peaks.append(cycle_peak)
-                    cycle_peak = 0.0
-        if record_every and k % record_every == 0:
-            series["t"].append(sample.t)
-            series["theta"].append(sample.theta)
-            series["x_p"].append(sample.x_p)
-            series["force"].append(force)
-            series["rod_load"].append(sample.rod_load)
-        x_before = sample.x_p
-        sample = plant.step(force)
-        work = force * (sample.x_p - x_before)
-        energy += work
-        peak_force = max(peak_force, abs(force))
-        load = sample.rod_load
-        if rotation_time is None:
-            startup_peak = max(startup_peak, load)
-        if in_window:
-            steady_energy += work
-            window_peak = max(window_peak, load)
-            if cycle_peak >= 0.0:
-                cycle_peak = max(cycle_peak, load)
-
-    steady = _steady_figures(
-        win_events, cycle_peaks, window_peak, ctl, steady_energy, steady_window
-    )
+    if not duration > 0.0:
+        raise ValueError(f"duration = {duration!r} s must be > 0")
+    cfg = node_params(theta0, theta_dot0, node)
+    steps = round(duration * cfg.rate_hz)
+    loop = run_lockstep_offline(plant_params, rig or RigParams(), cfg, controller_params, steps)
+    data = run_data_from_samples(loop.samples, loop.commands, loop.events, plant_params)
     return OfflineRun(
         duration=duration,
-        theta0=th0,
+        theta0=cfg.start_angle(plant_params),
         theta_dot0=theta_dot0,
-        rotation_time=rotation_time,
-        rotation_losses=losses,
-        startup_peak=startup_peak,
-        peak_force=peak_force,
-        energy=energy,
-        steady=steady,
-        events=events,
-        series=series,
-    )
-
-
-def _steady_figures(
-    events: list[TurningPointEvent],
-    cycle_peaks: list[float],
-    window_peak: float,
-    ctl: ActAndWaitController,
-    steady_energy: float,
-    window: float,
-) -> SteadyFigures:
-    tps = [e.turning_point for e in events]
-    loads = np.array([tp.rod_load for tp in tps]) if tps else np.array([math.nan])
-    freqs = np.array([tp.frequency for tp in tps if tp.frequency > 0.0])
-    s_tdc = [signed_axial_load(tp) for tp in tps if tp.side is Side.TDC]
-    s_bdc = [signed_axial_load(tp) for tp in tps if tp.side is Side.BDC]
-    return SteadyFigures(
-        rotating=bool(events) and len(events) >= 4 and all(e.rotating for e in events),
-        turning_points=len(events),
-        frequency=float(freqs.mean()) if freqs.size else 0.0,
-        frequency_spread=float(freqs.max() - freqs.min()) if freqs.size else 0.0,
-        tp_load_mean=float(np.mean(loads)),
-        tp_load_p90=float(np.percentile(loads, 90)),
-        tp_load_max=float(np.max(loads)),
-        signed_load_tdc=float(np.mean(s_tdc)) if s_tdc else math.nan,
-        signed_load_bdc=float(np.mean(s_bdc)) if s_bdc else math.nan,
-        cycle_peak_mean=float(np.mean(cycle_peaks)) if cycle_peaks else window_peak,
-        cycle_peak_max=window_peak,
-        pulse_positive=ctl.heights.positive,
-        pulse_negative=ctl.heights.negative,
-        power=steady_energy / window,
+        lockstep=loop,
+        data=data,
+        analysis=analyse(data, cycles=cycles),
     )
 
 
@@ -300,8 +161,13 @@ class SweepPoint:
     """'rest' (resting angle + offset, at rest) or 'spin' (TDC at :data:`SPIN_SPEED`)."""
     rotation_time: float | None
     """Time to rotation [s] (None: never)."""
-    steady: SteadyFigures
-    """Steady-window figures."""
+    figures: dict[str, Any]
+    """The figures of merit (:func:`slidercrank_analysis.merit.figures`)."""
+
+    @property
+    def rotating(self) -> bool:
+        """The run ends rotating."""
+        return bool(self.figures["rotating_at_end"])
 
 
 def sweep_point(
@@ -310,7 +176,7 @@ def sweep_point(
     negative: float,
     start: str,
     duration: float,
-    steady_window: float = 5.0,
+    cycles: int = 10,
 ) -> SweepPoint:
     """Run one open-loop point of a sweep from rest or spinning.
 
@@ -325,9 +191,27 @@ def sweep_point(
         duration,
         theta0=theta0,
         theta_dot0=theta_dot0,
-        steady_window=steady_window,
+        cycles=cycles,
     )
-    return SweepPoint(positive, negative, start, result.rotation_time, result.steady)
+    return SweepPoint(positive, negative, start, result.rotation_time, result.figures)
+
+
+def sweep_row(p: SweepPoint) -> dict[str, Any]:
+    """The figures of one sweep point as a flat row (``sweep.json``/``sweep.csv``; Fig. 9 reads
+    ``rotating``, ``frequency``, ``tp_load_mean`` and ``cycle_peak_mean``)."""
+    f = p.figures
+    return {
+        "rotating": p.rotating,
+        "frequency": f["steady_frequency_hz"],
+        "tp_load_mean": f["rod_load_turning_points_n"],
+        "tp_load_max": f["rod_load_turning_points_max_n"],
+        "cycle_peak_mean": f["rod_load_cycle_peak_n"],
+        "cycle_peak_max": f["rod_load_cycle_peak_max_n"],
+        "startup_peak": f["startup_peak_rod_load_n"],
+        "pulse_positive": f["pulse_heights_n"]["final"]["positive"],
+        "pulse_negative": f["pulse_heights_n"]["final"]["negative"],
+        "energy": f["energy_j"]["absolute"],
+    }
 
 
 def best_points(points: list[SweepPoint]) -> dict[str, SweepPoint | None]:
@@ -335,10 +219,10 @@ def best_points(points: list[SweepPoint]) -> dict[str, SweepPoint | None]:
 
     :returns: ``{"tp_load": point, "cycle_peak": point}`` (None when nothing rotates).
     """
-    rotating = [p for p in points if p.steady.rotating]
+    rotating = [p for p in points if p.rotating]
     if not rotating:
         return {"tp_load": None, "cycle_peak": None}
     return {
-        "tp_load": min(rotating, key=lambda p: p.steady.tp_load_mean),
-        "cycle_peak": min(rotating, key=lambda p: p.steady.cycle_peak_mean),
+        "tp_load": min(rotating, key=lambda p: p.figures["rod_load_turning_points_n"]),
+        "cycle_peak": min(rotating, key=lambda p: p.figures["rod_load_cycle_peak_n"]),
     }

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from slidercrank_analysis import analysis as an_mod
+from slidercrank_analysis import merit
 from slidercrank_analysis.analysis import Analysis, RunData
 
 #: The paper's numbers the report compares with (section 3, Figs. 7-10).
@@ -72,7 +73,7 @@ def summary_dict(
     run: RunData, an: Analysis, figures: Mapping[str, str] | None = None
 ) -> dict[str, Any]:
     """The machine-readable summary of a run (see the module docstring for the keys)."""
-    o, rl, pf, act, tm = an.onset, an.rod_load, an.pulse_figures, an.actuator, an.timing
+    tm = an.timing
     topics = {
         name: {
             "recorded": c.recorded,
@@ -94,42 +95,7 @@ def summary_dict(
         "turning_points": len(an.turning_points),
         "turning_point_source": an.turning_points.source,
         "steady_cycles": an.cycles,
-        "rotation_reached": o.reached,
-        "rotating_at_end": o.rotating_at_end,
-        "time_to_rotation_s": o.t_confirmed if o.reached else None,
-        "rotation_onset_s": o.t_onset if o.reached else None,
-        "time_to_rotation_controller_s": o.t_controller,
-        "rotation_direction": o.direction,
-        "revolutions": o.revolutions,
-        "steady_frequency_hz": an.steady_frequency,
-        "rod_load_turning_points_n": rl.turning_points_mean,
-        "rod_load_turning_points_max_n": rl.turning_points_max,
-        "rod_load_cycle_peak_n": rl.cycle_peak_mean,
-        "rod_load_cycle_peak_max_n": rl.cycle_peak_max,
-        "startup_peak_rod_load_n": rl.startup_peak,
-        "startup_peak_time_s": rl.startup_peak_t,
-        "overall_peak_rod_load_n": rl.overall_peak,
-        "nominal_rod_load_n": rl.nominal,
-        "steady_load_fraction_of_nominal": rl.turning_points_mean / rl.nominal
-        if rl.nominal > 0
-        else None,
-        "pulse_heights_n": {
-            "first": {"positive": pf.first_positive, "negative": pf.first_negative},
-            "at_rotation": {
-                "positive": pf.at_rotation_positive,
-                "negative": pf.at_rotation_negative,
-            },
-            "final": {"positive": pf.final_positive, "negative": pf.final_negative},
-            "extreme": {"positive": pf.max_positive, "negative": pf.min_negative},
-            "count": {"positive": pf.count_positive, "negative": pf.count_negative},
-        },
-        "peak_force_n": act.peak_force,
-        "peak_command_n": act.peak_command,
-        "energy_j": {
-            "net": act.energy_net,
-            "absolute": act.energy_abs,
-            "startup_absolute": act.energy_startup,
-        },
+        **merit.figures(an),
         "topics": topics,
         "sensor_topics_lossless": all(topics.get(t, {}).get("lost") == 0 for t in sensor)
         and all(topics.get(t, {}).get("gaps") in (0, None) for t in sensor),

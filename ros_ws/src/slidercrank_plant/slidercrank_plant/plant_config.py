@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from slidercrank_interface.table import check_fields, field_meta
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
 
 CLOCK_MODES = ("realtime", "lockstep")
 
@@ -125,3 +127,8 @@ class PlantNodeParams:
     def dt(self) -> float:
         """Integration step and sample period [s]."""
         return 1.0 / self.rate_hz
+
+    def start_angle(self, plant: PlantParams) -> float:
+        """The initial crank angle θ(0) [rad], the one start rule of the node and the offline loop:
+        the resting angle plus ``rest_offset`` when ``start_from_rest``, else ``theta0``."""
+        return rest_angle(plant) + self.rest_offset if self.start_from_rest else self.theta0

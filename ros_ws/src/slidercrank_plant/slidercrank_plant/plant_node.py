@@ -46,7 +46,6 @@ from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import ParameterError
 from slidercrank_model.imperfection import RigParams
 from slidercrank_model.integrator import NonFiniteStateError
-from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
@@ -143,11 +142,7 @@ class PlantNode(LifecycleNode):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Build the core, create the interfaces and start publishing states (inactive)."""
-        theta0 = (
-            rest_angle(self.physics) + self.cfg.rest_offset
-            if self.cfg.start_from_rest
-            else self.cfg.theta0
-        )
+        theta0 = self.cfg.start_angle(self.physics)
         self._core = PlantCore(
             self.physics, theta0, self.cfg.theta_dot0, dt=self.cfg.dt, rig=self.rig
         )
