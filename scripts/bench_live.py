@@ -4,7 +4,7 @@
     .venv/bin/python scripts/bench_live.py                 # 20 s per phase, thinning 1 in 5
     .venv/bin/python scripts/bench_live.py --seconds 10 --thin 1
 
-One process feeds a :class:`~slidercrank_bringup.live.LiveView` what the recorder hands it at
+One process feeds a :class:`~slidercrank_bag.live.LiveView` what the recorder hands it at
 1 kHz: per millisecond a JointState, a WrenchStamped, an ActuatorCommand and a /clock (real CDR
 of the graph's sizes), plant and controller status at 10 Hz, a turning point at ~4 Hz and
 diagnostics at 2 Hz, paced to absolute 1 ms deadlines. Phases, alternating (A B C A B C ...):
@@ -36,7 +36,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from slidercrank_bringup.live import LiveView
+from slidercrank_bag.live import LiveView
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, PlantStatus, TurningPoint
 
 CLIENT = Path(__file__).resolve().parents[1] / "tests" / "live_client" / "client.mjs"

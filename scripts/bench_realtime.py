@@ -45,7 +45,7 @@ def _floor_role(role: str, seconds: float) -> dict[str, Any]:
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from slidercrank_plant.interface import JOINT_NAMES, ROD_LOAD_FRAME, SENSOR_QOS
+    from slidercrank_interface.interface import JOINT_NAMES, ROD_LOAD_FRAME, SENSOR_QOS
 
     rclpy.init()
     node = rclpy.create_node("floor_" + role, start_parameter_services=False)

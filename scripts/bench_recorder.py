@@ -34,7 +34,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from slidercrank_plant.cli_args import ArgumentParser, number
+from slidercrank_interface.cli_args import ArgumentParser, number
 
 TOPICS = ("/bench/joint_states", "/bench/rod_load", "/bench/actuator_command")
 COUNTS = ("written", "dropped", "gaps", "max_lag_s", "max_backlog")
@@ -71,7 +71,7 @@ def publisher_role(rate: float, duration: float, out: Path) -> None:
     from rclpy.duration import Duration
     from rclpy.serialization import serialize_message
 
-    from slidercrank_plant import interface as itf
+    from slidercrank_interface import interface as itf
 
     rclpy.init()
     node = rclpy.create_node("bench_publisher", start_parameter_services=False)
@@ -207,8 +207,8 @@ def main() -> int:
     if args.role == "floor":
         floor_role(args.duration)
         return 0
-    from slidercrank_bringup.bag_format import read_metadata_yaml
-    from slidercrank_plant.ros_env import isolated_env
+    from slidercrank_bag.bag_format import read_metadata_yaml
+    from slidercrank_interface.ros_env import isolated_env
 
     env = isolated_env()
     work = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
@@ -219,7 +219,7 @@ def main() -> int:
     if args.recorder_transports:  # e.g. UDPv4: the recorder's participant without shared memory
         rec_env["FASTDDS_BUILTIN_TRANSPORTS"] = args.recorder_transports
     rec = subprocess.Popen(
-        [sys.executable, "-m", "slidercrank_bringup.recorder_node", "-o", str(bag), *TOPICS],
+        [sys.executable, "-m", "slidercrank_bag.recorder_node", "-o", str(bag), *TOPICS],
         stdout=logs["recorder"], stderr=subprocess.STDOUT, env=rec_env,
     )  # fmt: skip
     floor = subprocess.Popen(
@@ -297,7 +297,7 @@ def main() -> int:
         result["stall_s"] = args.stall
     if not args.no_replay:
         play = subprocess.run(
-            [sys.executable, "-m", "slidercrank_bringup.replay_node", str(bag)],
+            [sys.executable, "-m", "slidercrank_bag.replay_node", str(bag)],
             capture_output=True, text=True, timeout=args.duration * 3 + 60, check=True, env=env,
         )  # fmt: skip
         replay = json.loads(play.stdout[play.stdout.index("{") :])

@@ -33,16 +33,16 @@ from pathlib import Path
 
 import numpy as np
 
-from slidercrank_bringup import study as st
-from slidercrank_bringup.offline import run_lockstep_offline
+from slidercrank_analysis import study as st
+from slidercrank_analysis.lockstep import run_lockstep_offline
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
-from slidercrank_plant.integrator import make_batch_stepper
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
+from slidercrank_model.imperfection import RigParams
+from slidercrank_model.integrator import make_batch_stepper
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
-from slidercrank_plant.rig import RigParams
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import compare_strategies  # today's path, measured as it is

@@ -6,7 +6,7 @@
 * ``--bag``: Figs. 6b, 7, 8, 10 and 11 of the recorded run;
 * ``--sweep``: Fig. 9 from the open-loop sweep's ``sweep.json`` (``scripts/sweep_open_loop.py``).
 
-See :mod:`slidercrank_bringup.figures`. Example::
+See :mod:`slidercrank_analysis.figures`. Example::
 
     .venv/bin/python scripts/paper_figures.py --out runs/figures --bag runs/x/bag \\
         --sweep runs/sweep_open_loop/sweep.json
@@ -17,8 +17,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from slidercrank_bringup import analysis, figures
-from slidercrank_plant.cli_args import (
+from slidercrank_analysis import analysis, figures
+from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,
     existing_path,
@@ -26,7 +26,8 @@ from slidercrank_plant.cli_args import (
     number,
     output_dir,
 )
-from slidercrank_plant.params import ParameterError, PlantParams
+from slidercrank_interface.table import ParameterError
+from slidercrank_model.params import PlantParams
 
 
 def main(argv: list[str] | None = None) -> int:

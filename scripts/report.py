@@ -2,7 +2,7 @@
 """The run report of a recorded bag: report.md, summary.json and the paper's figures.
 
 Reads the bag, computes the figures of merit and draws Figs. 2, 3, 6b, 7, 8, 10, 11 (and Fig. 9
-with ``--sweep``), see :mod:`slidercrank_bringup.report`. Progress goes to stderr; the headline
+with ``--sweep``), see :mod:`slidercrank_analysis.report`. Progress goes to stderr; the headline
 numbers are printed at the end. Exit status 0 when rotation was reached, 3 when not.
 
 Example::
@@ -17,9 +17,10 @@ import shutil
 import sys
 from pathlib import Path
 
-from slidercrank_bringup.figures import sweep_problem
-from slidercrank_bringup.report import write_report
-from slidercrank_plant.cli_args import (
+from slidercrank_analysis import merit
+from slidercrank_analysis.figures import sweep_problem
+from slidercrank_analysis.report import write_report
+from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,
     existing_path,
@@ -82,19 +83,10 @@ def main(argv: list[str] | None = None) -> int:
         unfinished = unfinished and any(args.bag.glob("*.mcap"))
         hint = " (an unfinished bag? try: slidercrank-bag-recover BAG)" if unfinished else ""
         return fail(PROG, f"{args.bag}: {exc}{hint}")
-    keys = (
-        "rotation_reached",
-        "time_to_rotation_s",
-        "steady_frequency_hz",
-        "rod_load_turning_points_n",
-        "rod_load_cycle_peak_n",
-        "startup_peak_rod_load_n",
-        "peak_force_n",
-        "messages_lost_total",
-    )
-    for k in keys:
-        v = summary.get(k)
-        print(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+    # The headline figures as every script prints them (slidercrank_analysis.merit).
+    for line in merit.headline_lines(summary):
+        print(line)
+    print(f"{'messages lost':30s} {summary.get('messages_lost_total')}")
     print(f"report: {args.out / 'report.md'}")
     return 0 if summary.get("rotation_reached") else 3
 

@@ -8,7 +8,7 @@ lockstep; what was lost, the loop timing, CPU and memory of each process, bag gr
     .venv/bin/python scripts/soak.py --realtime 30 --lockstep 0 --live            # + live view
     .venv/bin/python scripts/soak.py --realtime 30 --lockstep 0 --live --live-stall 2
 
-``--live``: the recorder also serves the live view (slidercrank_bringup.live) and a Foxglove
+``--live``: the recorder also serves the live view (slidercrank_bag.live) and a Foxglove
 WebSocket client (tests/live_client, node) watches every topic for the whole run, so the view's
 cost is in the recorder's CPU figure and the client's is reported as a process of its own;
 ``--live-stall S``: that client stops reading S seconds after its first message (a stalled viewer).
@@ -53,11 +53,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from slidercrank_bringup.bag_format import read_metadata_yaml
-from slidercrank_bringup.baglib import TopicArrays, read_bag
+from slidercrank_bag.bag_format import read_metadata_yaml
+from slidercrank_bag.baglib import TopicArrays, read_bag
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, GraphConfigError, load_graph
 from slidercrank_bringup.runner import add_live, graph_env, record_run
-from slidercrank_plant.cli_args import (
+from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,
     check_domain_env,
@@ -66,8 +66,8 @@ from slidercrank_plant.cli_args import (
     number,
     output_dir,
 )
-from slidercrank_plant.hardware import Fault
-from slidercrank_plant.interface import RECORDER_MARGIN_S
+from slidercrank_interface.hardware import Fault
+from slidercrank_interface.interface import RECORDER_MARGIN_S
 
 NS = "/slidercrank"
 JS, ROD, CMD = f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command"

@@ -1,8 +1,8 @@
 """Bad input in the functional core: the shared command-line checks, reset limits, ``-p`` rules,
 and recovery that never touches a live bag and works on the files of exactly one bag.
 
-docs/bad-input.md has the table of what each entry point answers; tests/nodes/test_bad_input.py
-runs the entry points themselves.
+docs/bad-input.md has the table of what each entry point answers;
+tests/nodes/test_entry_points_bad_input.py runs the entry points themselves.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from slidercrank_bringup import recover
-from slidercrank_bringup.bag_format import BagError, BagWriter, QosProfile, read_metadata_yaml
-from slidercrank_bringup.bag_lock import MARKER_NAME, BagLock, read_marker
-from slidercrank_plant.cli_args import (
+from slidercrank_bag import recover
+from slidercrank_bag.bag_format import BagError, BagWriter, QosProfile, read_metadata_yaml
+from slidercrank_bag.bag_lock import MARKER_NAME, BagLock, read_marker
+from slidercrank_interface.cli_args import (
     DOMAIN_ID_MAX,
     ArgumentParser,
     Range,
@@ -124,7 +124,7 @@ def test_reset_refuses_absurd_states_with_the_limit():
 
 
 def test_command_line_rules_are_typed_as_rcl_types_them():
-    from slidercrank_plant.ros_params import command_line_overrides
+    from slidercrank_interface.ros_params import command_line_overrides
 
     argv = [
         "prog",
@@ -247,13 +247,13 @@ def test_report_says_recovered_and_never_gives_a_negative_loss(tmp_path):
 
     import numpy as np
 
-    from slidercrank_bringup import analysis as ana
-    from slidercrank_bringup.report import markdown, summary_dict
+    from slidercrank_analysis import analysis as ana
+    from slidercrank_analysis.report import markdown, summary_dict
     from slidercrank_controller.controller import ActAndWaitController
     from slidercrank_controller.params import ControllerParams
-    from slidercrank_plant.oscillation import rest_angle
-    from slidercrank_plant.params import PlantParams
-    from slidercrank_plant.plant import PlantCore
+    from slidercrank_model.oscillation import rest_angle
+    from slidercrank_model.params import PlantParams
+    from slidercrank_model.plant import PlantCore
 
     params = PlantParams()
     run = ana.run_data_from_offline(

@@ -12,11 +12,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from slidercrank_interface import cdr
+from slidercrank_interface.convert import ns_from_time, sample_to_msgs, time_from_ns
+from slidercrank_interface.interface import JOINT_NAMES, ROD_LOAD_FRAME
+from slidercrank_interface.sample import Sample
 from slidercrank_msgs.msg import ActuatorCommand
-from slidercrank_plant import cdr
-from slidercrank_plant.convert import ns_from_time, sample_to_msgs, time_from_ns
-from slidercrank_plant.interface import JOINT_NAMES, ROD_LOAD_FRAME
-from slidercrank_plant.sample import Sample
 
 ODD = [0.0, -0.0, 1.0, -1.5e-300, 5e-324, 1.7976931348623157e308, math.nan, math.inf, -math.inf]
 # int32 seconds: the extremes a builtin_interfaces/Time can hold, negative ones included.

@@ -6,7 +6,7 @@ import json
 import re
 
 from slidercrank_bringup.foxglove_layout import LAYOUT_FILE, SCRIPT_TOPIC, build_layout, layout_json
-from slidercrank_plant.params import PlantParams
+from slidercrank_model.params import PlantParams
 
 
 def _leaves(node):

@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-from slidercrank_plant.realtime import (
+from slidercrank_interface.realtime import (
     PRIORITY_MAX,
     raise_dds_threads,
     refusal_warning,
@@ -17,7 +17,7 @@ from slidercrank_plant.realtime import (
 # Run in a child process: a test must not change the scheduling of the test runner itself.
 _CHILD = """
 import json, os, resource, sys
-from slidercrank_plant.realtime import set_thread_priority
+from slidercrank_interface.realtime import set_thread_priority
 priority, drop = int(sys.argv[1]), sys.argv[2] == "drop"
 if drop:
     # No real-time priority for this process, as for an ordinary user: a zero rtprio limit
@@ -76,7 +76,7 @@ def test_granted_the_thread_runs_fifo_at_that_priority() -> None:
 
 _DDS_CHILD = """
 import json, os, threading
-from slidercrank_plant.realtime import raise_dds_threads
+from slidercrank_interface.realtime import raise_dds_threads
 ready, done, tids = threading.Event(), threading.Event(), []
 def worker(name):
     tid = threading.get_native_id()

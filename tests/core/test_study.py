@@ -15,13 +15,13 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from slidercrank_bringup import analysis as ana
-from slidercrank_bringup import study as st
-from slidercrank_bringup.offline import run_lockstep_offline
+from slidercrank_analysis import analysis as ana
+from slidercrank_analysis import study as st
+from slidercrank_analysis.lockstep import run_lockstep_offline
 from slidercrank_controller.params import ControllerParams
-from slidercrank_plant.params import PlantParams
+from slidercrank_model.imperfection import RigParams
+from slidercrank_model.params import PlantParams
 from slidercrank_plant.plant_config import PlantNodeParams
-from slidercrank_plant.rig import RigParams
 
 SMALL = """
 study: small
@@ -208,7 +208,7 @@ def test_resume_after_a_crash_skips_finished_tasks(
 def test_sigkilled_study_resumes_where_it_stopped(tmp_path: Path) -> None:
     path = _write(tmp_path, KILLED)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "slidercrank_bringup.study", str(path), "--serial"]
+    cmd = [sys.executable, "-m", "slidercrank_analysis.study", str(path), "--serial"]
     proc = subprocess.Popen([*cmd, "--out", str(out), "--no-progress"], stdout=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120.0

@@ -13,8 +13,8 @@ import pytest
 from mcap.reader import make_reader
 
 from helpers import Process, wait_until
-from slidercrank_bringup.bag_format import read_metadata_yaml
-from slidercrank_bringup.bag_lock import MARKER_NAME
+from slidercrank_bag.bag_format import read_metadata_yaml
+from slidercrank_bag.bag_lock import MARKER_NAME
 
 pytestmark = pytest.mark.graph
 
@@ -41,7 +41,7 @@ def _file_count(mcap: Path) -> int:
 
 def _start(tmp_path: Path, bag: Path, count: int) -> tuple[Process, Process]:
     rec = Process(
-        [PY, "-m", "slidercrank_bringup.recorder_node", "-o", str(bag), *TOPICS],
+        [PY, "-m", "slidercrank_bag.recorder_node", "-o", str(bag), *TOPICS],
         log=tmp_path / f"recorder-{bag.name}.log",
     )
     pub = Process(

@@ -32,14 +32,14 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from helpers import wait_until
-from slidercrank_bringup.bag_format import read_metadata_yaml
-from slidercrank_bringup.baglib import read_bag
+from slidercrank_analysis.report import write_report
+from slidercrank_bag.bag_format import read_metadata_yaml
+from slidercrank_bag.baglib import read_bag
 from slidercrank_bringup.graph import Graph, load_graph
-from slidercrank_bringup.report import write_report
 from slidercrank_bringup.runner import STOP_ORDER
+from slidercrank_interface import interface as itf
+from slidercrank_interface.hardware import Fault
 from slidercrank_msgs.msg import ControllerStatus, PlantStatus
-from slidercrank_plant import interface as itf
-from slidercrank_plant.hardware import Fault
 
 pytestmark = pytest.mark.graph
 

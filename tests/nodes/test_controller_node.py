@@ -16,13 +16,13 @@ from helpers import GIVE_UP_S, wait_until
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.controller_node import MIX_MIN_MESSAGES, ControllerNode
 from slidercrank_controller.params import ControllerParams
+from slidercrank_interface import cdr
+from slidercrank_interface import interface as itf
+from slidercrank_interface.convert import ns_from_time, sample_to_msgs
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
-from slidercrank_plant import cdr
-from slidercrank_plant import interface as itf
-from slidercrank_plant.convert import ns_from_time, sample_to_msgs
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import PlantParams
-from slidercrank_plant.plant import PlantCore
 
 
 class FakePlant(Node):

@@ -15,7 +15,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from helpers import wait_until
-from slidercrank_bringup.live import LiveView, is_high_rate
+from slidercrank_bag.live import LiveView, is_high_rate
 from slidercrank_msgs.msg import TurningPoint
 
 

@@ -14,22 +14,16 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/config", glob("config/*.yaml") + glob("config/*.json")),
-        (f"share/{package_name}/config/studies", glob("config/studies/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
-    description="Recorder, replay, bag tools, graph runner and configurations of slidercrank.",
+    description="Graph runner, graph file, main job and conformance suite of slidercrank.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "slidercrank-record = slidercrank_bringup.recorder_node:main",
-            "slidercrank-live = slidercrank_bringup.live_node:main",
-            "slidercrank-replay = slidercrank_bringup.replay_node:main",
-            "slidercrank-bag-recover = slidercrank_bringup.recover:main",
             "slidercrank-run = slidercrank_bringup.runner:main",
             "slidercrank-selfcheck = slidercrank_bringup.selfcheck:main",
             "slidercrank-conformance = slidercrank_bringup.conformance:main",
-            "slidercrank-study = slidercrank_bringup.study:main",
         ],
     },
 )

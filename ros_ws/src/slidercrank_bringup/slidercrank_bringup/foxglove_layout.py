@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from slidercrank_bringup.graph import DEFAULT_GRAPH, package_file
-from slidercrank_plant import interface as itf
-from slidercrank_plant.params import PlantParams
+from slidercrank_interface import interface as itf
+from slidercrank_model.params import PlantParams
 
 LAYOUT_FILE = DEFAULT_GRAPH.parent / "foxglove_layout.json"
 PLANT_YAML = "pkg://slidercrank_plant/config/plant.yaml"

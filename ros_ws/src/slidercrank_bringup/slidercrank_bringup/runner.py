@@ -7,7 +7,7 @@
 * ``slidercrank-run graph [--lockstep]``: the same graph without the time limit or the report,
   until Ctrl-C.
 * ``--live [--live-port 8765] [--live-host 127.0.0.1]`` (both): the recorder also serves every
-  topic to Foxglove (``ws://localhost:8765``, :mod:`slidercrank_bringup.live`).
+  topic to Foxglove (``ws://localhost:8765``, :mod:`slidercrank_bag.live`).
 
 Discovery stays on this host and, unless ``ROS_DOMAIN_ID`` is set, the run picks a private
 random domain id (printed), so two runs on one machine never mix.
@@ -28,6 +28,7 @@ from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 
+from slidercrank_bag.live import DEFAULT_HOST, DEFAULT_PORT
 from slidercrank_bringup.graph import (
     DEFAULT_GRAPH,
     Graph,
@@ -35,8 +36,7 @@ from slidercrank_bringup.graph import (
     NodeSpec,
     load_graph,
 )
-from slidercrank_bringup.live import DEFAULT_HOST, DEFAULT_PORT
-from slidercrank_plant.cli_args import (
+from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,
     check_domain_env,
@@ -45,7 +45,7 @@ from slidercrank_plant.cli_args import (
     number,
     output_dir,
 )
-from slidercrank_plant.ros_env import apply_isolation_defaults, random_domain_id
+from slidercrank_interface.ros_env import apply_isolation_defaults, random_domain_id
 
 LAYOUT = DEFAULT_GRAPH.parent / "foxglove_layout.json"
 
@@ -76,8 +76,8 @@ class _Monitor:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
+        from slidercrank_interface import interface as itf
         from slidercrank_msgs.msg import ControllerStatus, PlantStatus
-        from slidercrank_plant import interface as itf
 
         self._rclpy = rclpy
         from rclpy.signals import SignalHandlerOptions
@@ -105,10 +105,10 @@ class _Monitor:
             self.executor.spin()
 
     def _on_plant(self, msg: object) -> None:
-        self.plant = msg  # type: ignore[assignment]
+        self.plant = msg
 
     def _on_ctrl(self, msg: object) -> None:
-        self.controller = msg  # type: ignore[assignment]
+        self.controller = msg
 
     def subscribers(self, topic: str) -> int:
         """Subscribers of a topic of the graph's namespace."""
@@ -200,12 +200,12 @@ def record_run(
         raise GraphConfigError(f"the graph file lacks the node(s) {missing}")
     clock = "lockstep" if lockstep else "realtime"
     rec, ctrl, plant = specs["recorder"], specs["controller"], specs["plant"]
-    configs = [str(f) for s in (plant, ctrl) for f in s.params_files]
+    config_args = [str(f) for s in (plant, ctrl) for f in s.params_files]
     rec.args += [
         "-o",
         str(run_dir / "bag"),
         "--run-config",
-        *configs,
+        *config_args,
         "--custom-data",
         f"clock_mode={clock}",
         f"duration_s={duration:g}",
@@ -326,7 +326,7 @@ def run_main(args: argparse.Namespace) -> int:
         print(f"logs: {run_dir / 'logs'}", file=sys.stderr)
         return 1
 
-    from slidercrank_bringup.report import write_report
+    from slidercrank_analysis.report import write_report
 
     summary = write_report(run_dir / "bag", run_dir)
     (run_dir / "run.json").write_text(

@@ -10,7 +10,7 @@ watchdog, not the controller, decides what is safe. When they resume after the p
 (stamps from the start again, or a hole longer than ``sample_timeout``), the core restarts from
 its initial state, since the mechanism did too.
 
-The hot path works on CDR bytes (:mod:`slidercrank_plant.cdr`): raw subscriptions, a fast decode
+The hot path works on CDR bytes (:mod:`slidercrank_interface.cdr`): raw subscriptions, a fast decode
 of the plant's own JointState layout (the full ``deserialize_message`` for any other valid
 JointState: other joint order, extra joints; warned once), pairing by stamp in O(1), the command
 published pre-serialized. In its own process (:func:`main`) the node drains every queued message
@@ -30,7 +30,7 @@ import time
 
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, ROSClock
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -41,25 +41,21 @@ from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.convert import status_msg, turning_point_msg
 from slidercrank_controller.node_config import ControllerNodeParams
 from slidercrank_controller.params import ControllerParams
-from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
-from slidercrank_plant import interface as itf
-from slidercrank_plant.cdr import decode_joint_state, decode_wrench, encode_command
-from slidercrank_plant.convert import (
+from slidercrank_interface import interface as itf
+from slidercrank_interface.cdr import decode_joint_state, decode_wrench, encode_command
+from slidercrank_interface.convert import (
     NS_PER_S,
     SampleFormatError,
     joint_values,
     ns_from_time,
     time_from_ns,
 )
-from slidercrank_plant.params import ParameterError
-from slidercrank_plant.realtime import raise_dds_threads, refusal_warning, set_thread_priority
-from slidercrank_plant.ros_main import run_table_node, serve_draining, wait_all_acked
-from slidercrank_plant.ros_params import (
-    check_unknown,
-    declare_table,
-    updated_table,
-)
-from slidercrank_plant.sample import Sample
+from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
+from slidercrank_interface.ros_main import run_table_node, serve_draining, wait_all_acked
+from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
+from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import ParameterError
+from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 
 _TABLES = (ControllerParams, ControllerNodeParams)
 # At shutdown, wait this long for subscribers to acknowledge the last commands: as long as a
@@ -266,7 +262,8 @@ class ControllerNode(Node):
         # The node's clock (simulated time in lockstep); rclpy's Clock.now() costs ~25 us, so
         # the system clock it would return anyway is read directly when no /clock drives it.
         clock = self.get_clock()
-        now = clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
+        sim = isinstance(clock, ROSClock) and clock.ros_time_is_active
+        now = clock.now().nanoseconds if sim else time.time_ns()
         self._pub_cmd.publish(encode_command(now, stamp, self._sequence, force))
         self._sequence += 1
         self.sent += 1

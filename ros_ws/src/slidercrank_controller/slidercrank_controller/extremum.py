@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.laws import LawStep, ResonanceLaw
 from slidercrank_controller.turning_points import Side, TurningPoint
-from slidercrank_plant.sample import Sample
+from slidercrank_interface.sample import Sample
 
 #: The cost names (``extremum_cost``).
 COST_CYCLE_PEAK = "cycle_peak"
@@ -88,6 +88,15 @@ class ExtremumSeekingLaw:
     """
 
     name = "extremum"
+
+    # state of the dither period in progress (set by _restart_period)
+    _warm: bool
+    _sign: float
+    _tps: int
+    _sum: float
+    _n: int
+    _costs: dict[float, float]
+    _cycle_peak: float
 
     def __init__(
         self,
@@ -159,7 +168,7 @@ class ExtremumSeekingLaw:
         self._tps = 0  # turning points in the current half period
         self._sum = 0.0
         self._n = 0
-        self._costs: dict[float, float] = {}
+        self._costs = {}
         self._cycle_peak = -1.0  # < 0: no cycle started yet
 
     @property

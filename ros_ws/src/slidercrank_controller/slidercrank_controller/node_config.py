@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from slidercrank_plant.params import check_fields, field_meta
-from slidercrank_plant.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
+from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
+from slidercrank_interface.table import check_fields, field_meta
 
 
 @dataclass(frozen=True, slots=True)

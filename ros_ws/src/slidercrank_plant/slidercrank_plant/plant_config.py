@@ -1,8 +1,8 @@
 """The plant node's own parameters (hardware behaviour, clocks, start state) as one table.
 
-The physics parameters are :class:`slidercrank_plant.params.PlantParams` (Table 1) and the rig
-imperfections :class:`slidercrank_plant.rig.RigParams`; this table holds what a rig driver must
-expose as well (docs/contract.md): force limit, command timeout, rates.
+The physics parameters are :class:`slidercrank_model.params.PlantParams` (Table 1) and the rig
+imperfections :class:`slidercrank_model.imperfection.RigParams`; this table holds what a rig
+driver must expose as well (docs/contract.md): force limit, command timeout, rates.
 """
 
 from __future__ import annotations
@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from slidercrank_plant.params import check_fields, field_meta
-from slidercrank_plant.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
+from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
+from slidercrank_interface.table import check_fields, field_meta
+from slidercrank_model.oscillation import rest_angle
+from slidercrank_model.params import PlantParams
 
 CLOCK_MODES = ("realtime", "lockstep")
 
@@ -139,6 +141,11 @@ class PlantNodeParams:
     def dt(self) -> float:
         """Integration step and sample period [s]."""
         return 1.0 / self.rate_hz
+
+    def start_angle(self, plant: PlantParams) -> float:
+        """The initial crank angle θ(0) [rad], the one start rule of the node and the offline loop:
+        the resting angle plus ``rest_offset`` when ``start_from_rest``, else ``theta0``."""
+        return rest_angle(plant) + self.rest_offset if self.start_from_rest else self.theta0
 
 
 def _theta0_limit() -> float:

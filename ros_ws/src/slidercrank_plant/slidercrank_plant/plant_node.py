@@ -8,9 +8,9 @@ Samples come from a dedicated loop thread, not an rclpy timer (a wall timer reac
 here because rcl drops missed periods). The thread is the whole hot path: it waits on a wait set
 of its own holding the command subscription (a raw one, unknown to any executor), takes every
 command as CDR bytes while it waits for its next deadline, and publishes pre-serialized CDR
-(:mod:`slidercrank_plant.cdr`); no message object is built per sample. It runs under
+(:mod:`slidercrank_interface.cdr`); no message object is built per sample. It runs under
 ``SCHED_FIFO`` at ``thread_priority`` where the system allows it
-(:mod:`slidercrank_plant.realtime`).
+(:mod:`slidercrank_interface.realtime`).
 
 * ``realtime``: the thread waits to absolute 1 ms deadlines; a sample more than one period late
   counts as a deadline miss; stamps are the sample instants on the wall clock, exactly 1 ms apart.
@@ -22,7 +22,7 @@ command as CDR bytes while it waits for its next deadline, and publishes pre-ser
 The executor (main thread) serves only services, parameters and lifecycle transitions, blocked
 in its wait set otherwise, so it does not compete with the loop for the GIL; both threads share
 the core under one lock. All physics and hardware behaviour is in the functional core
-(:mod:`slidercrank_plant.plant`, :mod:`slidercrank_plant.hardware`).
+(:mod:`slidercrank_model.plant`, :mod:`slidercrank_interface.hardware`).
 """
 
 from __future__ import annotations
@@ -46,26 +46,27 @@ from rclpy.type_support import check_is_valid_msg_type
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from slidercrank_interface import interface as itf
+from slidercrank_interface.cdr import (
+    decode_command,
+    encode_clock,
+    encode_joint_state,
+    encode_wrench,
+)
+from slidercrank_interface.convert import ns_from_time, time_from_ns
+from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits, Fault
+from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
+from slidercrank_interface.ros_main import run_table_node, wait_all_acked
+from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
+from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import ParameterError
+from slidercrank_model.imperfection import RigParams
+from slidercrank_model.integrator import NonFiniteStateError
+from slidercrank_model.params import PlantParams
+from slidercrank_model.plant import PlantCore
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
-from slidercrank_plant import interface as itf
-from slidercrank_plant.cdr import decode_command, encode_clock, encode_joint_state, encode_wrench
-from slidercrank_plant.convert import ns_from_time, time_from_ns
-from slidercrank_plant.hardware import ActuatorGuard, ActuatorLimits, Fault
-from slidercrank_plant.integrator import NonFiniteStateError
-from slidercrank_plant.oscillation import rest_angle
-from slidercrank_plant.params import ParameterError, PlantParams
-from slidercrank_plant.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams, reset_refusal
-from slidercrank_plant.realtime import raise_dds_threads, refusal_warning, set_thread_priority
-from slidercrank_plant.rig import RigParams
-from slidercrank_plant.ros_main import run_table_node, wait_all_acked
-from slidercrank_plant.ros_params import (
-    check_unknown,
-    declare_table,
-    updated_table,
-)
-from slidercrank_plant.sample import Sample
 
 _TABLES = (PlantParams, RigParams, PlantNodeParams)
 GIL_SWITCH_S = 0.0002  # interpreter switch interval while the sample loop runs [s]
@@ -167,11 +168,7 @@ class PlantNode(LifecycleNode):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Build the core, create the interfaces and start publishing states (inactive)."""
-        theta0 = (
-            rest_angle(self.physics) + self.cfg.rest_offset
-            if self.cfg.start_from_rest
-            else self.cfg.theta0
-        )
+        theta0 = self.cfg.start_angle(self.physics)
         self._core = PlantCore(
             self.physics, theta0, self.cfg.theta_dot0, dt=self.cfg.dt, rig=self.rig
         )
@@ -249,6 +246,10 @@ class PlantNode(LifecycleNode):
         self._stop_loop()
         self._lifecycle_id = LifecycleStateMsg.PRIMARY_STATE_FINALIZED
         return TransitionCallbackReturn.SUCCESS
+
+    def _commanders(self) -> int:
+        """Publishers matched to the raw command subscription (0 before it exists)."""
+        return 0 if self._cmd_sub is None else int(self._cmd_sub.get_publisher_count())
 
     def destroy_node(self) -> None:
         """Stop the loop thread, let subscribers acknowledge what was sent, then go."""
@@ -379,7 +380,7 @@ class PlantNode(LifecycleNode):
                 not self._autostart_pending.is_set()
                 and self._pub_js.get_subscription_count() >= need
                 and self._pub_rod.get_subscription_count() >= need
-                and (self._cmd_sub.get_publisher_count() >= 1 or not self._lockstep)
+                and (not self._lockstep or self._commanders() >= 1)
             ):
                 return True
             self._stop.wait(0.01)
@@ -389,7 +390,7 @@ class PlantNode(LifecycleNode):
         stamp_ns = self._stamp_base_ns + self._k * self._dt_ns
         if self._pub_clock is not None:
             self._pub_clock.publish(encode_clock(stamp_ns))
-        # The layout of slidercrank_plant.convert.sample_to_msgs, serialized directly.
+        # The layout of slidercrank_interface.convert.sample_to_msgs, serialized directly.
         js = encode_joint_state(
             stamp_ns,
             (sample.theta, sample.x_p),
