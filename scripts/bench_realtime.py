@@ -46,10 +46,12 @@ def _floor_role(role: str, seconds: float) -> dict[str, Any]:
     from sensor_msgs.msg import JointState
 
     from slidercrank_interface.interface import JOINT_NAMES, ROD_LOAD_FRAME, SENSOR_QOS
+    from slidercrank_interface.ros_env import apply_isolation_defaults
 
+    apply_isolation_defaults()
     rclpy.init()
     node = rclpy.create_node("floor_" + role, start_parameter_services=False)
-    qos = SENSOR_QOS  # reliable, keep last 1000, as the graph's sensor and command topics
+    qos = SENSOR_QOS  # the graph's sensor and command writers' QoS (reliable, keep last)
     js = JointState(name=list(JOINT_NAMES), position=[0.1, 0.2], velocity=[0.3, 0.4])
     js.effort = [0.0, 1.0]
     wr = WrenchStamped()

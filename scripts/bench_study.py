@@ -7,7 +7,7 @@ controller from rest with seeded start offsets) is run alternately on an embedde
 start-up not counted), and serially in this process. Also measured in the same run:
 
 * the per-task cost against today's ``scripts/compare_strategies.py`` path (its ``measure``:
-  ``analysis.run_data_from_offline`` + ``analysis.analyse``) for the same runs, CPU seconds;
+  the same lockstep loop + analysis since the one-loop redesign) for the same runs, CPU seconds;
 * where a task's time goes: one lockstep step (plant + guard + controller) against the plant's
   step alone, and the core's batch stepper (``integrator.make_batch_stepper``) per mechanism and
   step for batches of 1 … 256 mechanisms, i.e. what stepping many mechanisms per task as arrays
@@ -178,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"| CPU s per task, study (lockstep loop + report figures) | {np.mean(t_study):.3f} |")
     print(
-        f"| CPU s per task, compare_strategies.measure (run_data_from_offline) | "
+        f"| CPU s per task, compare_strategies.measure | "
         f"{np.mean(t_compare):.3f} ({np.mean(t_study) / np.mean(t_compare):.2f}x) |"
     )
     print(

@@ -248,17 +248,12 @@ def test_report_says_recovered_and_never_gives_a_negative_loss(tmp_path):
     import numpy as np
 
     from slidercrank_analysis import analysis as ana
+    from slidercrank_analysis import offline
     from slidercrank_analysis.report import markdown, summary_dict
-    from slidercrank_controller.controller import ActAndWaitController
     from slidercrank_controller.params import ControllerParams
-    from slidercrank_model.oscillation import rest_angle
     from slidercrank_model.params import PlantParams
-    from slidercrank_model.plant import PlantCore
 
-    params = PlantParams()
-    run = ana.run_data_from_offline(
-        PlantCore(params, rest_angle(params) + 0.05), ActAndWaitController(ControllerParams()), 2.0
-    )
+    run = offline.run(PlantParams(), ControllerParams(), 2.0).data
     ns = run.namespace.rstrip("/")
     n = len(run.samples)
     stamps = run.time_origin_ns + np.arange(n, dtype=np.int64) * 1_000_000

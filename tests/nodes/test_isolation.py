@@ -53,6 +53,7 @@ ARGS: dict[str, list[str] | None] = {
     "slidercrank-conformance": [],
     "slidercrank-selfcheck": ["--listen"],  # the talker forces a private isolated_env()
     "slidercrank-bag-recover": None,  # a file tool: no ROS at all
+    "slidercrank-study": None,  # offline studies: no ROS at all
 }
 
 
