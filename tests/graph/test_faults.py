@@ -890,4 +890,8 @@ def test_full_or_unwritable_output_stops_the_recorder_with_a_message_and_spares_
     )
     after = probe.last_plant()
     assert after.fault == Fault.NONE and after.command_timeouts == 0
-    assert not any(s.samples_stale for s in probe.controller_since(t_failed))
+    # A status still "stale" from before the first sample (samples_received 0) may reach a
+    # loaded probe late; stale after samples flowed is what the recorder's failure must not cause.
+    assert not any(
+        s.samples_stale and s.samples_received > 0 for s in probe.controller_since(t_failed)
+    )

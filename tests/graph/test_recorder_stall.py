@@ -7,7 +7,7 @@ docs/recording-margin.md), then continues it with SIGCONT. Within the
 margin (``interface.RECORDER_MARGIN_S``, 10 s) nothing may be lost: the bag holds every sample,
 command and status the publishers counted, the recorder counts no gap and reports the backlog
 it worked off; the plant and the controller never waited for it. Past the margin (a graph started
-with a small ``SLIDERCRANK_RECORDER_MARGIN_S``, stopped for four margins) the loss is counted the
+with a small ``SLIDERCRANK_RECORDER_MARGIN_S``, stopped for 16 margins) the loss is counted the
 same by the publishers' counters, the recorder's gaps, its diagnostics and the report's table.
 
 Every wait is on the plant's counters (statuses), never a sleep; no assertion depends on how fast
@@ -241,14 +241,16 @@ def test_a_stall_past_the_margin_is_counted_by_the_recorder_and_the_report(tmp_p
     env = dict(os.environ, **{itf.MARGIN_ENV: str(margin_s)})
     bag = tmp_path / "bag"
     g = graph("realtime", bag, probe, env)
-    stall_recorder(g, probe, 4 * round(margin_s * 1000))
+    # 16 margins: at 4 (2 000 samples) one run on a quiet machine lost nothing - buffers beyond the
+    # histories (Fast DDS's transport) held them; the premise of this test is a certain overflow.
+    stall_recorder(g, probe, 16 * round(margin_s * 1000))
     codes = finish(g, probe, 1000)
     assert codes == {"plant": 0, "controller": 0, "recorder": 0}, codes
     counts, recorder, _ = published_vs_bag(bag)
     for topic in (JS, ROD, CMD):
         lost = counts[topic][2]
         # (Commands: in realtime as many as the controller manages, maybe too few to overflow.)
-        assert lost > 0 or topic == CMD, f"{topic}: a stall of four margins lost nothing?"
+        assert lost > 0 or topic == CMD, f"{topic}: a stall of 16 margins lost nothing?"
         # The recorder's own count of what it never got is the publishers' count.
         assert recorder[topic]["gaps"] == lost, (topic, recorder[topic], counts[topic])
     # Its diagnostics said so while running, with the total.
