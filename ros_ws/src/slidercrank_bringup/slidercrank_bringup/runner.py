@@ -49,6 +49,8 @@ from slidercrank_interface.ros_env import apply_isolation_defaults, random_domai
 
 LAYOUT = DEFAULT_GRAPH.parent / "foxglove_layout.json"
 
+# How long the main job looks for a foreign plant before starting its own [s] (discovery).
+FOREIGN_PLANT_WINDOW_S = 3.5
 STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
 
 
@@ -229,8 +231,15 @@ def record_run(
             graph,
             "the recorder to subscribe to the controller's commands",
         )
+        # A plant of someone else's on this domain and namespace would mix its samples with
+        # ours. Fast DDS matches most participants in 0.05-0.2 s, but about one in ten only at
+        # the next announcement (~3 s): look for one over that window, not at one instant.
+        window_end = time.monotonic() + FOREIGN_PLANT_WINDOW_S
         foreign = monitor.publishers(monitor.itf.TOPIC_JOINT_STATES)
-        if foreign:  # a plant of someone else's on this domain and namespace: the streams mix
+        while not foreign and time.monotonic() < window_end:
+            time.sleep(0.05)
+            foreign = monitor.publishers(monitor.itf.TOPIC_JOINT_STATES)
+        if foreign:
             raise RuntimeError(
                 f"{foreign} publisher(s) of {monitor.ns}/{monitor.itf.TOPIC_JOINT_STATES} before "
                 "the plant was started: another plant runs on this domain and namespace "
