@@ -309,7 +309,12 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     env = graph_env(None)
     soak_args = argparse.Namespace(
-        graph=soak.DEFAULT_GRAPH, plant_param=[], progress=False, delete_bags=True
+        graph=soak.DEFAULT_GRAPH,
+        plant_param=[],
+        progress=False,
+        delete_bags=True,
+        live=False,  # the soak's options this benchmark does not use
+        live_stall=None,
     )
     floors = []
     print(f"bench: floor {args.floor_seconds:g} s", flush=True)
