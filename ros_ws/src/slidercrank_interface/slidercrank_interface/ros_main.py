@@ -120,7 +120,7 @@ def serve_draining(
         for _ in range(EXECUTOR_CALLS_PER_TICK):
             executor.spin_once(timeout_sec=0.0)
 
-    spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=TICK_S, after_wake=after_wake)
+    spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=tick_s, after_wake=after_wake)
     return 0
 
 
