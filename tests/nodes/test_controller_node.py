@@ -117,6 +117,8 @@ def test_answers_every_sample_like_the_core_with_its_stamp(pair):
     assert all(e.side in (TurningPoint.SIDE_BDC, TurningPoint.SIDE_TDC) for e in fake.events)
     # rclpy-serialized messages (padding uninitialised) take the fast decode.
     assert _ctrl.full_decodes == 0 and _ctrl.skipped == 0
+    spin(lambda: bool(fake.status), what="a status")
+    assert fake.status[-1].samples_skipped == 0  # one answer per sample: nothing skipped
 
 
 def _rig_layout(js: JointState) -> JointState:
@@ -209,6 +211,15 @@ def test_behind_it_answers_the_newest_pair_and_counts_the_skipped(rclpy_context)
         assert ctrl.skipped == 4 and ctrl.sent == 1 and peer.commands[0].sequence == 0
         ctrl.after_wake()  # nothing new: nothing sent
         assert ctrl.sent == 1
+        ctrl._publish_status()  # the count goes out in ControllerStatus
+        wait_until(
+            lambda: bool(peer.status),
+            20.0,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "the status",
+        )
+        st = peer.status[-1]
+        assert (st.samples_skipped, st.samples_received, st.commands_sent) == (4, 5, 1)
     finally:
         executor.remove_node(peer)
         peer.destroy_node()

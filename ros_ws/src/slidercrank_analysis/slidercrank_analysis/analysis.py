@@ -962,6 +962,9 @@ class TimingFigures:
     """The fault latched at the last status ('' when clear)."""
     samples_dropped_by_controller: int
     """Samples the controller dropped (NaN, duplicate, out of order, unpaired); -1 unknown."""
+    samples_skipped_by_controller: int = -1
+    """Realtime: paired samples the controller stepped through but answered a newer one of the
+    same wake-up instead (``controller_status.samples_skipped``); -1 unknown (or an older bag)."""
 
 
 def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None) -> TimingFigures:
@@ -972,9 +975,11 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
     """
     nan = math.nan
     dropped = int(ctrl.last("samples_dropped")) if ctrl is not None and len(ctrl) else -1
+    skipped_last = ctrl.last("samples_skipped") if ctrl is not None and len(ctrl) else math.nan
+    skipped = int(skipped_last) if math.isfinite(skipped_last) else -1
     if plant_status is None or len(plant_status) == 0:
         return TimingFigures("", 0, nan, nan, nan, nan, nan, nan, 0, nan, nan, nan, 0, 0, 0, 0, 0,
-                             nan, "", "", dropped)  # fmt: skip
+                             nan, "", "", dropped, skipped)  # fmt: skip
     f = plant_status.fields
     sl = slice(1, None) if len(plant_status) > 1 else slice(None)
 
@@ -1021,6 +1026,7 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
         if fault is not None and fault[-1]
         else "",
         samples_dropped_by_controller=dropped,
+        samples_skipped_by_controller=skipped,
     )
 
 

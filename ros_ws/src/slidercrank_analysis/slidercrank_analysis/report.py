@@ -275,6 +275,8 @@ def markdown(summary: Mapping[str, Any], bag_dir: Path) -> str:
          f"{t['first_fault'] or 'none'} ({_f(t['first_fault_s'], '.3f', ' s')})"],
         ["fault latched at the end", t["fault_at_end"] or "none"],
         ["samples dropped by the controller", _f(t["samples_dropped_by_controller"])],
+        ["samples skipped by the controller (a newer one answered)",
+         _f(t.get("samples_skipped_by_controller", -1))],
     ]  # fmt: skip
     lines += _table(["", "value"], rows)
     lines += ["", "## Figures", ""]

@@ -30,7 +30,7 @@ import time
 
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType, ROSClock
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -84,6 +84,10 @@ class ControllerNode(Node):
         self.law_params = declare_table(self, ControllerParams)
         self.cfg = declare_table(self, ControllerNodeParams)
         self.core = ActAndWaitController(self.law_params)
+        # Whether /clock drives the node's clock (what ROSClock.ros_time_is_active says, read
+        # once here and on a change of use_sim_time instead of at every answer).
+        self._clock = self.get_clock()
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.received = 0
@@ -140,6 +144,8 @@ class ControllerNode(Node):
     # --- parameters ----------------------------------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changes = {p.name: p.value for p in params}
+        if "use_sim_time" in changes:  # (rclpy's time source switches the clock to it)
+            self._sim_time = bool(changes["use_sim_time"])
         try:
             law_params = updated_table(self.law_params, changes)
             self.core.update_params(law_params)
@@ -261,9 +267,7 @@ class ControllerNode(Node):
         self._answer, self._unanswered = None, 0
         # The node's clock (simulated time in lockstep); rclpy's Clock.now() costs ~25 us, so
         # the system clock it would return anyway is read directly when no /clock drives it.
-        clock = self.get_clock()
-        sim = isinstance(clock, ROSClock) and clock.ros_time_is_active
-        now = clock.now().nanoseconds if sim else time.time_ns()
+        now = self._clock.now().nanoseconds if self._sim_time else time.time_ns()
         self._pub_cmd.publish(encode_command(now, stamp, self._sequence, force))
         self._sequence += 1
         self.sent += 1
@@ -344,6 +348,7 @@ class ControllerNode(Node):
                 dropped=self.dropped,
                 sent=self.sent,
                 stale=self._stale,
+                skipped=self.skipped,
                 sensor_publishers=self.sensor_publishers,
                 warning=self._warning,
             )

@@ -54,6 +54,7 @@ def status_msg(
     dropped: int,
     sent: int,
     stale: bool,
+    skipped: int = 0,
     sensor_publishers: int = 1,
     warning: str = "",
 ) -> ControllerStatusMsg:
@@ -77,6 +78,7 @@ def status_msg(
     msg.samples_dropped = dropped
     msg.commands_sent = sent
     msg.turning_points = status.turning_points
+    msg.samples_skipped = skipped
     msg.samples_stale = stale
     msg.sensor_publishers = sensor_publishers
     msg.warning = warning

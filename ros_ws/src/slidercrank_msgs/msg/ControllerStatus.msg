@@ -46,6 +46,10 @@ uint64 samples_received
 uint64 samples_dropped
 uint64 commands_sent
 uint64 turning_points
+# Realtime, newest pair answered (docs/contract.md §6): paired samples the core stepped through but
+# that got no command of their own because a newer sample of the same wake-up was answered [-].
+# Always 0 in lockstep (one sample at a time) and when driven by an executor.
+uint64 samples_skipped
 
 # True when no sample has arrived within the controller's staleness window (it then commands nothing) [-].
 bool samples_stale
