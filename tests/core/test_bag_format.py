@@ -28,8 +28,10 @@ from slidercrank_bag.bag_format import (
     DURATION_INFINITE_NS,
     BagError,
     BagWriter,
+    McapFileWriter,
     MessageDefinitionSource,
     QosProfile,
+    TopicInfo,
     parse_qos_profiles,
     read_metadata_yaml,
 )
@@ -209,6 +211,44 @@ def test_bag_layout_metadata_qos_statistics_and_decoding(tmp_path, store):
                 assert msg.force == -2.0 * msg.sequence
             n += 1
     assert n == 1800
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_lean_message_path_writes_the_bytes_of_mcaps_own_writer(tmp_path, store, compression):
+    """McapFileWriter.write against mcap's Writer.add_message: the same file, byte for byte."""
+    defs = MessageDefinitionSource()
+    files = []
+    for lean in (True, False):
+        path = tmp_path / f"{'lean' if lean else 'mcap'}.mcap"
+        f = McapFileWriter(path, compression=compression, chunk_size=1024, chunk_interval_s=1e9)
+        ids = [
+            f.add_channel(TopicInfo(name, type_name, [QosProfile()]), defs.definition(type_name))
+            for name, type_name in (("/js", JS), ("/rod_load", W), ("/cmd", CMD))
+        ]
+        log_times = []
+        for i in range(300):  # many chunks; log times out of order now and then; big sequences
+            t = T0 + i * DT - (5 * DT if i % 17 == 3 else 0)
+            for ch, data in zip(
+                ids, (_js(store, i), _wrench(store, i), _cmd(store, i)), strict=True
+            ):
+                args = (ch, data, t + ch, t - 200_000, (1 << 32) * (i % 3) + i)
+                log_times.append(t + ch)
+                if lean:
+                    f.write(*args)
+                else:
+                    f._writer.add_message(
+                        channel_id=ch,
+                        log_time=args[2],
+                        data=data,
+                        publish_time=args[3],
+                        sequence=args[4] & 0xFFFFFFFF,
+                    )
+        if lean:
+            assert f.info.message_count == 900
+            assert (f.info.starting_time_ns, f.info.end_time_ns) == (min(log_times), max(log_times))
+        f.close()
+        files.append(path.read_bytes())
+    assert len(files[0]) > 20_000 and files[0] == files[1]
 
 
 def test_split_by_size_and_by_duration_lists_every_file(tmp_path, store):

@@ -36,6 +36,7 @@ import datetime
 import json
 import os
 import re
+import struct
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -44,6 +45,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
 ROS_DISTRO = "jazzy"
@@ -545,8 +548,21 @@ _COMPRESSION = {
 }
 
 
+# A Message record's opcode, length, channel id, sequence, log and publish time (then the data).
+_MESSAGE_RECORD = struct.Struct("<BQHIQQ")
+_MESSAGE_FIELDS = _MESSAGE_RECORD.size - 9  # the length counts the fields after opcode + length
+_MESSAGE_OPCODE = int(Opcode.MESSAGE)
+
+
 class McapFileWriter:
-    """One MCAP file of the ``ros2`` profile (schemas, channels, messages, records)."""
+    """One MCAP file of the ``ros2`` profile (schemas, channels, messages, records).
+
+    Messages take a lean path (:meth:`write`): what mcap's ``Writer.add_message`` does - the
+    file's statistics, the chunk's times and message index, the Message record - written in
+    place with one ``struct`` call instead of a ``Message`` object and six, about a third of its
+    cost per message; the bytes are the same (tests/core/test_bag_format.py compares them with
+    mcap's own writer). It reads the writer's private state, so mcap is pinned exactly.
+    """
 
     def __init__(
         self,
@@ -588,6 +604,11 @@ class McapFileWriter:
         self._chunk_opened: float | None = None
         self._closed = False
         self._writer.start(profile=PROFILE, library=library or default_library())
+        # mcap 1.6.0's Writer internals the lean message path updates (see the class docstring).
+        self._statistics = self._writer._Writer__statistics  # type: ignore[attr-defined]
+        self._chunk = self._writer._Writer__chunk_builder  # type: ignore[attr-defined]
+        self._finalize_chunk = self._writer._Writer__finalize_chunk  # type: ignore[attr-defined]
+        self._chunk_size = chunk_size
 
     # -- setup -----------------------------------------------------------------------------
     def add_schema(self, definition: MessageDefinition) -> int:
@@ -644,28 +665,55 @@ class McapFileWriter:
     def write(
         self, channel_id: int, data: bytes, log_time: int, publish_time: int, sequence: int = 0
     ) -> None:
+        now = time.monotonic()
         if self._chunk_opened is None:
-            self._chunk_opened = time.monotonic()
-        self._writer.add_message(
-            channel_id=channel_id,
-            log_time=int(log_time),
-            data=data,
-            publish_time=int(publish_time),
-            sequence=int(sequence) & 0xFFFFFFFF,
+            self._chunk_opened = now
+        log_time = int(log_time)
+        # mcap's Writer.add_message, step by step (same order, same values).
+        st = self._statistics
+        if st.message_count == 0 or log_time < st.message_start_time:
+            st.message_start_time = log_time
+        if log_time > st.message_end_time:
+            st.message_end_time = log_time
+        st.channel_message_counts[channel_id] += 1
+        st.message_count += 1
+        chunk = self._chunk
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id, [])
+        buffer = chunk.record_writer._buffer  # (a new one after each chunk)
+        index.records.append((log_time, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(
+            _MESSAGE_RECORD.pack(
+                _MESSAGE_OPCODE,
+                _MESSAGE_FIELDS + len(data),
+                channel_id,
+                int(sequence) & 0xFFFFFFFF,
+                log_time,
+                int(publish_time),
+            )
         )
-        self.info.add(int(log_time))
-        pos = self._file.tell()
-        if pos != self._last_pos:  # the writer closed a chunk (size reached)
-            self._last_pos = pos
+        buffer.write(data)
+        info = self.info
+        info.message_count += 1
+        if log_time < info.starting_time_ns:
+            info.starting_time_ns = log_time
+        if log_time > info.end_time_ns:
+            info.end_time_ns = log_time
+        if buffer.tell() > self._chunk_size:  # the size reached: the chunk goes to the file
+            self._finalize_chunk()
+            self._last_pos = self._file.tell()
             self._pending = 0
             self._chunk_opened = None
+        elif now - self._chunk_opened >= self._chunk_interval_s:
+            self.flush()
         else:
             self._pending += len(data) + 31  # message record overhead
-        if (
-            self._chunk_opened is not None
-            and time.monotonic() - self._chunk_opened >= self._chunk_interval_s
-        ):
-            self.flush()
 
     def flush_if_due(self) -> None:
         """Close the open chunk when it is older than ``chunk_interval_s`` (call when idle)."""
@@ -883,11 +931,14 @@ class BagWriter:
         state = self._topics.get(topic)
         if state is None:
             raise BagError(f"topic {topic} was not added to the bag")
-        if self._should_split(log_time):
+        if (self._max_size or self._max_duration_ns) and self._should_split(log_time):
             self._guard(self._split)
         cur = self._current
         assert cur is not None
-        self._guard(lambda: cur.write(cur.channels[topic], data, log_time, publish_time, sequence))
+        try:
+            cur.write(cur.channels[topic], data, log_time, publish_time, sequence)
+        except OSError as exc:
+            raise BagError(f"cannot write '{cur.path}': {exc.strerror or exc}") from exc
         state.info.message_count += 1
 
     def _should_split(self, log_time: int) -> bool:
