@@ -11,9 +11,15 @@ benchmark needs nothing outside the repo). It runs before and after the graph; t
 main job's recorded run (:func:`slidercrank_bringup.runner.record_run`, through
 ``scripts/soak.py``'s sampler and analysis). Printed: CPU per process (% of one core), the total
 and the ratio graph / floor, sample -> answer latency p50 / p99 against the floor's, deadline
-misses, losses; optionally the lockstep rate. Targets (issue 11): CPU <= 1.2 x floor, p50 <=
-floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms. The machine may be shared: only the ratios of one
-run mean anything.
+misses, losses, how far the recorder fell behind; optionally the lockstep rate. Targets
+(issue 11): CPU <= 1.2 x floor, p50 <= floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms. The
+machine may be shared: only the ratios of one run mean anything.
+
+``--thread-priority 0`` runs the graph's plant and controller at normal priority, as the floor
+runs: on a busy machine their SCHED_FIFO threads (the default, 50) starve the recorder, which
+then falls seconds behind, and each publish to its full reliable reader costs the writers more
+(their CPU rose 1.5-2x so, load average ~8 here); at normal priority the comparison is of the
+code alone.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ import time
 from datetime import datetime
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import soak
@@ -241,6 +249,7 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
             "graph_samples": graph["plant"]["samples_published"],
         },
         "lost": graph["lost_total"],
+        "recorder_max_lag_s": graph.get("recorder_max_lag_s"),
     }
 
 
@@ -283,8 +292,12 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
     d = cmp["deadline_misses"]
     print(
         f"\ndeadline misses (> 1 ms late): floor {d['floor']} of {floors[0]['samples']}, "
-        f"graph {d['graph']} of {d['graph_samples']}; graph lost {cmp['lost']}"
+        f"graph {d['graph']} of {d['graph_samples']}; graph lost {cmp['lost']}, recorder at "
+        f"most {cmp['recorder_max_lag_s']} s behind"
     )
+    la = cmp.get("load_average_1min") or {}
+    if la:
+        print(f"load average (1 min) during the graph: mean {la['mean']:.2f}, max {la['max']:.2f}")
     for name, ok in cmp["targets"].items():
         print(f"target {name}: {'holds' if ok else 'MISSED'}")
     if lockstep is not None:
@@ -300,6 +313,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--floor-seconds", type=float, default=15.0, help="each floor run [s] (15)")
     ap.add_argument("--lockstep", type=float, default=0.0, help="a lockstep run too [s] (0)")
     ap.add_argument("--out", type=Path, default=None, help="(runs/bench-realtime-<date-time>)")
+    ap.add_argument(
+        "--thread-priority",
+        type=int,
+        default=None,
+        help="plant and controller thread_priority (default: the graph file's; 0 = normal)",
+    )
     ap.add_argument("--floor-role", choices=FLOOR_ROLES, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.floor_role:
@@ -308,8 +327,17 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / datetime.now().strftime("bench-realtime-%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
     env = graph_env(None)
+    graph_file = soak.DEFAULT_GRAPH
+    if args.thread_priority is not None:  # the graph file with that priority for both
+        doc = yaml.safe_load(graph_file.read_text(encoding="utf-8"))
+        for key in ("plant", "controller"):
+            entry = doc["nodes"][key]
+            entry["parameters"] = {**(entry.get("parameters") or {}),
+                                   "thread_priority": args.thread_priority}  # fmt: skip
+        graph_file = out / "graph.yaml"  # (its parameter files are pkg:// paths)
+        graph_file.write_text(yaml.safe_dump(doc), encoding="utf-8")
     soak_args = argparse.Namespace(
-        graph=soak.DEFAULT_GRAPH,
+        graph=graph_file,
         plant_param=[],
         progress=False,
         delete_bags=True,
@@ -329,6 +357,7 @@ def main(argv: list[str] | None = None) -> int:
     cmp = compare(floors, graph)
     cmp["lockstep_simulated_s_per_wall_s"] = lockstep
     cmp["load_average_1min"] = graph["load_average_1min"]
+    cmp["thread_priority"] = args.thread_priority
     print_report(cmp, floors, lockstep)
     (out / "bench.json").write_text(
         json.dumps({"floors": floors, "comparison": cmp}, indent=1), encoding="utf-8"

@@ -221,6 +221,10 @@ def decode_wrench(data: bytes) -> tuple[int, tuple[float, ...]] | None:
 def decode_command(data: bytes) -> tuple[int, int, int, float] | None:
     """``(stamp_ns, sample_stamp_ns, sequence, force)`` of a little-endian ActuatorCommand of any
     frame id; ``None`` when it is not little-endian CDR or too short."""
+    exact = COMMAND.unpack(data)  # the emulator's controller's layout (empty frame id): one call
+    if exact is not None:
+        sec, nanosec, s_sec, s_nanosec, sequence, force = exact
+        return sec * NS_PER_S + nanosec, s_sec * NS_PER_S + s_nanosec, sequence, force  # type: ignore[operator,return-value]
     if not _little_endian(data):
         return None
     try:

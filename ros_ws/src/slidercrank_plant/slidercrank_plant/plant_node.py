@@ -98,13 +98,15 @@ class _TimingWindow:
         span = now - self.window_start
         jitter = np.abs(np.asarray(self.intervals) - period) if self.intervals else np.zeros(1)
         lat = np.asarray(self.latencies) if self.latencies else np.zeros(1)
+        j50, j99 = np.percentile(jitter, (50, 99))  # (one call per array: 10 Hz of numpy)
+        l50, l99 = np.percentile(lat, (50, 99))
         stats = {
             "achieved_rate": self.samples / span if span > 0 else 0.0,
-            "period_jitter_p50": float(np.percentile(jitter, 50)),
-            "period_jitter_p99": float(np.percentile(jitter, 99)),
+            "period_jitter_p50": float(j50),
+            "period_jitter_p99": float(j99),
             "period_jitter_max": float(jitter.max()),
-            "command_latency_p50": float(np.percentile(lat, 50)),
-            "command_latency_p99": float(np.percentile(lat, 99)),
+            "command_latency_p50": float(l50),
+            "command_latency_p99": float(l99),
             "command_latency_max": float(lat.max()),
         }
         self.intervals.clear()
@@ -131,6 +133,8 @@ class PlantNode(LifecycleNode):
         self.physics = declare_table(self, PlantParams)
         self.rig = declare_table(self, RigParams)
         self.cfg = declare_table(self, PlantNodeParams)
+        self._every_for: PlantNodeParams | None = None  # the table _every was counted for
+        self._every = 1
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._dt_ns = round(1e9 / self.cfg.rate_hz)
         self._lock = threading.Lock()
@@ -285,6 +289,14 @@ class PlantNode(LifecycleNode):
 
     # --- clocks --------------------------------------------------------------------------------
     @property
+    def _status_every(self) -> int:
+        """Samples per status (plant_status, /diagnostics)."""
+        cfg = self.cfg
+        if cfg is not self._every_for:  # (the table changed: count again, not per sample)
+            self._every_for, self._every = cfg, max(1, round(cfg.rate_hz / cfg.status_rate_hz))
+        return self._every
+
+    @property
     def _lockstep(self) -> bool:
         return self.cfg.clock_mode == "lockstep"
 
@@ -406,8 +418,7 @@ class PlantNode(LifecycleNode):
         self._pub_k[slot], self._pub_wall[slot] = self._k, now
         self._timing.published(now)
         self._samples_published += 1
-        every = max(1, round(self.cfg.rate_hz / self.cfg.status_rate_hz))
-        if self._k % every == 0:
+        if self._k % self._status_every == 0:
             self._publish_status(stamp_ns, sample, now)
 
     def _run(self) -> None:
