@@ -50,6 +50,7 @@ from slidercrank_interface.convert import (
     ns_from_time,
     time_from_ns,
 )
+from slidercrank_interface.raw_spin import DrainedOnly
 from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
 from slidercrank_interface.ros_main import run_table_node, serve_draining, wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
@@ -66,9 +67,12 @@ ACK_TIMEOUT_S = itf.RECORDER_MARGIN_S
 MIX_MIN_MESSAGES = 20
 MIX_MIN_REVERSALS = 2
 WATCH_LIMIT = 20_000
-# The executor serves only the status timer (<= 100 Hz), parameters and /clock's time source
-# (drained on the hot path anyway): 50 turns a second, not the default 200 (each ~0.2 ms).
-SERVE_TICK_S = 0.02
+# The executor serves only the status timer (10 Hz by default), parameters and /clock's time
+# source (drained on the hot path anyway): one spin_once every 50 ms, not two every 5 ms. Each
+# costs ~0.25 ms of CPU even with nothing ready (it rebuilds its wait set): 0.5 % of a core
+# instead of 10 %. A faster status (status_rate_hz) gets two turns per status period.
+SERVE_TICK_S = 0.05
+SERVE_CALLS_PER_TICK = 1
 
 
 class ControllerNode(Node):
@@ -123,15 +127,24 @@ class ControllerNode(Node):
         self._pub_status = self.create_publisher(
             ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, itf.STATUS_QOS
         )
+        # Batched (own process), the sample subscriptions are the drain loop's alone: its
+        # executor, serving the status timer and parameters, never waits on or takes them.
+        hot = DrainedOnly() if batched else None
         self.create_subscription(
             JointState,
             itf.TOPIC_JOINT_STATES,
             self._on_joint_state,
             itf.CONTROL_READER_QOS,
             raw=True,
+            callback_group=hot,
         )
         self.create_subscription(
-            WrenchStamped, itf.TOPIC_ROD_LOAD, self._on_rod_load, itf.CONTROL_READER_QOS, raw=True
+            WrenchStamped,
+            itf.TOPIC_ROD_LOAD,
+            self._on_rod_load,
+            itf.CONTROL_READER_QOS,
+            raw=True,
+            callback_group=hot,
         )
         # The status and the staleness check run on the steady clock: they must tick when the
         # samples (and, in lockstep, simulated time) stop.
@@ -385,7 +398,13 @@ def _serve(node: ControllerNode, stop: threading.Event) -> int:
     else:
         node.dds_priority = priority
         raise_dds_threads(priority)
-    return serve_draining(node, stop, after_wake=node.after_wake, tick_s=SERVE_TICK_S)
+    return serve_draining(
+        node,
+        stop,
+        after_wake=node.after_wake,
+        tick_s=min(SERVE_TICK_S, 0.5 / node.cfg.status_rate_hz),
+        calls_per_tick=SERVE_CALLS_PER_TICK,
+    )
 
 
 def main(args: list[str] | None = None) -> int:

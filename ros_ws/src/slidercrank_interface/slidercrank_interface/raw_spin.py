@@ -26,12 +26,31 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from rclpy.callback_groups import CallbackGroup
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 MAX_TAKE_PER_WAKE = 1000
 """Messages taken from one subscription per wake-up, so one busy topic cannot starve others."""
+
+
+class DrainedOnly(CallbackGroup):
+    """Callback group of subscriptions that only :func:`spin_draining` serves.
+
+    An executor beside the loop (:func:`~slidercrank_interface.ros_main.serve_draining`: the
+    node's timers, services, parameters) would otherwise put them in its wait set on every turn
+    and take their messages through its task machinery; in this group it never sees them.
+    """
+
+    def can_execute(self, entity: object) -> bool:
+        return False
+
+    def beginning_execution(self, entity: object) -> bool:
+        return False
+
+    def ending_execution(self, entity: object) -> None:
+        pass
 
 
 def _wants_info(callback: Callable[..., object]) -> bool:

@@ -102,6 +102,7 @@ def serve_draining(
     stop: threading.Event,
     after_wake: Callable[[], None] | None = None,
     tick_s: float = TICK_S,
+    calls_per_tick: int = EXECUTOR_CALLS_PER_TICK,
 ) -> int:
     """The default spin: drain the subscriptions, let an executor serve the rest every tick.
 
@@ -110,6 +111,7 @@ def serve_draining(
     :param tick_s: period of the executor's turns [s]; each costs ~0.2 ms of CPU here (it
         rebuilds its wait set of every entity of the node), so a node whose executor serves
         only low-rate work takes a longer tick.
+    :param calls_per_tick: ``spin_once`` calls per tick (each handles at most one callback).
     """
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -117,7 +119,7 @@ def serve_draining(
     def serve_the_rest() -> None:
         # Services, timers, lifecycle and parameter requests: a little of the executor's
         # work per tick (it may take a subscription message too, on this same thread).
-        for _ in range(EXECUTOR_CALLS_PER_TICK):
+        for _ in range(calls_per_tick):
             executor.spin_once(timeout_sec=0.0)
 
     spin_draining(node, stop.is_set, on_tick=serve_the_rest, tick_s=tick_s, after_wake=after_wake)
