@@ -90,7 +90,7 @@ class ControllerNode(Node):
         self.core = ActAndWaitController(self.law_params)
         # Whether /clock drives the node's clock (what ROSClock.ros_time_is_active says, read
         # once here and on a change of use_sim_time instead of at every answer).
-        self._clock = self.get_clock()
+        self._node_clock = self.get_clock()
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -280,7 +280,7 @@ class ControllerNode(Node):
         self._answer, self._unanswered = None, 0
         # The node's clock (simulated time in lockstep); rclpy's Clock.now() costs ~25 us, so
         # the system clock it would return anyway is read directly when no /clock drives it.
-        now = self._clock.now().nanoseconds if self._sim_time else time.time_ns()
+        now = self._node_clock.now().nanoseconds if self._sim_time else time.time_ns()
         self._pub_cmd.publish(encode_command(now, stamp, self._sequence, force))
         self._sequence += 1
         self.sent += 1
