@@ -314,7 +314,15 @@ def test_timing_figures_skip_the_start_up_window():
     assert tm.jitter_max == pytest.approx(5e-4)
     assert tm.latency_max == pytest.approx(1e-3)
     assert tm.deadline_misses == 2 and tm.commands_received == 200
-    assert tm.samples_dropped_by_controller == -1
+    assert tm.samples_dropped_by_controller == tm.samples_skipped_by_controller == -1
+    # The controller's counters come from its last status; an older bag has no samples_skipped.
+    plant = ana.StatusArrays(np.array([0.1, 0.2, 0.3]), fields)
+    ctrl = {"samples_dropped": np.array([0.0, 3.0]), "samples_skipped": np.array([5.0, 42.0])}
+    tm = ana.timing_figures(plant, ana.StatusArrays(np.array([0.1, 0.2]), ctrl))
+    assert (tm.samples_dropped_by_controller, tm.samples_skipped_by_controller) == (3, 42)
+    del ctrl["samples_skipped"]
+    tm = ana.timing_figures(plant, ana.StatusArrays(np.array([0.1, 0.2]), ctrl))
+    assert (tm.samples_dropped_by_controller, tm.samples_skipped_by_controller) == (3, -1)
 
 
 # ---- an offline closed-loop start-up -----------------------------------------------------------
