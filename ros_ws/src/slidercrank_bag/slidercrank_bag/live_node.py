@@ -33,7 +33,7 @@ from slidercrank_bag.live import (
     diagnostic_status,
     live_view_from,
 )
-from slidercrank_bag.recorder_node import adapted_request, declare_table, message_class
+from slidercrank_bag.recorder_node import adapted_request, declare_table, new_topics
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_main import run_node, strip_ros_args
@@ -82,24 +82,19 @@ class LiveNode(Node):
 
     def poll_graph(self) -> None:
         """Subscribe to newly seen topics that have a publisher and an installed type."""
-        for name, types in self.get_topic_names_and_types():
-            if name in self._served or name in self._skipped or not self.selection.matches(name):
-                continue
-            endpoints = self.get_publishers_info_by_topic(name)
-            if not endpoints or len(types) != 1:
-                continue
-            if all(e.node_name == self.get_name() for e in endpoints):
-                continue  # our own /diagnostics alone
-            try:
-                msg_type = message_class(types[0])
-            except (ImportError, ValueError) as exc:
-                self._skipped.add(name)
-                self.get_logger().warning(f"not serving {name}: {exc}")
-                continue
-            self.view.add_topic(name, types[0])
-            qos = adapted_request([e.qos_profile for e in endpoints], self._depth)
-            self.create_subscription(msg_type, name, self._callback(name), qos, raw=True)
-            self._served.add(name)
+        for found in new_topics(
+            self, self.selection, self._served, self._skip, skipped=self._skipped, ignore_own=True
+        ):
+            self.view.add_topic(found.name, found.type_name)
+            qos = adapted_request(found.offers, self._depth)
+            self.create_subscription(
+                found.msg_type, found.name, self._callback(found.name), qos, raw=True
+            )
+            self._served.add(found.name)
+
+    def _skip(self, name: str, why: str) -> None:
+        self._skipped.add(name)
+        self.get_logger().warning(f"not serving {name}: {why}")
 
     def _callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
         offer = self.view.offer

@@ -52,7 +52,8 @@ import importlib
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Container, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -188,6 +189,64 @@ def adapted_request(offers: Sequence[QoSProfile], depth: int) -> QoSProfile:
     )
 
 
+@dataclass(frozen=True, slots=True)
+class FoundTopic:
+    """A selected topic with one installed type and at least one publisher (:func:`new_topics`)."""
+
+    name: str
+    type_name: str
+    msg_type: type
+    offers: list[QoSProfile]
+    """The publishers' QoS profiles (the request is :func:`adapted_request` of them)."""
+    type_hash: str | None
+    """The publishers' type description hash when they agree on one."""
+
+
+def new_topics(
+    node: Node,
+    selection: TopicSelection,
+    taken: Container[str],
+    skip: Callable[[str, str], None],
+    *,
+    skipped: Container[str] = (),
+    ignore_own: bool = False,
+) -> Iterator[FoundTopic]:
+    """The topics of the graph to subscribe to now (the recorder's and the live view's rule).
+
+    A topic is found when ``selection`` matches it, it is neither ``taken`` nor ``skipped``, it has
+    one type, at least one publisher (none yet: looked at again at the next poll) and its type
+    is installed. ``skip(name, why)`` is called for a topic that can never be taken (several
+    types, type not installed); the caller remembers it in ``skipped``.
+
+    :param ignore_own: leave out topics whose only publisher is ``node`` (its own /diagnostics).
+    """
+    for name, types in node.get_topic_names_and_types():
+        if name in taken or name in skipped or not selection.matches(name):
+            continue
+        if len(types) != 1:
+            skip(name, f"it has {len(types)} types {types}")
+            continue
+        endpoints = node.get_publishers_info_by_topic(name)
+        if not endpoints:
+            continue  # no offer to adapt to yet; look again at the next poll
+        if ignore_own and all(e.node_name == node.get_name() for e in endpoints):
+            continue
+        type_name = types[0]
+        try:
+            msg_type = message_class(type_name)
+        except (ImportError, ValueError) as exc:
+            skip(name, f"its type {type_name} is not installed ({exc})")
+            continue
+        hashes = {str(e.topic_type_hash) for e in endpoints} - {"", "None"}
+        yield FoundTopic(
+            name,
+            type_name,
+            msg_type,
+            [e.qos_profile for e in endpoints],
+            hashes.pop() if len(hashes) == 1 else None,
+        )
+
+
 def declare_table(node: Node, table: dict[str, tuple[Any, int, str]]) -> dict[str, Any]:
     """Declare the parameters of ``table`` (name: default, type, description); return values.
 
@@ -311,40 +370,26 @@ class RecorderNode(Node):
     # -- graph -----------------------------------------------------------------------------
     def poll_graph(self) -> None:
         """Subscribe to newly seen selected topics; refresh publisher counts."""
-        for name, types in self.get_topic_names_and_types():
-            if name in self._subscribed:
-                self._subscribed[name].publishers = len(self.get_publishers_info_by_topic(name))
-                continue
-            if name in self._skipped or not self.selection.matches(name):
-                continue
-            if len(types) != 1:
-                self._skip(name, f"it has {len(types)} types {types}")
-                continue
-            endpoints = self.get_publishers_info_by_topic(name)
-            if not endpoints:
-                continue  # no offer to adapt to yet; look again at the next poll
-            type_name = types[0]
-            try:
-                msg_type = message_class(type_name)
-            except (ImportError, ValueError) as exc:
-                self._skip(name, f"its type {type_name} is not installed ({exc})")
-                continue
-            offers = [e.qos_profile for e in endpoints]
-            hashes = {str(e.topic_type_hash) for e in endpoints} - {"", "None"}
+        for name, st in self._subscribed.items():
+            st.publishers = len(self.get_publishers_info_by_topic(name))
+        for found in new_topics(
+            self, self.selection, self._subscribed, self._skip, skipped=self._skipped
+        ):
+            name, type_name = found.name, found.type_name
             stats = self.sink.add_topic(
                 name,
                 type_name,
-                [qos_record(q) for q in offers],
-                type_description_hash=hashes.pop() if len(hashes) == 1 else None,
+                [qos_record(q) for q in found.offers],
+                type_description_hash=found.type_hash,
             )
             self._subscribed[name] = stats
             if self.live is not None:
                 self.live.add_topic(name, type_name)
             self.create_subscription(
-                msg_type,
+                found.msg_type,
                 name,
                 self._callback(stats),
-                adapted_request(offers, self._depth),
+                adapted_request(found.offers, self._depth),
                 raw=True,
             )
             self.get_logger().info(f"subscribed to {name} [{type_name}]")
