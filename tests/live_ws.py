@@ -97,7 +97,12 @@ class RawClient:
 
     def subscribe(self, topics: list[str]) -> None:
         subs = [{"id": i, "channelId": self.channels[t]["id"]} for i, t in enumerate(topics)]
+        self._subscriptions = {t: i for i, t in enumerate(topics)}
         self.send_json({"op": "subscribe", "subscriptions": subs})
+
+    def subscription_of(self, topic: str) -> int:
+        """The subscription id this client gave ``topic`` (message data frames carry it)."""
+        return self._subscriptions[topic]
 
     def vanish(self) -> None:
         """Close abruptly (RST, no WebSocket close): a viewer whose machine went away."""

@@ -7,15 +7,18 @@ The protocol itself is the SDK's; these tests pin what this project decides arou
 
 from __future__ import annotations
 
+import socket
+import struct
+import threading
 import time
 
 import pytest
 from live_ws import RawClient
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from helpers import wait_until
-from slidercrank_bag.live import LiveView, is_high_rate
+from helpers import GIVE_UP_S, wait_until
+from slidercrank_bag.live import LiveView, frame_size, is_high_rate
 from slidercrank_msgs.msg import TurningPoint
 
 
@@ -113,3 +116,106 @@ def test_a_subscribed_client_is_handed_every_forwarded_message_and_counted(view)
         client.vanish()
     wait_until(lambda: v.stats()["clients"] == 0, 10.0, what="the client to leave")
     assert v.stats()["clients_seen"] == 1
+
+
+def test_a_stalled_client_loses_frames_counted_exactly_and_gets_every_frame_not_dropped(view):
+    """offered = delivered + dropped for the stalled client, and it then reads exactly delivered."""
+    v = view(thin=1, backlog=64)
+    js, tp = "/t/joint_states", "/t/turning_point"
+    v.add_topic(js, "sensor_msgs/msg/JointState")
+    v.add_topic(tp, "slidercrank_msgs/msg/TurningPoint")
+    client = RawClient(v.port, rcvbuf=4096)  # a small window, and it does not read for now
+    try:
+        client.read_until_advertised({js, tp}, timeout=10.0)
+        client.subscribe([js, tp])
+        wait_until(lambda: sum(len(s) for s in v._subscribers.values()) == 2, 10.0,
+                   what="both subscriptions")  # fmt: skip
+        (cid, c0), *others = v.stats()["per_client"].items()
+        assert (
+            not others
+            and c0["exact"]
+            and c0["address"] == (f"127.0.0.1:{client.sock.getsockname()[1]}")
+        )
+        frames = [serialize_message(JointState(position=[float(k)])) for k in range(20_000)]
+        for k, data in enumerate(frames):
+            v.offer(js, data, 1_000 + k)
+        c = v.stats()["per_client"][cid]
+        assert c["offered"] == 20_000 == c["delivered"] + c["dropped"]
+        assert c["dropped"] > 0 and v.stats()["dropped"] == c["dropped"]
+        assert dict(v.status_values())[f"live/client/{cid}/dropped"] == str(c["dropped"])
+        # It reads again: exactly the delivered frames arrive, in order, then the next one offered.
+        client.sock.settimeout(GIVE_UP_S)
+        positions: list[float] = []
+        data_bytes = 0
+        while len(positions) < c["delivered"]:
+            op, payload = client.frame()
+            if op == 2:
+                data_bytes += len(payload) + (2 if len(payload) < 126 else 4)
+                positions.append(deserialize_message(payload[13:], JointState).position[0])
+        assert positions == sorted(set(positions)) and positions[0] == 0.0
+        assert data_bytes == sum(frame_size(len(frames[int(p)])) for p in positions)
+        v.offer(tp, serialize_message(TurningPoint(side=1)), 99_999)
+        while (frame := client.frame())[0] != 2:
+            pass
+        assert struct.unpack_from("<I", frame[1], 1)[0] == client.subscription_of(tp)
+        after = v.stats()["per_client"][cid]
+        assert after["offered"] == 20_001 and after["delivered"] == c["delivered"] + 1
+    finally:
+        client.vanish()
+    wait_until(lambda: v.stats()["clients"] == 0, 10.0, what="the client to leave")
+    assert v.stats()["departed"]["dropped"] == c["dropped"]
+
+
+def test_each_client_is_counted_and_served_on_its_own(view):
+    """A stalled and a reading client: each gets exactly what was delivered to it, no more."""
+    v = view(thin=1, backlog=64)
+    js = "/t/joint_states"
+    v.add_topic(js, "sensor_msgs/msg/JointState")
+    stalled, reader = RawClient(v.port, rcvbuf=4096), RawClient(v.port)
+    got: list[float] = []
+    stop = threading.Event()
+
+    def read() -> None:
+        while not stop.is_set():
+            try:
+                op, payload = reader.frame()
+            except OSError:  # closed at the end of the test
+                return
+            if op == 2:
+                got.append(deserialize_message(payload[13:], JointState).position[0])
+
+    try:
+        for c in (stalled, reader):
+            c.read_until_advertised({js}, timeout=10.0)
+            c.subscribe([js])
+        wait_until(lambda: sum(len(s) for s in v._subscribers.values()) == 2, 10.0,
+                   what="both subscriptions")  # fmt: skip
+        ids = {c["address"]: cid for cid, c in v.stats()["per_client"].items()}
+        sid, rid = (ids[f"127.0.0.1:{c.sock.getsockname()[1]}"] for c in (stalled, reader))
+        reader.sock.settimeout(GIVE_UP_S)
+        thread = threading.Thread(target=read, daemon=True)
+        thread.start()
+        for k in range(5_000):
+            v.offer(js, serialize_message(JointState(position=[float(k)])), 1_000 + k)
+        per = v.stats()["per_client"]
+        for cid in (sid, rid):
+            assert per[cid]["offered"] == 5_000 == per[cid]["delivered"] + per[cid]["dropped"]
+        assert per[sid]["dropped"] > 0
+        wait_until(lambda: len(got) >= per[rid]["delivered"], GIVE_UP_S, what="the reader")
+        assert len(got) == per[rid]["delivered"] and got == sorted(set(got))
+        stalled.sock.settimeout(GIVE_UP_S)
+        n = 0
+        while n < per[sid]["delivered"]:
+            n += stalled.frame()[0] == 2
+        v.offer(js, serialize_message(JointState(position=[-1.0])), 99_999)
+        while (frame := stalled.frame())[0] != 2:
+            pass
+        assert deserialize_message(frame[1][13:], JointState).position[0] == -1.0
+        wait_until(lambda: got[-1] == -1.0, GIVE_UP_S, what="the reader's last frame")
+        assert len(got) == per[rid]["delivered"] + 1
+    finally:
+        stop.set()
+        stalled.vanish()
+        reader.sock.shutdown(socket.SHUT_RDWR)  # wakes the reading thread (a close does not)
+        reader.vanish()
+    thread.join(GIVE_UP_S)

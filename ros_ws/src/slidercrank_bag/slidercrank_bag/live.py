@@ -29,9 +29,16 @@ of the graph (docs/isolation.md).
 from __future__ import annotations
 
 import argparse
+import collections
+import fcntl
+import ipaddress
 import logging
+import os
 import re
+import socket
+import struct
 import sys
+import termios
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -51,12 +58,18 @@ DEFAULT_PORT = 8765
 DEFAULT_THIN = 5
 """Keep every 5th message of a high-rate topic: 200 Hz to the client at 1 kHz."""
 DEFAULT_BACKLOG = 1024
-"""Per-client outbox [messages] (the SDK's default): about 1 s of the thinned graph."""
+"""Per-client window [messages] not yet taken by the client's socket: ~1 s of the thinned graph."""
+SDK_SLACK = 65536
+"""The SDK's own outbox is ``backlog + SDK_SLACK`` messages, so that it never drops a frame this
+view has let through (see :class:`_Client`): every drop is decided, and counted, here."""
 THINNED_NAMES = ("joint_states", "rod_load", "actuator_command", "clock")
 """Last name segments of the high-rate topics (sensor samples, commands, /clock)."""
 SERVER_NAME = "slidercrank"
 
 _OUTBOX_FULL = re.compile(r"outbox for client (\S+) full")
+_SUBSCRIBED = re.compile(r"Client (\S+) subscribed to channel (\d+)")
+_WS_DATA_HEAD = 1 + 4 + 8  # MessageData: opcode, subscription id, log time
+_TCP_INFO_LEN, _BYTES_ACKED_AT = 136, 120  # struct tcp_info: tcpi_bytes_acked (Linux >= 4.1)
 
 
 def is_high_rate(topic: str) -> bool:
@@ -72,10 +85,139 @@ class _Topic:
     forwarded: int = 0
 
 
+def frame_size(data_len: int) -> int:
+    """Bytes of the WebSocket frame (server to client, unmasked) carrying ``data_len`` bytes."""
+    n = _WS_DATA_HEAD + data_len
+    return n + (2 if n < 126 else 4 if n < 65536 else 10)
+
+
+class SocketProgress:
+    """How far the kernel has taken one client's TCP stream: bytes written by the SDK so far.
+
+    ``written()`` = bytes the peer acknowledged (``tcp_info.tcpi_bytes_acked``) + bytes still in
+    the send queue (``SIOCOUTQ``), read through a fresh duplicate of the SDK's descriptor that is
+    checked against the socket's inode each time (the SDK may have closed and reused the number).
+    """
+
+    def __init__(self, fd: int, inode: int) -> None:
+        self.fd, self.inode = fd, inode
+
+    @classmethod
+    def find(cls, local_port: int, peer: str) -> SocketProgress | None:
+        """The socket of this process connected from ``peer`` (``ip:port``) to ``local_port``."""
+        host, _, port = peer.rpartition(":")
+        try:
+            want = (ipaddress.ip_address(host.strip("[]")), int(port))
+        except ValueError:
+            return None
+        inodes = set()
+        for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+            try:
+                with open(table) as f:
+                    rows = f.read().splitlines()[1:]
+            except OSError:
+                continue
+            for row in rows:
+                cols = row.split()
+                local, remote, inode = cols[1], cols[2], int(cols[9])
+                if int(local.rsplit(":", 1)[1], 16) == local_port and _peer(remote) == want:
+                    inodes.add(inode)
+        if len(inodes) != 1:
+            return None
+        (inode,) = inodes
+        for name in os.listdir("/proc/self/fd"):
+            try:
+                if os.readlink(f"/proc/self/fd/{name}") == f"socket:[{inode}]":
+                    return cls(int(name), inode)
+            except OSError:
+                continue
+        return None
+
+    def written(self) -> int | None:
+        """Bytes written to the socket so far; None once it is gone."""
+        try:
+            fd = os.dup(self.fd)
+        except OSError:
+            return None
+        try:
+            if os.fstat(fd).st_ino != self.inode:
+                return None
+            with socket.socket(fileno=fd) as sock:
+                fd = -1  # closed with the socket object (a duplicate: the SDK's stays open)
+                info = sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_INFO, _TCP_INFO_LEN)
+                outq = fcntl.ioctl(sock.fileno(), termios.TIOCOUTQ, b"\0\0\0\0")
+            return int(struct.unpack_from("=Q", info, _BYTES_ACKED_AT)[0]) + int(
+                struct.unpack("=i", outq)[0]
+            )
+        except OSError:
+            return None
+        finally:
+            if fd >= 0:
+                os.close(fd)
+
+
+def _peer(hex_addr: str) -> tuple[ipaddress.IPv4Address | ipaddress.IPv6Address, int]:
+    """``/proc/net/tcp[6]`` address (little-endian hex words) -> (ip, port)."""
+    addr, port = hex_addr.split(":")
+    raw = b"".join(struct.pack("<I", int(addr[i : i + 8], 16)) for i in range(0, len(addr), 8))
+    ip = ipaddress.ip_address(raw)
+    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+        return ip.ipv4_mapped, int(port, 16)
+    return ip, int(port, 16)
+
+
 @dataclass(slots=True)
-class _ClientState:
+class _Client:
+    """One client: what it was offered, handed to the SDK for it, and dropped here.
+
+    The SDK's per-client outbox is ``backlog + SDK_SLACK`` deep and drops silently; this view
+    hands it a frame for the client only while fewer than ``window`` frames it handed are not yet
+    written to the client's socket (:class:`SocketProgress`, looked at only when the window is
+    full), so the SDK never drops and every frame it is handed reaches the socket: ``offered =
+    delivered + dropped``, exactly. (Frames of control messages, ~ the advertisements, also count as
+    written: the SDK's outbox may hold that many bytes more than the window; the slack covers it.)
+    """
+
+    id: int
+    window: int
+    address: str = ""
+    progress: SocketProgress | None = None
     channels: set[int] = field(default_factory=set)
-    handed: int = 0
+    offered: int = 0
+    delivered: int = 0
+    dropped: int = 0
+    base: int = 0  # bytes written to the socket before the first data frame
+    sent_bytes: int = 0
+    ends: collections.deque[int] = field(default_factory=collections.deque)
+    stalled: bool = False
+
+    def attach(self, address: str, progress: SocketProgress | None) -> None:
+        self.address, self.progress = address, progress
+        written = progress.written() if progress is not None else None
+        self.base = written if written is not None else 0
+
+    def in_flight(self) -> int:
+        """Frames handed to the SDK, not yet written to the socket (as of the last look)."""
+        return len(self.ends)
+
+    def take(self, nbytes: int) -> bool:
+        """Whether a frame of ``nbytes`` may be handed to the SDK now (counted either way)."""
+        self.offered += 1
+        ends = self.ends
+        if self.progress is not None and len(ends) >= self.window:
+            written = self.progress.written()
+            if written is not None:
+                done = written - self.base
+                while ends and ends[0] <= done:
+                    ends.popleft()
+            if len(ends) >= self.window:
+                self.dropped += 1
+                return False
+        self.delivered += 1
+        self.sent_bytes += nbytes
+        if self.progress is not None:
+            ends.append(self.sent_bytes)
+        return True
 
 
 class _Listener:
@@ -85,7 +227,10 @@ class _Listener:
         self._view = view
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
-        self._view._subscribe(client.id, channel.id, True)
+        # The SDK logs "Client ADDR subscribed to channel N" just before this call, in this thread.
+        last = _last_subscribe.pop(threading.get_ident(), None)
+        address = last[0] if last is not None and last[1] == channel.id else ""
+        self._view._subscribe(client.id, channel.id, True, address)
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         self._view._subscribe(client.id, channel.id, False)
@@ -95,15 +240,23 @@ class _OverflowLog(logging.Handler):
     """Takes the SDK's ``outbox for client ADDR full`` reports (forwarded to Python logging)."""
 
     def __init__(self, on_full: Callable[[str], None]) -> None:
-        super().__init__(logging.INFO)
+        super().__init__(logging.DEBUG)
         self._on_full = on_full
 
     def emit(self, record: logging.LogRecord) -> None:
-        match = _OUTBOX_FULL.search(record.getMessage())
+        text = record.getMessage()
+        sub = _SUBSCRIBED.search(text)
+        if sub:
+            _last_subscribe[threading.get_ident()] = (sub.group(1), int(sub.group(2)))
+            return
+        match = _OUTBOX_FULL.search(text)
         if match:
             self._on_full(match.group(1))
 
 
+# (address, channel id) of the SDK's last subscribe log line, by OS thread (not threading.local: the
+# SDK's threads get a fresh Python thread state for each callback)
+_last_subscribe: dict[int, tuple[str, int]] = {}
 _sdk_logging = threading.Lock()
 _overflow_views: list[LiveView] = []
 
@@ -120,11 +273,11 @@ def _route_sdk_logs() -> None:
             return
         logger = logging.getLogger("foxglove")
         logger.propagate = False  # the SDK's INFO chatter stays out of the node's output
-        logger.setLevel(logging.INFO)
+        logger.setLevel(logging.DEBUG)  # the subscribe lines (addresses) are DEBUG
         logger.addHandler(_OverflowLog(_on_outbox_full))
         import foxglove
 
-        foxglove.set_log_level(logging.INFO)
+        foxglove.set_log_level(logging.DEBUG)
 
 
 class LiveView:
@@ -172,9 +325,10 @@ class LiveView:
         self._server: Any = None
         self._topics: dict[str, _Topic] = {}
         self._lock = threading.Lock()  # clients: the SDK calls the listener from its threads
-        self._clients: dict[int, _ClientState] = {}
-        self._subscribers: dict[int, list[_ClientState]] = {}  # channel id -> its clients
+        self._clients: dict[int, _Client] = {}
+        self._subscribers: dict[int, list[_Client]] = {}  # channel id -> its clients
         self._clients_seen = 0
+        self._departed = {"offered": 0, "delivered": 0, "dropped": 0}  # of clients that left
         self.outbox_full_reports = 0
         self.outbox_full_clients: set[str] = set()
         self.errors = 0
@@ -196,7 +350,7 @@ class LiveView:
                 port=self._requested_port,
                 context=self._context,
                 server_listener=cast("ServerListener", _Listener(self)),  # duck-typed
-                message_backlog_size=self.backlog,
+                message_backlog_size=self.backlog + SDK_SLACK,  # never full: see _Client
             )
         except Exception as exc:  # the SDK raises its own error type for a failed bind
             where = f"{self.host}:{self._requested_port}"
@@ -252,16 +406,23 @@ class LiveView:
         t.offered += 1
         if (t.offered - 1) % t.every:
             return
-        try:
-            t.channel.log(data, log_time=int(time_ns))
-        except Exception:  # a live view must never take the node down
-            self.errors += 1
-            return
         t.forwarded += 1
         subscribers = self._subscribers.get(t.channel.id())
-        if subscribers:
-            for client in subscribers:
-                client.handed += 1
+        if not subscribers:
+            return
+        nbytes = frame_size(len(data))
+        log = t.channel.log
+        for client in subscribers:
+            if not client.take(nbytes):
+                if not client.stalled:
+                    client.stalled = True
+                    self._report_stall(client)
+                continue
+            client.stalled = False
+            try:  # to this client only: its sink id is its client id (see docs/live.md)
+                log(data, log_time=int(time_ns), sink_id=client.id)
+            except Exception:  # a live view must never take the node down
+                self.errors += 1
 
     def tee(self, push: Callable[..., None], topic: str) -> Callable[..., None]:
         """``push(stats, data, log_time, ...)`` that also offers ``data`` to this view."""
@@ -274,14 +435,16 @@ class LiveView:
         return both
 
     # -- clients ---------------------------------------------------------------------------
-    def _subscribe(self, client_id: int, channel_id: int, on: bool) -> None:
+    def _subscribe(self, client_id: int, channel_id: int, on: bool, address: str = "") -> None:
         with self._lock:
             client = self._clients.get(client_id)
             if client is None:
                 if not on:
                     return
-                client = self._clients[client_id] = _ClientState()
+                client = self._clients[client_id] = _Client(client_id, self.backlog)
                 self._clients_seen += 1
+            if on and client.progress is None and address:
+                client.attach(address, SocketProgress.find(self.port, address))
             subs = list(self._subscribers.get(channel_id, ()))
             if on:
                 client.channels.add(channel_id)
@@ -292,7 +455,22 @@ class LiveView:
                 subs = [c for c in subs if c is not client]
                 if not client.channels:
                     del self._clients[client_id]
+                    for key in self._departed:
+                        self._departed[key] += getattr(client, key)
             self._subscribers[channel_id] = subs  # replaced whole: offer() reads it unlocked
+
+    def _report_stall(self, client: _Client) -> None:
+        text = (
+            f"live view: client {client.address or client.id} does not keep up; frames for it "
+            f"are dropped while {self.backlog} are not yet taken by its socket "
+            f"({client.dropped} dropped so far)"
+        )
+        self._log(text)
+        server = self._server
+        if server is not None:
+            from foxglove.websocket import StatusLevel
+
+            server.publish_status(text, StatusLevel.Warning, id="slidercrank-live-outbox")
 
     def _outbox_full(self, address: str) -> None:
         self.outbox_full_reports += 1
@@ -310,9 +488,26 @@ class LiveView:
 
     # -- figures ---------------------------------------------------------------------------
     def stats(self) -> dict[str, Any]:
-        """Counters for diagnostics: totals, per topic, per client (frames handed)."""
+        """Counters for diagnostics: totals, per topic, per client.
+
+        Per client (while subscribed): ``offered`` (frames of its channels after thinning) =
+        ``delivered`` (handed to the SDK, which writes every one to its socket) + ``dropped``;
+        ``in_flight``: delivered, not yet written to its socket as of the last look; ``exact``:
+        whether its socket was found (without it the SDK's own lossy outbox applies, uncounted).
+        """
         with self._lock:
-            clients = {cid: c.handed for cid, c in self._clients.items()}
+            clients: dict[int, dict[str, Any]] = {
+                cid: {
+                    "address": c.address,
+                    "exact": c.progress is not None,
+                    "offered": c.offered,
+                    "delivered": c.delivered,
+                    "dropped": c.dropped,
+                    "in_flight": c.in_flight(),
+                }
+                for cid, c in self._clients.items()
+            }
+            departed = dict(self._departed)
         topics = {
             name: {"offered": t.offered, "forwarded": t.forwarded, "every": t.every}
             for name, t in self._topics.items()
@@ -323,22 +518,29 @@ class LiveView:
             "clients_seen": self._clients_seen,
             "offered": sum(t["offered"] for t in topics.values()),
             "forwarded": sum(t["forwarded"] for t in topics.values()),
+            "dropped": departed["dropped"] + sum(c["dropped"] for c in clients.values()),
+            "departed": departed,
             "outbox_full_reports": self.outbox_full_reports,
             "outbox_full_clients": sorted(self.outbox_full_clients),
             "errors": self.errors,
-            "handed": clients,
+            "handed": {cid: c["delivered"] for cid, c in clients.items()},
+            "per_client": clients,
             "topics": topics,
         }
 
     def status_values(self) -> Iterable[tuple[str, str]]:
         """:meth:`stats` flattened to diagnostic key/values (``live/...``)."""
         s = self.stats()
-        for key in ("url", "clients", "clients_seen", "offered", "forwarded", "errors"):
+        for key in ("url", "clients", "clients_seen", "offered", "forwarded", "dropped", "errors"):
             yield f"live/{key}", str(s[key])
+        for key, value in s["departed"].items():
+            yield f"live/departed/{key}", str(value)
         yield "live/outbox_full_reports", str(s["outbox_full_reports"])
         yield "live/outbox_full_clients", " ".join(s["outbox_full_clients"])
-        for cid, handed in s["handed"].items():
-            yield f"live/client/{cid}/handed", str(handed)
+        for cid, c in s["per_client"].items():
+            for key, value in c.items():
+                text = str(value).lower() if isinstance(value, bool) else str(value)
+                yield f"live/client/{cid}/{key}", text
         for name, t in s["topics"].items():
             yield f"live{name}/forwarded", f"{t['forwarded']} of {t['offered']} (1 in {t['every']})"
 
@@ -388,9 +590,13 @@ def add_live_arguments(parser: argparse.ArgumentParser, with_switch: bool) -> No
 def diagnostic_status(view: LiveView, name: str) -> DiagnosticStatus:
     """The view's counters as one status: WARN once a client's outbox overflowed."""
     s = view.stats()
-    if s["outbox_full_reports"]:
+    if s["dropped"] or s["outbox_full_reports"]:
         level = DiagnosticStatus.WARN
-        text = f"client(s) {' '.join(s['outbox_full_clients'])} did not keep up: frames dropped"
+        slow = [c["address"] or str(cid) for cid, c in s["per_client"].items() if c["dropped"]]
+        text = (
+            f"{s['dropped']} frames dropped for slow clients "
+            f"{' '.join(sorted(set(slow) | set(s['outbox_full_clients']))) or '(gone)'}"
+        )
     else:
         level, text = DiagnosticStatus.OK, f"{s['clients']} client(s) on {s['url']}"
     return DiagnosticStatus(
