@@ -163,8 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  the node client itself        {statistics.mean(client_pct):6.2f} % of a core")
     seen = re.sub(r"\s+", " ", out.strip())[:400]
     print(f"  last client saw: {seen}")
-    print(f"  view: forwarded {s['forwarded']} of {s['offered']}, overflow reports "
-          f"{s['outbox_full_reports']}, errors {s['errors']}")  # fmt: skip
+    print(f"  view: forwarded {s['forwarded']} of {s['offered']}, dropped for slow clients "
+          f"{s['dropped']}, errors {s['errors']}")  # fmt: skip
     return 0
 
 

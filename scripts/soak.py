@@ -510,8 +510,10 @@ def markdown(report: dict[str, Any]) -> str:
             lines += [
                 "",
                 f"Live view: {lv.get('message')}; forwarded {lv.get('live/forwarded')} of "
-                f"{lv.get('live/offered')} messages; outbox overflow reports "
-                f"{lv.get('live/outbox_full_reports')} {lv.get('live/outbox_full_clients', '')}",
+                f"{lv.get('live/offered')} messages; dropped for slow clients "
+                f"{lv.get('live/dropped')} "
+                f"(departed clients: offered {lv.get('live/departed/offered')}, delivered "
+                f"{lv.get('live/departed/delivered')}, dropped {lv.get('live/departed/dropped')})",
                 "",
                 "```",
                 run["live"]["client"].strip(),

@@ -6,8 +6,8 @@ names, the ROS 2 CDR reader of ``@foxglove/rosmsg2-serialization``) connects, se
 with the bag's ``ros2msg`` schema for every recorded topic, decodes messages of every topic of
 the graph, and each equals the message the bag holds at the same log time. A stalled client
 (subscribed, never reading, small receive window) and then a vanished one (RST) do not stop the
-lockstep graph or cost the bag a message, and the overflow of its outbox is counted in the
-recorder's ``/diagnostics`` (recorded in the bag) and logged.
+lockstep graph or cost the bag a message, and the frames dropped for it are counted exactly
+(offered = delivered + dropped) in the recorder's ``/diagnostics`` (recorded in the bag) and logged.
 """
 
 from __future__ import annotations
@@ -301,19 +301,18 @@ def test_a_stalled_then_vanished_client_costs_the_graph_nothing_and_is_counted(
     run = _Run(tmp_path, 300.0, "--live-thin", "1", "--live-backlog", "64")
     try:
         client = RawClient(run.live_port(), rcvbuf=4096)
+        address = f"127.0.0.1:{client.sock.getsockname()[1]}"
         fast = {f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command", "/clock"}
         client.read_until_advertised(fast, timeout=60.0)
         client.subscribe(sorted(fast))
         # From here on the client reads nothing.
         wait_until(
-            lambda: (
-                any(int(r["live/outbox_full_reports"]) for r in live) or not run.thread.is_alive()
-            ),
+            lambda: any(int(r["live/dropped"]) for r in live) or not run.thread.is_alive(),
             240.0,
             spin,
-            what="the recorder's diagnostics to report the stalled client",
+            what="the recorder's diagnostics to report frames dropped for the stalled client",
         )
-        stalled = next(r for r in live if int(r["live/outbox_full_reports"]))
+        stalled = next(r for r in live if int(r["live/dropped"]))
         client.vanish()
         wait_until(
             lambda: live[-1]["live/clients"] == "0" or not run.thread.is_alive(),
@@ -329,12 +328,19 @@ def test_a_stalled_then_vanished_client_costs_the_graph_nothing_and_is_counted(
         probe.destroy_node()
     assert run.failure == "interrupted", run.failure  # ended by the stop above, nothing else
 
-    # Counted and shown: a WARN status naming the client, and a log line.
-    assert stalled["level"] == "1" and "did not keep up" in stalled["message"]
-    assert re.fullmatch(r"127\.0\.0\.1:\d+", stalled["live/outbox_full_clients"])
-    assert re.search(
-        r"client 127\.0\.0\.1:\d+ does not keep up; its oldest frames are dropped",
-        run.recorder_log(),
+    # Counted exactly and shown: offered = delivered + dropped for the client, a WARN status
+    # naming it, and a log line.
+    (cid,) = {k.split("/")[2] for k in stalled if k.startswith("live/client/")}
+    mine = f"live/client/{cid}/"
+    per = {k.removeprefix(mine): v for k, v in stalled.items() if k.startswith(mine)}
+    assert per["address"] == address and per["exact"] == "true"
+    assert int(per["offered"]) == int(per["delivered"]) + int(per["dropped"])
+    assert int(per["dropped"]) == int(stalled["live/dropped"]) > 0
+    assert stalled["level"] == "1" and address in stalled["message"]
+    assert f"client {address} does not keep up; frames for it are dropped" in run.recorder_log()
+    dep = {k: int(gone[f"live/departed/{k}"]) for k in ("offered", "delivered", "dropped")}
+    assert dep["offered"] == dep["delivered"] + dep["dropped"] and dep["dropped"] >= int(
+        per["dropped"]
     )
     assert gone["live/clients_seen"] == "1" and gone["live/errors"] == "0"
     assert int(gone["live/forwarded"]) > int(stalled["live/forwarded"])  # it went on serving
@@ -348,8 +354,12 @@ def test_a_stalled_then_vanished_client_costs_the_graph_nothing_and_is_counted(
     assert np.all(np.diff(js.stamp_ns) == 1_000_000)
     assert int(ps["commands_received"][-1]) >= n - 1
     assert np.array_equal(cmd["sequence"], np.arange(len(cmd)))
-    # and the bag holds the warning too (the recorder records its own /diagnostics)
-    assert any(int(r["live/outbox_full_reports"]) for r in _live_statuses(bag))
+    # and the bag holds the counts too (the recorder records its own /diagnostics)
+    recorded = [r for r in _live_statuses(bag) if f"live/client/{cid}/dropped" in r]
+    assert any(int(r[f"live/client/{cid}/dropped"]) for r in recorded)
+    for r in recorded:
+        c = {k: int(r[f"live/client/{cid}/{k}"]) for k in ("offered", "delivered", "dropped")}
+        assert c["offered"] == c["delivered"] + c["dropped"]
 
 
 # ---- the layout: every path names a field of a topic this graph records and serves --------------
