@@ -182,7 +182,6 @@ def build_layout(namespace: str = NAMESPACE, params: PlantParams | None = None) 
         "DiagnosticStatusPanel!diag": {
             "foxglovePanelTitle": "Diagnostics detail",
             "topicToRender": diag,
-            "collapsedSections": [],
         },
     }
     plots = _stack(
