@@ -11,14 +11,13 @@ Cost and thinning: the high-rate topics (``joint_states``, ``rod_load``, ``actua
 ``/clock``) are thinned to every ``thin``-th message (default 5: 200 Hz at 1 kHz); events,
 statuses and diagnostics go out unthinned. A message nobody is subscribed to costs one counter.
 
-Slow, stalled or vanished clients: :meth:`offer` never blocks. The SDK gives every client a
-bounded outbox (``backlog`` messages, its ``message_backlog_size``): when a client does not keep
-up, the SDK drops that client's oldest data messages (other clients are not affected) and a
-client whose control queue overflows is disconnected. The SDK does not count those drops; it logs
-``outbox for client ADDR full`` (at most once per 30 s). This module counts what it can see
-exactly (messages offered, thinned, forwarded; per client: frames handed to its outbox while
-subscribed) and the SDK's overflow reports, puts them in :meth:`stats` (the recorder's
-``/diagnostics``), logs a line and sends the clients a warning status on each overflow report.
+Slow, stalled or vanished clients: :meth:`offer` never blocks, and drops are decided and
+counted here, per client, exactly. The SDK (0.30.3) would drop a slow client's oldest frames in
+its outbox without counting them; so each frame goes to each subscribed client's own SDK sink
+only while fewer than ``backlog`` frames handed to it are not yet written to its TCP socket
+(:class:`SocketProgress`), and the SDK's outbox has room to spare (:data:`SDK_SLACK`): it never
+drops, and per client ``offered = delivered + dropped`` (:meth:`stats`, the recorder's
+``/diagnostics``). A slow client costs the others nothing (docs/live.md).
 
 Where it runs: in the recorder's process (``slidercrank-record --live``), which takes every
 message raw anyway, or as its own node for a rig's graph (``slidercrank-live``,
@@ -173,9 +172,10 @@ class _Client:
     The SDK's per-client outbox is ``backlog + SDK_SLACK`` deep and drops silently; this view
     hands it a frame for the client only while fewer than ``window`` frames it handed are not yet
     written to the client's socket (:class:`SocketProgress`, looked at only when the window is
-    full), so the SDK never drops and every frame it is handed reaches the socket: ``offered =
-    delivered + dropped``, exactly. (Frames of control messages, ~ the advertisements, also count as
-    written: the SDK's outbox may hold that many bytes more than the window; the slack covers it.)
+    full; while stalled, every ``window // 8`` offers), so the SDK never drops and every frame it
+    is handed reaches the socket: ``offered = delivered + dropped``, exactly. (Control messages,
+    ~ the advertisements, also count as written bytes: the SDK's outbox may hold that much more
+    than the window; the slack covers it.)
     """
 
     id: int
@@ -189,6 +189,7 @@ class _Client:
     base: int = 0  # bytes written to the socket before the first data frame
     sent_bytes: int = 0
     ends: collections.deque[int] = field(default_factory=collections.deque)
+    recheck_in: int = 0  # offers to drop before the socket is looked at again (stalled)
     stalled: bool = False
 
     def attach(self, address: str, progress: SocketProgress | None) -> None:
@@ -205,12 +206,17 @@ class _Client:
         self.offered += 1
         ends = self.ends
         if self.progress is not None and len(ends) >= self.window:
+            if self.recheck_in > 0:  # it was stalled a moment ago: spare the syscalls
+                self.recheck_in -= 1
+                self.dropped += 1
+                return False
             written = self.progress.written()
             if written is not None:
                 done = written - self.base
                 while ends and ends[0] <= done:
                     ends.popleft()
             if len(ends) >= self.window:
+                self.recheck_in = self.window // 8
                 self.dropped += 1
                 return False
         self.delivered += 1
@@ -294,7 +300,8 @@ class LiveView:
     :param host: address to bind (127.0.0.1: this machine only).
     :param port: TCP port; 0 picks a free one (see :attr:`port`).
     :param thin: keep every ``thin``-th message of a high-rate topic (1 = all).
-    :param backlog: per-client outbox [messages]; the oldest data is dropped beyond it.
+    :param backlog: per-client window [messages] handed on but not yet taken by the client's
+        socket; beyond it frames for that client are dropped and counted.
     :param high_rate: which topics are thinned (default :func:`is_high_rate`).
     :param log: where the overflow line goes (default stderr).
     """
@@ -559,7 +566,8 @@ LIVE_PARAMETERS: dict[str, tuple[Any, int, str]] = {
     "live_backlog": (
         DEFAULT_BACKLOG,
         ParameterType.PARAMETER_INTEGER,
-        "live view: outbox per client [messages], the oldest dropped beyond it",
+        "live view: frames per client not yet taken by its socket [messages]; beyond it "
+        "frames for that client are dropped (counted)",
     ),
 }
 
