@@ -11,7 +11,8 @@ diagnostics at 2 Hz, paced to absolute 1 ms deadlines. Phases, alternating (A B 
 
 - A: the same loop, offers to a no-op (the pacing's own cost, subtracted);
 - B: the view, no client connected;
-- C: the view with the node Foxglove client of tests/live_client subscribed to every topic.
+- C: the view with the node Foxglove client of tests/live_client subscribed to every topic;
+- D (``--stall``): the same client stops reading after 1 s (frames dropped for it, counted).
 
 The figure is this process's CPU time (all threads: the SDK's server runs in its own) per wall
 second, in % of one core, minus phase A; the client's CPU is read from /proc and shown apart.
@@ -122,31 +123,43 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="per phase (20)")
     parser.add_argument("--rounds", type=int, default=2, help="A B C rounds (2)")
     parser.add_argument("--thin", type=int, default=5, help="1 kHz topics: 1 in n (5)")
+    parser.add_argument(
+        "--stall", action="store_true", help="phase D: the client stops reading after 1 s"
+    )
     args = parser.parse_args(argv)
     msgs = messages()
     view = LiveView(port=0, thin=args.thin).start()
     for topic, (type_name, _, _) in msgs.items():
         view.add_topic(topic, type_name)
     client = None
-    rows: dict[str, list[float]] = {"A": [], "B": [], "C": [], "client": []}
+    rows: dict[str, list[float]] = {"A": [], "B": [], "C": [], "D": [], "client": []}
+    stalled_dropped: list[int] = []
     try:
         for _ in range(args.rounds):
             rows["A"].append(feed(lambda *a: None, msgs, args.seconds)[0])
             rows["B"].append(feed(view.offer, msgs, args.seconds)[0])
-            client = subprocess.Popen(
-                ["node", str(CLIENT), "--url", view.url, "--duration", "86400"],
-                stdout=subprocess.PIPE,
-                text=True,
-            )
-            while view.stats()["clients"] == 0 or len(view._subscribers) < len(msgs):
-                time.sleep(0.05)  # a benchmark, not a test: wait for the subscriptions
-            c0, t0 = proc_cpu_s(client.pid), time.monotonic()
-            cpu, offers = feed(view.offer, msgs, args.seconds)
-            rows["C"].append(cpu)
-            rows["client"].append((proc_cpu_s(client.pid) - c0) / (time.monotonic() - t0))
-            client.terminate()
-            out, _ = client.communicate(timeout=10)
-            client = None
+            for key, extra in [("C", []), *([("D", ["--stall", "1"])] if args.stall else [])]:
+                client = subprocess.Popen(
+                    ["node", str(CLIENT), "--url", view.url, "--duration", "86400", *extra],
+                    stdout=subprocess.PIPE,
+                    text=True,
+                )
+                while view.stats()["clients"] != 1 or sum(
+                    len(c) for c in view._subscribers.values()
+                ) < len(msgs):
+                    time.sleep(0.05)  # a benchmark, not a test: wait for the subscriptions
+                c0, t0 = proc_cpu_s(client.pid), time.monotonic()
+                cpu, offers = feed(view.offer, msgs, args.seconds)
+                rows[key].append(cpu)
+                if key == "C":
+                    rows["client"].append((proc_cpu_s(client.pid) - c0) / (time.monotonic() - t0))
+                else:
+                    stalled_dropped.append(view.stats()["dropped"] - sum(stalled_dropped))
+                client.terminate()
+                out, _ = client.communicate(timeout=10)
+                client = None
+                while view.stats()["clients"]:
+                    time.sleep(0.05)  # until the server has seen it go
         s = view.stats()
     finally:
         if client is not None:
@@ -155,10 +168,14 @@ def main(argv: list[str] | None = None) -> int:
     a = statistics.mean(rows["A"])
     print(f"pattern: {offers / args.seconds:.0f} messages/s offered, 1 kHz topics 1 in {args.thin}")
     print(f"A pacing loop alone            {100 * a:6.2f} % of a core  {_each(rows['A'])}")
-    for key, what in (("B", "view, no client"), ("C", "view + 1 client (all topics)")):
+    phases = [("B", "view, no client"), ("C", "view + 1 client (all topics)")]
+    phases += [("D", "view + 1 client, stalls")] if args.stall else []
+    for key, what in phases:
         extra = [100 * (x - a) for x in rows[key]]
         print(f"{key} {what:<28} {statistics.mean(extra):6.2f} % of a core above A  "
               f"({', '.join(f'{x:.2f}' for x in extra)})")  # fmt: skip
+    if args.stall:
+        print(f"  dropped for the stalled client per phase D: {stalled_dropped}")
     client_pct = [100 * x for x in rows["client"]]
     print(f"  the node client itself        {statistics.mean(client_pct):6.2f} % of a core")
     seen = re.sub(r"\s+", " ", out.strip())[:400]
