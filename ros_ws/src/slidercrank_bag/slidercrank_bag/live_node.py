@@ -127,7 +127,7 @@ class LiveNode(Node):
         s = self.view.stats()
         self.get_logger().info(
             f"live view closed: {s['forwarded']} of {s['offered']} messages forwarded, "
-            f"{s['clients_seen']} client(s), {s['outbox_full_reports']} outbox overflow report(s)"
+            f"{s['clients_seen']} client(s), {s['dropped']} frames dropped for slow clients"
         )
         return 0
 
