@@ -118,6 +118,16 @@ def test_a_subscribed_client_is_handed_every_forwarded_message_and_counted(view)
     assert v.stats()["clients_seen"] == 1
 
 
+def _offer_until_delivered(v: LiveView, cid: int, topic: str, make, limit: int = 1000) -> int:
+    """Offer ``make(i)`` on ``topic`` until one is delivered to client ``cid``; how many offered."""
+    before = v.stats()["per_client"][cid]["delivered"]
+    for i in range(limit):
+        v.offer(topic, make(i), 100_000 + i)
+        if v.stats()["per_client"][cid]["delivered"] > before:
+            return i + 1
+    raise AssertionError(f"nothing delivered to client {cid} in {limit} offers")
+
+
 def test_a_stalled_client_loses_frames_counted_exactly_and_gets_every_frame_not_dropped(view):
     """offered = delivered + dropped for the stalled client, and it then reads exactly delivered."""
     v = view(thin=1, backlog=64)
@@ -154,12 +164,15 @@ def test_a_stalled_client_loses_frames_counted_exactly_and_gets_every_frame_not_
                 positions.append(deserialize_message(payload[13:], JointState).position[0])
         assert positions == sorted(set(positions)) and positions[0] == 0.0
         assert data_bytes == sum(frame_size(len(frames[int(p)])) for p in positions)
-        v.offer(tp, serialize_message(TurningPoint(side=1)), 99_999)
+        # Frames go to it again: within backlog/8 + 1 offers (its socket is looked at again).
+        m = _offer_until_delivered(v, cid, tp, lambda i: serialize_message(TurningPoint()))
+        assert m <= 64 // 8 + 1
         while (frame := client.frame())[0] != 2:
             pass
         assert struct.unpack_from("<I", frame[1], 1)[0] == client.subscription_of(tp)
         after = v.stats()["per_client"][cid]
-        assert after["offered"] == 20_001 and after["delivered"] == c["delivered"] + 1
+        assert after["offered"] == 20_000 + m and after["delivered"] == c["delivered"] + 1
+        assert after["dropped"] == c["dropped"] + m - 1
     finally:
         client.vanish()
     wait_until(lambda: v.stats()["clients"] == 0, 10.0, what="the client to leave")
@@ -207,12 +220,18 @@ def test_each_client_is_counted_and_served_on_its_own(view):
         n = 0
         while n < per[sid]["delivered"]:
             n += stalled.frame()[0] == 2
-        v.offer(js, serialize_message(JointState(position=[-1.0])), 99_999)
+        m = _offer_until_delivered(
+            v, sid, js, lambda i: serialize_message(JointState(position=[-1.0 - i]))
+        )
+        assert m <= 64 // 8 + 1
         while (frame := stalled.frame())[0] != 2:
             pass
-        assert deserialize_message(frame[1][13:], JointState).position[0] == -1.0
-        wait_until(lambda: got[-1] == -1.0, GIVE_UP_S, what="the reader's last frame")
-        assert len(got) == per[rid]["delivered"] + 1
+        assert deserialize_message(frame[1][13:], JointState).position[0] == -float(m)
+        per = v.stats()["per_client"]
+        for cid in (sid, rid):
+            assert per[cid]["offered"] == 5_000 + m == per[cid]["delivered"] + per[cid]["dropped"]
+        wait_until(lambda: len(got) >= per[rid]["delivered"], GIVE_UP_S, what="the reader")
+        assert len(got) == per[rid]["delivered"]
     finally:
         stop.set()
         stalled.vanish()

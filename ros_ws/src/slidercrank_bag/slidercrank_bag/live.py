@@ -39,6 +39,7 @@ import struct
 import sys
 import termios
 import threading
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
@@ -58,6 +59,8 @@ DEFAULT_THIN = 5
 """Keep every 5th message of a high-rate topic: 200 Hz to the client at 1 kHz."""
 DEFAULT_BACKLOG = 1024
 """Per-client window [messages] not yet taken by the client's socket: ~1 s of the thinned graph."""
+REPORT_PERIOD_S = 10.0
+"""A client that keeps dropping frames is reported (log line, status) at most this often."""
 SDK_SLACK = 65536
 """The SDK's own outbox is ``backlog + SDK_SLACK`` messages, so that it never drops a frame this
 view has let through (see :class:`_Client`): every drop is decided, and counted, here."""
@@ -190,7 +193,7 @@ class _Client:
     sent_bytes: int = 0
     ends: collections.deque[int] = field(default_factory=collections.deque)
     recheck_in: int = 0  # offers to drop before the socket is looked at again (stalled)
-    stalled: bool = False
+    report_after: float = 0.0  # monotonic time before which a drop is not reported again
 
     def attach(self, address: str, progress: SocketProgress | None) -> None:
         self.address, self.progress = address, progress
@@ -421,11 +424,11 @@ class LiveView:
         log = t.channel.log
         for client in subscribers:
             if not client.take(nbytes):
-                if not client.stalled:
-                    client.stalled = True
+                now = time.monotonic()
+                if now >= client.report_after:  # at most one line per client per period
+                    client.report_after = now + REPORT_PERIOD_S
                     self._report_stall(client)
                 continue
-            client.stalled = False
             try:  # to this client only: its sink id is its client id (see docs/live.md)
                 log(data, log_time=int(time_ns), sink_id=client.id)
             except Exception:  # a live view must never take the node down
