@@ -1,16 +1,15 @@
-"""``colcon test`` entry of slidercrank_model: its part of the repository's suite.
-
-colcon runs pytest in this package's directory; the suite lives at the repository root with its
-shared fixtures (``tests/conftest.py``), so this runs those files there, in a child pytest.
-"""
+"""``colcon test`` entry of slidercrank_model: its part of the repository's suite (see
+:func:`helpers.run_package_suite`)."""
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[4]
+sys.path.insert(0, str(Path(__file__).resolve().parents[4] / "tests"))
+
+from helpers import run_package_suite  # noqa: E402 (the suite's helpers, found above)
+
 SUITE = (
     "tests/core/test_plant_dynamics.py",
     "tests/core/test_plant_integration.py",
@@ -19,14 +18,4 @@ SUITE = (
 
 
 def test_model_suite() -> None:
-    missing = [f for f in SUITE if not (REPO / f).is_file()]
-    assert not missing, f"test files gone: {missing}"
-    res = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *SUITE],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=1800,
-        check=False,
-    )
-    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]
+    run_package_suite(SUITE)
