@@ -49,7 +49,7 @@ from slidercrank_interface.cli_args import (
     number,
     output_dir,
 )
-from slidercrank_interface.table import ParameterError
+from slidercrank_interface.table import ParameterError, replaced
 from slidercrank_model import dynamics as dyn
 from slidercrank_model.imperfection import RigParams
 from slidercrank_model.kinematics import x_p as piston_position
@@ -70,7 +70,7 @@ STRATEGIES: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     "strategy-tp": (
         "start-up 'energy' + 'extremum' on turning points",
-        {"law": "extremum", "startup": "energy", "extremum_cost": "turning_points"},
+        {"law": "extremum", "startup": "energy", "extremum.cost": "turning_points"},
     ),
 }
 
@@ -120,7 +120,7 @@ def _job(
 ) -> tuple[str, dict[str, Any], float]:
     name, changes, duration, use_rig, yaml, cycles = args
     t0 = time.monotonic()
-    ctrl = replace(ControllerParams.from_ros_yaml(yaml), mode="closed_loop", **changes)
+    ctrl = replaced(ControllerParams.from_ros_yaml(yaml), {"mode": "closed_loop", **changes})
     res = measure(PlantParams(), ctrl, duration, RIG if use_rig else None, cycles)
     return name, res, time.monotonic() - t0
 
@@ -175,17 +175,12 @@ def force_scan(
     rows: list[dict[str, Any]] = []
     jobs = []
     for f in forces:
-        ctrl = replace(base, energy_force=f, pulse_max=max(base.pulse_max, f))
+        ctrl = replaced(base, {"energy.force": f, "pulse_max": max(base.pulse_max, f)})
         row: dict[str, Any] = {"force_N": f}
         try:
             st = EnergyStartup(
                 plant,
-                f,
-                ctrl.energy_arrival_load,
-                ctrl.energy_pass_margin,
-                ctrl.energy_pump_margin,
-                0.0,
-                ctrl.energy_handover,
+                replace(ctrl.energy, actuator_lead=0.0),
                 float(piston_position(0.5 * math.pi, plant)),
             )
         except ValueError as exc:
@@ -211,7 +206,7 @@ def force_scan(
                 row[f"turning_angle_{side.name}_deg"] = math.degrees(th)
         row["predicted_peak_N"] = worst
         rows.append(row)
-        jobs.append((f"F={f:g}", {"energy_force": f, "pulse_max": ctrl.pulse_max}, f))
+        jobs.append((f"F={f:g}", {"energy.force": f, "pulse_max": ctrl.pulse_max}, f))
     todo = [
         (name, {"law": "resonance", "startup": "energy", **ch}, duration, False, yaml, 10)
         for name, ch, _ in jobs

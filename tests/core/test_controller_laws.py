@@ -12,10 +12,16 @@ import pytest
 from slidercrank_analysis.offline import open_loop_params
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.laws import PaperLaw, ResonanceLaw, signed_axial_load
+from slidercrank_controller.laws import (
+    PaperConfig,
+    PaperLaw,
+    ResonanceConfig,
+    ResonanceLaw,
+    signed_axial_load,
+)
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams, parameter_specs
 from slidercrank_controller.turning_points import Side, TurningPoint
-from slidercrank_interface.table import ParameterError
+from slidercrank_interface.table import ParameterError, replaced, to_mapping
 from slidercrank_model import kinematics
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
@@ -46,7 +52,7 @@ H = PulseHeights(1.0, -1.2)
 
 
 def test_paper_law_adjusts_the_pulse_launched_at_the_turning_point():
-    law = PaperLaw(k_position=3.0, k_load=1e-3, reference_load=1.0, pulse_min=0.0, pulse_max=5.0)
+    law = PaperLaw(PaperConfig(k_position=3.0, k_load=1e-3, reference_load=1.0), 0.0, 5.0)
     # BDC side, 4 mm short, |R| = 5 N: F+ += 3 * 0.004 - 1e-3 * (5 - 1) = 0.012 - 0.004.
     step = law.update(H, _tp(Side.BDC, -R + 0.004, 3.0, 4.0), rotating=False)
     assert step.heights.positive == pytest.approx(1.0 + 0.012 - 0.004, abs=1e-15)
@@ -67,15 +73,10 @@ def test_paper_law_adjusts_the_pulse_launched_at_the_turning_point():
 
 
 def test_resonance_law_signed_load_and_pairing():
-    law = ResonanceLaw(
-        k_position=2.0,
-        k_load=0.01,
-        reference_load=0.0,
-        position_margin=1e-3,
-        max_step=0.05,
-        pulse_min=0.0,
-        pulse_max=5.0,
+    config = ResonanceConfig(
+        k_position=2.0, k_load=0.01, reference_load=0.0, position_margin=1e-3, max_step=0.05
     )
+    law = ResonanceLaw(config, pulse_min=0.0, pulse_max=5.0)
     # Rotating, TDC: R_x = +2 N means the crank holds the piston out against the spring (too
     # slow, s = +2): the positive pulse, which drives the piston to TDC, grows by 0.01 * 2.
     step = law.update(H, _tp(Side.TDC, R, 2.0, -0.5), rotating=True)
@@ -97,10 +98,10 @@ def test_resonance_law_signed_load_and_pairing():
     assert step.heights.negative == pytest.approx(-(1.2 + 0.05))
     assert step.load_term_negative == pytest.approx(0.4)  # reported before the limit
     # The reference shifts the set point.
-    ref = dataclasses.replace(law, reference_load=0.5)
+    ref = dataclasses.replace(law, config=dataclasses.replace(config, reference_load=0.5))
     assert ref.update(H, _tp(Side.TDC, R, 0.5), True).heights == H
-    with pytest.raises(ValueError, match="max_step"):
-        dataclasses.replace(law, max_step=0.0)
+    with pytest.raises(ParameterError, match="'max_step' = 0.0 N must be greater than 0.0 N"):
+        dataclasses.replace(config, max_step=0.0)
 
 
 def test_signed_axial_load_is_the_spring_load_minus_the_inertia_at_a_dead_centre():
@@ -128,10 +129,12 @@ def test_signed_axial_load_is_the_spring_load_minus_the_inertia_at_a_dead_centre
 
 def test_yaml_file_holds_the_defaults_and_errors_name_key_value_and_limit(tmp_path: Path):
     assert ControllerParams.from_ros_yaml(DEFAULT_YAML) == ControllerParams()
+    with pytest.raises(ParameterError, match=r"'k_load' = -1\.0 is below the minimum 0\.0"):
+        ControllerParams(resonance=ResonanceConfig(k_load=-1.0))
     with pytest.raises(
-        ParameterError, match=r"'resonance_k_load' = -1\.0 is below the minimum 0\.0"
+        ParameterError, match=r"'resonance\.k_load' = -1\.0 is below the minimum 0\.0"
     ):
-        ControllerParams(resonance_k_load=-1.0)
+        ControllerParams.from_mapping({"resonance.k_load": -1.0})
     with pytest.raises(ParameterError, match=r"'law' = 'pid' is not one of 'resonance', 'paper'"):
         ControllerParams(law="pid")
     with pytest.raises(ParameterError, match=r"'pulse_positive' = 6\.0 N: .* pulse_max = 5\.0 N"):
@@ -139,27 +142,27 @@ def test_yaml_file_holds_the_defaults_and_errors_name_key_value_and_limit(tmp_pa
     assert ControllerParams(mode="open_loop", pulse_positive=6.0).pulse_positive == 6.0
     with pytest.raises(ParameterError, match=r"'pulse_min' = 2\.0 N is above .* 1\.0 N"):
         ControllerParams(pulse_min=2.0, pulse_max=1.0, pulse_positive=1.0, pulse_negative=-1.0)
-    with pytest.raises(ParameterError, match=r"'r' = 0\.2 m must be below .* 'l' = 0\.127"):
-        ControllerParams(r=0.2)
+    with pytest.raises(ParameterError, match=r"'model\.r' = 0\.2 m must be below .* 'l' = 0\.127"):
+        ControllerParams.from_mapping({"model": {"r": 0.2}})
     bad = tmp_path / "bad.yaml"
-    bad.write_text("/**:\n  ros__parameters:\n    resonance_k_lod: 0.1\n", encoding="utf-8")
-    with pytest.raises(ParameterError, match="unknown parameter 'resonance_k_lod'"):
+    bad.write_text("/**:\n  ros__parameters:\n    resonance:\n      k_lod: 0.1\n", encoding="utf-8")
+    with pytest.raises(ParameterError, match="unknown parameter 'resonance.k_lod'"):
         ControllerParams.from_ros_yaml(bad)
     node_keys = tmp_path / "node.yaml"
     node_keys.write_text(
-        "/**:\n  ros__parameters:\n    status_rate_hz: 5.0\n    paper_k_load: 0.002\n",
+        "/**:\n  ros__parameters:\n    status_rate_hz: 5.0\n    paper.k_load: 0.002\n",
         encoding="utf-8",
     )
-    assert ControllerParams.from_ros_yaml(node_keys).paper_k_load == 0.002
+    assert ControllerParams.from_ros_yaml(node_keys).paper.k_load == 0.002
     wrong_type = tmp_path / "type.yaml"
-    wrong_type.write_text("/**:\n  ros__parameters:\n    paper_k_load: true\n", encoding="utf-8")
-    with pytest.raises(ParameterError, match="'paper_k_load' = True has type bool"):
+    wrong_type.write_text("/**:\n  ros__parameters:\n    paper:\n      k_load: true\n", encoding="utf-8")
+    with pytest.raises(ParameterError, match="'paper.k_load' = True has type bool"):
         ControllerParams.from_ros_yaml(wrong_type)
 
 
 def test_every_parameter_has_description_unit_and_range():
     specs = list(parameter_specs())
-    assert {s.name for s in specs} == {f.name for f in dataclasses.fields(ControllerParams)}
+    assert [s.name for s in specs] == list(to_mapping(ControllerParams()))
     for s in specs:
         assert s.description
         if s.type is float:
@@ -229,8 +232,8 @@ def test_update_params_keeps_state_and_refuses_read_only_changes():
         s = plant.step(ctl.step(s))
     before = ctl.heights
     assert before != PulseHeights(0.5, -0.5)
-    ctl.update_params(dataclasses.replace(ctl.params, resonance_k_load=0.004))
-    assert ctl.heights == before and ctl.params.resonance_k_load == 0.004
+    ctl.update_params(replaced(ctl.params, {"resonance.k_load": 0.004}))
+    assert ctl.heights == before and ctl.params.resonance.k_load == 0.004
     ctl.update_params(dataclasses.replace(ctl.params, pulse_max=0.6))
     assert ctl.heights.positive <= 0.6 and ctl.heights.negative >= -0.6
     with pytest.raises(ValueError, match=r"read-only controller parameters .*: law"):

@@ -21,11 +21,12 @@ from slidercrank_analysis import offline
 from slidercrank_analysis.offline import rest_start
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.extremum import ExtremumSeekingLaw
-from slidercrank_controller.laws import ResonanceLaw
+from slidercrank_controller.extremum import ExtremumConfig, ExtremumSeekingLaw
+from slidercrank_controller.laws import ResonanceConfig, ResonanceLaw
 from slidercrank_controller.params import ControllerParams, ParameterError
 from slidercrank_controller.startup import CoastLoss, dead_centre_speed
 from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_interface.table import replaced
 from slidercrank_model import dynamics as dyn
 from slidercrank_model.imperfection import RigParams
 from slidercrank_model.oscillation import rest_angle
@@ -88,7 +89,7 @@ def test_coast_loss_matches_a_coast_of_the_plant():
 
 def test_too_small_a_launch_is_refused_with_a_clear_message():
     with pytest.raises(ParameterError, match="cannot carry the crank over"):
-        ActAndWaitController(replace(STRATEGY, energy_force=1.0))
+        ActAndWaitController(replaced(STRATEGY, {"energy.force": 1.0}))
 
 
 # ---- start-up ------------------------------------------------------------------------------
@@ -122,11 +123,11 @@ def test_strokes_pump_then_pass_then_settle(clean_start):
     first_pass = kinds.index("pass")
     assert kinds[:first_pass] == ["pump"] * first_pass and first_pass >= 2
     assert "pump" not in kinds[first_pass:]
-    assert kinds.count("settle") == STRATEGY.energy_handover
+    assert kinds.count("settle") == STRATEGY.energy.handover
     # Every arrival at a dead centre lands in the window of |R| < 8 N (±6 mJ around the
     # resonance energy): the passage is fast, as the module docstring argues.
     errors = [e for _, _, e in st.arrivals]
-    assert len(errors) >= STRATEGY.energy_handover
+    assert len(errors) >= STRATEGY.energy.handover
     assert max(abs(e) for e in errors) < 5e-3
     # The last settling heights are the law's steady ones (docs/controller.md: +0.88 / -1.30 N).
     h = ctl.heights
@@ -173,7 +174,7 @@ def test_rotation_with_sensor_noise_and_actuator_lag(rig):
 def test_without_the_lead_a_lagging_actuator_overshoots():
     """The measured lead is what keeps a 5 ms + 2 ms actuator under 8 N (it is not decoration)."""
     rig = replace(RIG, seed=3, actuator_time_constant=5e-3, actuator_delay_steps=2)
-    a, _ = startup_run(replace(STRATEGY, energy_estimate_lead=False), duration=2.0, rig=rig)
+    a, _ = startup_run(replaced(STRATEGY, {"energy.estimate_lead": False}), duration=2.0, rig=rig)
     assert a.rod_load.startup_peak > 8.0
 
 
@@ -188,11 +189,15 @@ def _tp(index: int, side: Side, load: float) -> TurningPoint:
     )  # fmt: skip
 
 
+#: Law 'extremum' on turning points with a short dither period, for the synthetic costs below.
+SYNTHETIC = ExtremumConfig(cost="turning_points", half_period=4, settle=1)
+
+
 def test_extremum_seeking_steps_down_a_synthetic_gradient():
     """Cost J = |reference - 2|: the estimate walks to 2 from either side, then straddles it."""
-    inner = ResonanceLaw(2.0, 0.002, 0.0, 1e-3, 0.05, 0.0, 5.0)
+    inner = ResonanceLaw(ResonanceConfig(), 0.0, 5.0)  # the defaults
     for start in (-2.0, 5.3):
-        law = ExtremumSeekingLaw(inner, "turning_points", start, 1.0, 0.25, 4, 1, 1.5, 0.75, -8, 8)
+        law = ExtremumSeekingLaw(inner, replace(SYNTHETIC, initial_reference=start))
         heights = PulseHeights(0.9, -1.3)
         for i in range(2000):
             cost = abs(law.reference - 2.0) + 0.5
@@ -207,8 +212,8 @@ def test_extremum_seeking_steps_down_a_synthetic_gradient():
 
 
 def test_extremum_seeking_pauses_while_not_rotating():
-    inner = ResonanceLaw(2.0, 0.002, 0.0, 1e-3, 0.05, 0.0, 5.0)
-    law = ExtremumSeekingLaw(inner, "turning_points", 1.0, 1.0, 0.25, 4, 1, 1.5, 0.75, -8, 8)
+    inner = ResonanceLaw(ResonanceConfig(), 0.0, 5.0)  # the defaults
+    law = ExtremumSeekingLaw(inner, replace(SYNTHETIC, initial_reference=1.0))
     heights = PulseHeights(0.9, -1.3)
     for i in range(100):
         step = law.update(heights, _tp(i, Side.TDC, 5.0), False)
@@ -221,7 +226,7 @@ def test_extremum_seeking_pauses_while_not_rotating():
 
 
 def _seek(cost: str, start: float, duration: float, rig: RigParams | None = None):
-    ctrl = replace(STRATEGY, extremum_cost=cost, extremum_initial_reference=start)
+    ctrl = replaced(STRATEGY, {"extremum.cost": cost, "extremum.initial_reference": start})
     plant = PlantCore(P, rest_start(P), rig=rig)
     ctl = ActAndWaitController(ctrl)
     s = plant.sample()
@@ -287,7 +292,7 @@ def test_update_params_keeps_the_search_state():
     law = ctl.law
     history = list(law.history)
     assert history
-    ctl.update_params(replace(STRATEGY, extremum_gain=0.5))
+    ctl.update_params(replaced(STRATEGY, {"extremum.gain": 0.5}))
     assert ctl.law is not law and ctl.law.estimate == law.estimate
     assert ctl.law.history == history
 

@@ -62,7 +62,7 @@ axes:
   - name: case
     cases:
       ok: {}
-      infeasible: {controller: {startup: energy, energy_force: 0.5}}
+      infeasible: {controller: {startup: energy, energy: {force: 0.5}}}
 """
 
 
@@ -107,7 +107,7 @@ def test_task_is_the_lockstep_loop_with_the_report_figures(tmp_path: Path) -> No
     assert task.labels["strategy"] == "energy" and task.labels["k_factor"] == 1.05
     p = task.spec["params"]
     assert p["plant"]["k"] == pytest.approx(1.05 * 760.0)
-    assert p["controller"]["model_k"] == 760.0  # the model stays nominal: a model error
+    assert p["controller"]["model.k"] == 760.0  # the model stays nominal: a model error
     assert 0.03 <= p["node"]["rest_offset"] <= 0.07
     result = st.run_task(task.spec)
     plant = PlantParams(**p["plant"])
@@ -115,7 +115,7 @@ def test_task_is_the_lockstep_loop_with_the_report_figures(tmp_path: Path) -> No
         plant,
         RigParams(**p["rig"]),
         PlantNodeParams(**p["node"]),
-        ControllerParams(**p["controller"]),
+        ControllerParams.from_mapping(p["controller"]),
         2000,
     )
     a = ana.analyse(ana.run_data_from_samples(run.samples, run.commands, run.events, plant))
@@ -244,7 +244,7 @@ def test_failing_task_is_reported_and_the_study_goes_on(
     assert math.isfinite(table.column("startup_peak_N")[0].as_py())
     (record,) = st.Store(out).failures({t.id for t in st.load_study(path).tasks})
     assert record["labels"]["case"] == "infeasible"
-    assert record["params"]["controller"]["energy_force"] == 0.5
+    assert record["params"]["controller"]["energy.force"] == 0.5
     assert "Traceback" in record["traceback"]
 
 

@@ -102,7 +102,7 @@ def test_missing_parameter_file_exits_1_naming_it(node, tmp_path, tiny_bag):
     [
         ("plant", "r:=0.2", "'r' = 0.2"),
         ("plant", "clock_mode:=sometimes", "'clock_mode' = 'sometimes'"),
-        ("controller", "paper_reference_load:=-1.0", "'paper_reference_load' = -1.0"),
+        ("controller", "paper.reference_load:=-1.0", "'paper.reference_load' = -1.0"),
     ],
 )
 def test_bad_command_line_override_exits_1_the_same_way(node, arg, needle):

@@ -45,7 +45,7 @@ from slidercrank_analysis import analysis as ana
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_controller.params import DEFAULT_YAML as CONTROLLER_YAML
 from slidercrank_controller.params import ControllerParams
-from slidercrank_interface.table import ParameterError, coerce_mapping
+from slidercrank_interface.table import ParameterError, coerce_flat, coerce_mapping
 from slidercrank_model.imperfection import RigParams
 from slidercrank_model.params import PlantParams, parameter_specs
 from slidercrank_plant.plant_config import PlantNodeParams
@@ -257,7 +257,7 @@ def _changes(where: str, value: Any) -> dict[str, dict[str, Any]]:
                 raise _err(f"{where}.{key}", v, "a mapping {parameter: value}")
             items = v
         try:
-            coerced = coerce_mapping(SECTIONS[section], items)
+            coerced = coerce_flat(SECTIONS[section], items)
         except ParameterError as exc:
             raise StudyError(f"{where}.{section}: {exc}") from None
         out.setdefault(section, {}).update(coerced)
@@ -529,7 +529,7 @@ def load_study(path: str | Path) -> Study:
                     v = float(v) * float(params[section][pname])
                 try:
                     drawn.setdefault(section, {}).update(
-                        coerce_mapping(SECTIONS[section], {pname: v})
+                        coerce_flat(SECTIONS[section], {pname: v})
                     )
                 except ParameterError as exc:
                     raise StudyError(f"random.params.{key} (draw {d}): {exc}") from None
@@ -594,12 +594,13 @@ def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
     t0 = time.process_time()
     try:
         p = spec["params"]
-        plant = PlantParams(**p["plant"])
+        tables = {s: cls(**coerce_mapping(cls, p[s])) for s, cls in SECTIONS.items()}
+        plant = tables["plant"]
         run = run_lockstep_offline(
             plant,
-            RigParams(**p["rig"]),
-            PlantNodeParams(**p["node"]),
-            ControllerParams(**p["controller"]),
+            tables["rig"],
+            tables["node"],
+            tables["controller"],
             int(spec["steps"]),
         )
         data = ana.run_data_from_samples(run.samples, run.commands, run.events, plant)

@@ -30,7 +30,7 @@ Offline loop::
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
 from slidercrank_controller.extremum import ExtremumSeekingLaw
@@ -112,40 +112,14 @@ class ControllerStatus:
 
 
 def make_law(params: ControllerParams) -> PulseLaw:
-    """The pulse law selected by ``params`` (open loop: fixed heights)."""
+    """The pulse law selected by ``params`` (open loop: fixed heights), with its sub-table."""
     if params.mode == "open_loop":
         return OpenLoop()
     if params.law == "paper":
-        return PaperLaw(
-            k_position=params.paper_k_position,
-            k_load=params.paper_k_load,
-            reference_load=params.paper_reference_load,
-            pulse_min=params.pulse_min,
-            pulse_max=params.pulse_max,
-        )
-    resonance = ResonanceLaw(
-        k_position=params.resonance_k_position,
-        k_load=params.resonance_k_load,
-        reference_load=params.resonance_reference_load,
-        position_margin=params.resonance_position_margin,
-        max_step=params.resonance_max_step,
-        pulse_min=params.pulse_min,
-        pulse_max=params.pulse_max,
-    )
+        return PaperLaw(params.paper, params.pulse_min, params.pulse_max)
+    resonance = ResonanceLaw(params.resonance, params.pulse_min, params.pulse_max)
     if params.law == "extremum":
-        return ExtremumSeekingLaw(
-            inner=resonance,
-            cost=params.extremum_cost,
-            initial_reference=params.extremum_initial_reference,
-            dither=params.extremum_dither,
-            dither_min=params.extremum_dither_min,
-            half_period=params.extremum_half_period,
-            settle=params.extremum_settle,
-            gain=params.extremum_gain,
-            max_step=params.extremum_max_step,
-            reference_min=params.extremum_reference_min,
-            reference_max=params.extremum_reference_max,
-        )
+        return ExtremumSeekingLaw(resonance, params.extremum)
     return resonance
 
 
@@ -156,19 +130,8 @@ def make_startup(params: ControllerParams) -> EnergyStartup | None:
     from slidercrank_interface.table import ParameterError
 
     try:
-        return EnergyStartup(
-            model=params.model(),
-            force=params.energy_force,
-            arrival_load=params.energy_arrival_load,
-            pass_margin=params.energy_pass_margin,
-            pump_margin=params.energy_pump_margin,
-            actuator_lead=params.energy_actuator_lead,
-            handover=params.energy_handover,
-            x_mid=float(piston_position(0.5 * math.pi, params)),
-            estimate_lead=params.energy_estimate_lead,
-            max_lead=params.energy_max_lead,
-            start_delay=params.energy_start_delay,
-        )
+        x_mid = float(piston_position(0.5 * math.pi, params.model))
+        return EnergyStartup(params.model, params.energy, x_mid)
     except ParameterError:
         raise
     except ValueError as exc:
@@ -185,17 +148,10 @@ class ActAndWaitController:
 
     def __init__(self, params: ControllerParams) -> None:
         self._params = params
-        self._x_mid = float(piston_position(0.5 * math.pi, params))
+        self._x_mid = float(piston_position(0.5 * math.pi, params.model))
         self._law = make_law(params)
-        self._rotation = RotationDetector(
-            angle_hysteresis=params.rotation_angle_hysteresis, timeout=params.rotation_timeout
-        )
-        self._turning = TurningPointDetector(
-            r=params.r,
-            velocity_hysteresis=params.tp_velocity_hysteresis,
-            position_hysteresis=params.tp_position_hysteresis,
-            min_interval=params.tp_min_interval,
-        )
+        self._rotation = RotationDetector(**asdict(params.rotation))
+        self._turning = TurningPointDetector(params.model.r, **asdict(params.turning_points))
         self._profile = ActAndWaitProfile(self._x_mid)
         self._startup = make_startup(params)
         self.reset()
@@ -221,11 +177,12 @@ class ActAndWaitController:
         :raises ValueError: a read-only field differs.
         """
         from slidercrank_controller.params import parameter_specs
+        from slidercrank_interface.table import value_of
 
         changed = [
             s.name
             for s in parameter_specs()
-            if s.read_only and getattr(params, s.name) != getattr(self._params, s.name)
+            if s.read_only and value_of(params, s.name) != value_of(self._params, s.name)
         ]
         if changed:
             raise ValueError(
@@ -336,7 +293,7 @@ class ActAndWaitController:
             if tp.frequency > 0.0:
                 self._frequency = tp.frequency
             s = signed_axial_load(tp)
-            launch = startup.force
+            launch = startup.config.force
             events = (
                 TurningPointEvent(
                     turning_point=tp,

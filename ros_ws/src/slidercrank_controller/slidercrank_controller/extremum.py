@@ -39,16 +39,146 @@ kept and the period restarts (with a warm-up half) once rotation is back.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.laws import LawStep, ResonanceLaw
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import ParameterError, check_fields, field_meta
 
-#: The cost names (``extremum_cost``).
+#: The cost names (``extremum.cost``).
 COST_CYCLE_PEAK = "cycle_peak"
 COST_TURNING_POINTS = "turning_points"
+#: The costs the law can minimise, the default first.
+EXTREMUM_COSTS: tuple[str, ...] = (COST_CYCLE_PEAK, COST_TURNING_POINTS)
+
+
+@dataclass(frozen=True, slots=True)
+class ExtremumConfig:
+    """Configuration of law ``extremum`` (parameters ``extremum.<name>``), validated at
+    construction; its inner loop is law ``resonance`` with the ``resonance.*`` gains."""
+
+    cost: str = field(
+        default=COST_CYCLE_PEAK,
+        metadata=field_meta(
+            "law 'extremum': the measured rod load it minimises: 'cycle_peak' (largest |R| of "
+            "each cycle) or 'turning_points' (|R| at the turning points)",
+            choices=EXTREMUM_COSTS,
+        ),
+    )
+    initial_reference: float = field(
+        default=0.0,
+        metadata=field_meta(
+            "law 'extremum': initial estimate of the best signed dead-centre load reference of "
+            "the inner 'resonance' loop (> 0: slower, < 0: faster than resonance)",
+            "N",
+            -100.0,
+            100.0,
+        ),
+    )
+    dither: float = field(
+        default=1.0,
+        metadata=field_meta(
+            "law 'extremum': largest square-wave dither amplitude on the reference (while "
+            "travelling towards the optimum)",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    dither_min: float = field(
+        default=0.25,
+        metadata=field_meta(
+            "law 'extremum': smallest dither amplitude (once straddling the optimum)",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    half_period: int = field(
+        default=12,
+        metadata=field_meta(
+            "law 'extremum': cycles per half period of the dither",
+            "cycles",
+            2,
+            1000,
+            read_only=False,
+        ),
+    )
+    settle: int = field(
+        default=5,
+        metadata=field_meta(
+            "law 'extremum': cycles after each dither switch left out of the cost average",
+            "cycles",
+            0,
+            999,
+            read_only=False,
+        ),
+    )
+    gain: float = field(
+        default=1.5,
+        metadata=field_meta(
+            "law 'extremum': reference change per unit of measured cost gradient, per dither "
+            "period",
+            "N",
+            0.0,
+            100.0,
+            read_only=False,
+        ),
+    )
+    max_step: float = field(
+        default=0.75,
+        metadata=field_meta(
+            "law 'extremum': largest change of the reference per dither period (scaled by "
+            "the dither amplitude over its largest value)",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    reference_min: float = field(
+        default=-8.0,
+        metadata=field_meta(
+            "law 'extremum': lowest reference (fastest)", "N", -100.0, 100.0, read_only=False
+        ),
+    )
+    reference_max: float = field(
+        default=8.0,
+        metadata=field_meta(
+            "law 'extremum': highest reference (slowest)", "N", -100.0, 100.0, read_only=False
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.reference_min > self.reference_max:
+            raise ParameterError(
+                f"parameter 'reference_min' = {self.reference_min!r} N is above the limit "
+                f"'reference_max' = {self.reference_max!r} N"
+            )
+        if self.dither_min > self.dither:
+            raise ParameterError(
+                f"parameter 'dither_min' = {self.dither_min!r} N is above the limit "
+                f"'dither' = {self.dither!r} N"
+            )
+        if self.settle >= self.half_period:
+            raise ParameterError(
+                f"parameter 'settle' = {self.settle!r} cycles must be below "
+                f"'half_period' = {self.half_period!r} cycles (nothing left to measure)"
+            )
+        if not self.reference_min <= self.initial_reference <= self.reference_max:
+            raise ParameterError(
+                f"parameter 'initial_reference' = {self.initial_reference!r} N lies outside "
+                f"[reference_min, reference_max] = [{self.reference_min!r}, "
+                f"{self.reference_max!r}] N"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,16 +205,7 @@ class ExtremumSeekingLaw:
     """The ``resonance`` law with its reference found by extremum seeking (module docstring).
 
     :param inner: the inner ``resonance`` law (its ``reference_load`` is replaced online).
-    :param cost: :data:`COST_CYCLE_PEAK` or :data:`COST_TURNING_POINTS`.
-    :param initial_reference: initial estimate ŝ [N].
-    :param dither: largest dither amplitude a_max [N], > 0.
-    :param dither_min: smallest dither amplitude [N], in (0, ``dither``].
-    :param half_period: cycles per half period, >= 2.
-    :param settle: cycles left out after each switch, < ``half_period``.
-    :param gain: γ [N per unit gradient].
-    :param max_step: largest change of ŝ per period [N].
-    :param reference_min: lower limit of ŝ [N].
-    :param reference_max: upper limit of ŝ [N].
+    :param config: cost, dither, gain and the reference's range (:class:`ExtremumConfig`).
     """
 
     name = "extremum"
@@ -98,52 +219,15 @@ class ExtremumSeekingLaw:
     _costs: dict[float, float]
     _cycle_peak: float
 
-    def __init__(
-        self,
-        inner: ResonanceLaw,
-        cost: str,
-        initial_reference: float,
-        dither: float,
-        dither_min: float,
-        half_period: int,
-        settle: int,
-        gain: float,
-        max_step: float,
-        reference_min: float,
-        reference_max: float,
-    ) -> None:
-        if cost not in (COST_CYCLE_PEAK, COST_TURNING_POINTS):
-            raise ValueError(
-                f"cost {cost!r} must be {COST_CYCLE_PEAK!r} or {COST_TURNING_POINTS!r}"
-            )
-        if not (0.0 < dither_min <= dither and math.isfinite(dither)):
-            raise ValueError(
-                f"need 0 < dither_min ({dither_min!r} N) <= dither ({dither!r} N) < inf"
-            )
-        if not 0 <= settle < half_period:
-            raise ValueError(f"need 0 <= settle ({settle!r}) < half_period ({half_period!r})")
-        if not reference_min <= initial_reference <= reference_max:
-            raise ValueError(
-                f"initial reference {initial_reference!r} N lies outside "
-                f"[{reference_min!r}, {reference_max!r}] N"
-            )
+    def __init__(self, inner: ResonanceLaw, config: ExtremumConfig) -> None:
         self.inner = inner
-        self.cost = cost
-        self.initial_reference = initial_reference
-        self.dither = dither
-        self.dither_min = dither_min
-        self.half_period = half_period
-        self.settle = settle
-        self.gain = gain
-        self.max_step = max_step
-        self.reference_min = reference_min
-        self.reference_max = reference_max
+        self.config = config
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial estimate, no history."""
-        self._estimate = self.initial_reference
-        self._amplitude = self.dither
+        self._estimate = self.config.initial_reference
+        self._amplitude = self.config.dither
         self._last_change = 0.0
         self.history: list[DitherPeriod] = []
         """Every completed dither period, in order."""
@@ -151,8 +235,8 @@ class ExtremumSeekingLaw:
 
     def take_state_from(self, other: ExtremumSeekingLaw) -> None:
         """Continue where ``other`` was (new gains, same estimate and period in progress)."""
-        self._estimate = min(self.reference_max, max(self.reference_min, other._estimate))
-        self._amplitude = min(self.dither, max(self.dither_min, other._amplitude))
+        self._estimate = self._clip(other._estimate)
+        self._amplitude = min(self.config.dither, max(self.config.dither_min, other._amplitude))
         self._last_change = other._last_change
         self._warm = other._warm
         self.history = other.history
@@ -189,7 +273,7 @@ class ExtremumSeekingLaw:
         return self._clip(self._estimate + self._sign * self._amplitude)
 
     def _clip(self, value: float) -> float:
-        return min(self.reference_max, max(self.reference_min, value))
+        return min(self.config.reference_max, max(self.config.reference_min, value))
 
     def observe(self, sample: Sample) -> None:
         """Feed every sample (the cycle peak needs the load between the turning points)."""
@@ -200,20 +284,20 @@ class ExtremumSeekingLaw:
         """Dither bookkeeping, then the inner law with the current reference."""
         if not rotating:
             self._restart_period()
-            law = replace(self.inner, reference_load=self._estimate)
+            law = replace(self.inner, config=replace(self.inner.config, reference_load=self._estimate))
             return law.update(heights, tp, rotating)
         cost: float | None = None
-        if self.cost == COST_TURNING_POINTS:
+        if self.config.cost == COST_TURNING_POINTS:
             cost = tp.rod_load
         elif tp.side is Side.BDC:
             if self._cycle_peak >= 0.0:
                 cost = max(self._cycle_peak, tp.rod_load)
             self._cycle_peak = tp.rod_load
         self._tps += 1
-        if cost is not None and self._tps > 2 * self.settle:
+        if cost is not None and self._tps > 2 * self.config.settle:
             self._sum += cost
             self._n += 1
-        if self._tps >= 2 * self.half_period:
+        if self._tps >= 2 * self.config.half_period:
             if self._warm:
                 self._warm = False
             else:
@@ -223,21 +307,21 @@ class ExtremumSeekingLaw:
                     self._step(tp.t)
                 self._sign = -self._sign
             self._tps, self._sum, self._n = 0, 0.0, 0
-        law = replace(self.inner, reference_load=self.reference)
+        law = replace(self.inner, config=replace(self.inner.config, reference_load=self.reference))
         return law.update(heights, tp, rotating)
 
     def _step(self, t: float) -> None:
         a = self._amplitude
         j_plus, j_minus = self._costs[1.0], self._costs[-1.0]
         gradient = (j_plus - j_minus) / (2.0 * a)
-        limit = self.max_step * a / self.dither
-        change = min(limit, max(-limit, -self.gain * gradient))
+        limit = self.config.max_step * a / self.config.dither
+        change = min(limit, max(-limit, -self.config.gain * gradient))
         new = self._clip(self._estimate + change)
         self.history.append(DitherPeriod(t, self._estimate, a, j_plus, j_minus, gradient, new))
         self._estimate = new
         self._costs = {}
         if change * self._last_change > 0.0:
-            self._amplitude = min(self.dither, 1.25 * a)
+            self._amplitude = min(self.config.dither, 1.25 * a)
         elif change * self._last_change < 0.0:
-            self._amplitude = max(self.dither_min, 0.7 * a)
+            self._amplitude = max(self.config.dither_min, 0.7 * a)
         self._last_change = change

@@ -71,11 +71,12 @@ below are from this project's plant core with Table 1 (see ``docs/controller.md`
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_interface.table import check_fields, field_meta
 
 #: Names of the selectable laws (the ``law`` parameter), the default first. ``extremum`` (the
 #: ``resonance`` law with its reference found online by extremum seeking) lives in
@@ -164,20 +165,126 @@ class OpenLoop:
         return LawStep(heights, 0.0, 0.0, 0.0, 0.0, tp.rod_load)
 
 
+# The laws' configurations are their sub-tables of the controller's parameters (``paper.*``,
+# ``resonance.*``; :class:`slidercrank_controller.params.ControllerParams`): gains and
+# references may change while running, they only shape the next pulse.
+@dataclass(frozen=True, slots=True)
+class PaperConfig:
+    """Configuration of law ``paper`` (parameters ``paper.<name>``), validated at construction."""
+
+    k_position: float = field(
+        default=3.0,
+        metadata=field_meta(
+            "law 'paper', loop 1: pulse increase per metre of shortfall against the dead "
+            "centre, per turning point",
+            "N/m",
+            0.0,
+            1.0e5,
+            read_only=False,
+        ),
+    )
+    k_load: float = field(
+        default=1.0e-4,
+        metadata=field_meta(
+            "law 'paper', loop 2: pulse decrease per newton of rod load above the reference, "
+            "per turning point",
+            "",
+            0.0,
+            10.0,
+            read_only=False,
+        ),
+    )
+    reference_load: float = field(
+        default=1.0,
+        metadata=field_meta(
+            "law 'paper', loop 2: reference rod load magnitude at the turning points ('as low "
+            "as possible'; the paper reaches 1.5 N)",
+            "N",
+            0.0,
+            1000.0,
+            read_only=False,
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@dataclass(frozen=True, slots=True)
+class ResonanceConfig:
+    """Configuration of law ``resonance`` (parameters ``resonance.<name>``), validated at
+    construction."""
+
+    k_position: float = field(
+        default=2.0,
+        metadata=field_meta(
+            "law 'resonance', loop 1: pulse increase per metre of shortfall (+ margin) against "
+            "the dead centre, per turning point, while the crank does not rotate",
+            "N/m",
+            0.0,
+            1.0e5,
+            read_only=False,
+        ),
+    )
+    position_margin: float = field(
+        default=1.0e-3,
+        metadata=field_meta(
+            "law 'resonance', loop 1: margin added to the shortfall, so the pulses keep rising "
+            "until the crank rotates instead of creeping towards the separatrix",
+            "m",
+            0.0,
+            1.0,
+            read_only=False,
+        ),
+    )
+    k_load: float = field(
+        default=0.002,
+        metadata=field_meta(
+            "law 'resonance', loop 2: pulse change per newton of signed axial rod-load error at "
+            "a dead centre, per turning point, while the crank rotates",
+            "",
+            0.0,
+            10.0,
+            read_only=False,
+        ),
+    )
+    reference_load: float = field(
+        default=0.0,
+        metadata=field_meta(
+            "law 'resonance', loop 2: reference of the signed axial rod load at the dead "
+            "centres (0: they are passed on inertia alone, the resonance)",
+            "N",
+            -1000.0,
+            1000.0,
+            read_only=False,
+        ),
+    )
+    max_step: float = field(
+        default=0.05,
+        metadata=field_meta(
+            "law 'resonance': largest change of a pulse height at one turning point",
+            "N",
+            0.0,
+            1000.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
 @dataclass(frozen=True, slots=True)
 class PaperLaw:
     """The paper's two loops as printed (see the module docstring).
 
-    :param k_position: loop 1 gain [N/m]: pulse increase per metre of shortfall, per turning point.
-    :param k_load: loop 2 gain [-]: pulse decrease per newton of rod load above the reference.
-    :param reference_load: reference rod load magnitude R_ref [N].
+    :param config: gains and reference (:class:`PaperConfig`).
     :param pulse_min: lower limit of each pulse magnitude [N].
     :param pulse_max: upper limit of each pulse magnitude [N].
     """
 
-    k_position: float
-    k_load: float
-    reference_load: float
+    config: PaperConfig
     pulse_min: float
     pulse_max: float
     name: str = "paper"
@@ -187,8 +294,9 @@ class PaperLaw:
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """|F| <- |F| + k_position e - k_load (|R| - R_ref) for the pulse launched at ``tp``."""
-        position_term = self.k_position * tp.shortfall
-        load_term = -self.k_load * (tp.rod_load - self.reference_load)
+        c = self.config
+        position_term = c.k_position * tp.shortfall
+        load_term = -c.k_load * (tp.rod_load - c.reference_load)
         own = position_term + load_term
         if tp.side is Side.BDC:  # the positive pulse starts here
             new = _apply(heights, own, 0.0, self.pulse_min, self.pulse_max)
@@ -201,44 +309,33 @@ class PaperLaw:
 class ResonanceLaw:
     """The default law (see the module docstring).
 
-    :param k_position: loop 1 gain [N/m], acting while the crank does not rotate.
-    :param k_load: loop 2 gain [-], acting while the crank rotates.
-    :param reference_load: reference of the signed axial load s [N] (0: pass the dead centres on
-        inertia alone).
-    :param position_margin: added to the shortfall in loop 1 [m], so the pulses keep rising until
-        the crank rotates.
-    :param max_step: largest change of a pulse magnitude at one turning point [N].
+    :param config: gains, reference, margin and step limit (:class:`ResonanceConfig`).
     :param pulse_min: lower limit of each pulse magnitude [N].
     :param pulse_max: upper limit of each pulse magnitude [N].
     """
 
-    k_position: float
-    k_load: float
-    reference_load: float
-    position_margin: float
-    max_step: float
+    config: ResonanceConfig
     pulse_min: float
     pulse_max: float
     name: str = "resonance"
 
     def __post_init__(self) -> None:
         _check_limits(self.pulse_min, self.pulse_max)
-        if not (self.max_step > 0.0 and math.isfinite(self.max_step)):
-            raise ValueError(f"max_step = {self.max_step!r} N must be positive and finite")
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """Loop 1 (not rotating) or loop 2 (rotating) on the pulse that drives towards ``tp``."""
+        c = self.config
         s = signed_axial_load(tp)
         if rotating:
             position_term = 0.0
-            load_term = self.k_load * (s - self.reference_load)
+            load_term = c.k_load * (s - c.reference_load)
         else:
-            position_term = self.k_position * (tp.shortfall + self.position_margin)
+            position_term = c.k_position * (tp.shortfall + c.position_margin)
             load_term = 0.0
         # The loads grow with the square of the crank speed, so far from resonance the local
         # loop gain is many times the tuned one; the step limit keeps a large excursion (a
         # disturbance, the first rotating cycles) from overshooting into the opposite branch.
-        change = _clip(position_term + load_term, -self.max_step, self.max_step)
+        change = _clip(position_term + load_term, -c.max_step, c.max_step)
         # The positive pulse (launched at BDC) decides the arrival at TDC and vice versa.
         if tp.side is Side.TDC:
             new = _apply(heights, change, 0.0, self.pulse_min, self.pulse_max)

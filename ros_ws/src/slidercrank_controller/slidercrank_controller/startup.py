@@ -76,7 +76,7 @@ launch is spread over the lagging distance lead · v_p too.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
@@ -84,6 +84,7 @@ from scipy.optimize import brentq
 from slidercrank_controller.act_and_wait import Phase, PulseHeights
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import check_fields, field_meta
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
 from slidercrank_model.params import PlantParams
@@ -214,58 +215,125 @@ class PumpTarget:
     """Damper loss to that turning point."""
 
 
+@dataclass(frozen=True, slots=True)
+class EnergyConfig:
+    """Configuration of start-up ``energy`` (parameters ``energy.<name>``), validated at
+    construction; the model it shapes the energy with is the controller's ``model.*``."""
+
+    force: float = field(
+        default=3.0,
+        metadata=field_meta(
+            "start-up 'energy': launch height (the actuator's peak force during start-up)",
+            "N",
+            0.0,
+            1000.0,
+            min_inclusive=False,
+        ),
+    )
+    arrival_load: float = field(
+        default=0.0,
+        metadata=field_meta(
+            "start-up 'energy': signed axial rod load aimed for at the dead centres (0: the "
+            "resonance speed, the spring carried by inertia alone)",
+            "N",
+            -100.0,
+            16.0,
+        ),
+    )
+    pass_margin: float = field(
+        default=0.005,
+        metadata=field_meta(
+            "start-up 'energy': a stroke goes over the dead centre only if a full launch could "
+            "bring this much more energy than the target",
+            "J",
+            0.0,
+            1.0,
+        ),
+    )
+    pump_margin: float = field(
+        default=0.005,
+        metadata=field_meta(
+            "start-up 'energy': the strokes before it aim this far above the lowest "
+            "turning-point energy from which the passing stroke is possible",
+            "J",
+            0.0,
+            1.0,
+        ),
+    )
+    actuator_lead: float = field(
+        default=0.0,
+        metadata=field_meta(
+            "start-up 'energy': actuator lag + delay whose work after a switch-off "
+            "(≈ F v_p lead) is anticipated (0: ideal actuator); the initial value when "
+            "estimate_lead",
+            "s",
+            0.0,
+            1.0,
+        ),
+    )
+    estimate_lead: bool = field(
+        default=True,
+        metadata=field_meta(
+            "start-up 'energy': measure the lead from each launch (the area between the "
+            "command and the applied force the plant reports)"
+        ),
+    )
+    max_lead: float = field(
+        default=0.010,
+        metadata=field_meta(
+            "start-up 'energy': give up and leave the start-up to the law when the measured "
+            "actuator lead exceeds this or varies by more than half between launches (command "
+            "latency too long or too variable to place a stroke's energy)",
+            "s",
+            0.0,
+            1.0,
+            min_inclusive=False,
+        ),
+    )
+    start_delay: float = field(
+        default=0.0,
+        metadata=field_meta(
+            "start-up 'energy': command nothing for this long after the first sample (a "
+            "realtime graph on a loaded machine answers late while it is still starting up)",
+            "s",
+            0.0,
+            100.0,
+        ),
+    )
+    handover: int = field(
+        default=8,
+        metadata=field_meta(
+            "start-up 'energy': settling strokes once rotating (the law's profile, heights set "
+            "from the energy at arrival) before the closed-loop law takes over",
+            "strokes",
+            1,
+            10000,
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
 class EnergyStartup:
     """The start-up strategy of the module docstring, fed one sample at a time.
 
     :param model: the controller's model of the mechanism.
-    :param force: launch height [N] (> 0, the actuator's limit for this strategy).
-    :param arrival_load: signed axial load aimed for at the dead centres [N] (0: resonance).
-    :param pass_margin: a stroke passes only if it could deliver this much more energy [J].
-    :param pump_margin: pump strokes aim this far above the lowest energy that can pass [J].
-    :param actuator_lead: time constant of the work the actuator still does after a switch-off
-        (lag + delay) [s]; 0 for an ideal actuator. The initial value when ``estimate_lead``.
-    :param estimate_lead: measure the lead from the launches (module docstring).
-    :param max_lead: give up (:attr:`abandoned`) when the measured lead exceeds this [s] or two
-        measurements differ by more than half (an actuator whose timing varies); the law's own
-        start-up then takes over.
-    :param start_delay: command nothing for this long after the first sample [s] (a graph in
-        realtime answers late while it is still starting up).
-    :param handover: settling strokes (rotating, the law's profile, heights set by energy)
-        before the closed-loop law takes over (>= 1).
+    :param config: launch height, targets, margins, the actuator lead and its limit, the start
+        delay and the settling strokes (:class:`EnergyConfig`). With ``estimate_lead`` the
+        lead is measured from the launches (module docstring); a measured lead above
+        ``max_lead`` or two that differ by more than half (an actuator whose timing varies) give
+        up (:attr:`abandoned`) and the law's own start-up takes over.
     :param x_mid: mid-stroke position where the law's launches end [m].
     """
 
-    def __init__(
-        self,
-        model: PlantParams,
-        force: float,
-        arrival_load: float,
-        pass_margin: float,
-        pump_margin: float,
-        actuator_lead: float,
-        handover: int,
-        x_mid: float,
-        estimate_lead: bool = True,
-        max_lead: float = 0.010,
-        start_delay: float = 0.0,
-    ) -> None:
-        if not (force > 0.0 and math.isfinite(force)):
-            raise ValueError(f"launch force {force!r} N must be positive and finite")
-        if handover < 1:
-            raise ValueError(f"handover = {handover!r} strokes must be >= 1")
+    def __init__(self, model: PlantParams, config: EnergyConfig, x_mid: float) -> None:
         self.model = model
-        self.force = force
-        self.pass_margin = pass_margin
-        self.pump_margin = pump_margin
-        self.initial_lead = actuator_lead
-        self.estimate_lead = estimate_lead
-        self.max_lead = max_lead
-        self.start_delay = start_delay
-        self.handover = handover
+        self.config = config
         self.x_mid = x_mid
         self.dead_centre_energy = float(dyn.potential_energy(0.0, model))
         #: Target crank speed [rad/s] and energy [J] on arrival at each dead centre.
-        self.arrival_speed = {s: dead_centre_speed(model, s, arrival_load) for s in Side}
+        self.arrival_speed = {s: dead_centre_speed(model, s, config.arrival_load) for s in Side}
         self.pass_energy = {
             s: float(dyn.energy(DEAD_CENTRE_ANGLE[s], self.arrival_speed[s], model)) for s in Side
         }
@@ -286,11 +354,11 @@ class EnergyStartup:
         """
         x_dc = self.model.r if destination is Side.TDC else -self.model.r
         loss = self.loss_scale * self.pass_loss[destination](theta)
-        return energy + self.force * abs(x_dc - x_p) - loss
+        return energy + self.config.force * abs(x_dc - x_p) - loss
 
     def can_pass(self, destination: Side, theta: float, energy: float, x_p: float) -> bool:
         """Whether a stroke from here reaches ``destination`` with the target energy + margin."""
-        need = self.pass_energy[destination] + self.pass_margin
+        need = self.pass_energy[destination] + self.config.pass_margin
         return self.best_arrival(destination, theta, energy, x_p) >= need
 
     def _pump_target(self, side: Side, branch: int) -> PumpTarget:
@@ -311,7 +379,7 @@ class EnergyStartup:
         lo, hi = math.radians(0.1), 0.5 * math.pi
         if not feasible(lo):
             raise ValueError(
-                f"a launch of {self.force!r} N cannot carry the crank over the "
+                f"a launch of {self.config.force!r} N cannot carry the crank over the "
                 f"{nxt.name} dead centre from any turning point (more force needed)"
             )
         if feasible(hi):
@@ -320,7 +388,7 @@ class EnergyStartup:
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
         th = theta_s + branch * lo
-        energy = float(dyn.potential_energy(th, self.model)) + self.pump_margin
+        energy = float(dyn.potential_energy(th, self.model)) + self.config.pump_margin
         loss = CoastLoss(self.model, side, energy, to_turning_point=True)
         return PumpTarget(energy, th % (2.0 * math.pi), loss)
 
@@ -342,7 +410,7 @@ class EnergyStartup:
         self._x_last: float | None = None
         self._t_last = math.nan
         self._t_first: float | None = None
-        self.actuator_lead = self.initial_lead
+        self.actuator_lead = self.config.actuator_lead
         """Lead in use [s]: the initial value, then the latest measured one."""
         self._deficit = 0.0  # Σ (u − F_applied) dt over the current launch [N s]
         self._step_size = 0.0  # u − F₀: the command step at the launch start [N]
@@ -400,7 +468,7 @@ class EnergyStartup:
         """
         if self._t_first is None:
             self._t_first = sample.t
-        if sample.t - self._t_first < self.start_delay:
+        if sample.t - self._t_first < self.config.start_delay:
             return 0.0
         if self._x_last is not None and self._launching:
             dt = sample.t - self._t_last
@@ -428,7 +496,7 @@ class EnergyStartup:
                     # centres (the start energy of one stroke is the arrival of the last), and
                     # the full error (deadbeat) then rings.
                     self._correction[tp.side] -= SETTLE_GAIN * error
-                if self._settle_strokes >= self.handover:
+                if self._settle_strokes >= self.config.handover:
                     self._hand_over()
                     self._force = 0.0
                     return None
@@ -453,7 +521,7 @@ class EnergyStartup:
         dest = _other(tp.side)
         self._destination = dest
         self._sign = 1.0 if dest is Side.TDC else -1.0
-        self._height = self.force
+        self._height = self.config.force
         if rotating:
             self._kind = SETTLE
             self._height = self._settle_height(sample, dest, energy)
@@ -488,7 +556,7 @@ class EnergyStartup:
         kinetic = max(0.0, energy - float(dyn.potential_energy(mid, self.model)))
         v_mid = self.model.r * math.sqrt(2.0 * kinetic / float(dyn.mass(mid, self.model)))
         distance = abs(self.x_mid - sample.x_p) + self.actuator_lead * v_mid
-        return min(self.force, max(0.0, work / distance))
+        return min(self.config.force, max(0.0, work / distance))
 
     def _learn_loss(self, energy: float) -> None:
         """Scale the model's damper loss by what the pump stroke that just ended lost.
@@ -516,13 +584,13 @@ class EnergyStartup:
         if self._step_size == 0.0 or self._kind == SETTLE:
             return
         lead = self._deficit / self._step_size
-        if not self.estimate_lead:
+        if not self.config.estimate_lead:
             return
-        if lead > self.max_lead:
+        if lead > self.config.max_lead:
             # An unsettled response only underestimates: the lead is at least this long. The
             # energy error of a switch-off is ≈ F v_p × (the lead's uncertainty), and the window
             # is ±6 mJ: with tens of ms of command latency no stroke can be placed in it.
-            self._abandon(f"actuator lead {1e3 * lead:.1f} ms > {1e3 * self.max_lead:.1f} ms")
+            self._abandon(f"actuator lead {1e3 * lead:.1f} ms > {1e3 * self.config.max_lead:.1f} ms")
             return
         # Settled: 0.63 of a step is reached after τ + d; after 6 (τ + d) the rest is < 0.3 %.
         if lead >= 0.0 and self._launch_time >= max(0.01, 6.0 * lead):

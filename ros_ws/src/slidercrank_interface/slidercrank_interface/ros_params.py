@@ -5,11 +5,12 @@ rclpy: every field becomes a parameter with a descriptor (description with unit,
 read-only flag), declared once. Overrides from ``--params-file`` / ``-p`` are validated by the
 table itself *before* declaration, so a bad file fails with the table's message (key, value,
 limit) rather than an rclpy exception, and keys that no table knows (typos) are errors too.
+A sub-table field (:func:`slidercrank_interface.table.sub_table`) is declared as its parameters
+``<field>.<name>``, as rcl names the keys of a nested parameter file.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Iterable
 from typing import Any, TypeVar
 
@@ -18,7 +19,14 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from slidercrank_interface.table import ParameterError, ParamSpec, coerce_mapping, parameter_specs
+from slidercrank_interface.table import (
+    ParameterError,
+    ParamSpec,
+    coerce_mapping,
+    parameter_specs,
+    replaced,
+    value_of,
+)
 
 T = TypeVar("T")
 
@@ -121,7 +129,8 @@ def check_unknown(node: Node, tables: Iterable[type]) -> None:
 
 
 def declare_table(node: Node, cls: type[T]) -> T:
-    """Declare every field of ``cls`` on ``node`` and return the validated table.
+    """Declare every parameter of ``cls`` (sub-tables' as ``<field>.<name>``) on ``node`` and
+    return the validated table.
 
     :raises ParameterError: an override of the wrong type or outside its limits.
     """
@@ -132,7 +141,7 @@ def declare_table(node: Node, cls: type[T]) -> T:
     table = cls(**coerce_mapping(cls, mine))  # validates with the table's own messages
     for spec in specs:
         node.declare_parameter(
-            spec.name, getattr(table, spec.name), _descriptor(spec), ignore_override=True
+            spec.name, value_of(table, spec.name), _descriptor(spec), ignore_override=True
         )
     return table
 
@@ -144,4 +153,4 @@ def updated_table(table: T, changes: dict[str, Any]) -> T:
     """
     names = {s.name for s in parameter_specs(type(table))}
     mine = {k: v for k, v in changes.items() if k in names}
-    return dataclasses.replace(table, **coerce_mapping(type(table), mine))  # type: ignore[type-var]
+    return replaced(table, mine)

@@ -4,15 +4,21 @@ One table gives the ROS parameter descriptors (:mod:`slidercrank_interface.ros_p
 offline from the same YAML file (:func:`load_ros_params_yaml`, :func:`coerce_mapping`) and refuses
 typos naming key, value and limit (:func:`check_fields`). No rclpy, no physics: the plant's
 :class:`~slidercrank_model.params.PlantParams`, the controller's and the nodes' tables use it.
+
+A field declared with :func:`sub_table` holds another table: its fields are the parameters
+``<field>.<name>`` (as ros2_controllers' nested parameter YAML, ``linear.x.has_velocity_limits``),
+given in a YAML file nested or dotted, and the sub-table validates itself when it is built.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Collection, Iterator, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 class ParameterError(ValueError):
@@ -50,6 +56,21 @@ def field_meta(
     }
 
 
+def sub_table(cls: type, description: str = "") -> Any:
+    """A table field whose value is the table ``cls`` (default ``cls()``): its parameters are
+    ``<field>.<name>``.
+
+    :param cls: a parameter dataclass (fields with :func:`field_meta`, possibly sub-tables).
+    :param description: prefixed to each of its parameters' descriptions.
+    """
+    return field(default_factory=cls, metadata={"table": cls, "description": description})
+
+
+def _sub_table(f: Any) -> type | None:
+    cls: type | None = f.metadata.get("table")
+    return cls
+
+
 @dataclass(frozen=True, slots=True)
 class ParamSpec:
     """One row of the parameter table, for declaring it elsewhere (e.g. as a ROS parameter)."""
@@ -74,19 +95,28 @@ def _field_type(f: Any) -> type:
     return _TYPES[f.type] if isinstance(f.type, str) else f.type
 
 
-def parameter_specs(cls: type) -> Iterator[ParamSpec]:
+def parameter_specs(cls: type, prefix: str = "", described: str = "") -> Iterator[ParamSpec]:
     """Iterate over the fields of a parameter dataclass with their metadata, in table order.
 
+    A sub-table's fields come in its place, named ``<field>.<name>`` (recursively).
+
     :param cls: a dataclass whose fields carry :func:`field_meta` metadata (e.g.
-        :class:`slidercrank_model.params.PlantParams`).
+        :class:`slidercrank_model.params.PlantParams`) or are :func:`sub_table` fields.
+    :param prefix: prepended to every name (``"model."``).
+    :param described: prepended to every description.
     """
     for f in fields(cls):
         md = f.metadata
+        sub = _sub_table(f)
+        if sub is not None:
+            text = f"{described}{md['description']}: " if md["description"] else described
+            yield from parameter_specs(sub, f"{prefix}{f.name}.", text)
+            continue
         yield ParamSpec(
-            name=f.name,
+            name=prefix + f.name,
             type=_field_type(f),
             default=f.default,
-            description=md["description"],
+            description=described + md["description"],
             unit=md["unit"],
             min=md["min"],
             max=md["max"],
@@ -100,7 +130,8 @@ def load_ros_params_yaml(path: str | Path, node_name: str = "slidercrank_plant")
     """Read the ``ros__parameters`` that apply to ``node_name`` from a ROS 2 parameter file.
 
     As ``--params-file`` does: the ``/**`` section applies to every node and a section named
-    after the node (``node``, ``/node`` or ``/namespace/node``) overrides it.
+    after the node (``node``, ``/node`` or ``/namespace/node``) overrides it, key by key; nested
+    mappings become dotted names (``model: {k: 760.0}`` is ``model.k``, as rcl reads it).
 
     :raises ParameterError: unreadable file or no ``ros__parameters`` for the node.
     """
@@ -126,7 +157,7 @@ def load_ros_params_yaml(path: str | Path, node_name: str = "slidercrank_plant")
         params = section["ros__parameters"] or {}
         if not isinstance(params, dict):
             raise ParameterError(f"parameter file {str(path)!r}: 'ros__parameters' not a mapping")
-        merged.update(params)
+        merged.update(flatten(params))
         found = True
     if not found:
         raise ParameterError(
@@ -136,24 +167,111 @@ def load_ros_params_yaml(path: str | Path, node_name: str = "slidercrank_plant")
     return merged
 
 
+def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``mapping`` with nested mappings turned into dotted names (``{"a": {"b": 1}}`` ->
+    ``{"a.b": 1}``), as rcl reads a parameter file."""
+    flat: dict[str, Any] = {}
+    for key, value in mapping.items():
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
 def coerce_mapping(
-    cls: type, mapping: Mapping[str, Any], *, ignore_unknown: Collection[str] = frozenset()
+    cls: type,
+    mapping: Mapping[str, Any],
+    *,
+    ignore_unknown: Collection[str] = frozenset(),
+    base: Any = None,
+    prefix: str = "",
 ) -> dict[str, Any]:
     """Check the keys and types of ``mapping`` against the fields of ``cls`` (see
     :meth:`slidercrank_model.params.PlantParams.from_mapping`) and return the constructor keyword
-    arguments."""
-    specs = {s.name: s for s in parameter_specs(cls)}
+    arguments.
+
+    Keys of a sub-table are ``<field>.<name>`` (or a nested mapping under ``<field>``); its
+    keyword argument is the sub-table built from them (over ``base``'s sub-table if given, else
+    over its defaults), validated by its own class.
+
+    :param base: an instance of ``cls`` whose sub-tables the changes apply to.
+    :param prefix: the name of ``cls``'s sub-table in the enclosing table, for messages.
+    """
+    plain = {f.name: f for f in fields(cls) if _sub_table(f) is None}
+    subs = {f.name: cls_ for f in fields(cls) if (cls_ := _sub_table(f)) is not None}
     kwargs: dict[str, Any] = {}
-    for key, value in mapping.items():
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in flatten(mapping).items():
+        head, dot, rest = key.partition(".")
+        if dot and head in subs:
+            nested.setdefault(head, {})[rest] = value
+        elif key in plain:
+            kwargs[key] = _coerce(prefix + key, value, _field_type(plain[key]))
+        elif key not in ignore_unknown:
+            known = [s.name for s in parameter_specs(cls)]
+            raise ParameterError(
+                f"unknown parameter {prefix + key!r} (= {value!r}) for {cls.__name__}; known "
+                f"parameters: {', '.join(sorted(prefix + k for k in known))}"
+            )
+    for head, values in nested.items():
+        sub_cls, name = subs[head], f"{prefix}{head}."
+        sub_base = getattr(base, head) if base is not None else None
+        args = coerce_mapping(sub_cls, values, base=sub_base, prefix=name)
+        try:
+            kwargs[head] = replace(sub_base, **args) if sub_base is not None else sub_cls(**args)
+        except ParameterError as exc:
+            # The sub-table names its own fields; say where they are in this table.
+            raise ParameterError(str(exc).replace("parameter '", f"parameter '{name}")) from exc
+    return kwargs
+
+
+def replaced(table: T, changes: Mapping[str, Any]) -> T:
+    """``table`` with ``changes`` (dotted or nested keys into sub-tables) applied and validated:
+    :func:`dataclasses.replace` for a table with sub-tables.
+
+    :raises ParameterError: an unknown key, a value of the wrong type or outside its limits.
+    """
+    return replace(table, **coerce_mapping(type(table), changes, base=table))  # type: ignore[type-var]
+
+
+def coerce_flat(cls: type, mapping: Mapping[str, Any]) -> dict[str, Any]:
+    """The keys and types of ``mapping`` checked against every parameter of ``cls`` (nested or
+    dotted keys), returned as ``{dotted name: value}`` (what :func:`to_mapping` gives; the
+    table checks the ranges when it is built from it with :func:`coerce_mapping`).
+
+    :raises ParameterError: an unknown key or a value of the wrong type.
+    """
+    specs = {s.name: s for s in parameter_specs(cls)}
+    out: dict[str, Any] = {}
+    for key, value in flatten(mapping).items():
         if key not in specs:
-            if key in ignore_unknown:
-                continue
             raise ParameterError(
                 f"unknown parameter {key!r} (= {value!r}) for {cls.__name__}; known parameters: "
                 f"{', '.join(sorted(specs))}"
             )
-        kwargs[key] = _coerce(key, value, specs[key].type)
-    return kwargs
+        out[key] = _coerce(key, value, specs[key].type)
+    return out
+
+
+def to_mapping(table: Any) -> dict[str, Any]:
+    """``{name: value}`` of every parameter of ``table``, sub-tables' as ``<field>.<name>``
+    (the inverse of :func:`coerce_mapping`)."""
+    flat: dict[str, Any] = {}
+    for f in fields(table):
+        value = getattr(table, f.name)
+        if _sub_table(f) is not None:
+            flat.update({f"{f.name}.{k}": v for k, v in to_mapping(value).items()})
+        else:
+            flat[f.name] = value
+    return flat
+
+
+def value_of(table: Any, name: str) -> Any:
+    """The value of parameter ``name`` (dotted into sub-tables) of ``table``."""
+    for part in name.split("."):
+        table = getattr(table, part)
+    return table
 
 
 def check_fields(obj: Any) -> None:
@@ -162,7 +280,14 @@ def check_fields(obj: Any) -> None:
     :raises ParameterError: naming the field, its value and the violated limit.
     """
     for f in fields(obj):
-        _check_field(f.name, getattr(obj, f.name), f.metadata, _field_type(f))
+        sub = _sub_table(f)
+        if sub is None:
+            _check_field(f.name, getattr(obj, f.name), f.metadata, _field_type(f))
+        elif not (is_dataclass(getattr(obj, f.name)) and isinstance(getattr(obj, f.name), sub)):
+            # A sub-table validated itself when it was built; only its type is left to check.
+            raise ParameterError(
+                f"parameter table {f.name!r} = {getattr(obj, f.name)!r} is not a {sub.__name__}"
+            )
 
 
 def _coerce(key: str, value: Any, expected: type) -> Any:

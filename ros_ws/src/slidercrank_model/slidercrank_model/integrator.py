@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -67,15 +68,24 @@ def make_split_acceleration(p: PlantParams) -> SplitAcceleration:
     :func:`slidercrank_model.dynamics.acceleration`, written with the θ-derivatives of the
     body positions (tested equal to it).
     """
+    split: SplitAcceleration = _make_split(p, math.sin, math.cos, math.sqrt)
+    return split
+
+
+def _make_split(
+    p: PlantParams, sin: Callable[[Any], Any], cos: Callable[[Any], Any], sqrt: Callable[[Any], Any]
+) -> Callable[[Any, Any], tuple[Any, Any]]:
+    """:func:`make_split_acceleration` with the given sin, cos and sqrt: :mod:`math`'s for the
+    scalar stepper, numpy's for :func:`make_batch_stepper` (one formula, only operators
+    otherwise, so it runs on floats and arrays alike)."""
     r, l = float(p.r), float(p.l)
     l2 = l * l
     I_r, I_t = float(p.I_r), float(p.rod_tilt_inertia)
     m_p, m_l, q_l = float(p.m_p), float(p.m_l), 0.25 * p.m_l
     grav = (p.m_r + p.m_l) * p.g * 0.5  # (m_r + m_l) g/2 [N]; × r cos θ: Eq. 2's gravity
     k, C = float(p.k), float(p.c)
-    sin, cos, sqrt = math.sin, math.cos, math.sqrt
 
-    def split(th: float, w: float) -> tuple[float, float]:
+    def split(th: Any, w: Any) -> tuple[Any, Any]:
         rs = r * sin(th)
         rc = r * cos(th)
         a = sqrt(l2 - rs * rs)  # Eq. 3
@@ -142,11 +152,12 @@ MAX_SUBSTEPS = 64
 
 
 def _make_rk6(
-    split: SplitAcceleration, h: float
-) -> Callable[[float, float, float, float, float], tuple[float, float, float, float]]:
+    split: Callable[[Any, Any], tuple[Any, Any]], h: float
+) -> Callable[[Any, Any, Any, Any, Any], tuple[Any, Any, Any, Any]]:
     """One RK6 step of length ``h`` from (θ, θ̇) whose split acceleration (α, γ) is known.
 
-    Returns ``rk6(θ, θ̇, α, γ, F) -> (θ_new, θ̇_new, α_new, γ_new)``.
+    Returns ``rk6(θ, θ̇, α, γ, F) -> (θ_new, θ̇_new, α_new, γ_new)``: on floats for
+    :func:`make_stepper`, on numpy arrays (F broadcasting) for :func:`make_batch_stepper`.
     """
     # The tableau scaled by h, as closure locals (cheaper to read than module globals).
     a21, a32 = h * _A21, h * _A32
@@ -156,9 +167,7 @@ def _make_rk6(
     a71, a72, a73, a74, a76 = h * _A71, h * _A72, h * _A73, h * _A74, h * _A76
     b1, b3, b4, b5, b7 = h * _B1, h * _B3, h * _B4, h * _B5, h * _B7
 
-    def rk6(
-        th: float, w: float, al: float, ga: float, force: float
-    ) -> tuple[float, float, float, float]:
+    def rk6(th: Any, w: Any, al: Any, ga: Any, force: Any) -> tuple[Any, Any, Any, Any]:
         k1 = al + force * ga
         w1 = w
         w2 = w + a21 * k1
@@ -259,41 +268,18 @@ def make_batch_stepper(
 ) -> Callable[[FloatArray, FloatArray, FloatArray | float], tuple[FloatArray, FloatArray]]:
     """Vectorised RK6 step for many states of the same mechanism (sweeps).
 
-    Returns ``step(θ, θ̇, F) -> (θ_new, θ̇_new)`` on numpy arrays (F broadcasts). Same tableau,
-    formulas and substep rule as :func:`make_stepper` (the batch takes the substeps of its
-    fastest member); results agree to rounding, not bit for bit.
+    Returns ``step(θ, θ̇, F) -> (θ_new, θ̇_new)`` on numpy arrays (F broadcasts). The same
+    split acceleration and RK6 stages as :func:`make_stepper` (one definition, on arrays) and its
+    substep rule (the batch takes the substeps of its fastest member); results agree to the
+    rounding of numpy's sin/cos against :mod:`math`'s, not bit for bit.
 
     :raises NonFiniteStateError: from ``step`` if any new state is not finite.
     """
     if not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt = {dt!r} s must be a positive finite number")
-    r, l = float(p.r), float(p.l)
-    l2 = l * l
-    I_r, I_t = float(p.I_r), float(p.rod_tilt_inertia)
-    m_p, m_l, q_l = float(p.m_p), float(p.m_l), 0.25 * p.m_l
-    grav = (p.m_r + p.m_l) * p.g * 0.5
-    k, C = float(p.k), float(p.c)
+    split = _make_split(p, np.sin, np.cos, np.sqrt)
     h = float(dt)
-
-    def acc(th: FloatArray, w: FloatArray, force: FloatArray | float) -> FloatArray:
-        # The scalar split() term for term, on arrays.
-        rs = r * np.sin(th)
-        rc = r * np.cos(th)
-        a = np.sqrt(l2 - rs * rs)
-        ia = 1.0 / a
-        a1 = -rs * rc * ia
-        a2 = -(rc * rc - rs * rs + a1 * a1) * ia
-        x1 = a1 - rs
-        x2 = a2 - rc
-        f1 = rc * ia
-        f2 = -(rs + f1 * a1) * ia
-        u1 = rs - 0.5 * a1
-        u2 = rc - 0.5 * a2
-        M = I_r + I_t * f1 * f1 + m_p * x1 * x1 + m_l * u1 * u1 + q_l * rc * rc
-        hM1 = I_t * f1 * f2 + m_p * x1 * x2 + m_l * u1 * u2 - q_l * rc * rs
-        iM = 1.0 / M
-        alpha = -(C * x1 * x1 * w + hM1 * w * w + grav * rc + k * (rc + a - l) * x1) * iM
-        return alpha + force * (x1 * iM)
+    rk6s: dict[int, Callable[[Any, Any, Any, Any, Any], tuple[Any, Any, Any, Any]]] = {}
 
     def step(
         th: FloatArray, w: FloatArray, force: FloatArray | float
@@ -303,10 +289,14 @@ def make_batch_stepper(
         # The whole batch takes the substeps its fastest member needs (see substeps_for).
         fastest = float(np.max(np.abs(w))) if w.size else 0.0
         n = substeps_for(fastest, h) if math.isfinite(fastest) else 1
+        rk6 = rk6s.get(n)
+        if rk6 is None:
+            rk6 = rk6s[n] = _make_rk6(split, h / n)
         # Overflow is reported once, as NonFiniteStateError below, not as numpy warnings.
-        with np.errstate(over="ignore", invalid="ignore"):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            al, ga = split(th, w)
             for _ in range(n):
-                th, w = _step(th, w, force, h / n)
+                th, w, al, ga = rk6(th, w, al, ga, force)
         bad = ~(np.isfinite(th) & np.isfinite(w))
         if bad.any():
             idx = np.flatnonzero(bad)
@@ -314,26 +304,5 @@ def make_batch_stepper(
                 f"{idx.size} state(s) became non-finite, first indices {idx[:5].tolist()}"
             )
         return th, w
-
-    def _step(
-        th: FloatArray, w: FloatArray, force: FloatArray | float, h: float
-    ) -> tuple[FloatArray, FloatArray]:
-        w1 = w
-        k1 = acc(th, w, force)
-        w2 = w + h * _A21 * k1
-        k2 = acc(th + h * _A21 * w1, w2, force)
-        w3 = w + h * _A32 * k2
-        k3 = acc(th + h * _A32 * w2, w3, force)
-        w4 = w + h * (_A41 * k1 + _A42 * k2 + _A43 * k3)
-        k4 = acc(th + h * (_A41 * w1 + _A42 * w2 + _A43 * w3), w4, force)
-        w5 = w + h * (_A51 * k1 + _A52 * k2 + _A53 * k3 + _A54 * k4)
-        k5 = acc(th + h * (_A51 * w1 + _A52 * w2 + _A53 * w3 + _A54 * w4), w5, force)
-        w6 = w + h * (_A62 * k2 + _A63 * k3 + _A64 * k4 + _A65 * k5)
-        k6 = acc(th + h * (_A62 * w2 + _A63 * w3 + _A64 * w4 + _A65 * w5), w6, force)
-        w7 = w + h * (_A71 * k1 + _A72 * k2 + _A73 * k3 + _A74 * k4 + _A76 * k6)
-        k7 = acc(th + h * (_A71 * w1 + _A72 * w2 + _A73 * w3 + _A74 * w4 + _A76 * w6), w7, force)
-        thn = th + h * (_B1 * w1 + _B3 * w3 + _B4 * w4 + _B5 * (w5 + w6) + _B7 * w7)
-        wn = w + h * (_B1 * k1 + _B3 * k3 + _B4 * k4 + _B5 * (k5 + k6) + _B7 * k7)
-        return thn, wn
 
     return step

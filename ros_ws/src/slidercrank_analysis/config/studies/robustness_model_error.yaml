@@ -1,6 +1,6 @@
 # Study (b): robustness of each strategy to model error in k and m_p (±10 %).
 # The mechanism's true k and m_p (plant.*) move by the factor; the controller keeps its model of
-# Table 1 (model_k, model_m_p), so a factor 1.05 is a model 5 % too soft / too light.
+# Table 1 (model.k, model.m_p), so a factor 1.05 is a model 5 % too soft / too light.
 # Run: nice -n 10 slidercrank-study ros_ws/src/slidercrank_analysis/config/studies/robustness_model_error.yaml --figures docs/studies
 study: robustness_model_error
 description: strategies x true k and m_p against the controller's nominal model, from rest
