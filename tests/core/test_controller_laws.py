@@ -100,7 +100,7 @@ def test_resonance_law_signed_load_and_pairing():
     # The reference shifts the set point.
     ref = dataclasses.replace(law, config=dataclasses.replace(config, reference_load=0.5))
     assert ref.update(H, _tp(Side.TDC, R, 0.5), True).heights == H
-    with pytest.raises(ParameterError, match="'max_step' = 0.0 N must be greater than 0.0 N"):
+    with pytest.raises(ParameterError, match=r"'max_step' = 0\.0 N must be greater than 0\.0 N"):
         dataclasses.replace(config, max_step=0.0)
 
 
@@ -146,7 +146,7 @@ def test_yaml_file_holds_the_defaults_and_errors_name_key_value_and_limit(tmp_pa
         ControllerParams.from_mapping({"model": {"r": 0.2}})
     bad = tmp_path / "bad.yaml"
     bad.write_text("/**:\n  ros__parameters:\n    resonance:\n      k_lod: 0.1\n", encoding="utf-8")
-    with pytest.raises(ParameterError, match="unknown parameter 'resonance.k_lod'"):
+    with pytest.raises(ParameterError, match=r"unknown parameter 'resonance\.k_lod'"):
         ControllerParams.from_ros_yaml(bad)
     node_keys = tmp_path / "node.yaml"
     node_keys.write_text(
@@ -155,8 +155,9 @@ def test_yaml_file_holds_the_defaults_and_errors_name_key_value_and_limit(tmp_pa
     )
     assert ControllerParams.from_ros_yaml(node_keys).paper.k_load == 0.002
     wrong_type = tmp_path / "type.yaml"
-    wrong_type.write_text("/**:\n  ros__parameters:\n    paper:\n      k_load: true\n", encoding="utf-8")
-    with pytest.raises(ParameterError, match="'paper.k_load' = True has type bool"):
+    nested = "/**:\n  ros__parameters:\n    paper:\n      k_load: true\n"
+    wrong_type.write_text(nested, encoding="utf-8")
+    with pytest.raises(ParameterError, match=r"'paper\.k_load' = True has type bool"):
         ControllerParams.from_ros_yaml(wrong_type)
 
 

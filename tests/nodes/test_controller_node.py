@@ -315,3 +315,37 @@ def test_two_plants_are_noticed_and_never_commanded(pair, rclpy_context):
     assert fake.status[-1].warning == ""
     fake.send(*sample_to_msgs(sample, (k + 10) * 1_000_000))
     spin(lambda: len(fake.commands) == answered + 1, what="commanding again with one plant")
+
+
+def test_nested_sub_table_parameters_are_declared_overridden_and_changed(rclpy_context):
+    """``resonance.k_load`` and ``model.k`` as rcl names a nested file's keys."""
+    ctrl = ControllerNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("resonance.k_load", value=0.003),
+            Parameter("model.k", value=700.0),
+        ],
+    )
+    try:
+        assert ctrl.law_params.resonance.k_load == 0.003
+        assert ctrl.law_params.model.k == 700.0 and ctrl.core.params.model.k == 700.0
+        assert ctrl.get_parameter("resonance.k_load").value == 0.003
+        assert ctrl.get_parameter("model.r").value == PlantParams().r
+        (k_desc, gain_desc) = ctrl.describe_parameters(["model.k", "resonance.k_load"])
+        assert k_desc.read_only and not gain_desc.read_only
+        assert "spring" in k_desc.description
+        rng = k_desc.floating_point_range[0]
+        assert (rng.from_value, rng.to_value) == (0.0, 1.0e7)  # the plant's range
+        # A running change of a gain reaches the core; a bad one is refused naming the key.
+        (ok,) = ctrl.set_parameters([Parameter("resonance.k_load", value=0.004)])
+        assert ok.successful and ctrl.core.params.resonance.k_load == 0.004
+        (bad,) = ctrl.set_parameters([Parameter("resonance.k_load", value=-1.0)])
+        assert not bad.successful and "resonance.k_load out of range" in bad.reason  # descriptor
+        # A rule across fields of the sub-table (no descriptor range): the table's own message.
+        (cross,) = ctrl.set_parameters([Parameter("extremum.dither_min", value=2.0)])
+        assert not cross.successful and "'extremum.dither_min' = 2.0 N is above" in cross.reason
+        assert ctrl.core.params.resonance.k_load == 0.004
+        (frozen,) = ctrl.set_parameters([Parameter("model.k", value=800.0)])
+        assert not frozen.successful and ctrl.core.params.model.k == 700.0
+    finally:
+        ctrl.destroy_node()

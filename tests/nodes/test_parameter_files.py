@@ -34,7 +34,8 @@ CASES = [
     ("plant", "forcelimit: 2.0", ["unknown parameter 'forcelimit'", "force_limit"]),
     ("controller", "pulse_max: big", ["'pulse_max' = 'big'", "expected a number"]),
     ("controller", "sample_timeout: -1.0", ["'sample_timeout' = -1.0", "greater than 0.0"]),
-    ("controller", "r: 0.13", ["'r' = 0.13", "'l' = 0.127"]),
+    ("controller", "model:\n      r: 0.13", ["'model.r' = 0.13", "'l' = 0.127"]),  # nested
+    ("controller", "resonance.k_lod: 0.1", ["unknown parameter 'resonance.k_lod'"]),  # dotted
     ("controller", "pulse_min: 6.0", ["'pulse_min' = 6.0", "'pulse_max' = 5.0"]),
     ("controller", "gain: 2.0", ["unknown parameter 'gain'"]),
     ("recorder", "polling_interval: fast", ["'polling_interval' = 'fast'", "double"]),

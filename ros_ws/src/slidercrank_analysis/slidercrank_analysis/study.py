@@ -414,7 +414,9 @@ def _seed_state(seed: int, *key: int) -> int:
 
 
 def _build(section: str, values: Mapping[str, Any]) -> Any:
-    return SECTIONS[section](**values)
+    """The section's table from its flat values (sub-tables' keys dotted, ``model.k``)."""
+    cls = SECTIONS[section]
+    return cls(**coerce_mapping(cls, values))
 
 
 def _plot(where: str, spec: Any, columns: Sequence[str], i: int, name: str) -> Plot:
@@ -528,9 +530,7 @@ def load_study(path: str | Path) -> Study:
                 if relative:
                     v = float(v) * float(params[section][pname])
                 try:
-                    drawn.setdefault(section, {}).update(
-                        coerce_flat(SECTIONS[section], {pname: v})
-                    )
+                    drawn.setdefault(section, {}).update(coerce_flat(SECTIONS[section], {pname: v}))
                 except ParameterError as exc:
                     raise StudyError(f"random.params.{key} (draw {d}): {exc}") from None
                 labels[key] = drawn[section][pname]
@@ -594,7 +594,7 @@ def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
     t0 = time.process_time()
     try:
         p = spec["params"]
-        tables = {s: cls(**coerce_mapping(cls, p[s])) for s, cls in SECTIONS.items()}
+        tables = {s: _build(s, p[s]) for s in SECTIONS}
         plant = tables["plant"]
         run = run_lockstep_offline(
             plant,

@@ -38,7 +38,6 @@ kept and the period restarts (with a warm-up half) once rotation is back.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 from slidercrank_controller.act_and_wait import PulseHeights
@@ -272,6 +271,10 @@ class ExtremumSeekingLaw:
             return self._estimate
         return self._clip(self._estimate + self._sign * self._amplitude)
 
+    def _inner_at(self, reference: float) -> ResonanceLaw:
+        """The inner law with ``reference`` as its reference load."""
+        return replace(self.inner, config=replace(self.inner.config, reference_load=reference))
+
     def _clip(self, value: float) -> float:
         return min(self.config.reference_max, max(self.config.reference_min, value))
 
@@ -284,7 +287,7 @@ class ExtremumSeekingLaw:
         """Dither bookkeeping, then the inner law with the current reference."""
         if not rotating:
             self._restart_period()
-            law = replace(self.inner, config=replace(self.inner.config, reference_load=self._estimate))
+            law = self._inner_at(self._estimate)
             return law.update(heights, tp, rotating)
         cost: float | None = None
         if self.config.cost == COST_TURNING_POINTS:
@@ -307,7 +310,7 @@ class ExtremumSeekingLaw:
                     self._step(tp.t)
                 self._sign = -self._sign
             self._tps, self._sum, self._n = 0, 0.0, 0
-        law = replace(self.inner, config=replace(self.inner.config, reference_load=self.reference))
+        law = self._inner_at(self.reference)
         return law.update(heights, tp, rotating)
 
     def _step(self, t: float) -> None:

@@ -231,8 +231,9 @@ class ControllerParams:
     turning_points: TurningPointConfig = sub_table(TurningPointConfig)
     rotation: RotationConfig = sub_table(RotationConfig)
     model: PlantParams = sub_table(
-        PlantParams, "the controller's model of the mechanism (r, l: the dead centres; the rest: "
-        "start-up 'energy' only)"
+        PlantParams,
+        "the controller's model of the mechanism (r, l: the dead centres; the rest: "
+        "start-up 'energy' only)",
     )
 
     def __post_init__(self) -> None:

@@ -590,7 +590,8 @@ class EnergyStartup:
             # An unsettled response only underestimates: the lead is at least this long. The
             # energy error of a switch-off is ≈ F v_p × (the lead's uncertainty), and the window
             # is ±6 mJ: with tens of ms of command latency no stroke can be placed in it.
-            self._abandon(f"actuator lead {1e3 * lead:.1f} ms > {1e3 * self.config.max_lead:.1f} ms")
+            limit = self.config.max_lead
+            self._abandon(f"actuator lead {1e3 * lead:.1f} ms > {1e3 * limit:.1f} ms")
             return
         # Settled: 0.63 of a step is reached after τ + d; after 6 (τ + d) the rest is < 0.3 %.
         if lead >= 0.0 and self._launch_time >= max(0.01, 6.0 * lead):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[4] / "tests"))
 
-from helpers import run_package_suite  # noqa: E402 (the suite's helpers, found above)
+from helpers import run_package_suite
 
 SUITE = (
     "tests/nodes/test_plant_node.py",
