@@ -37,7 +37,7 @@ from slidercrank_analysis import study as st
 from slidercrank_analysis.lockstep import run_lockstep_offline
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.integrator import make_batch_stepper
 from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
@@ -75,7 +75,7 @@ def step_costs(steps: int = 5000) -> dict[str, float]:
     node = PlantNodeParams()
     out = {
         "lockstep": _per_step(
-            lambda: run_lockstep_offline(plant, RigParams(), node, ctrl, steps), steps
+            lambda: run_lockstep_offline(plant, ImperfectionParams(), node, ctrl, steps), steps
         )
     }
     core = PlantCore(plant, rest_angle(plant) + 0.05)

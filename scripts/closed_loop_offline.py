@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         base = ControllerParams.from_ros_yaml(args.params)
         arg = "--plant-params"
         existing_path(args.plant_params, "--plant-params", kind="file")
-        plant, rig, node = plant_setup(args.plant_params)
+        plant, imperfection, node = plant_setup(args.plant_params)
         output_dir(args.out, "--out")
     except (UsageError, ParameterError, OSError) as exc:
         path = args.params if arg == "--params" else args.plant_params
@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
             plant,
             replace(base, mode="closed_loop", law=law),
             args.duration,
-            rig=rig,
+            imperfection=imperfection,
             node=node,
             cycles=args.cycles,
         )

@@ -51,7 +51,7 @@ from slidercrank_interface.cli_args import (
 )
 from slidercrank_interface.table import ParameterError, replaced
 from slidercrank_model import dynamics as dyn
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.kinematics import x_p as piston_position
 from slidercrank_model.params import PlantParams
 from slidercrank_model.rod_load import rod_load
@@ -74,8 +74,8 @@ STRATEGIES: dict[str, tuple[str, dict[str, Any]]] = {
     ),
 }
 
-#: The rig imperfection of ``--rig``: the noise and lag the default law's tests use.
-RIG = RigParams(
+#: The imperfection model of ``--rig``: the noise and lag the default law's tests use.
+RIG = ImperfectionParams(
     seed=11,
     theta_noise_std=1e-3,
     x_p_noise_std=20e-6,
@@ -88,11 +88,11 @@ def measure(
     plant: PlantParams,
     ctrl: ControllerParams,
     duration: float,
-    rig: RigParams | None,
+    rig: ImperfectionParams | None,
     cycles: int = 50,
 ) -> dict[str, Any]:
     """One run from rest, measured by the run analysis (steady: the last ``cycles`` cycles)."""
-    res = offline.run(plant, ctrl, duration, rig=rig, cycles=cycles)
+    res = offline.run(plant, ctrl, duration, imperfection=rig, cycles=cycles)
     a, controller = res.analysis, res.lockstep.controller
     assert controller is not None
     onset, load, act = a.onset, a.rod_load, a.actuator

@@ -25,7 +25,7 @@ from slidercrank_analysis.offline import (
 from slidercrank_controller.laws import signed_axial_load
 from slidercrank_controller.params import ControllerParams
 from slidercrank_controller.turning_points import Side
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams
 
 P = PlantParams()
@@ -115,14 +115,14 @@ def test_paper_law_as_printed_rotates_then_stalls_on_the_slow_branch():
 
 
 def test_default_law_with_sensor_noise_and_actuator_lag():
-    rig = RigParams(
+    rig = ImperfectionParams(
         seed=11,
         theta_noise_std=1e-3,
         x_p_noise_std=20e-6,
         rod_load_noise_std=0.2,
         actuator_time_constant=2e-3,
     )
-    res = run(P, ControllerParams(), 60.0, rig=rig)
+    res = run(P, ControllerParams(), 60.0, imperfection=rig)
     fig = res.figures
     assert res.rotation_time is not None and fig["rotation_losses"] == 0
     assert fig["rotating_at_end"]

@@ -20,7 +20,7 @@ from slidercrank_controller.turning_points import (
 )
 from slidercrank_interface.sample import Sample
 from slidercrank_model import kinematics
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.oscillation import oscillation_period
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
@@ -127,8 +127,10 @@ def test_detector_rejects_bad_settings():
         TurningPointDetector(R, min_interval=-1.0)
 
 
-def _free_run(theta0: float, duration: float, params: PlantParams, rig: RigParams | None = None):
-    plant = PlantCore(params, theta0, rig=rig)
+def _free_run(
+    theta0: float, duration: float, params: PlantParams, rig: ImperfectionParams | None = None
+):
+    plant = PlantCore(params, theta0, imperfection=rig)
     out = [plant.sample()]
     for _ in range(round(duration / plant.dt)):
         out.append(plant.step(0.0))
@@ -187,7 +189,7 @@ def test_simulated_rotation_turning_points_are_the_dead_centres_each_once():
 def test_rig_noise_and_differentiated_velocity_need_the_hysteresis():
     """Encoder noise on x_p and a velocity differentiated from it, as a rig driver would have."""
     p = PlantParams()
-    rig = RigParams(seed=7, x_p_noise_std=20e-6, x_p_resolution=5e-6, theta_noise_std=1e-3)
+    rig = ImperfectionParams(seed=7, x_p_noise_std=20e-6, x_p_resolution=5e-6, theta_noise_std=1e-3)
     samples = _free_run(math.radians(60.0), 6.0, p, rig)
     true_count = len(_detect(_free_run(math.radians(60.0), 6.0, p), TurningPointDetector(p.r)))
     diffed = [samples[0]] + [

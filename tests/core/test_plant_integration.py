@@ -12,7 +12,7 @@ from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
 from slidercrank_model import oscillation as osc
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.integrator import (
     MAX_STEP_ANGLE,
     MAX_SUBSTEPS,
@@ -198,7 +198,7 @@ def forced_run(plant: PlantCore, n: int, seed: int) -> list[Sample]:
 
 def test_exactly_deterministic_and_reset_repeats_a_fresh_run():
     p = PlantParams()
-    rig = RigParams(
+    rig = ImperfectionParams(
         seed=11,
         theta_noise_std=1e-4,
         x_p_resolution=1e-5,
@@ -206,8 +206,8 @@ def test_exactly_deterministic_and_reset_repeats_a_fresh_run():
         actuator_time_constant=2e-3,
         actuator_delay_steps=2,
     )
-    a = PlantCore(p, 1.0, rig=rig)
-    b = PlantCore(p, 1.0, rig=rig)
+    a = PlantCore(p, 1.0, imperfection=rig)
+    b = PlantCore(p, 1.0, imperfection=rig)
     run_a, run_b = forced_run(a, 500, 1), forced_run(b, 500, 1)
     assert run_a == run_b  # dataclass equality: every float bit-identical
     a.reset(1.0)
@@ -268,18 +268,18 @@ def test_non_finite_force_and_state_are_refused():
 
 def test_perfect_rig_is_no_rig():
     p = PlantParams()
-    assert forced_run(PlantCore(p, 1.0, rig=RigParams()), 50, 2) == forced_run(
+    assert forced_run(PlantCore(p, 1.0, imperfection=ImperfectionParams()), 50, 2) == forced_run(
         PlantCore(p, 1.0), 50, 2
     )
 
 
 def test_rig_actuator_delay_and_lag():
     p = PlantParams()
-    delayed = PlantCore(p, 1.0, rig=RigParams(actuator_delay_steps=3))
+    delayed = PlantCore(p, 1.0, imperfection=ImperfectionParams(actuator_delay_steps=3))
     applied = [delayed.step(f).force for f in (1.0, 2.0, 3.0, 4.0, 5.0)]
     assert applied == [0.0, 0.0, 0.0, 1.0, 2.0]
     tau = 5e-3
-    lagged = PlantCore(p, 1.0, rig=RigParams(actuator_time_constant=tau))
+    lagged = PlantCore(p, 1.0, imperfection=ImperfectionParams(actuator_time_constant=tau))
     applied = [lagged.step(2.0).force for _ in range(20)]
     expected = [2.0 * (1 - math.exp(-(k + 1) * DT / tau)) for k in range(20)]
     assert applied == pytest.approx(expected, rel=1e-12)
@@ -288,14 +288,16 @@ def test_rig_actuator_delay_and_lag():
 def test_rig_sensors_quantise_and_add_noise():
     p = PlantParams()
     q = 2 * math.pi / 4096
-    quant = PlantCore(p, 1.0, rig=RigParams(theta_resolution=q, x_p_resolution=1e-5))
+    quant = PlantCore(
+        p, 1.0, imperfection=ImperfectionParams(theta_resolution=q, x_p_resolution=1e-5)
+    )
     for f in np.linspace(-3.0, 3.0, 100):
         s = quant.step(float(f))
         assert s.theta / q == pytest.approx(round(s.theta / q), abs=1e-6)
         assert abs(s.theta - quant.theta) <= q / 2 + 1e-15
         assert s.x_p / 1e-5 == pytest.approx(round(s.x_p / 1e-5), abs=1e-6)
     sigma = 0.2
-    noisy = PlantCore(p, 1.0, rig=RigParams(seed=5, rod_load_noise_std=sigma))
+    noisy = PlantCore(p, 1.0, imperfection=ImperfectionParams(seed=5, rod_load_noise_std=sigma))
     clean = PlantCore(p, 1.0)
     dx = [
         n.rod_load_x - c.rod_load_x

@@ -11,7 +11,7 @@ import pytest
 from slidercrank_interface.table import ParameterError, load_ros_params_yaml
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import oscillation as osc
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PHYSICS_KEYS, PlantParams, parameter_specs
 
 REPO = Path(__file__).resolve().parents[2]
@@ -121,11 +121,11 @@ def test_ros_yaml_sections_merge_and_node_keys_are_skipped(tmp_path):
 
 
 def test_rig_params_validation():
-    assert RigParams().is_perfect
+    assert ImperfectionParams().is_perfect
     with pytest.raises(ParameterError, match=r"'actuator_delay_steps' = 1\.5 has type float"):
-        RigParams(actuator_delay_steps=1.5)
+        ImperfectionParams(actuator_delay_steps=1.5)
     with pytest.raises(ParameterError, match=r"'theta_noise_std' = -1\.0 rad is below the minimum"):
-        RigParams(theta_noise_std=-1.0)
+        ImperfectionParams(theta_noise_std=-1.0)
 
 
 # ---- oscillation figures ---------------------------------------------------------------------

@@ -28,7 +28,7 @@ from slidercrank_controller.startup import CoastLoss, dead_centre_speed
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.table import replaced
 from slidercrank_model import dynamics as dyn
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
@@ -38,7 +38,7 @@ P = PlantParams()
 K_R = P.max_static_spring_force  # 16.8 N, the nominal load the paper's start-up transmits
 STRATEGY = replace(ControllerParams(), startup="energy", law="extremum")
 #: The noise and lag the default law's tests use.
-RIG = RigParams(
+RIG = ImperfectionParams(
     seed=11, theta_noise_std=1e-3, x_p_noise_std=20e-6, rod_load_noise_std=0.2,
     actuator_time_constant=2e-3,
 )  # fmt: skip
@@ -48,9 +48,9 @@ def startup_run(
     ctrl: ControllerParams = STRATEGY,
     duration: float = 6.0,
     theta0: float | None = None,
-    rig: RigParams | None = None,
+    rig: ImperfectionParams | None = None,
 ) -> tuple[ana.Analysis, ActAndWaitController]:
-    res = offline.run(P, ctrl, duration, theta0=theta0, rig=rig)
+    res = offline.run(P, ctrl, duration, theta0=theta0, imperfection=rig)
     assert res.lockstep.controller is not None
     return res.analysis, res.lockstep.controller
 
@@ -225,9 +225,9 @@ def test_extremum_seeking_pauses_while_not_rotating():
 # ---- extremum seeking on the plant ---------------------------------------------------------
 
 
-def _seek(cost: str, start: float, duration: float, rig: RigParams | None = None):
+def _seek(cost: str, start: float, duration: float, rig: ImperfectionParams | None = None):
     ctrl = replaced(STRATEGY, {"extremum.cost": cost, "extremum.initial_reference": start})
-    plant = PlantCore(P, rest_start(P), rig=rig)
+    plant = PlantCore(P, rest_start(P), imperfection=rig)
     ctl = ActAndWaitController(ctrl)
     s = plant.sample()
     loads: list[tuple[float, float, float]] = []  # (t, |R| at a turning point, frequency)

@@ -19,7 +19,7 @@ from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import study as st
 from slidercrank_analysis.lockstep import run_lockstep_offline
 from slidercrank_controller.params import ControllerParams
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams
 from slidercrank_plant.plant_config import PlantNodeParams
 
@@ -41,7 +41,7 @@ random:
   params:
     node.rest_offset: {uniform: [0.03, 0.07]}
 base:
-  rig: {theta_noise_std: 1.0e-4, rod_load_noise_std: 0.05}
+  imperfection: {theta_noise_std: 1.0e-4, rod_load_noise_std: 0.05}
 """
 
 KILLED = """
@@ -113,7 +113,7 @@ def test_task_is_the_lockstep_loop_with_the_report_figures(tmp_path: Path) -> No
     plant = PlantParams(**p["plant"])
     run = run_lockstep_offline(
         plant,
-        RigParams(**p["rig"]),
+        ImperfectionParams(**p["imperfection"]),
         PlantNodeParams(**p["node"]),
         ControllerParams.from_mapping(p["controller"]),
         2000,
@@ -157,9 +157,9 @@ def test_seeds_come_from_the_study_not_the_worker(tmp_path: Path) -> None:
     b = st.load_study(_write(tmp_path, SMALL.replace("seed: 7", "seed: 8"), "b.yaml"))
     again = st.load_study(_write(tmp_path, SMALL, "c.yaml"))
     assert [t.id for t in a.tasks] == [t.id for t in again.tasks]
-    seeds = [t.labels["rig.seed"] for t in a.tasks]
+    seeds = [t.labels["imperfection.seed"] for t in a.tasks]
     assert len(set(seeds)) == 4  # each task its own noise seed
-    assert seeds != [t.labels["rig.seed"] for t in b.tasks]
+    assert seeds != [t.labels["imperfection.seed"] for t in b.tasks]
     # One draw per draw index: the same start for every strategy and k (common random numbers).
     assert len({t.labels["node.rest_offset"] for t in a.tasks}) == 1
 
@@ -261,8 +261,9 @@ def test_failing_task_is_reported_and_the_study_goes_on(
             "parameter 'k' = -1.0 N/m is below the minimum 0.0 N/m",
         ),
         (
-            "seed: 1\naxes: [{param: rig.noise, values: [0.1]}]\n",
-            "axes[0].param: unknown parameter 'noise' of section 'rig' (RigParams); allowed: seed,",
+            "seed: 1\naxes: [{param: imperfection.noise, values: [0.1]}]\n",
+            "axes[0].param: unknown parameter 'noise' of section 'imperfection' "
+            "(ImperfectionParams); allowed: seed,",
         ),
         (
             "seed: 1\naxes: [{param: plant.k, grid: {start: 700, stop: 800}}]\n",

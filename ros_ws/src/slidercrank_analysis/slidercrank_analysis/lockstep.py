@@ -19,7 +19,7 @@ from slidercrank_controller.params import ControllerParams
 from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import coerce_mapping, load_ros_params_yaml
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
@@ -42,7 +42,7 @@ class LockstepRun:
     """The controller core after the last sample (its final state: heights, restarts ...)."""
 
 
-def plant_setup(plant_yaml: Path) -> tuple[PlantParams, RigParams, PlantNodeParams]:
+def plant_setup(plant_yaml: Path) -> tuple[PlantParams, ImperfectionParams, PlantNodeParams]:
     """The plant node's three tables from its parameter file (as the node declares them)."""
     raw = load_ros_params_yaml(plant_yaml, "plant")
 
@@ -50,12 +50,12 @@ def plant_setup(plant_yaml: Path) -> tuple[PlantParams, RigParams, PlantNodePara
         names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         return cls(**coerce_mapping(cls, {k: v for k, v in raw.items() if k in names}))
 
-    return take(PlantParams), take(RigParams), take(PlantNodeParams)
+    return take(PlantParams), take(ImperfectionParams), take(PlantNodeParams)
 
 
 def run_lockstep_offline(
     plant: PlantParams,
-    rig: RigParams,
+    imperfection: ImperfectionParams,
     node: PlantNodeParams,
     controller: ControllerParams,
     steps: int,
@@ -63,14 +63,14 @@ def run_lockstep_offline(
     """Run ``steps`` lockstep steps of plant and controller as the graph does.
 
     :param plant: physics parameters.
-    :param rig: rig imperfection (as the plant node applies it).
+    :param imperfection: the imperfection model (as the plant node applies it).
     :param node: the plant node's parameters (start state, rate, force limit).
     :param controller: the controller's parameters.
     :param steps: number of steps; ``steps + 1`` samples result.
     """
     theta0 = node.start_angle(plant)
     dt_ns = round(1e9 / node.rate_hz)
-    core = PlantCore(plant, theta0, node.theta_dot0, dt=node.dt, rig=rig)
+    core = PlantCore(plant, theta0, node.theta_dot0, dt=node.dt, imperfection=imperfection)
     guard = ActuatorGuard(ActuatorLimits(node.force_limit, node.command_timeout))
     guard.set_active(True, 0.0)
     ctrl = ActAndWaitController(controller)

@@ -18,7 +18,7 @@ from slidercrank_analysis.analysis import Analysis, RunData, analyse, run_data_f
 from slidercrank_analysis.lockstep import LockstepRun, plant_setup, run_lockstep_offline
 from slidercrank_controller.controller import TurningPointEvent
 from slidercrank_controller.params import ControllerParams
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams
 from slidercrank_plant.plant_config import PlantNodeParams
 
@@ -98,7 +98,7 @@ def run(
     *,
     theta0: float | None = None,
     theta_dot0: float = 0.0,
-    rig: RigParams | None = None,
+    imperfection: ImperfectionParams | None = None,
     node: PlantNodeParams | None = None,
     cycles: int = 10,
 ) -> OfflineRun:
@@ -109,7 +109,7 @@ def run(
     :param duration: simulated time [s].
     :param theta0: initial crank angle [rad]; default: the plant node's start from rest.
     :param theta_dot0: initial crank speed [rad/s].
-    :param rig: sensor/actuator imperfection of the plant (default none).
+    :param imperfection: sensor/actuator imperfection model of the plant (default none).
     :param node: the plant node's table (rate, force limit, ...; default :data:`PLANT_YAML`'s).
     :param cycles: the steady state is the last ``cycles`` cycles (as the report's).
     """
@@ -117,7 +117,9 @@ def run(
         raise ValueError(f"duration = {duration!r} s must be > 0")
     cfg = node_params(theta0, theta_dot0, node)
     steps = round(duration * cfg.rate_hz)
-    loop = run_lockstep_offline(plant_params, rig or RigParams(), cfg, controller_params, steps)
+    loop = run_lockstep_offline(
+        plant_params, imperfection or ImperfectionParams(), cfg, controller_params, steps
+    )
     data = run_data_from_samples(loop.samples, loop.commands, loop.events, plant_params)
     return OfflineRun(
         duration=duration,

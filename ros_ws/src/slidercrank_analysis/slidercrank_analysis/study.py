@@ -8,8 +8,8 @@ rotation is confirmed). The YAML file (``docs/studies.md`` describes it) names f
 (``base``), a cartesian product of ``axes`` (grids, value lists or named cases) and seeded
 ``random`` draws over the four parameter tables the graph is configured with: ``plant``
 (:class:`~slidercrank_model.params.PlantParams`), ``controller``
-(:class:`~slidercrank_controller.params.ControllerParams`), ``rig``
-(:class:`~slidercrank_model.imperfection.RigParams`) and ``node``
+(:class:`~slidercrank_controller.params.ControllerParams`), ``imperfection``
+(:class:`~slidercrank_model.imperfection.ImperfectionParams`) and ``node``
 (:class:`~slidercrank_plant.plant_config.PlantNodeParams`: start state, force limit). Every task
 is built and validated by those tables before any run starts.
 
@@ -46,11 +46,11 @@ from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_controller.params import DEFAULT_YAML as CONTROLLER_YAML
 from slidercrank_controller.params import ControllerParams
 from slidercrank_interface.table import ParameterError, coerce_flat, coerce_mapping
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams, parameter_specs
 from slidercrank_plant.plant_config import PlantNodeParams
 
-#: The plant node's parameter file in the source tree (physics, node and rig tables).
+#: The plant node's parameter file in the source tree (physics, node and imperfection tables).
 PLANT_YAML = Path(__file__).resolve().parents[2] / "slidercrank_plant" / "config" / "plant.yaml"
 
 #: The shipped study files (move with this module: config/studies/ of its package).
@@ -60,7 +60,7 @@ STUDIES_DIR = Path(__file__).resolve().parents[1] / "config" / "studies"
 SECTIONS: dict[str, type] = {
     "plant": PlantParams,
     "controller": ControllerParams,
-    "rig": RigParams,
+    "imperfection": ImperfectionParams,
     "node": PlantNodeParams,
 }
 
@@ -181,7 +181,9 @@ TOP_KEYS = {
     "seed": "integer >= 0: the source of every random number of the study",
     "duration": "mechanism time of each run [s] (> 0)",
     "cycles": "the steady state is the last N cycles (the report's default 10)",
-    "plant_file": "plant node parameter file (plant, node and rig tables), relative to the study",
+    "plant_file": (
+        "plant node parameter file (plant, node and imperfection tables), relative to the study"
+    ),
     "controller_file": "controller parameter file, relative to the study",
     "base": "fixed changes: {section: {parameter: value}}",
     "axes": "list of axes, cartesian product (first outermost)",
@@ -381,12 +383,14 @@ def _random(where: str, spec: Any) -> tuple[int, dict[str, tuple[str, list[float
 
 
 def _table_defaults(plant_file: Path, controller_file: Path) -> dict[str, dict[str, Any]]:
-    plant, rig, node = plant_setup(plant_file)
+    plant, imperfection, node = plant_setup(plant_file)
     ctrl = ControllerParams.from_ros_yaml(controller_file)
     return {
         "plant": plant.to_mapping(),
         "controller": ctrl.to_mapping(),
-        "rig": {f.name: getattr(rig, f.name) for f in dataclasses.fields(rig)},
+        "imperfection": {
+            f.name: getattr(imperfection, f.name) for f in dataclasses.fields(imperfection)
+        },
         "node": {f.name: getattr(node, f.name) for f in dataclasses.fields(node)},
     }
 
@@ -508,11 +512,11 @@ def load_study(path: str | Path) -> Study:
     steps = round(duration * float(base["node"]["rate_hz"]))
 
     tasks: list[Task] = []
-    # The rig's noise seed is the task's own unless the study sets it.
+    # The imperfection model's noise seed is the task's own unless the study sets it.
     seed_given = (
-        any("seed" in ch.get("rig", {}) for a in axes for _, ch in a.points)
-        or "rig.seed" in dists
-        or "seed" in base_changes.get("rig", {})
+        any("seed" in ch.get("imperfection", {}) for a in axes for _, ch in a.points)
+        or "imperfection.seed" in dists
+        or "seed" in base_changes.get("imperfection", {})
     )
     combos: Iterator[tuple[tuple[Any, dict[str, dict[str, Any]]], ...]] = _product(axes)
     for combo in combos:
@@ -536,8 +540,8 @@ def load_study(path: str | Path) -> Study:
                 labels[key] = drawn[section][pname]
             params = _merge(params, drawn)
             if not seed_given:
-                params["rig"]["seed"] = _seed_state(seed, 2, index)
-                labels["rig.seed"] = params["rig"]["seed"]
+                params["imperfection"]["seed"] = _seed_state(seed, 2, index)
+                labels["imperfection.seed"] = params["imperfection"]["seed"]
             for section, values in params.items():
                 try:
                     _build(section, values)
@@ -598,7 +602,7 @@ def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
         plant = tables["plant"]
         run = run_lockstep_offline(
             plant,
-            tables["rig"],
+            tables["imperfection"],
             tables["node"],
             tables["controller"],
             int(spec["steps"]),

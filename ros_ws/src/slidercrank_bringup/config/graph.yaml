@@ -4,7 +4,7 @@
 #   executable    console script (on the venv's PATH) or absolute path
 #   name          node name (remapped with __node)            namespace  node namespace (__ns)
 #   params_files  --params-file arguments; "pkg://<package>/<path>" is a file of a package
-#   parameters    -p overrides                                 remaps     -r from:=to
+#   parameters    -p overrides (nested: sub-tables, model.k)   remaps     -r from:=to
 #   args          plain arguments before --ros-args
 #
 # Swapping the rig's driver in for the emulator is one setting: nodes.plant.executable (plus its

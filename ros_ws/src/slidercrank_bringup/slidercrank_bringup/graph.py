@@ -24,6 +24,8 @@ from typing import Any
 
 import yaml
 
+from slidercrank_interface.table import flatten
+
 PKG_PREFIX = "pkg://"
 DEFAULT_GRAPH = Path(__file__).resolve().parents[1] / "config" / "graph.yaml"
 
@@ -137,7 +139,8 @@ def load_graph(path: Path = DEFAULT_GRAPH) -> dict[str, NodeSpec]:
             name=entry.get("name"),
             namespace=entry.get("namespace", default_ns),
             params_files=files,
-            parameters=dict(entry.get("parameters", {}) or {}),
+            # Nested mappings are sub-tables' parameters: {model: {k: 700.0}} is -p model.k:=700.0.
+            parameters=flatten(entry.get("parameters", {}) or {}),
             remaps={str(a): str(b) for a, b in (entry.get("remaps", {}) or {}).items()},
             args=[str(a) for a in entry.get("args", []) or []],
         )

@@ -1,8 +1,9 @@
-"""Optional rig imperfection: sensor quantisation and noise, actuator lag and transport delay.
+"""Optional imperfection model of the emulated rig: sensor quantisation and noise, actuator lag and
+transport delay ("rig" alone means the real rig, whose driver takes the plant's place).
 
-Off by default (every field 0): :class:`RigParams` ``()`` changes nothing. Seeded, so a run with
-imperfection is still exactly reproducible. Only what a controller *sees* and what the actuator
-*applies* is affected; the mechanism itself is integrated exactly as without a rig.
+Off by default (every field 0): :class:`ImperfectionParams` ``()`` changes nothing. Seeded, so a
+run with imperfection is still exactly reproducible. Only what a controller *sees* and what the
+actuator *applies* is affected; the mechanism itself is integrated exactly as without one.
 
 Modelling choices (simple, stated so a controller test knows what it is up against):
 
@@ -14,7 +15,7 @@ Modelling choices (simple, stated so a controller test knows what it is up again
   for a step input, F_k = F_{k−1} + (1 − e^(−dt/τ)) (u_k − F_{k−1}), and F_k is held over the
   step (the lag's variation within one 1 ms step is neglected).
 - One draw of 4 standard normals per sample, in a fixed order, from numpy's PCG64 seeded with
-  ``seed``; :meth:`Rig.reset` reseeds, so a reset run repeats a fresh run exactly.
+  ``seed``; :meth:`Imperfection.reset` reseeds, so a reset run repeats a fresh run exactly.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ from slidercrank_interface.table import check_fields, field_meta
 
 
 @dataclass(frozen=True, slots=True)
-class RigParams:
-    """Rig imperfection parameters, SI units; all zero = a perfect rig."""
+class ImperfectionParams:
+    """Imperfection model parameters, SI units; all zero = perfect sensors and actuator."""
 
     seed: int = field(
         default=0, metadata=field_meta("seed of the noise generator", "", 0, 2**63 - 1)
@@ -87,10 +88,10 @@ def _quantise(value: float, step: float) -> float:
     return step * math.floor(value / step + 0.5) if step > 0.0 else value
 
 
-class Rig:
-    """Stateful rig imperfection for a plant sampled every ``dt`` [s]."""
+class Imperfection:
+    """Stateful imperfection model for a plant sampled every ``dt`` [s]."""
 
-    def __init__(self, params: RigParams, dt: float) -> None:
+    def __init__(self, params: ImperfectionParams, dt: float) -> None:
         self.params = params
         self._dt = dt
         tau = params.actuator_time_constant

@@ -17,7 +17,7 @@ import math
 
 from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics
-from slidercrank_model.imperfection import Rig, RigParams
+from slidercrank_model.imperfection import Imperfection, ImperfectionParams
 from slidercrank_model.integrator import make_acceleration, make_stepper
 from slidercrank_model.params import PlantParams
 from slidercrank_model.rod_load import make_pin_state
@@ -30,7 +30,8 @@ class PlantCore:
     :param theta0: initial crank angle [rad] (0 = TDC).
     :param theta_dot0: initial crank angular velocity [rad/s].
     :param dt: step [s]; 1 ms is the rate the accuracy requirements are stated for.
-    :param rig: optional sensor/actuator imperfection (``None`` = perfect rig).
+    :param imperfection: optional sensor/actuator imperfection model (``None``: perfect
+        sensors and actuator).
     """
 
     def __init__(
@@ -39,7 +40,7 @@ class PlantCore:
         theta0: float,
         theta_dot0: float = 0.0,
         dt: float = 1e-3,
-        rig: RigParams | None = None,
+        imperfection: ImperfectionParams | None = None,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt = {dt!r} s must be a positive finite number")
@@ -48,7 +49,11 @@ class PlantCore:
         self._stepper = make_stepper(params, self.dt)
         self._acceleration = make_acceleration(params)
         self._pin_state = make_pin_state(params)
-        self._rig = None if rig is None or rig.is_perfect else Rig(rig, self.dt)
+        self._imperfection = (
+            None
+            if imperfection is None or imperfection.is_perfect
+            else Imperfection(imperfection, self.dt)
+        )
         self.reset(theta0, theta_dot0)
 
     def reset(self, theta0: float, theta_dot0: float = 0.0) -> Sample:
@@ -61,29 +66,31 @@ class PlantCore:
         self._k = 0
         self._theta = float(theta0)
         self._theta_dot = float(theta_dot0)
-        if self._rig is not None:
-            self._rig.reset()
+        if self._imperfection is not None:
+            self._imperfection.reset()
         theta_ddot = self._acceleration(self._theta, self._theta_dot, 0.0)
         self._sample = self._make_sample(theta_ddot, 0.0)
         return self._sample
 
     def sample(self) -> Sample:
-        """The sample at the current instant (as measured, if a rig is set)."""
+        """The sample at the current instant (as measured, if an imperfection model is set)."""
         return self._sample
 
     def step(self, force: float) -> Sample:
         """Apply ``force`` [N] on the slider (+x) over one step, advance, return the new sample.
 
         The returned sample's ``force`` is the force actually applied during the step (after
-        the rig's delay and lag, if any); its rod load is evaluated at the new state with that
-        force still acting (the end of the held interval).
+        the imperfection model's delay and lag, if any); its rod load is evaluated at the new
+        state with that force still acting (the end of the held interval).
 
         :raises ValueError: ``force`` is not finite (the state is unchanged).
         :raises NonFiniteStateError: the state would become non-finite (state unchanged).
         """
         if not math.isfinite(force):
             raise ValueError(f"force = {force!r} N is not finite; not applied")
-        applied = float(force) if self._rig is None else self._rig.actuate(float(force))
+        applied = (
+            float(force) if self._imperfection is None else self._imperfection.actuate(float(force))
+        )
         theta, theta_dot, theta_ddot = self._stepper(self._theta, self._theta_dot, applied)
         self._k += 1
         self._theta = theta
@@ -104,7 +111,7 @@ class PlantCore:
             rod_load_y=r_y,
             force=force,
         )
-        return true if self._rig is None else self._rig.measure(true)
+        return true if self._imperfection is None else self._imperfection.measure(true)
 
     @property
     def t(self) -> float:
@@ -118,7 +125,7 @@ class PlantCore:
 
     @property
     def theta(self) -> float:
-        """True crank angle [rad] (unwrapped; not affected by the rig's sensors)."""
+        """True crank angle [rad] (unwrapped; not affected by the imperfection model's sensors)."""
         return self._theta
 
     @property

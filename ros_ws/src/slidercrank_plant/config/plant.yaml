@@ -29,7 +29,7 @@
     theta_dot0: 0.0               # initial crank speed [rad/s]
     max_speed: 500.0              # physical range of the crank speed [rad/s]
     thread_priority: 50           # SCHED_FIFO priority of the sample thread (0 = normal; README)
-    # --- rig imperfection (slidercrank_model.imperfection.RigParams); all 0 = a perfect rig
+    # --- imperfection model (slidercrank_model.imperfection.ImperfectionParams); all 0 = perfect
     seed: 0
     theta_resolution: 0.0         # [rad]
     theta_noise_std: 0.0          # [rad]

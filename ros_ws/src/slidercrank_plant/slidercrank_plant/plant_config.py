@@ -1,8 +1,8 @@
 """The plant node's own parameters (hardware behaviour, clocks, start state) as one table.
 
-The physics parameters are :class:`slidercrank_model.params.PlantParams` (Table 1) and the rig
-imperfections :class:`slidercrank_model.imperfection.RigParams`; this table holds what a rig
-driver must expose as well (docs/contract.md): force limit, command timeout, rates.
+The physics parameters are :class:`slidercrank_model.params.PlantParams` (Table 1) and the
+imperfection model :class:`slidercrank_model.imperfection.ImperfectionParams`; this table holds
+what a rig driver must expose as well (docs/contract.md): force limit, command timeout, rates.
 """
 
 from __future__ import annotations

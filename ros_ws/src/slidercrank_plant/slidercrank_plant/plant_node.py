@@ -60,7 +60,7 @@ from slidercrank_interface.ros_main import run_table_node, wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import ParameterError
-from slidercrank_model.imperfection import RigParams
+from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.integrator import NonFiniteStateError
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
@@ -68,7 +68,7 @@ from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant.plant_config import PlantNodeParams, reset_refusal
 
-_TABLES = (PlantParams, RigParams, PlantNodeParams)
+_TABLES = (PlantParams, ImperfectionParams, PlantNodeParams)
 GIL_SWITCH_S = 0.0002  # interpreter switch interval while the sample loop runs [s]
 STALL_S = 0.005  # realtime: a loop pass this much later than the previous one is a stall
 _PUBLISH_RING = 4096  # recent samples whose publish time is kept (answers to older ones: stale)
@@ -129,7 +129,7 @@ class PlantNode(LifecycleNode):
         self._priority = 0  # SCHED_FIFO priority the loop thread got (0: normal scheduling)
         check_unknown(self, _TABLES)
         self.physics = declare_table(self, PlantParams)
-        self.rig = declare_table(self, RigParams)
+        self.imperfection = declare_table(self, ImperfectionParams)
         self.cfg = declare_table(self, PlantNodeParams)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._dt_ns = round(1e9 / self.cfg.rate_hz)
@@ -170,7 +170,11 @@ class PlantNode(LifecycleNode):
         """Build the core, create the interfaces and start publishing states (inactive)."""
         theta0 = self.cfg.start_angle(self.physics)
         self._core = PlantCore(
-            self.physics, theta0, self.cfg.theta_dot0, dt=self.cfg.dt, rig=self.rig
+            self.physics,
+            theta0,
+            self.cfg.theta_dot0,
+            dt=self.cfg.dt,
+            imperfection=self.imperfection,
         )
         self._pub_js = self.create_publisher(JointState, itf.TOPIC_JOINT_STATES, itf.SENSOR_QOS)
         self._pub_rod = self.create_publisher(WrenchStamped, itf.TOPIC_ROD_LOAD, itf.SENSOR_QOS)

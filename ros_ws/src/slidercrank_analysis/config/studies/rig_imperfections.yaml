@@ -17,17 +17,17 @@ axes:
   - name: noise
     cases:
       "0": {}
-      "1x": {rig: {theta_noise_std: 1.0e-3, x_p_noise_std: 20.0e-6, rod_load_noise_std: 0.2}}
-      "4x": {rig: {theta_noise_std: 4.0e-3, x_p_noise_std: 80.0e-6, rod_load_noise_std: 0.8}}
+      "1x": {imperfection: {theta_noise_std: 1.0e-3, x_p_noise_std: 20.0e-6, rod_load_noise_std: 0.2}}
+      "4x": {imperfection: {theta_noise_std: 4.0e-3, x_p_noise_std: 80.0e-6, rod_load_noise_std: 0.8}}
   - name: actuator
     cases:
       ideal: {}
-      lag_5ms: {rig: {actuator_time_constant: 0.005}}
-      lag_5ms_delay_2: {rig: {actuator_time_constant: 0.005, actuator_delay_steps: 2}}
+      lag_5ms: {imperfection: {actuator_time_constant: 0.005}}
+      lag_5ms_delay_2: {imperfection: {actuator_time_constant: 0.005, actuator_delay_steps: 2}}
   - name: quantisation
     cases:
       "off": {}
-      12bit_10um: {rig: {theta_resolution: 1.5339807878856412e-3, x_p_resolution: 10.0e-6}}
+      12bit_10um: {imperfection: {theta_resolution: 1.5339807878856412e-3, x_p_resolution: 10.0e-6}}
 outputs: [startup_success, time_to_rotation_s, startup_peak_N, steady_frequency_Hz,
           tp_load_mean_N, tp_load_max_N, cycle_peak_mean_N, cycle_peak_max_N, peak_force_N]
 plots:
