@@ -38,9 +38,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterType
 
 from slidercrank_bag.bag_format import MessageDefinitionSource
+from slidercrank_interface.table import check_fields, field_meta
 
 if TYPE_CHECKING:  # the SDK itself is imported when a view starts: a recorder without --live
     from foxglove import Channel  # never loads it
@@ -344,22 +344,32 @@ class LiveView:
 
 
 # -- the ROS side: parameters and options of a node that serves a view --------------------------
-# name: (default, type, description); shared with the recorder (its --live option).
-LIVE_PARAMETERS: dict[str, tuple[Any, int, str]] = {
-    "live": (False, ParameterType.PARAMETER_BOOL, "serve the topics to Foxglove (WebSocket)"),
-    "live_host": (DEFAULT_HOST, ParameterType.PARAMETER_STRING, "address of the live view"),
-    "live_port": (DEFAULT_PORT, ParameterType.PARAMETER_INTEGER, "port of the live view, 0 = any"),
-    "live_thin": (
-        DEFAULT_THIN,
-        ParameterType.PARAMETER_INTEGER,
-        "live view: every n-th message of the 1 kHz topics (events and statuses: all)",
-    ),
-    "live_backlog": (
-        DEFAULT_BACKLOG,
-        ParameterType.PARAMETER_INTEGER,
-        "live view: outbox per client [messages], the oldest dropped beyond it",
-    ),
-}
+@dataclass(frozen=True, slots=True)
+class LiveViewParams:
+    """The live view's parameters (a parameter table); the recorder's table extends it."""
+
+    live_host: str = field(default=DEFAULT_HOST, metadata=field_meta("address of the live view"))
+    live_port: int = field(
+        default=DEFAULT_PORT, metadata=field_meta("port of the live view, 0 = any", "", 0, 65535)
+    )
+    live_thin: int = field(
+        default=DEFAULT_THIN,
+        metadata=field_meta(
+            "live view: every n-th message of the 1 kHz topics (events and statuses: all)",
+            "",
+            1,
+            1_000_000,
+        ),
+    )
+    live_backlog: int = field(
+        default=DEFAULT_BACKLOG,
+        metadata=field_meta(
+            "live view: outbox per client, the oldest dropped beyond it", "messages", 1, 10_000_000
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 def live_view_from(p: dict[str, Any], log: Callable[[str], None]) -> LiveView:

@@ -20,35 +20,52 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from slidercrank_bag.live import (
-    LIVE_PARAMETERS,
+    LiveViewParams,
     add_live_arguments,
     diagnostic_status,
     live_view_from,
 )
-from slidercrank_bag.recorder_node import adapted_request, declare_table, message_class
+from slidercrank_bag.recorder_node import adapted_request, message_class
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_main import run_node, strip_ros_args
+from slidercrank_interface.ros_params import check_unknown, declare_table
+from slidercrank_interface.table import check_fields, field_meta, parameter_specs, to_mapping
 
 NODE_NAME = "slidercrank_live"
 
-PARAMETERS: dict[str, tuple[Any, int, str]] = {
-    **{k: v for k, v in LIVE_PARAMETERS.items() if k != "live"},
-    "regex": ("", ParameterType.PARAMETER_STRING, "serve topics matching this regex"),
-    "exclude_regex": ("", ParameterType.PARAMETER_STRING, "do not serve topics matching this"),
-    "include_hidden_topics": (False, ParameterType.PARAMETER_BOOL, "also serve hidden topics"),
-    "polling_interval": (0.2, ParameterType.PARAMETER_DOUBLE, "graph poll period [s]"),
-    "subscription_depth": (1000, ParameterType.PARAMETER_INTEGER, "keep-last depth [messages]"),
-    "status_period": (1.0, ParameterType.PARAMETER_DOUBLE, "status publication period [s]"),
-}
+
+@dataclass(frozen=True, slots=True)
+class LiveNodeParams(LiveViewParams):
+    """The live node's parameter table (the view's, plus the topic selection)."""
+
+    regex: str = field(default="", metadata=field_meta("serve topics matching this regex"))
+    exclude_regex: str = field(default="", metadata=field_meta("do not serve topics matching this"))
+    include_hidden_topics: bool = field(
+        default=False, metadata=field_meta("also serve hidden topics")
+    )
+    polling_interval: float = field(
+        default=0.2,
+        metadata=field_meta("graph poll period", "s", 0.0, 3600.0, min_inclusive=False),
+    )
+    subscription_depth: int = field(
+        default=1000, metadata=field_meta("keep-last depth", "messages", 1, 2**31)
+    )
+    status_period: float = field(
+        default=1.0,
+        metadata=field_meta("status publication period", "s", 0.0, 3600.0, min_inclusive=False),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 class LiveNode(Node):
@@ -60,10 +77,8 @@ class LiveNode(Node):
             parameter_overrides=parameter_overrides or [],
             start_parameter_services=False,  # spin_draining serves subscriptions only
         )
-        p = declare_table(self, PARAMETERS)
-        for name in ("polling_interval", "status_period"):
-            if p[name] <= 0.0:
-                raise ValueError(f"{name} = {p[name]} s must be > 0")
+        check_unknown(self, [LiveNodeParams])
+        p = to_mapping(declare_table(self, LiveNodeParams))
         self.selection = TopicSelection(
             all=not p["regex"],
             regex=p["regex"],
@@ -156,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(plain)
     overrides = [
         Parameter(name, value=getattr(args, name))
-        for name in PARAMETERS
+        for name in (s.name for s in parameter_specs(LiveNodeParams))
         if getattr(args, name, None) is not None
     ]
     if args.use_sim_time:

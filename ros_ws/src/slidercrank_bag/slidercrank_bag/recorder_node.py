@@ -53,12 +53,11 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -72,7 +71,7 @@ from slidercrank_bag import bag_format
 from slidercrank_bag.bag_format import BagError, BagWriter, QosProfile
 from slidercrank_bag.bag_lock import BagLock
 from slidercrank_bag.live import (
-    LIVE_PARAMETERS,
+    LiveViewParams,
     add_live_arguments,
     diagnostic_status,
     live_view_from,
@@ -80,68 +79,102 @@ from slidercrank_bag.live import (
 from slidercrank_bag.provenance import run_info
 from slidercrank_bag.recording import RecordingSink, TopicSelection, TopicStats, format_summary
 from slidercrank_interface import interface as itf
-from slidercrank_interface.cli_args import ArgumentParser, Range, check_values
+from slidercrank_interface.cli_args import ArgumentParser
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_main import run_node, strip_ros_args
-from slidercrank_interface.ros_params import (
-    IMPLICIT_PARAMETERS,
-    command_line_overrides,
-    overrides_of,
+from slidercrank_interface.ros_params import check_unknown, command_line_overrides, declare_table
+from slidercrank_interface.table import (
+    ParameterError,
+    check_fields,
+    field_meta,
+    parameter_specs,
+    to_mapping,
 )
 
 NODE_NAME = "slidercrank_recorder"
 
-# name: (default, type, description); each is a ROS parameter and a command-line option.
-PARAMETERS: dict[str, tuple[Any, int, str]] = {
-    "output": ("", ParameterType.PARAMETER_STRING, "bag directory (default rosbag2_<date-time>)"),
-    "all": (False, ParameterType.PARAMETER_BOOL, "record every topic"),
-    "topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "topics to record"),
-    "regex": ("", ParameterType.PARAMETER_STRING, "record topics matching this regex"),
-    "exclude_topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "topics not to record"),
-    "exclude_regex": ("", ParameterType.PARAMETER_STRING, "do not record topics matching this"),
-    "include_hidden_topics": (False, ParameterType.PARAMETER_BOOL, "also record hidden topics"),
-    "polling_interval": (0.2, ParameterType.PARAMETER_DOUBLE, "graph poll period [s]"),
-    "max_bag_size": (0, ParameterType.PARAMETER_INTEGER, "split at this file size [B], 0 = no"),
-    "max_bag_duration": (0.0, ParameterType.PARAMETER_DOUBLE, "split at this span [s], 0 = no"),
-    "chunk_compression": ("zstd", ParameterType.PARAMETER_STRING, "zstd, lz4 or none"),
-    "chunk_size": (bag_format.DEFAULT_CHUNK_SIZE, ParameterType.PARAMETER_INTEGER, "[B]"),
-    "chunk_interval": (
-        bag_format.DEFAULT_CHUNK_INTERVAL_S,
-        ParameterType.PARAMETER_DOUBLE,
-        "longest time a chunk stays open, what a kill can lose [s]",
-    ),
-    "queue_limit": (100_000, ParameterType.PARAMETER_INTEGER, "writer queue [messages]"),
-    "subscription_depth": (
-        itf.MARGIN_SAMPLES,
-        ParameterType.PARAMETER_INTEGER,
-        "keep-last depth [messages]; the default holds interface.RECORDER_MARGIN_S at 1 kHz",
-    ),
-    "status_period": (1.0, ParameterType.PARAMETER_DOUBLE, "status publication period [s]"),
-    "status_topic": ("/diagnostics", ParameterType.PARAMETER_STRING, "'' = no status"),
-    "custom_data": ([], ParameterType.PARAMETER_STRING_ARRAY, "KEY=VALUE entries for the bag"),
-    "run_config_files": (
-        [],
-        ParameterType.PARAMETER_STRING_ARRAY,
-        "files (e.g. the run's YAML) attached to the bag and copied into custom_data",
-    ),
-    **LIVE_PARAMETERS,  # --live: the topics to Foxglove as well (slidercrank_bag.live)
-}
-
-
 COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
 
-# What each numeric parameter may be (finite always). Checked
-# before the bag directory is created.
-_LIMITS: dict[str, Range] = {
-    "polling_interval": Range(0.0, min_inclusive=False),
-    "status_period": Range(0.0, min_inclusive=False),
-    "subscription_depth": Range(1, integer=True),
-    "max_bag_size": Range(0, integer=True),
-    "max_bag_duration": Range(0.0),
-    "chunk_size": Range(1024, integer=True),
-    "chunk_interval": Range(0.0, min_inclusive=False),
-    "queue_limit": Range(1, integer=True),
-}
+
+# Each field is a ROS parameter and a command-line option (read at start: read-only).
+@dataclass(frozen=True, slots=True)
+class RecorderParams(LiveViewParams):
+    """The recorder's parameter table, checked before the bag directory is created."""
+
+    output: str = field(
+        default="", metadata=field_meta("bag directory (default rosbag2_<date-time>)")
+    )
+    all: bool = field(default=False, metadata=field_meta("record every topic"))
+    topics: tuple[str, ...] = field(default=(), metadata=field_meta("topics to record"))
+    regex: str = field(default="", metadata=field_meta("record topics matching this regex"))
+    exclude_topics: tuple[str, ...] = field(default=(), metadata=field_meta("topics not to record"))
+    exclude_regex: str = field(
+        default="", metadata=field_meta("do not record topics matching this")
+    )
+    include_hidden_topics: bool = field(
+        default=False, metadata=field_meta("also record hidden topics")
+    )
+    polling_interval: float = field(
+        default=0.2,
+        metadata=field_meta("graph poll period", "s", 0.0, 3600.0, min_inclusive=False),
+    )
+    max_bag_size: int = field(
+        default=0, metadata=field_meta("split at this file size, 0 = no", "B", 0, 2**62)
+    )
+    max_bag_duration: float = field(
+        default=0.0, metadata=field_meta("split at this span, 0 = no", "s", 0.0, 1.0e9)
+    )
+    chunk_compression: str = field(
+        default="zstd", metadata=field_meta("chunk compression", choices=COMPRESSIONS)
+    )
+    chunk_size: int = field(
+        default=bag_format.DEFAULT_CHUNK_SIZE, metadata=field_meta("chunk size", "B", 1024, 2**40)
+    )
+    chunk_interval: float = field(
+        default=bag_format.DEFAULT_CHUNK_INTERVAL_S,
+        metadata=field_meta(
+            "longest time a chunk stays open, what a kill can lose",
+            "s",
+            0.0,
+            3600.0,
+            min_inclusive=False,
+        ),
+    )
+    queue_limit: int = field(
+        default=100_000, metadata=field_meta("writer queue", "messages", 1, 2**31)
+    )
+    subscription_depth: int = field(
+        default=itf.MARGIN_SAMPLES,
+        metadata=field_meta(
+            "keep-last depth; the default holds interface.RECORDER_MARGIN_S at 1 kHz",
+            "messages",
+            1,
+            2**31,
+        ),
+    )
+    status_period: float = field(
+        default=1.0,
+        metadata=field_meta("status publication period", "s", 0.0, 3600.0, min_inclusive=False),
+    )
+    status_topic: str = field(default="/diagnostics", metadata=field_meta("'' = no status"))
+    custom_data: tuple[str, ...] = field(
+        default=(), metadata=field_meta("KEY=VALUE entries for the bag")
+    )
+    run_config_files: tuple[str, ...] = field(
+        default=(),
+        metadata=field_meta("files (e.g. the run's YAML) attached to the bag and in custom_data"),
+    )
+    live: bool = field(
+        default=False,
+        metadata=field_meta("serve the topics to Foxglove as well (slidercrank_bag.live)"),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if 0 < self.max_bag_size < 1024:  # rosbag2_storage_mcap's get_minimum_split_file_size()
+            raise ParameterError(
+                f"parameter 'max_bag_size' = {self.max_bag_size} B is below 1024 B (0: no split)"
+            )
 
 
 def message_class(type_name: str) -> type:
@@ -188,43 +221,6 @@ def adapted_request(offers: Sequence[QoSProfile], depth: int) -> QoSProfile:
     )
 
 
-def declare_table(node: Node, table: dict[str, tuple[Any, int, str]]) -> dict[str, Any]:
-    """Declare the parameters of ``table`` (name: default, type, description); return values.
-
-    An empty-list default is declared by its type only: rclpy 7.1.6 infers ``[]`` as a byte
-    array and would then reject a string-array override.
-
-    :raises ValueError: an override (``--params-file``, ``-p``) of the wrong type, naming the key,
-        the value and the expected type, or one whose key the table does not know (a typo).
-    """
-    given = overrides_of(node)
-    unknown = sorted(set(given) - set(table) - IMPLICIT_PARAMETERS)
-    if unknown:
-        raise ValueError(
-            f"unknown parameter {unknown[0]!r} (= {given[unknown[0]]!r}) for node "
-            f"{node.get_name()!r}; known: {', '.join(sorted(table))}"
-        )
-    values: dict[str, Any] = {}
-    for name, (default, ptype, text) in table.items():
-        descriptor = ParameterDescriptor(type=ptype, description=text)
-        try:
-            if isinstance(default, list) and not default:
-                node.declare_parameter(name, Parameter.Type(ptype), descriptor)
-                try:
-                    values[name] = list(node.get_parameter(name).value)
-                except ParameterUninitializedException:
-                    values[name] = []
-            else:
-                node.declare_parameter(name, default, descriptor)
-                values[name] = node.get_parameter(name).value
-        except InvalidParameterTypeException as exc:
-            expected = Parameter.Type(ptype).name.lower()
-            raise ValueError(
-                f"parameter {name!r} = {given.get(name)!r} has the wrong type, expected {expected}"
-            ) from exc
-    return values
-
-
 class RecorderNode(Node):
     """Subscribes raw to the selected topics and feeds a :class:`RecordingSink`."""
 
@@ -234,7 +230,8 @@ class RecorderNode(Node):
             parameter_overrides=parameter_overrides or [],
             start_parameter_services=False,  # served by nothing: spin_draining serves subscriptions
         )
-        p = declare_table(self, PARAMETERS)
+        check_unknown(self, [RecorderParams])
+        p = to_mapping(declare_table(self, RecorderParams))
         self.selection = TopicSelection(
             all=p["all"],
             topics=tuple(p["topics"] or ()),
@@ -243,14 +240,6 @@ class RecorderNode(Node):
             exclude_regex=p["exclude_regex"],
             include_hidden=p["include_hidden_topics"],
         )
-        check_values(p, _LIMITS)
-        if 0 < p["max_bag_size"] < 1024:  # rosbag2_storage_mcap's get_minimum_split_file_size()
-            raise ValueError(f"parameter 'max_bag_size' = {p['max_bag_size']} B is below 1024 B")
-        if p["chunk_compression"] not in COMPRESSIONS:
-            raise ValueError(
-                f"parameter 'chunk_compression' = {p['chunk_compression']!r} is not allowed: "
-                f"one of {', '.join(COMPRESSIONS)}"
-            )
         self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self._depth = int(p["subscription_depth"])
         self._poll_s = float(p["polling_interval"])
@@ -504,7 +493,7 @@ def _parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[Parameter]]:
     add_live_arguments(parser, with_switch=True)
     args = parser.parse_args(argv)
     overrides: list[Parameter] = []
-    for name in PARAMETERS:
+    for name in (s.name for s in parameter_specs(RecorderParams)):
         value = getattr(args, name, None)
         if value is None or (name == "topics" and not value):
             continue

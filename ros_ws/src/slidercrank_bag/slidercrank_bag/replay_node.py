@@ -33,9 +33,9 @@ import json
 import sys
 import threading
 import time
+from dataclasses import dataclass, field
 from typing import Any
 
-from rcl_interfaces.msg import ParameterType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -56,45 +56,52 @@ from slidercrank_bag.playback import (
     prefetch,
     select_topics,
 )
-from slidercrank_bag.recorder_node import declare_table, message_class
+from slidercrank_bag.recorder_node import message_class
 from slidercrank_bag.recording import TopicSelection
-from slidercrank_interface.cli_args import ArgumentParser, Range, UsageError, check_values, fail
+from slidercrank_interface.cli_args import ArgumentParser, UsageError, fail
 from slidercrank_interface.ros_main import run_node, strip_ros_args
-from slidercrank_interface.ros_params import command_line_overrides
+from slidercrank_interface.ros_params import check_unknown, command_line_overrides, declare_table
+from slidercrank_interface.table import check_fields, field_meta, parameter_specs, to_mapping
 
 NODE_NAME = "slidercrank_replay"
 MAX_SLEEP_S = 0.1
 """Longest single sleep, so that a stop request is seen within this time [s]."""
 
-PARAMETERS: dict[str, tuple[Any, int, str]] = {
-    "bag": ("", ParameterType.PARAMETER_STRING, "bag directory or .mcap file"),
-    "rate": (1.0, ParameterType.PARAMETER_DOUBLE, "playback speed factor"),
-    "start_offset": (0.0, ParameterType.PARAMETER_DOUBLE, "skip this much bag time [s]"),
-    "topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "only these topics"),
-    "regex": ("", ParameterType.PARAMETER_STRING, "only topics matching this"),
-    "exclude_topics": ([], ParameterType.PARAMETER_STRING_ARRAY, "not these topics"),
-    "exclude_regex": ("", ParameterType.PARAMETER_STRING, "not topics matching this"),
-    "remap": ([], ParameterType.PARAMETER_STRING_ARRAY, "FROM:=TO topic renames"),
-    "clock": (0.0, ParameterType.PARAMETER_DOUBLE, "publish /clock at this rate [Hz], 0 = no"),
-    "delay": (0.0, ParameterType.PARAMETER_DOUBLE, "wait before playing [s]"),
-    "wait_for_subscribers": (
-        0.0,
-        ParameterType.PARAMETER_DOUBLE,
-        "wait up to this long until every topic has a subscriber [s]",
-    ),
-    "publisher_depth": (1000, ParameterType.PARAMETER_INTEGER, "keep-last depth [messages]"),
-}
 
+# Each field is a ROS parameter and a command-line option (read at start: read-only).
+@dataclass(frozen=True, slots=True)
+class ReplayParams:
+    """The replay's parameter table."""
 
-# What each numeric parameter may be (finite always).
-_LIMITS: dict[str, Range] = {
-    "rate": Range(0.0, min_inclusive=False),
-    "start_offset": Range(0.0),
-    "clock": Range(0.0),
-    "delay": Range(0.0),
-    "wait_for_subscribers": Range(0.0),
-    "publisher_depth": Range(1, integer=True),
-}
+    bag: str = field(default="", metadata=field_meta("bag directory or .mcap file"))
+    rate: float = field(
+        default=1.0,
+        metadata=field_meta("playback speed factor", "", 0.0, 1.0e6, min_inclusive=False),
+    )
+    start_offset: float = field(
+        default=0.0, metadata=field_meta("skip this much bag time", "s", 0.0, 1.0e9)
+    )
+    topics: tuple[str, ...] = field(default=(), metadata=field_meta("only these topics"))
+    regex: str = field(default="", metadata=field_meta("only topics matching this"))
+    exclude_topics: tuple[str, ...] = field(default=(), metadata=field_meta("not these topics"))
+    exclude_regex: str = field(default="", metadata=field_meta("not topics matching this"))
+    remap: tuple[str, ...] = field(default=(), metadata=field_meta("FROM:=TO topic renames"))
+    clock: float = field(
+        default=0.0, metadata=field_meta("publish /clock at this rate, 0 = no", "Hz", 0.0, 1.0e6)
+    )
+    delay: float = field(default=0.0, metadata=field_meta("wait before playing", "s", 0.0, 1.0e6))
+    wait_for_subscribers: float = field(
+        default=0.0,
+        metadata=field_meta(
+            "wait up to this long until every topic has a subscriber", "s", 0.0, 1.0e6
+        ),
+    )
+    publisher_depth: int = field(
+        default=1000, metadata=field_meta("keep-last depth", "messages", 1, 2**31)
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 def replay_qos(offers: tuple[QosProfile, ...], depth: int) -> QoSProfile:
@@ -119,10 +126,10 @@ class ReplayNode(Node):
             parameter_overrides=parameter_overrides or [],
             start_parameter_services=False,  # the play loop does not spin
         )
-        p = declare_table(self, PARAMETERS)
+        check_unknown(self, [ReplayParams])
+        p = to_mapping(declare_table(self, ReplayParams))
         if not p["bag"]:
             raise ValueError("no bag given: slidercrank-replay BAG (a bag directory or .mcap file)")
-        check_values(p, _LIMITS)
         self.p = p
         self.files = bag_mcap_files(p["bag"])
         selected = bool(p["topics"] or p["regex"])
@@ -259,7 +266,7 @@ def _parse_args(argv: list[str]) -> list[Parameter]:
     args = parser.parse_args(argv)
     return [
         Parameter(name, value=getattr(args, name))
-        for name in PARAMETERS
+        for name in (s.name for s in parameter_specs(ReplayParams))
         if getattr(args, name, None) is not None
     ]  # "remap" is never an attribute here: see split_remaps()
 

@@ -15,7 +15,7 @@ from collections.abc import Iterable
 from typing import Any, TypeVar
 
 import yaml
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -40,6 +40,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     desc = ParameterDescriptor(
         description=f"{spec.description}{unit}{choices}", read_only=spec.read_only
     )
+    if spec.type is tuple:
+        desc.type = ParameterType.PARAMETER_STRING_ARRAY
     if spec.type is float and spec.min is not None and spec.max is not None:
         desc.floating_point_range = [
             FloatingPointRange(from_value=float(spec.min), to_value=float(spec.max), step=0.0)
@@ -140,9 +142,11 @@ def declare_table(node: Node, cls: type[T]) -> T:
     mine = {k: v for k, v in given.items() if k in names}
     table = cls(**coerce_mapping(cls, mine))  # validates with the table's own messages
     for spec in specs:
-        node.declare_parameter(
-            spec.name, value_of(table, spec.name), _descriptor(spec), ignore_override=True
-        )
+        value = value_of(table, spec.name)
+        if spec.type is tuple:
+            # rclpy infers [] as a byte array: an empty string array is declared by its type.
+            value = list(value) if value else Parameter.Type.STRING_ARRAY
+        node.declare_parameter(spec.name, value, _descriptor(spec), ignore_override=True)
     return table
 
 

@@ -87,7 +87,14 @@ class ParamSpec:
     choices: tuple[str, ...] | None
 
 
-_TYPES: dict[str, type] = {"float": float, "str": str, "int": int, "bool": bool}
+# tuple[str, ...]: a string array (topic lists); a tuple, so the frozen table stays hashable.
+_TYPES: dict[str, type] = {
+    "float": float,
+    "str": str,
+    "int": int,
+    "bool": bool,
+    "tuple[str, ...]": tuple,
+}
 
 
 def _field_type(f: Any) -> type:
@@ -291,6 +298,13 @@ def check_fields(obj: Any) -> None:
 
 
 def _coerce(key: str, value: Any, expected: type) -> Any:
+    if expected is tuple:
+        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+            raise ParameterError(
+                f"parameter {key!r} = {value!r} has type {type(value).__name__}, expected a "
+                "list of strings"
+            )
+        return tuple(value)
     # bool is an int subclass: reject it explicitly, a YAML 'true' for a mass is a typo.
     if expected is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -319,6 +333,10 @@ def _check_field(name: str, value: Any, md: Mapping[str, Any], ftype: type) -> N
                 f"parameter {name!r} = {value!r} is not one of "
                 f"{', '.join(map(repr, md['choices']))}"
             )
+        return
+    if ftype is tuple:
+        if not (isinstance(value, tuple) and all(isinstance(v, str) for v in value)):
+            raise ParameterError(f"parameter {name!r} = {value!r} is not a list of strings")
         return
     if ftype in (bool, str):
         if not isinstance(value, ftype):
