@@ -172,3 +172,18 @@ def test_each_law_sub_table_is_the_law_configuration():
         replaced(params, {"extremum.dither_min": 2.0})
     with pytest.raises(ParameterError, match=r"'extremum\.initial_reference' = 9\.0 N lies"):
         replaced(params, {"extremum.initial_reference": 9.0})
+
+
+def test_graph_file_parameters_may_be_nested(tmp_path: Path):
+    """config/graph.yaml ``parameters:``: a nested mapping is passed as ``-p <a>.<b>:=v``."""
+    from slidercrank_bringup.graph import load_graph
+
+    graph = tmp_path / "graph.yaml"
+    graph.write_text(
+        "nodes:\n  controller:\n    executable: slidercrank-controller\n    parameters:\n"
+        "      law: paper\n      model: {k: 700.0}\n      resonance.k_load: 0.003\n",
+        encoding="utf-8",
+    )
+    argv = load_graph(graph)["controller"].argv()
+    rules = [argv[i + 1] for i, a in enumerate(argv) if a == "-p"]
+    assert rules == ["law:=paper", "model.k:=700.0", "resonance.k_load:=0.003"]
