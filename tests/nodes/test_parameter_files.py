@@ -34,16 +34,18 @@ CASES = [
     ("plant", "forcelimit: 2.0", ["unknown parameter 'forcelimit'", "force_limit"]),
     ("controller", "pulse_max: big", ["'pulse_max' = 'big'", "expected a number"]),
     ("controller", "sample_timeout: -1.0", ["'sample_timeout' = -1.0", "greater than 0.0"]),
-    ("controller", "r: 0.13", ["'r' = 0.13", "'l' = 0.127"]),
+    ("controller", "model:\n      r: 0.13", ["'model.r' = 0.13", "'l' = 0.127"]),  # nested
+    ("controller", "resonance.k_lod: 0.1", ["unknown parameter 'resonance.k_lod'"]),  # dotted
     ("controller", "pulse_min: 6.0", ["'pulse_min' = 6.0", "'pulse_max' = 5.0"]),
     ("controller", "gain: 2.0", ["unknown parameter 'gain'"]),
-    ("recorder", "polling_interval: fast", ["'polling_interval' = 'fast'", "double"]),
-    ("recorder", "polling_interval: -1.0", ["'polling_interval' = -1.0", "> 0"]),
-    ("recorder", "subscription_depth: 0", ["'subscription_depth' = 0", ">= 1"]),
+    ("recorder", "polling_interval: fast", ["'polling_interval' = 'fast'", "expected a number"]),
+    ("recorder", "polling_interval: -1.0", ["'polling_interval' = -1.0", "greater than 0.0"]),
+    ("recorder", "subscription_depth: 0", ["'subscription_depth' = 0", "below the minimum 1"]),
+    ("recorder", "topics: /a", ["'topics' = '/a'", "expected a list of strings"]),
     ("recorder", "chunk_interval: .nan", ["'chunk_interval' = nan", "finite"]),
     ("recorder", "polling_intervall: 1.0", ["unknown parameter 'polling_intervall'"]),
-    ("replay", "rate: fast", ["'rate' = 'fast'", "double"]),
-    ("replay", "rate: -2.0", ["'rate' = -2.0", "> 0"]),
+    ("replay", "rate: fast", ["'rate' = 'fast'", "expected a number"]),
+    ("replay", "rate: -2.0", ["'rate' = -2.0", "greater than 0.0"]),
     ("replay", "delay: .inf", ["'delay' = inf", "finite"]),
     ("replay", "rates: 2.0", ["unknown parameter 'rates'"]),
 ]
@@ -102,7 +104,7 @@ def test_missing_parameter_file_exits_1_naming_it(node, tmp_path, tiny_bag):
     [
         ("plant", "r:=0.2", "'r' = 0.2"),
         ("plant", "clock_mode:=sometimes", "'clock_mode' = 'sometimes'"),
-        ("controller", "paper_reference_load:=-1.0", "'paper_reference_load' = -1.0"),
+        ("controller", "paper.reference_load:=-1.0", "'paper.reference_load' = -1.0"),
     ],
 )
 def test_bad_command_line_override_exits_1_the_same_way(node, arg, needle):

@@ -5,20 +5,28 @@ rclpy: every field becomes a parameter with a descriptor (description with unit,
 read-only flag), declared once. Overrides from ``--params-file`` / ``-p`` are validated by the
 table itself *before* declaration, so a bad file fails with the table's message (key, value,
 limit) rather than an rclpy exception, and keys that no table knows (typos) are errors too.
+A sub-table field (:func:`slidercrank_interface.table.sub_table`) is declared as its parameters
+``<field>.<name>``, as rcl names the keys of a nested parameter file.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Iterable
 from typing import Any, TypeVar
 
 import yaml
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from slidercrank_interface.table import ParameterError, ParamSpec, coerce_mapping, parameter_specs
+from slidercrank_interface.table import (
+    ParameterError,
+    ParamSpec,
+    coerce_mapping,
+    parameter_specs,
+    replaced,
+    value_of,
+)
 
 T = TypeVar("T")
 
@@ -32,6 +40,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     desc = ParameterDescriptor(
         description=f"{spec.description}{unit}{choices}", read_only=spec.read_only
     )
+    if spec.type is tuple:
+        desc.type = ParameterType.PARAMETER_STRING_ARRAY
     if spec.type is float and spec.min is not None and spec.max is not None:
         desc.floating_point_range = [
             FloatingPointRange(from_value=float(spec.min), to_value=float(spec.max), step=0.0)
@@ -121,7 +131,8 @@ def check_unknown(node: Node, tables: Iterable[type]) -> None:
 
 
 def declare_table(node: Node, cls: type[T]) -> T:
-    """Declare every field of ``cls`` on ``node`` and return the validated table.
+    """Declare every parameter of ``cls`` (sub-tables' as ``<field>.<name>``) on ``node`` and
+    return the validated table.
 
     :raises ParameterError: an override of the wrong type or outside its limits.
     """
@@ -131,9 +142,11 @@ def declare_table(node: Node, cls: type[T]) -> T:
     mine = {k: v for k, v in given.items() if k in names}
     table = cls(**coerce_mapping(cls, mine))  # validates with the table's own messages
     for spec in specs:
-        node.declare_parameter(
-            spec.name, getattr(table, spec.name), _descriptor(spec), ignore_override=True
-        )
+        value = value_of(table, spec.name)
+        if spec.type is tuple:
+            # rclpy infers [] as a byte array: an empty string array is declared by its type.
+            value = list(value) if value else Parameter.Type.STRING_ARRAY
+        node.declare_parameter(spec.name, value, _descriptor(spec), ignore_override=True)
     return table
 
 
@@ -144,4 +157,4 @@ def updated_table(table: T, changes: dict[str, Any]) -> T:
     """
     names = {s.name for s in parameter_specs(type(table))}
     mine = {k: v for k, v in changes.items() if k in names}
-    return dataclasses.replace(table, **coerce_mapping(type(table), mine))  # type: ignore[type-var]
+    return replaced(table, mine)
