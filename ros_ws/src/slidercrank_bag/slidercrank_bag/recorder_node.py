@@ -52,7 +52,6 @@ import importlib
 import sys
 import threading
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -61,12 +60,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-)
+from rclpy.qos import QoSProfile
 
 from slidercrank_bag import bag_format
 from slidercrank_bag.bag_format import BagError, BagWriter, QosProfile
@@ -81,6 +75,7 @@ from slidercrank_bag.provenance import run_info
 from slidercrank_bag.recording import RecordingSink, TopicSelection, TopicStats, format_summary
 from slidercrank_interface import interface as itf
 from slidercrank_interface.cli_args import ArgumentParser, Range, check_values
+from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import (
@@ -173,18 +168,6 @@ def qos_record(profile: QoSProfile) -> QosProfile:
         liveliness=int(profile.liveliness),
         liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
         avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
-    )
-
-
-def adapted_request(offers: Sequence[QoSProfile], depth: int) -> QoSProfile:
-    """rosbag2's adapt_request_to_offers: the profile that matches every offer."""
-    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
-    transient = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
     )
 
 

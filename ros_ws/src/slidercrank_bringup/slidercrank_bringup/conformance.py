@@ -46,7 +46,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -78,6 +78,7 @@ from slidercrank_interface.cli_args import (
     output_dir,
 )
 from slidercrank_interface.convert import ns_from_time, time_from_ns
+from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_env import apply_isolation_defaults
 from slidercrank_model.params import PlantParams
@@ -109,21 +110,9 @@ def _join(namespace: str, name: str) -> str:
 
 
 def _adapted(profile: QoSProfile, offers: list[QoSProfile]) -> QoSProfile:
-    """``profile`` weakened so that it matches every offer (as rosbag2 adapts its requests)."""
-    reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
-    transient = bool(offers) and all(
-        o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers
-    )
-    return QoSProfile(
-        history=profile.history,
-        depth=profile.depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=(
-            profile.durability
-            if transient or profile.durability == DurabilityPolicy.VOLATILE
-            else DurabilityPolicy.VOLATILE
-        ),
-    )
+    """A subscription for ``profile``'s topic that matches every offer (never more durable than
+    ``profile``: the sensor samples are read live)."""
+    return adapted_request(offers, profile.depth, profile.durability)
 
 
 @dataclass

@@ -1,0 +1,71 @@
+"""Core tier: the one QoS adapter (slidercrank_interface.qos), used by the recorder, the live view
+and the conformance suite. No node: rmw's own compatibility check judges every request."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSCompatibility,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_check_compatible,
+)
+
+from slidercrank_interface import interface as itf
+from slidercrank_interface.qos import adapted_request
+
+R, BE = ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT
+TL, VOL = DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE
+
+
+def offer(reliability: ReliabilityPolicy, durability: DurabilityPolicy) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=7, reliability=reliability, durability=durability
+    )
+
+
+KINDS = [offer(r, d) for r in (R, BE) for d in (TL, VOL)]
+
+
+@pytest.mark.parametrize("want", [TL, VOL])
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_the_request_matches_every_offer_and_is_the_strongest_that_does(n, want):
+    for offers in itertools.combinations_with_replacement(KINDS, n):
+        req = adapted_request(offers, 42, want)
+        for o in offers:
+            compat, why = qos_check_compatible(o, req)
+            assert compat == QoSCompatibility.OK, (o, req, why)
+        all_reliable = all(o.reliability == R for o in offers)
+        all_transient = all(o.durability == TL for o in offers)
+        assert req.reliability == (R if all_reliable else BE), offers
+        assert req.durability == (TL if all_transient and want == TL else VOL), (offers, want)
+        assert (req.history, req.depth) == (HistoryPolicy.KEEP_LAST, 42)
+
+
+def test_a_stronger_request_would_not_match():
+    # Why the rule weakens: rmw refuses a reliable reader for a best-effort writer and a
+    # transient-local reader for a volatile one.
+    assert qos_check_compatible(offer(BE, VOL), offer(R, VOL))[0] == QoSCompatibility.ERROR
+    assert qos_check_compatible(offer(R, VOL), offer(R, TL))[0] == QoSCompatibility.ERROR
+
+
+def test_no_offer_gives_the_request_any_publisher_matches():
+    req = adapted_request([], 5)
+    assert (req.reliability, req.durability, req.depth) == (BE, VOL, 5)
+    for o in KINDS:
+        assert qos_check_compatible(o, req)[0] == QoSCompatibility.OK
+
+
+def test_the_contract_profiles_adapt_to_themselves():
+    # What the conformance suite subscribes with against a conforming driver: the profile itself.
+    for profile in (itf.SENSOR_QOS, itf.STATUS_QOS, itf.DIAGNOSTICS_QOS, itf.CLOCK_QOS):
+        req = adapted_request([profile], profile.depth, profile.durability)
+        assert (req.reliability, req.durability, req.depth) == (
+            profile.reliability,
+            profile.durability,
+            profile.depth,
+        )
