@@ -11,8 +11,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from slidercrank_bringup import conformance_checks as chk
-from slidercrank_bringup.contract import ContractError, Status, exit_code, load_contract
+from slidercrank_bringup.conformance import checks as chk
+from slidercrank_bringup.conformance.contract import ContractError, Status, exit_code, load_contract
 from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
@@ -215,7 +215,7 @@ def test_contract_file_loads_with_overrides_and_rejects_unknown_ones(tmp_path):
 
 def test_exit_code_counts_blocked_and_errors_as_not_conforming():
     c = load_contract()
-    from slidercrank_bringup.contract import Result
+    from slidercrank_bringup.conformance.contract import Result
 
     ok = [Result(c.clauses[0], Status.PASS, ""), Result(c.clauses[1], Status.NOT_APPLICABLE, "")]
     assert exit_code(ok) == 0

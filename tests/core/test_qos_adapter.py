@@ -9,6 +9,7 @@ import pytest
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
+    LivelinessPolicy,
     QoSCompatibility,
     QoSProfile,
     ReliabilityPolicy,
@@ -23,9 +24,19 @@ TL, VOL = DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE
 
 
 def offer(reliability: ReliabilityPolicy, durability: DurabilityPolicy) -> QoSProfile:
+    # As the graph reports an offer (get_publishers_info_by_topic): liveliness automatic.
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=7, reliability=reliability, durability=durability
+        history=HistoryPolicy.KEEP_LAST,
+        depth=7,
+        reliability=reliability,
+        durability=durability,
+        liveliness=LivelinessPolicy.AUTOMATIC,
     )
+
+
+def matches(pub: QoSProfile, sub: QoSProfile) -> bool:
+    """rmw's verdict: no ERROR (a WARNING only says a policy is left to the rmw's default)."""
+    return qos_check_compatible(pub, sub)[0] != QoSCompatibility.ERROR
 
 
 KINDS = [offer(r, d) for r in (R, BE) for d in (TL, VOL)]
@@ -37,8 +48,7 @@ def test_the_request_matches_every_offer_and_is_the_strongest_that_does(n, want)
     for offers in itertools.combinations_with_replacement(KINDS, n):
         req = adapted_request(offers, 42, want)
         for o in offers:
-            compat, why = qos_check_compatible(o, req)
-            assert compat == QoSCompatibility.OK, (o, req, why)
+            assert matches(o, req), (o, req, qos_check_compatible(o, req))
         all_reliable = all(o.reliability == R for o in offers)
         all_transient = all(o.durability == TL for o in offers)
         assert req.reliability == (R if all_reliable else BE), offers
@@ -49,15 +59,16 @@ def test_the_request_matches_every_offer_and_is_the_strongest_that_does(n, want)
 def test_a_stronger_request_would_not_match():
     # Why the rule weakens: rmw refuses a reliable reader for a best-effort writer and a
     # transient-local reader for a volatile one.
-    assert qos_check_compatible(offer(BE, VOL), offer(R, VOL))[0] == QoSCompatibility.ERROR
-    assert qos_check_compatible(offer(R, VOL), offer(R, TL))[0] == QoSCompatibility.ERROR
+    assert not matches(offer(BE, VOL), offer(R, VOL))
+    assert not matches(offer(R, VOL), offer(R, TL))
+    assert matches(offer(R, TL), offer(R, TL))
 
 
 def test_no_offer_gives_the_request_any_publisher_matches():
     req = adapted_request([], 5)
     assert (req.reliability, req.durability, req.depth) == (BE, VOL, 5)
     for o in KINDS:
-        assert qos_check_compatible(o, req)[0] == QoSCompatibility.OK
+        assert matches(o, req)
 
 
 def test_the_contract_profiles_adapt_to_themselves():

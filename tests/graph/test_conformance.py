@@ -20,7 +20,7 @@ from rclpy.node import Node
 
 from helpers import GIVE_UP_S, Process, console_script, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
-from slidercrank_bringup.contract import load_contract
+from slidercrank_bringup.conformance.contract import load_contract
 from slidercrank_bringup.graph import Graph, load_graph
 from slidercrank_interface import interface as itf
 from slidercrank_msgs.msg import ControllerStatus, PlantStatus
@@ -83,14 +83,14 @@ def plant(tmp_path: Path, name: str, *ros_args: str, script: str | None = None) 
 
 
 def test_contract_file_is_consistent_with_the_suite_and_the_docs():
-    # Every clause has a check in the suite, a section in docs/contract.md and resolvable names.
-    from slidercrank_bringup import conformance
-    from slidercrank_bringup.contract import resolve
+    # Every clause has a registered check (tests/core/test_conformance_registry.py proves it one
+    # to one), a section in docs/contract.md and resolvable names.
+    from slidercrank_bringup.conformance.contract import resolve
+    from slidercrank_bringup.conformance.registry import registry
 
-    source = Path(conformance.__file__).read_text()
     doc = (Path(__file__).resolve().parents[2] / "docs" / "contract.md").read_text()
+    assert set(registry()) == ALL
     for cid in CONTRACT.ids:
-        assert f'"{cid}"' in source, f"{cid} has no check in conformance.py"
         assert f"`{cid}`" in doc, f"{cid} is not in docs/contract.md"
     for spec in list(CONTRACT.topics.values()) + list(CONTRACT.services.values()):
         if "name" in spec:

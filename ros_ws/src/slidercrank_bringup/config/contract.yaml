@@ -1,6 +1,7 @@
 # The plant contract in machine-readable form: what slidercrank-conformance checks.
 # docs/contract.md is the prose; every clause id below has a section there, and every clause has
-# one check in slidercrank_bringup.conformance (a test keeps the three in step).
+# one check registered with @clause("ID") in slidercrank_bringup/conformance/ (tests keep the three
+# in step). The suite takes each clause's needs, modes, read_only and tolerances from here only.
 #
 # Names and QoS are NOT restated here: `name` and `qos` name constants of
 # slidercrank_interface.interface, the single source every node uses. Topic and service names are

@@ -1,4 +1,4 @@
-"""The one QoS adapter: a reader's request that matches every publisher's offer (docs/contract.md §3).
+"""The one QoS adapter: the request that matches every publisher's offer (docs/contract.md §3).
 
 Used by every reader that subscribes to what it finds on the graph rather than to a profile it
 fixes: the recorder, the live view and the conformance suite.

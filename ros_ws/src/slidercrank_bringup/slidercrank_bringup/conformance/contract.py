@@ -19,7 +19,7 @@ from typing import Any
 
 import yaml
 
-DEFAULT_CONTRACT = Path(__file__).resolve().parents[1] / "config" / "contract.yaml"
+DEFAULT_CONTRACT = Path(__file__).resolve().parents[2] / "config" / "contract.yaml"
 CLOCK_MODES = ("realtime", "lockstep")
 
 

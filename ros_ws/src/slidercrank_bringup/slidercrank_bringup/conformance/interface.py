@@ -1,0 +1,203 @@
+"""Checks of the graph interface and the offered QoS (contract §1, §3, §5, §7, §9): read from the
+graph and the parameter service, before the suite subscribes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import QoSProfile
+
+from slidercrank_bringup.conformance import checks as chk
+from slidercrank_bringup.conformance.checks import Verdict
+from slidercrank_bringup.conformance.contract import CLOCK_MODES, resolve
+from slidercrank_bringup.conformance.probe import NODE_NAME
+from slidercrank_bringup.conformance.registry import clause
+from slidercrank_bringup.conformance.suite import Suite, join
+from slidercrank_interface import interface as itf
+
+_PARAM_TYPES = {
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "string": ParameterType.PARAMETER_STRING,
+    "integer": ParameterType.PARAMETER_INTEGER,
+    "bool": ParameterType.PARAMETER_BOOL,
+}
+_SENSORS = {"QOS-JOINT-STATES": "joint_states", "QOS-ROD-LOAD": "rod_load"}
+
+
+def qos_verdict(topic: str, offers: list[QoSProfile], want: QoSProfile) -> Verdict:
+    """Offered reliability and durability against the contract's profile."""
+    if not offers:
+        return Verdict(False, f"{topic}: no endpoint to inspect")
+    got = sorted({(o.reliability.name, o.durability.name) for o in offers})
+    ok = all(o.reliability == want.reliability and o.durability == want.durability for o in offers)
+    text = f"{topic}: {', '.join('/'.join(g) for g in got)}"
+    if ok:
+        return Verdict(True, text.lower())
+    return Verdict(
+        False,
+        f"{text.lower()}, contract {want.reliability.name.lower()}/{want.durability.name.lower()}",
+        {"offered": got},
+    )
+
+
+def _own_typed(s: Suite, key: str, publishers: bool) -> tuple[list[Any], str | None]:
+    """The driver's endpoints of a contract topic, and what is wrong with them (None: nothing)."""
+    spec = s.contract.topics[key]
+    name = resolve(spec["name"])
+    mine = s.own(s.endpoints(name, publishers))
+    full = join(s.ns, name)
+    role = "publish" if publishers else "subscribe to"
+    if not mine:
+        return mine, f"{s.fqn} does not {role} {full}"
+    types = {i.topic_type for i in mine}
+    if types != {spec["type"]}:
+        return mine, f"{full}: type {sorted(types)}, not {spec['type']}"
+    return mine, None
+
+
+@clause("IF-NODE")
+def if_node(s: Suite) -> Verdict:
+    found = s.wait(
+        lambda: (s.node_name, s.ns) in s.probe.get_node_names_and_namespaces(),
+        s.args.discovery_timeout,
+    )
+    seen = sorted(
+        f"{ns.rstrip('/')}/{n}"
+        for n, ns in s.probe.get_node_names_and_namespaces()
+        if not n.startswith(NODE_NAME)
+    )
+    return Verdict(found, f"{s.fqn} found" if found else f"{s.fqn} not among {seen}")
+
+
+@clause("IF-PARAMETERS")
+def if_parameters(s: Suite) -> Verdict:
+    c = s.contract
+    names = list(c.parameters_required) + list(c.parameters_optional)
+    res = s.param_response
+    if res is None:
+        return Verdict(False, f"{s.fqn}/get_parameters not served")
+    problems = []
+    for name, value in zip(names, res.values, strict=False):
+        want = _PARAM_TYPES[
+            c.parameters_required.get(name) or c.parameters_optional.get(name, "double")
+        ]
+        if value.type == ParameterType.PARAMETER_NOT_SET:
+            if name in c.parameters_required:
+                problems.append(f"{name} not declared")
+            continue
+        if value.type != want:
+            problems.append(f"{name} has type {value.type}, not {want}")
+            continue
+        s.params[name] = parameter_value_to_python(value)
+    if s.params.get("clock_mode", "realtime") not in CLOCK_MODES:
+        problems.append(f"clock_mode {s.params['clock_mode']!r} not in {CLOCK_MODES}")
+    for name in ("rate_hz", "force_limit", "command_timeout", "status_rate_hz"):
+        if name in s.params and not s.params[name] > 0:
+            problems.append(f"{name} = {s.params[name]} must be > 0")
+    if "r" in s.params and "l" in s.params and not s.args.geometry:
+        s.geometry = chk.Geometry(float(s.params["r"]), float(s.params["l"]))
+    shown = {k: s.params[k] for k in c.parameters_required if k in s.params}
+    return Verdict(not problems, "; ".join(problems) or f"{shown}", {"parameters": s.params})
+
+
+@clause("IF-SENSOR-TOPICS")
+def if_sensor_topics(s: Suite) -> Verdict:
+    """One publisher each, the driver, with the contract's type; a crowded topic is noted in
+    ``s.crowded`` (the procedure then stops)."""
+    problems = []
+    for key in _SENSORS.values():
+        spec = s.contract.topics[key]
+        name = resolve(spec["name"])
+        pubs = s.endpoints(name, True)
+        mine = s.own(pubs)
+        full = join(s.ns, name)
+        if len(pubs) != 1 or len(mine) != 1:
+            who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in pubs]
+            problems.append(f"{full}: publishers {who or 'none'} (want exactly one, the driver)")
+            if len(pubs) > 1:
+                s.crowded.append(f"{full}: {len(pubs)} publishers {who}")
+        types = {i.topic_type for i in mine}
+        if mine and types != {spec["type"]}:
+            problems.append(f"{full}: type {sorted(types)}, not {spec['type']}")
+    return Verdict(not problems, "; ".join(problems) or "one publisher each, types as contracted")
+
+
+def _sensor_qos(s: Suite, clause_id: str) -> Verdict:
+    spec = s.contract.topics[_SENSORS[clause_id]]
+    name = resolve(spec["name"])
+    mine = s.own(s.endpoints(name, True))
+    if not mine:
+        return Verdict(False, "no publisher to inspect")
+    return qos_verdict(join(s.ns, name), [i.qos_profile for i in mine], resolve(spec["qos"]))
+
+
+@clause("QOS-JOINT-STATES")
+def qos_joint_states(s: Suite) -> Verdict:
+    return _sensor_qos(s, "QOS-JOINT-STATES")
+
+
+@clause("QOS-ROD-LOAD")
+def qos_rod_load(s: Suite) -> Verdict:
+    return _sensor_qos(s, "QOS-ROD-LOAD")
+
+
+@clause("IF-COMMAND-TOPIC")
+def if_command_topic(s: Suite) -> Verdict:
+    _, err = _own_typed(s, "actuator_command", False)
+    return Verdict(err is None, err or "subscribed, type as contracted")
+
+
+@clause("QOS-COMMAND")
+def qos_command(s: Suite) -> Verdict:
+    cmd, _ = _own_typed(s, "actuator_command", False)
+    return qos_verdict(
+        join(s.ns, itf.TOPIC_ACTUATOR_COMMAND), [i.qos_profile for i in cmd], itf.COMMAND_QOS
+    )
+
+
+@clause("IF-STATUS-TOPICS")
+def if_status_topics(s: Suite) -> Verdict:
+    _, err1 = _own_typed(s, "plant_status", True)
+    _, err2 = _own_typed(s, "diagnostics", True)
+    errs = [e for e in (err1, err2) if e]
+    return Verdict(not errs, "; ".join(errs) or "both published")
+
+
+@clause("QOS-STATUS")
+def qos_status(s: Suite) -> Verdict:
+    st, _ = _own_typed(s, "plant_status", True)
+    dg, _ = _own_typed(s, "diagnostics", True)
+    v1 = qos_verdict(
+        join(s.ns, itf.TOPIC_PLANT_STATUS), [i.qos_profile for i in st], itf.STATUS_QOS
+    )
+    v2 = qos_verdict(itf.TOPIC_DIAGNOSTICS, [i.qos_profile for i in dg], itf.DIAGNOSTICS_QOS)
+    return Verdict(v1.ok and v2.ok, f"{v1.detail}; {v2.detail}")
+
+
+@clause("IF-SERVICES")
+def if_services(s: Suite) -> Verdict:
+    served = dict(s.probe.get_service_names_and_types_by_node(s.node_name, s.ns))
+    problems = []
+    for spec in s.contract.services.values():
+        name = (
+            join(s.ns, resolve(spec["name"]))
+            if "name" in spec
+            else join(s.fqn, spec["node_relative"])
+        )
+        if spec["type"] not in served.get(name, []):
+            problems.append(f"{name} ({spec['type']}) not served")
+    return Verdict(not problems, "; ".join(problems) or "all served")
+
+
+@clause("IF-CLOCK")
+def if_clock(s: Suite) -> Verdict:
+    clocks = s.own(s.endpoints(itf.TOPIC_CLOCK, True))
+    if s.mode == "lockstep":
+        types = {i.topic_type for i in clocks}
+        ok = types == {s.contract.topics["clock"]["type"]}
+        return Verdict(ok, f"/clock published, type {sorted(types) or 'none'}")
+    return Verdict(
+        not clocks, "no /clock (wall time)" if not clocks else "a realtime driver publishes /clock"
+    )
