@@ -188,14 +188,11 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
     assert (rc == 0 and report["conforms"]) or (excused and by_status(report, "fail") == excused)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason=(
-        "issue 12 open: SRV-CLEAR-FAULT failed 1 of 3 full runs on an idle machine (2 N "
-        "never seen after clearing); flaky, not yet explained"
-    ),
-)
 def test_emulator_lockstep_conforms(tmp_path):
+    # SRV-CLEAR-FAULT and LC-ACTIVE once failed here ("2 N never appeared"): a faulted or
+    # inactive lockstep plant runs on without waiting, and a suite some 30 ms behind judged only
+    # the samples still queued from before the clear. They are now judged from the first sample
+    # sent after the service answered (Suite.mark_after).
     p = plant(tmp_path, "plant", *LOCKSTEP)
     try:
         rc, report = run_suite(tmp_path, "lockstep", "--window", "2")

@@ -102,14 +102,15 @@ def gate(
 def run_check(
     c: Clause, suite: Any, results: Mapping[str, Result], *, read_only: bool, mode: str
 ) -> Result:
-    """Gate ``c`` and, if it may run, run its registered check on ``suite``.
-
-    :raises KeyError: ``c`` has no registered check.
-    """
-    check = registry()[c.id]
-    gated = gate(c, results, read_only=read_only, mode=mode, why_na=check.not_applicable_why)
+    """Gate ``c`` and, if it may run, run its registered check on ``suite`` (a clause of another
+    contract file that has no check is an ``error``)."""
+    check = registry().get(c.id)
+    why_na = check.not_applicable_why if check is not None else ""
+    gated = gate(c, results, read_only=read_only, mode=mode, why_na=why_na)
     if gated is not None:
         return gated
+    if check is None:
+        return Result(c, Status.ERROR, "the suite has no check for this clause")
     try:
         verdict = check.fn(suite)
     except BlockedError as exc:

@@ -39,6 +39,7 @@ from slidercrank_bringup.conformance.contract import (
 )
 from slidercrank_bringup.conformance.probe import (
     NODE_NAME,
+    DiagRecord,
     Mark,
     Policy,
     Probe,
@@ -123,7 +124,7 @@ class Suite:
         self.window_rods: list[chk.RodRecord] = []
         self.window_arr: chk.JointArrays | None = None
         self.window_statuses: list[StatusRecord] = []
-        self.window_diags: list[Any] = []
+        self.window_diags: list[DiagRecord] = []
         self.fault_mark: Mark | None = None
 
     def _spin_clients(self) -> None:
@@ -153,10 +154,6 @@ class Suite:
         )
         self.results[clause_id] = result
         return result
-
-    def passed(self, clause_id: str) -> bool:
-        """Whether ``clause_id`` has run and passed."""
-        return clause_id in self.results and self.results[clause_id].status is Status.PASS
 
     def tol(self, clause_id: str, key: str) -> float:
         """A tolerance of the contract."""
