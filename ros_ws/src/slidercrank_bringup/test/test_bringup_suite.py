@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[4]
-SUITE = ("tests/core/test_conformance_checks.py",)
+SUITE = ("tests/core/test_conformance_checks.py", "tests/core/test_conformance_registry.py")
 
 
 def test_bringup_suite() -> None:

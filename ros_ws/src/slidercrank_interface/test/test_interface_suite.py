@@ -14,6 +14,7 @@ REPO = Path(__file__).resolve().parents[4]
 SUITE = (
     "tests/core/test_hardware.py",
     "tests/core/test_architecture.py",
+    "tests/core/test_qos_adapter.py",
     "tests/nodes/test_isolation.py",
 )
 
