@@ -107,6 +107,11 @@ def test_modes_and_read_only_come_from_the_contract_with_the_checks_reason():
         registry()["TIME-RATE"].not_applicable_why,
     )
     assert "lockstep" in r.detail
+    r = run_check(CONTRACT.clause("CMD-HOLD"), object(), {}, read_only=False, mode="lockstep")
+    assert (r.status, r.detail) == (
+        Status.NOT_APPLICABLE,
+        "lockstep: every sample is answered before the next step",
+    )
     r = run_check(CONTRACT.clause("IF-NODE"), object(), {}, read_only=True, mode="realtime")
     assert (r.status, r.detail) == (Status.NOT_APPLICABLE, "read-only source: takes no commands")
 

@@ -25,7 +25,7 @@ def cmd_response(s: Suite) -> Verdict:
     return v
 
 
-@clause("CMD-HOLD")
+@clause("CMD-HOLD", not_applicable_why="lockstep: every sample is answered before the next step")
 def cmd_hold(s: Suite) -> Verdict:
     every = int(s.tol("CMD-HOLD", "every"))
     v, _ = s.hold(-s.force, int(s.tol("CMD-HOLD", "samples")), every=every)
