@@ -23,6 +23,7 @@ from slidercrank_bringup.conformance.registry import (
     FAMILIES,
     BlockedError,
     clause,
+    family_ids,
     gate,
     registry,
     run_check,
@@ -149,3 +150,12 @@ def test_a_check_that_finds_nothing_to_test_reports_blocked():
         Status.BLOCKED,
         "no COMMAND_TIMEOUT fault latched (CMD-WATCHDOG)",
     )
+
+
+def test_the_observation_phase_runs_its_families_in_the_contracts_order():
+    window = family_ids(CONTRACT, "data", "stamps", "timing")
+    assert window[0] == "DATA-LAYOUT"  # what the others need comes first
+    assert window == [cid for cid in CONTRACT.ids if cid.split("-")[0] in ("DATA", "STAMP", "TIME")]
+    assert family_ids(CONTRACT, "status") == ["STATUS-PLANT", "STATUS-DIAGNOSTICS"]
+    every = family_ids(CONTRACT, *(m.rsplit(".", 1)[1] for m in FAMILIES))
+    assert every == list(CONTRACT.ids)

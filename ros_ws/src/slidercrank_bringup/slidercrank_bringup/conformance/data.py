@@ -11,20 +11,26 @@ from slidercrank_interface import interface as itf
 
 
 def _arrays(s: Suite) -> JointArrays:
-    # Set by the procedure once DATA-LAYOUT passed, which every check here needs.
+    # Set by DATA-LAYOUT when it passed, which every other check here needs.
     assert s.window_arr is not None
     return s.window_arr
 
 
 @clause("DATA-LAYOUT")
 def data_layout(s: Suite) -> Verdict:
-    return chk.layout(
+    """Also, when it passes, where the piston's values are and the window's joint arrays."""
+    joints = (itf.CRANK_JOINT, itf.PISTON_JOINT)
+    v = chk.layout(
         s.window_js,
         s.window_rods,
-        (itf.CRANK_JOINT, itf.PISTON_JOINT),
+        joints,
         itf.ROD_LOAD_FRAME,
         int(s.tol("DATA-LAYOUT", "min_samples")),
     )
+    if v.ok:
+        s.piston_i = s.window_js[0].names.index(itf.PISTON_JOINT)
+        s.window_arr = chk.joint_arrays(s.window_js, joints)
+    return v
 
 
 @clause("DATA-RANGE")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from slidercrank_bringup.conformance.checks import Verdict
-from slidercrank_bringup.conformance.contract import Clause, Result, Status
+from slidercrank_bringup.conformance.contract import Clause, Contract, Result, Status
 
 # The modules that register the checks, one per clause family.
 FAMILIES = (
@@ -76,6 +76,16 @@ def registry() -> Mapping[str, Check]:
     for name in FAMILIES:
         importlib.import_module(name)
     return dict(_REGISTRY)
+
+
+def family_ids(contract: Contract, *families: str) -> list[str]:
+    """The ids of the clauses whose checks the named family modules (``"data"`` for
+    :mod:`.data` ...) register, in the contract's order."""
+    modules = {f"slidercrank_bringup.conformance.{name}" for name in families}
+    checks = registry()
+    return [
+        c.id for c in contract.clauses if c.id in checks and checks[c.id].fn.__module__ in modules
+    ]
 
 
 def gate(

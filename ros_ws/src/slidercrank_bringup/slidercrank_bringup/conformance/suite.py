@@ -45,7 +45,7 @@ from slidercrank_bringup.conformance.probe import (
     Probe,
     StatusRecord,
 )
-from slidercrank_bringup.conformance.registry import BlockedError, run_check
+from slidercrank_bringup.conformance.registry import BlockedError, family_ids, run_check
 from slidercrank_interface import interface as itf
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
@@ -511,29 +511,16 @@ class Suite:
         self.notes.append(
             f"observation window: {len(js)} samples over {(stop.t_ns - start.t_ns) / NS:.2f} s"
         )
-        if self.check("DATA-LAYOUT").status.ok:
-            self.piston_i = js[0].names.index(itf.PISTON_JOINT)
-            self.window_arr = chk.joint_arrays(js, (itf.CRANK_JOINT, itf.PISTON_JOINT))
-        # (blocked, by their needs, when DATA-LAYOUT failed)
-        for cid in (
-            "DATA-RANGE",
-            "DATA-KINEMATICS-POSITION",
-            "DATA-KINEMATICS-VELOCITY",
-            "STAMP-PAIRED",
-            "STAMP-MONOTONIC",
-            "STAMP-PERIOD",
-            "STAMP-CLOCK",
-            "TIME-RATE",
-            "TIME-JITTER",
-        ):
+        # In the contract's order: DATA-LAYOUT first, which the others need.
+        for cid in family_ids(self.contract, "data", "stamps", "timing"):
             self.check(cid)
         if not self.read_only:
             self.window_statuses = [st for st in self.probe.status if lo <= st.stamp_ns <= hi]
             self.window_diags = [
                 d for d in self.probe.diag if start.t_ns <= d.received_ns <= stop.t_ns
             ]
-            self.check("STATUS-PLANT")
-            self.check("STATUS-DIAGNOSTICS")
+            for cid in family_ids(self.contract, "status"):
+                self.check(cid)
 
     def _commands(self) -> None:
         """The command phases, in an order where each finds the driver as it needs it."""
