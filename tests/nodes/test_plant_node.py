@@ -248,3 +248,30 @@ def test_inactive_publishes_states_and_ignores_commands(graph):
     spin_until(lambda: len(peer.joint_states) > n + 50, what="states after deactivation")
     assert all(js.effort[1] == 0.0 for js in peer.joint_states[n:])
     assert c.received - c.ignored - c.rejected == applied  # none applied since
+
+
+def test_a_clear_landing_as_the_lockstep_wait_ends_latches_no_new_timeout(graph):
+    # The race behind a flake of the lockstep conformance run (SRV-CLEAR-FAULT: "a second
+    # clear_fault did not report FAULT_NONE"): faulted, the loop stops waiting for an answer
+    # (nobody is waited on); clear_fault lands before the loop takes its lock. That end of the
+    # wait is no timeout. The clear is made to land exactly there by the check the loop calls.
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+    # More subscribers wanted than there are: the loop thread waits for the graph, and the test
+    # thread runs the wait itself.
+    plant, _peer = start_lockstep(graph, autostart=False, wait_for_subscribers=5)
+    plant.trigger_configure()
+    plant.guard.set_active(True, 0.0)
+    plant.guard.latch(Fault.COMMAND_TIMEOUT, "latched by the test")
+    waiting_on_nobody = plant._waiting_on_nobody
+
+    def cleared_right_after_the_check() -> bool:
+        nobody = waiting_on_nobody()
+        plant.guard.clear_fault(plant._plant_now())
+        return nobody
+
+    plant._waiting_on_nobody = cleared_right_after_the_check
+    wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, plant.context.handle)
+    plant._await_answer(wait_set, 0.001)
+    assert plant.guard.fault is Fault.NONE, plant.guard.fault_message
+    assert plant.guard.counters.timeouts == 0

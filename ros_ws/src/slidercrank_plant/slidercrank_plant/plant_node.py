@@ -474,16 +474,20 @@ class PlantNode(LifecycleNode):
         # activate (coming from the nominal-rate run below), a wait of one dt latched a new
         # timeout before the first answer could arrive.
         end = time.monotonic() + self.cfg.lockstep_wait_timeout
+        timed_out = False
         while not (self._answer_k >= self._k or self._waiting_on_nobody()):
             remaining = end - time.monotonic()
             if remaining <= 0:
+                timed_out = True
                 break
             self._take_commands(wait_set, remaining)
         with self._lock:
             if self._stop.is_set():
                 return
             answered = self._answer_k >= self._k
-            if not answered and self.guard.active and self.guard.fault is Fault.NONE:
+            # Only a wait that ran out is a timeout: one that ended because nobody was waited on
+            # (faulted, inactive) stays none when clear_fault or activate lands before this lock.
+            if timed_out and not answered and self.guard.active and self.guard.fault is Fault.NONE:
                 self.guard.latch(
                     Fault.COMMAND_TIMEOUT,
                     f"lockstep: no command answered sample {self._k} within "
