@@ -178,16 +178,24 @@ def qos_status(s: Suite) -> Verdict:
 
 @clause("IF-SERVICES")
 def if_services(s: Suite) -> Verdict:
-    served = dict(s.probe.get_service_names_and_types_by_node(s.node_name, s.ns))
-    problems = []
-    for spec in s.contract.services.values():
-        name = (
-            join(s.ns, resolve(spec["name"]))
-            if "name" in spec
-            else join(s.fqn, spec["node_relative"])
-        )
-        if spec["type"] not in served.get(name, []):
-            problems.append(f"{name} ({spec['type']}) not served")
+    """Waits for the services up to the discovery timeout: a driver that was just configured
+    creates them after its topics, and their discovery may come later (seen at load ~10)."""
+
+    def missing() -> list[str]:
+        served = dict(s.probe.get_service_names_and_types_by_node(s.node_name, s.ns))
+        out = []
+        for spec in s.contract.services.values():
+            name = (
+                join(s.ns, resolve(spec["name"]))
+                if "name" in spec
+                else join(s.fqn, spec["node_relative"])
+            )
+            if spec["type"] not in served.get(name, []):
+                out.append(f"{name} ({spec['type']}) not served")
+        return out
+
+    s.wait(lambda: not missing(), s.args.discovery_timeout)
+    problems = missing()
     return Verdict(not problems, "; ".join(problems) or "all served")
 
 
