@@ -189,10 +189,11 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
 
 
 def test_emulator_lockstep_conforms(tmp_path):
-    # SRV-CLEAR-FAULT and LC-ACTIVE once failed here ("2 N never appeared"): a faulted or
-    # inactive lockstep plant runs on without waiting, and a suite some 30 ms behind judged only
-    # the samples still queued from before the clear. They are now judged from the first sample
-    # sent after the service answered (Suite.mark_after).
+    # SRV-CLEAR-FAULT once failed here ("2 N never appeared"), for two reasons: a clear landing
+    # as the faulted plant's wait ended latched a new timeout (fixed in the plant, node test
+    # test_a_clear_landing_as_the_lockstep_wait_ends_latches_no_new_timeout), and a suite some
+    # 30 ms behind the faulted plant (which runs on without waiting) judged only samples still
+    # queued from before the clear (now judged from the first sample sent after the answer).
     p = plant(tmp_path, "plant", *LOCKSTEP)
     try:
         rc, report = run_suite(tmp_path, "lockstep", "--window", "2")
