@@ -20,7 +20,7 @@ from rclpy.node import Node
 
 from helpers import GIVE_UP_S, Process, console_script, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
-from slidercrank_bringup.contract import load_contract
+from slidercrank_bringup.conformance.contract import load_contract
 from slidercrank_bringup.graph import Graph, load_graph
 from slidercrank_interface import interface as itf
 from slidercrank_msgs.msg import ControllerStatus, PlantStatus
@@ -83,14 +83,14 @@ def plant(tmp_path: Path, name: str, *ros_args: str, script: str | None = None) 
 
 
 def test_contract_file_is_consistent_with_the_suite_and_the_docs():
-    # Every clause has a check in the suite, a section in docs/contract.md and resolvable names.
-    from slidercrank_bringup import conformance
-    from slidercrank_bringup.contract import resolve
+    # Every clause has a registered check (tests/core/test_conformance_registry.py proves it one
+    # to one), a section in docs/contract.md and resolvable names.
+    from slidercrank_bringup.conformance.contract import resolve
+    from slidercrank_bringup.conformance.registry import registry
 
-    source = Path(conformance.__file__).read_text()
     doc = (Path(__file__).resolve().parents[2] / "docs" / "contract.md").read_text()
+    assert set(registry()) == ALL
     for cid in CONTRACT.ids:
-        assert f'"{cid}"' in source, f"{cid} has no check in conformance.py"
         assert f"`{cid}`" in doc, f"{cid} is not in docs/contract.md"
     for spec in list(CONTRACT.topics.values()) + list(CONTRACT.services.values()):
         if "name" in spec:
@@ -188,14 +188,12 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
     assert (rc == 0 and report["conforms"]) or (excused and by_status(report, "fail") == excused)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason=(
-        "issue 12 open: SRV-CLEAR-FAULT failed 1 of 3 full runs on an idle machine (2 N "
-        "never seen after clearing); flaky, not yet explained"
-    ),
-)
 def test_emulator_lockstep_conforms(tmp_path):
+    # SRV-CLEAR-FAULT once failed here ("2 N never appeared"), for two reasons: a clear landing
+    # as the faulted plant's wait ended latched a new timeout (fixed in the plant, node test
+    # test_a_clear_landing_as_the_lockstep_wait_ends_latches_no_new_timeout), and a suite some
+    # 30 ms behind the faulted plant (which runs on without waiting) judged only samples still
+    # queued from before the clear (now judged from the first sample sent after the answer).
     p = plant(tmp_path, "plant", *LOCKSTEP)
     try:
         rc, report = run_suite(tmp_path, "lockstep", "--window", "2")

@@ -33,8 +33,9 @@ from slidercrank_bag.live import (
     diagnostic_status,
     live_view_from,
 )
-from slidercrank_bag.recorder_node import adapted_request, new_topics
+from slidercrank_bag.recorder_node import new_topics
 from slidercrank_bag.recording import TopicSelection
+from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import check_unknown, declare_table

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[4] / "tests"))
 
 from helpers import run_package_suite
 
-SUITE = ("tests/core/test_conformance_checks.py",)
+SUITE = ("tests/core/test_conformance_checks.py", "tests/core/test_conformance_registry.py")
 
 
 def test_bringup_suite() -> None:

@@ -13,6 +13,7 @@ from helpers import run_package_suite
 SUITE = (
     "tests/core/test_hardware.py",
     "tests/core/test_architecture.py",
+    "tests/core/test_qos_adapter.py",
     "tests/nodes/test_isolation.py",
 )
 
