@@ -431,6 +431,16 @@ def test_every_path_of_the_layout_names_a_field_of_a_recorded_topic(watched_run)
 def test_slidercrank_live_serves_a_graph_it_is_not_part_of(tmp_path):
     # The rig case: the graph records without a live view; slidercrank-live joins it as a node.
     run = _Run(tmp_path, 6.0, live=False)
+    # It joins the running graph, once the recorder has the plant's topics: the plant starts on
+    # two subscribers of each (controller and recorder), and a live node started beside them
+    # could be counted as the second (seen: the bag began at 0.52 s, the client saw sample 0).
+    sensors = [f"subscribed to {NS}/{t} " for t in ("joint_states", "rod_load")]
+    wait_until(
+        lambda: all(s in run.recorder_log() for s in sensors) or not run.thread.is_alive(),
+        60.0,
+        what="the recorder to subscribe to the plant's topics",
+    )
+    assert run.thread.is_alive(), f"the run ended: {run.failure}\n{run.recorder_log()}"
     wanted = rf"^{NS}/|^/clock$|^/diagnostics$"
     live = Process(
         [console_script("slidercrank-live"), "--live-port", "0", "-e", wanted, "--use-sim-time"],
