@@ -285,18 +285,49 @@ def wait_loop_closed(
         raise AssertionError(f"{exc}; the probe saw {seen}\n{logs}") from None
 
 
+def wait_controller_commanding(probe: Probe, sent: int, *nodes: NodeProcess) -> ControllerStatus:
+    """Wait for a controller status with at least ``sent`` commands sent, not stale; return it.
+
+    The probe matches each process on its own: it can have the plant's statuses (the loop is
+    closed) and none of the controller's yet. On a time-out the message says what it saw.
+    """
+
+    def found() -> ControllerStatus | None:
+        return next(
+            (
+                s
+                for _, s in reversed(list(probe.controller))
+                if s.commands_sent >= sent and not s.samples_stale
+            ),
+            None,
+        )
+
+    try:
+        wait_until(lambda: found() is not None, WAIT, alive(*nodes), f"{sent} commands sent")
+    except AssertionError as exc:
+        last = probe.controller[-1][1] if probe.controller else None
+        raise AssertionError(
+            f"{exc}; the probe had {len(probe.controller)} controller statuses (last: {last}), "
+            f"{probe.count_publishers(itf.TOPIC_CONTROLLER_STATUS)} publishers of them"
+        ) from None
+    status = found()
+    assert status is not None
+    return status
+
+
 def start_recorded_graph(
     procs: Callable[..., NodeProcess],
     probe: Probe,
     bag: Path,
     *,
     lockstep: bool = False,
+    rec_args: tuple[str, ...] = (),
     **plant_overrides: object,
 ) -> tuple[NodeProcess, NodeProcess, NodeProcess]:
     """Recorder, controller, then plant (as the main job: the bag starts at sample 0)."""
     before = probe.count_subscribers(CMD)
     sim = ("--use-sim-time",) if lockstep else ()
-    rec = procs("recorder", args=("-o", str(bag), "--chunk-interval", "0.2", *sim))
+    rec = procs("recorder", args=("-o", str(bag), "--chunk-interval", "0.2", *sim, *rec_args))
     ctrl = procs("controller", **(LOCKSTEP_CONTROLLER if lockstep else {}))
     wait_until(
         lambda: probe.count_subscribers(CMD) > before,
@@ -307,6 +338,41 @@ def start_recorded_graph(
     plant_params = dict(LOCKSTEP_PLANT) if lockstep else {"command_timeout": COMMAND_TIMEOUT}
     plant_params.update(plant_overrides)
     return rec, ctrl, procs("plant", wait_for_subscribers=2, **plant_params)
+
+
+def seen_since(probe: Probe, t: float) -> dict[str, object]:
+    """What the probe saw of plant and controller since ``t`` (for a failure message)."""
+    plant, ctrl = probe.plant_since(t), probe.controller_since(t)
+    forces = [c.force for r, c in list(probe.commands) if r >= t]
+    return {
+        "plant statuses": len(plant),
+        "plant (samples, fault, applied, commanded, received, rejected)": [
+            (
+                s.samples_published,
+                int(s.fault),
+                s.applied_force,
+                s.commanded_force,
+                s.commands_received,
+                s.commands_rejected,
+            )
+            for s in plant[-12:]
+        ],
+        "controller (received, sent, phase, heights, rotating, turning points, force, stale)": [
+            (
+                s.samples_received,
+                s.commands_sent,
+                s.phase,
+                (s.pulse_height_positive, s.pulse_height_negative),
+                s.rotating,
+                s.turning_points,
+                s.force,
+                s.samples_stale,
+            )
+            for s in ctrl[-12:]
+        ],
+        "commands": len(forces),
+        "non-zero commands": sum(f != 0.0 for f in forces),
+    }
 
 
 def plant_figures(statuses: list[PlantStatus]) -> dict[str, float]:
@@ -395,13 +461,6 @@ def freeze_in_a_launch_phase(
     raise AssertionError(f"ten freezes, each after a launch phase ended: held forces {seen}")
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason=(
-        "issue 12 open: failed 1 of 3 fresh-clone runs on an idle machine (no non-zero "
-        "force within 60 s after clearing); flaky, not yet explained"
-    ),
-)
 def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after_clearing(
     tmp_path, procs, make_probe
 ):
@@ -422,21 +481,21 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
     killed_sent = max(c.sequence for _, c in probe.commands) + 1
 
+    # The ERROR of this fault (a freeze that had to be undone latched one before it).
+    def this_fault(d: DiagnosticStatus) -> bool:
+        counts = [kv.value for kv in d.values if kv.key == "command_timeouts"]
+        return d.level == DiagnosticStatus.ERROR and counts == [str(timeouts + 1)]
+
     wait_until(
-        lambda: any(
-            d.level == DiagnosticStatus.ERROR for d in probe.plant_diagnostics_since(t_kill)
-        ),
+        lambda: any(this_fault(d) for d in probe.plant_diagnostics_since(t_kill)),
         WAIT,
         alive(rec, plant),
-        "an ERROR on /diagnostics",
+        f"an ERROR on /diagnostics with command_timeouts {timeouts + 1}",
     )
-    diag = next(
-        d for d in probe.plant_diagnostics_since(t_kill) if d.level == DiagnosticStatus.ERROR
-    )
+    diag = next(d for d in probe.plant_diagnostics_since(t_kill) if this_fault(d))
     assert "no command answered" in diag.message and "force set to 0 N" in diag.message
     values = {kv.key: kv.value for kv in diag.values}
     assert values["fault"] == "COMMAND_TIMEOUT"
-    assert values["command_timeouts"] == str(timeouts + 1)
 
     # The controller comes back: its commands are ignored while the fault is latched ...
     t_restart = time.monotonic()
@@ -449,7 +508,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
         alive(rec, plant, ctrl2),
         "the restarted controller to command",
     )
-    received_before = probe.plant_since(t_restart)[-1].commands_received
+    received_before = probe.last_plant().commands_received
     wait_until(
         lambda: probe.last_plant().commands_received > received_before + 100,
         WAIT,
@@ -467,14 +526,19 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     reset = probe.call(ResetPlant, itf.SERVICE_RESET, ResetPlant.Request(theta0=start))
     assert reset.success, reset.message
     t_clear = time.monotonic()
-    wait_until(
-        lambda: any(
-            s.fault == Fault.NONE and abs(s.applied_force) > 0 for s in probe.plant_since(t_clear)
-        ),
-        WAIT,
-        alive(rec, plant, ctrl2),
-        "a non-zero applied force after clearing",
-    )
+    # That the force is applied again is judged on the bag below, sample by sample: the plant's
+    # 10 Hz status snapshots of the applied force phase-lock with the ~5 Hz act-and-wait cycle
+    # (seen: 92 % of them in launches at a 48 % duty cycle) and can miss every launch for
+    # seconds (offline, over the 100 phases of a reset: up to 2.6 s of plant time).
+    try:
+        wait_until(
+            lambda: any(s.fault == Fault.NONE for s in probe.plant_since(t_clear)),
+            WAIT,
+            alive(rec, plant, ctrl2),
+            "a plant status without the fault after clearing",
+        )
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; the probe saw {seen_since(probe, t_clear)}") from None
     n_after = probe.last_plant().samples_published
     wait_until(
         lambda: probe.last_plant().samples_published > n_after + 1000,
@@ -496,7 +560,8 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     # (the restarted controller's first ones may be missing too: matched after discovery).
     seq = cmd["sequence"]
     n_killed = 1 + int(np.argmax(np.diff(seq) != 1)) if np.any(np.diff(seq) != 1) else len(seq)
-    assert killed_sent > 500 and n_killed in (killed_sent - 1, killed_sent), (n_killed, killed_sent)
+    assert killed_sent >= 500, killed_sent  # the loop had closed on 500 answers
+    assert n_killed in (killed_sent - 1, killed_sent), (n_killed, killed_sent)
     assert np.array_equal(seq[:n_killed], np.arange(n_killed))
     f_last = [c.force for _, c in probe.commands if ns_from_time(c.sample_stamp) == j * MS][-1]
     assert f_last != 0.0  # killed in a launch phase
@@ -506,20 +571,36 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     # controller's commands notwithstanding.
     i = int(np.searchsorted(stamps, (j + 1) * MS))
     assert stamps[i] == (j + 1) * MS and effort[i] == f_last
-    resumed = i + 1 + int(np.flatnonzero(effort[i + 1 :] != 0.0)[0])
+    applied_again = np.flatnonzero(effort[i + 1 :] != 0.0)
+    assert applied_again.size, f"no force applied in the {len(effort) - i - 1} samples after j+1"
+    resumed = i + 1 + int(applied_again[0])
     assert np.all(effort[i + 1 : resumed] == 0.0) and resumed - i > 300
     # The recorder kept recording through the fault: none missing.
     assert stamps[0] == 0 and np.all(np.diff(stamps) == 1_000_000)
 
 
 # --- recorder killed -----------------------------------------------------------------------------
-@pytest.mark.xfail(
-    strict=False,
-    reason=(
-        "issue 12 open: failed 1 of 3 fresh-clone runs on an idle machine (the probe had "
-        "received no controller status); flaky, not yet explained"
-    ),
-)
+CHUNK_B = 1024  # the recorder's smallest chunk size [B]
+
+
+def wait_recorder_written(probe: Probe, topic: str, n: int, *nodes: NodeProcess) -> int:
+    """Wait until the recorder's own status says it wrote ``n`` messages of ``topic``; return
+    the count of the newest such status."""
+    key = f"{topic}/written"
+
+    def written() -> int:
+        counts = [
+            int(kv.value) for _, d in list(probe.diagnostics) for kv in d.values if kv.key == key
+        ]
+        return max(counts, default=-1)
+
+    try:
+        wait_until(lambda: written() >= n, WAIT, alive(*nodes), f"the recorder to write {n}")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}: its newest status said {written()} of {topic}") from None
+    return written()
+
+
 def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recovers(
     tmp_path, procs, make_probe
 ):
@@ -527,12 +608,20 @@ def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recover
     judged on counts (dropped, stale) that a loaded machine alone moves."""
     probe = make_probe()
     bag = tmp_path / "bag"
-    rec, ctrl, plant = start_recorded_graph(procs, probe, bag, lockstep=True)
+    # The smallest chunks: what a kill loses is the open chunk, so with 1 KiB chunks everything
+    # the recorder had written but the last few messages is on disk, however far behind it was.
+    rec, ctrl, plant = start_recorded_graph(
+        procs, probe, bag, lockstep=True, rec_args=("--chunk-size", str(CHUNK_B))
+    )
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, rec, ctrl, plant, commands=1500)
+    # The recorder's own count of what it wrote (at load 18 it had written 595 of 1500 samples).
+    written = wait_recorder_written(probe, JS, 1500, rec, ctrl, plant)
+    # The plant's status says the loop closed; the controller's is a separate match of the probe
+    # with another process, which can come seconds later: wait for it too before the kill.
+    base_ctrl = wait_controller_commanding(probe, 1000, rec, ctrl, plant)
     kill(rec)
-    t_kill = time.monotonic()
-    base, base_ctrl = probe.last_plant(), probe.controller[-1][1]
+    base = probe.last_plant()
     # Two more seconds of closed loop: samples out, answers back, no fault, nothing stale.
     wait_until(
         lambda: (
@@ -549,12 +638,20 @@ def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recover
     assert after.commands_rejected == base.commands_rejected == 0
     # Lockstep: every sample answered, in order, before the next one.
     assert after.commands_received >= after.samples_published - 1
-    statuses = probe.controller_since(t_kill)
-    assert not any(s.samples_stale for s in statuses)
+    # The controller's statuses since the kill, by content (a status from before it may still
+    # arrive late: the probe's match with the controller is its own).
+    statuses = [
+        s for _, s in list(probe.controller) if s.samples_received > base_ctrl.samples_received
+    ]
+    assert statuses and not any(s.samples_stale for s in statuses)
     assert statuses[-1].samples_dropped == base_ctrl.samples_dropped == 0
     res = probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request())
     assert res.success and res.cleared_fault == Fault.NONE  # its services still answer
     assert plant.returncode is None and ctrl.returncode is None
+    # Done with them. Stopped gracefully, they would wait ACK_TIMEOUT_S (10 s) for the dead
+    # recorder's readers, which stay matched until their lease runs out, to acknowledge.
+    kill(plant)
+    kill(ctrl)
 
     assert not (bag / "metadata.yaml").exists()
     res = subprocess.run(
@@ -568,7 +665,8 @@ def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recover
     assert meta["custom_data"]["slidercrank.recovered"]
     arrays = read_bag(bag, topics=[JS, CMD])
     js, cmd = arrays[JS], arrays[CMD]
-    assert len(js) > 1000
+    # All it had written, but what one open chunk holds (a JointState record is > 100 B).
+    assert len(js) >= written - CHUNK_B // 100, (len(js), written)
     assert js.stamp_ns[0] == 0  # lockstep: simulated time from sample 0
     assert np.all(np.diff(js.stamp_ns) == 1_000_000)  # the recovered prefix has no hole
     assert np.array_equal(cmd["sequence"], np.arange(len(cmd)))
@@ -588,15 +686,21 @@ def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
     plant = procs("plant", **LOCKSTEP_PLANT)
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, ctrl, plant)
+    commanding = wait_controller_commanding(probe, 500, ctrl, plant)
     kill(plant)
-    t_kill = time.monotonic()
+
+    # Stale after samples flowed (the controller also starts stale, before its first sample: a
+    # late match of the probe with it delivers those statuses of its history too).
+    def lost(s: ControllerStatus) -> bool:
+        return s.samples_stale and s.samples_received >= commanding.samples_received
+
     wait_until(
-        lambda: any(s.samples_stale for s in probe.controller_since(t_kill)),
+        lambda: any(lost(s) for _, s in list(probe.controller)),
         WAIT,
         alive(ctrl),
         "the controller to report the plant lost",
     )
-    stale = next(s for s in probe.controller_since(t_kill) if s.samples_stale)
+    stale = next(s for _, s in list(probe.controller) if lost(s))
     # Ten more of its statuses (1 s of its status timer): still lost, and nothing sent since
     # (sequence numbers from 0: none at or beyond the count it had sent when it noticed).
     n_status = len(probe.controller)
