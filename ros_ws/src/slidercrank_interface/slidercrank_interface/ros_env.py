@@ -9,9 +9,12 @@ domain id comes from ``ROS_DOMAIN_ID`` as usual.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import random
+import tempfile
 from collections.abc import MutableMapping
+from pathlib import Path
 
 DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
 
@@ -25,10 +28,42 @@ def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) ->
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_RANGE_DEFAULT)
 
 
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir())
+# Open lock files of the domain ids this process reserved: held (flock) until it exits.
+_reserved: list[int] = []
+
+
 def random_domain_id() -> int:
     """A private ROS domain id in 1..101 (0 is everyone's default; above 101 the ports of many
-    participants on one host would collide)."""
-    return random.SystemRandom().randint(1, 101)
+    participants on one host would collide), reserved on this host for this process's lifetime.
+
+    Random alone, two of six concurrent test sessions on one machine share a domain about one
+    time in seven (seen: a recorder taking a foreign lockstep plant's ``/clock``, which no
+    namespace separates). So each id is claimed with an exclusive ``flock`` on
+    ``slidercrank-domain-<id>.lock`` in the temporary directory, taken by no other process of
+    the project while this one lives (the kernel releases it when the process ends, however it
+    ends); ids that are taken are skipped. If every id is taken, or the lock cannot be made, a
+    random one as before.
+    """
+    rng = random.SystemRandom()
+    ids = rng.sample(range(1, 102), 101)
+    for domain_id in ids:
+        try:
+            fd = os.open(
+                DOMAIN_LOCK_DIR / f"slidercrank-domain-{domain_id}.lock",
+                os.O_CREAT | os.O_RDWR,
+                0o666,
+            )
+        except OSError:
+            break
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _reserved.append(fd)
+        return domain_id
+    return ids[0]
 
 
 def isolated_env(
