@@ -549,8 +549,10 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     final = probe.last_plant()
     assert final.fault == Fault.NONE and final.command_timeouts == timeouts + 1
 
-    for p in (plant, ctrl2):
-        p.stop()
+    # Stopped gracefully they would wait up to ACK_TIMEOUT_S for the killed controller's readers
+    # (matched until their lease runs out) to acknowledge; the bag needs no clean end of theirs.
+    kill(plant)
+    kill(ctrl2)
     assert rec.stop() == 0, rec.tail()
 
     arrays = read_bag(bag, topics=[JS, CMD])
@@ -732,6 +734,9 @@ def test_plant_killed_silences_the_controller_and_a_new_plant_closes_the_loop(
     assert [ns_from_time(c.sample_stamp) for c in new] == [k * MS for k in range(500)]
     assert ctrl.returncode is None  # the same controller process throughout
     assert "controller restarts" in ctrl.log.read_text()
+    # Stopped gracefully, the controller would wait ACK_TIMEOUT_S for the killed plant's reader.
+    kill(plant2)
+    kill(ctrl)
 
 
 # --- bad commands --------------------------------------------------------------------------------
