@@ -83,6 +83,83 @@ def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
 
+# --- the observation window: the suite's own wakefulness ------------------------------------------
+AWAKE_GAP_S = 0.25
+"""A wake-up of the suite later than this after the one before means it was not running (the
+machine starved it): that interval is counted as the suite's stall, not as the driver's silence."""
+
+
+@dataclass
+class WindowWatch:
+    """How long the driver has been silent, counted only in time the suite was awake to see it.
+
+    The suite's polling loop calls :meth:`update` with the monotonic time, the samples received so
+    far and when its receiving thread last ran. An interval in which either the loop itself or the
+    receiving thread did not run for :data:`AWAKE_GAP_S` is the suite's stall: it neither counts
+    as the driver's silence nor uses up the give-up time (``awake_s``).
+    """
+
+    now_s: float
+    count: int = 0
+    silent_s: float = 0.0
+    """Awake time since the last new sample."""
+    awake_s: float = 0.0
+    """Awake time since the start."""
+    stalled_s: float = 0.0
+    """Total time the suite was not running."""
+    max_stall_s: float = 0.0
+
+    def update(self, now_s: float, count: int, receiver_s: float) -> None:
+        """One poll: ``count`` samples so far, the receiving thread last ran at ``receiver_s``."""
+        dt = max(0.0, now_s - self.now_s)
+        receiver_lag = max(0.0, now_s - receiver_s)
+        self.now_s = now_s
+        if count != self.count:
+            self.count = count
+            self.silent_s = 0.0
+        if dt > AWAKE_GAP_S or receiver_lag > AWAKE_GAP_S:
+            self.stalled_s += dt
+            self.max_stall_s = max(self.max_stall_s, dt, receiver_lag)
+            return
+        self.silent_s += dt
+        self.awake_s += dt
+
+
+def published_during(counters: Sequence[tuple[int, int]], lo_ns: int, hi_ns: int) -> int | None:
+    """Samples the driver says it published between stamps ``lo_ns`` and ``hi_ns``: the rise of
+    its ``samples_published`` over the statuses stamped in that span (stamp, counter), or
+    ``None`` when fewer than two statuses lie in it."""
+    inside = sorted((t, n) for t, n in counters if lo_ns <= t <= hi_ns)
+    if len(inside) < 2:
+        return None
+    return inside[-1][1] - inside[0][1]
+
+
+def shortfall_is_the_suites(
+    n_js: int,
+    n_rods: int,
+    min_samples: int,
+    driver_silent: bool,
+    published: int | None,
+    max_stall_s: float,
+) -> str | None:
+    """Why too few samples in the window are the suite's own doing (then the clause is not
+    judged), or ``None`` when they are the driver's (it fails).
+
+    The driver's: it fell silent while the suite was awake to receive (``driver_silent``), or its
+    own ``samples_published`` counter does not show ``min_samples`` either (or it gave none). The
+    suite's: the driver's counter rose by at least ``min_samples`` while the suite, stalled by
+    the machine, took fewer.
+    """
+    if driver_silent or published is None or published < min_samples:
+        return None
+    return (
+        f"the suite took only {n_js} JointState / {n_rods} WrenchStamped (need {min_samples}) "
+        f"while the driver's samples_published rose by {published} in the window: the suite "
+        f"itself was not running for up to {max_stall_s:.1f} s (machine load), not the driver"
+    )
+
+
 # --- layout ---------------------------------------------------------------------------------------
 def layout(
     js: Sequence[JointRecord],

@@ -87,6 +87,8 @@ class Probe(Node):
         self._end_window = False
         self._sequence = 0
         self._seen = 0
+        self.alive_s = time.monotonic()
+        """When the receiving (draining) thread last ran its housekeeping [monotonic s]."""
 
     # --- recording ---------------------------------------------------------------------------
     def subscribe_sensors(self, js_qos: QoSProfile, rod_qos: QoSProfile) -> None:
@@ -117,6 +119,7 @@ class Probe(Node):
 
     def on_tick(self) -> None:
         """Housekeeping on the draining thread (see :func:`spin_draining`)."""
+        self.alive_s = time.monotonic()
         if self._end_window:
             self._end_window = False
             for sub in self.window_subs:

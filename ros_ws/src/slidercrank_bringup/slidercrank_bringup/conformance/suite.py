@@ -56,6 +56,9 @@ from slidercrank_msgs.srv import ClearFault, ResetPlant
 CLIENT_NODE_NAME = "slidercrank_conformance_clients"
 NS = chk.NS
 POLL_S = 0.005
+GIVE_UP_WALL_S = 120.0
+"""Wall time past its awake give-up after which the observation window ends however starved the
+suite was (it then says so; the shortfall is judged by :func:`chk.shortfall_is_the_suites`)."""
 FAULT_COMMAND_TIMEOUT = PlantStatus.FAULT_COMMAND_TIMEOUT
 
 
@@ -125,6 +128,9 @@ class Suite:
         self.window_arr: chk.JointArrays | None = None
         self.window_statuses: list[StatusRecord] = []
         self.window_diags: list[DiagRecord] = []
+        self.window_watch = chk.WindowWatch(time.monotonic())
+        self.window_driver_silent = False
+        self.window_span_ns = (0, -1)
         self.fault_mark: Mark | None = None
 
     def _spin_clients(self) -> None:
@@ -492,21 +498,54 @@ class Suite:
             # status clause's statuses however slowly a loaded machine runs the round trip.
             per_status = float(self.param("rate_hz")) / float(self.param("status_rate_hz"))
             min_samples = max(min_samples, round(4 * per_status))
-        last_n, last_change = 0, time.monotonic()
-        while time.monotonic() < end or len(self.probe.js) - start.js < min_samples:
-            n = len(self.probe.js)
-            if n != last_n:
-                last_n, last_change = n, time.monotonic()
-            elif time.monotonic() - last_change > 1.0 + (a.window if self.read_only else 0):
-                self.notes.append("samples stopped during the observation window")
+        # Silence and the give-up are counted in time the suite was awake (WindowWatch): a suite
+        # the machine starves for seconds is not a driver that stopped. The window ends after its
+        # wall-time length once it holds enough samples of both sensor topics.
+        rods0 = len(self.probe.rods)
+        js_watch = chk.WindowWatch(time.monotonic())
+        rod_watch = chk.WindowWatch(time.monotonic())
+        silence_s = 1.0 + (a.window if self.read_only else 0)
+        give_up_s = a.window + self.sample_timeout(min_samples)
+        wall_cap = time.monotonic() + give_up_s + GIVE_UP_WALL_S
+        self.window_driver_silent = False
+        while True:
+            now = time.monotonic()
+            alive = self.probe.alive_s
+            n_js = len(self.probe.js) - start.js
+            n_rods = len(self.probe.rods) - rods0
+            js_watch.update(now, n_js, alive)
+            rod_watch.update(now, n_rods, alive)
+            rods_done = n_rods >= min_samples or rod_watch.silent_s > silence_s
+            if now >= end and n_js >= min_samples and rods_done:
                 break
-            if time.monotonic() > end + self.sample_timeout(min_samples):
+            if js_watch.silent_s > silence_s:
+                self.window_driver_silent = True
+                self.notes.append(
+                    f"samples stopped during the observation window ({js_watch.silent_s:.1f} s "
+                    "without a JointState while the suite was running)"
+                )
+                break
+            if js_watch.awake_s > give_up_s or now > wall_cap:
+                self.notes.append(
+                    f"observation window gave up with {n_js} JointState / {n_rods} WrenchStamped "
+                    f"after {js_watch.awake_s:.1f} s awake, {js_watch.stalled_s:.1f} s stalled"
+                )
                 break
             time.sleep(0.01)
+        self.window_watch = js_watch
+        if js_watch.max_stall_s > chk.AWAKE_GAP_S:
+            self.notes.append(
+                f"the suite itself was not running for up to {js_watch.max_stall_s:.1f} s "
+                f"({js_watch.stalled_s:.1f} s in all) during the observation window"
+            )
         stop = self.mark()
         js = self.probe.js[start.js : stop.js]
         lo, hi = (js[0].stamp_ns, js[-1].stamp_ns) if js else (0, -1)
         self.window_js = js
+        self.window_span_ns = (
+            js[0].stamp_ns if js else 0,
+            time.time_ns() if self.mode == "realtime" else self.latest_stamp(),
+        )
         self.window_rods = [r for r in self.probe.rods if lo <= r.stamp_ns <= hi]
         self.notes.append(
             f"observation window: {len(js)} samples over {(stop.t_ns - start.t_ns) / NS:.2f} s"
