@@ -19,6 +19,9 @@ MATCH_TIMEOUT_S = 10.0
 # bound on anything proven: a loaded machine is only slower (at a load average of 20 on the two
 # cores, 500 lockstep samples of an in-process plant took 40 s here).
 GIVE_UP_S = 120.0
+# How long a whole process run of several phases (a conformance suite, a recording, a replay)
+# gives up after: each of its phases gives up on its own, this only ends a hung test.
+RUN_GIVE_UP_S = 3 * GIVE_UP_S
 
 
 def wait_until(
@@ -39,6 +42,31 @@ def wait_until(
             step()
         else:
             time.sleep(0.01)
+
+
+def run_to_end(
+    argv: Sequence[str],
+    *,
+    what: str,
+    give_up: float = GIVE_UP_S,
+    **kwargs: object,
+) -> subprocess.CompletedProcess:
+    """``subprocess.run(argv, **kwargs)`` for a child that has work to finish and nothing about
+    time to prove: it gives up after ``give_up`` s (a loaded machine is only slower).
+
+    :raises AssertionError: on give-up, naming ``what`` and quoting what the child printed.
+    """
+    try:
+        return subprocess.run(list(argv), timeout=give_up, **kwargs)  # type: ignore[call-overload]
+    except subprocess.TimeoutExpired as exc:
+        out = [
+            x.decode(errors="replace") if isinstance(x, bytes) else (x or "")
+            for x in (exc.stdout, exc.stderr)
+        ]
+        raise AssertionError(
+            f"gave up after {give_up:.0f} s waiting for {what}; it printed:\n{out[0][-2000:]}"
+            f"\n--- stderr\n{out[1][-2000:]}"
+        ) from None
 
 
 class Process:
@@ -75,6 +103,21 @@ class Process:
 
     def wait(self, timeout: float) -> int:
         return self.popen.wait(timeout=timeout)
+
+    def wait_exit(self, what: str, give_up: float = RUN_GIVE_UP_S) -> int:
+        """Wait for the process to end by itself (it has work to finish; no time is proven);
+        return its exit code.
+
+        :raises AssertionError: after ``give_up`` s, naming ``what`` and quoting its output.
+        """
+        try:
+            return self.popen.wait(timeout=give_up)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(
+                f"gave up after {give_up:.0f} s waiting for {what} ({Path(self.argv[0]).name} "
+                f"still running); it printed:\n"
+                f"{self.output()[-4000:]}"
+            ) from None
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
         """Send ``sig``, wait up to ``timeout``, then SIGKILL; return the exit code."""

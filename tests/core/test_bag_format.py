@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from helpers import run_to_end
 from slidercrank_bag import recover
 from slidercrank_bag.bag_format import (
     DURATION_INFINITE_NS,
@@ -373,8 +373,11 @@ except BagError as exc:
     print("ERROR", exc)
     sys.exit(3)
 """
-    result = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60
+    result = run_to_end(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        what="the writer child to end",
     )
     assert result.returncode == 3, result.stderr
     assert "cannot write" in result.stdout and "bag_0.mcap" in result.stdout

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import fcntl
 import os
-import subprocess
 import sys
 
 import pytest
 
+from helpers import run_to_end
 from slidercrank_interface import ros_env
 
 
@@ -31,8 +31,12 @@ def test_each_domain_id_is_reserved_once_per_host(tmp_path, monkeypatch):
         f"ros_env.DOMAIN_LOCK_DIR = Path({str(tmp_path)!r}); "
         "print(ros_env.random_domain_id())"
     )
-    other = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
+    other = run_to_end(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        what="the child to pick a domain",
     )
     assert int(other.stdout) not in ids
     for fd in ros_env._reserved:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 
+from helpers import run_to_end
 from slidercrank_interface.realtime import (
     PRIORITY_MAX,
     raise_dds_threads,
@@ -33,11 +33,11 @@ print(json.dumps({"refused": refused, "policy": os.sched_getscheduler(0),
 
 
 def _child(priority: int, drop: bool) -> dict:
-    out = subprocess.run(
+    out = run_to_end(
         [sys.executable, "-c", _CHILD, str(priority), "drop" if drop else "keep"],
         capture_output=True,
         text=True,
-        timeout=60,
+        what="the priority child to end",
         check=True,
     )
     return json.loads(out.stdout)
@@ -99,8 +99,12 @@ print(json.dumps({"raised": raised, "policy": policy, "main": os.sched_getschedu
 
 def test_fast_dds_threads_follow_the_hot_loop_and_only_they() -> None:
     assert raise_dds_threads(0) == []
-    out = subprocess.run(
-        [sys.executable, "-c", _DDS_CHILD], capture_output=True, text=True, timeout=60, check=True
+    out = run_to_end(
+        [sys.executable, "-c", _DDS_CHILD],
+        capture_output=True,
+        text=True,
+        what="the DDS-threads child to end",
+        check=True,
     )
     result = json.loads(out.stdout)
     assert result["policy"]["worker"] == [os.SCHED_OTHER, 0] and result["main"] == os.SCHED_OTHER

@@ -53,7 +53,7 @@ LOCKSTEP_NOT_APPLICABLE = {"TIME-RATE", "TIME-JITTER", "CMD-HOLD"}
 LOCKSTEP = ("-p", "clock_mode:=lockstep", "-p", "lockstep_wait_timeout:=8.0")
 
 
-def run_suite(tmp_path: Path, name: str, *args: str, timeout: float = 120.0) -> tuple[int, dict]:
+def run_suite(tmp_path: Path, name: str, *args: str) -> tuple[int, dict]:
     """Run ``slidercrank-conformance`` as a process; return its exit code and JSON report."""
     report = tmp_path / f"{name}.json"
     proc = Process(
@@ -61,7 +61,7 @@ def run_suite(tmp_path: Path, name: str, *args: str, timeout: float = 120.0) -> 
         log=tmp_path / f"{name}.log",
     )
     try:
-        rc = proc.wait(timeout=timeout)
+        rc = proc.wait_exit("the conformance suite to end")
     finally:
         proc.stop()
     print(f"\n===== slidercrank-conformance {' '.join(args)} (exit {rc})\n{proc.output()}")
@@ -284,7 +284,7 @@ def test_replay_of_a_recorded_run_passes_the_sensor_clauses(tmp_path, rclpy_cont
             "4.5 s of samples recorded",
         )
         rec.send_signal(signal.SIGINT)
-        assert rec.wait(timeout=30) == 0, rec.output()
+        assert rec.wait_exit("the recorder to end") == 0, rec.output()
     finally:
         watcher.close()
         for p in (emu, ctrl, rec):
@@ -311,7 +311,7 @@ def test_replay_of_a_recorded_run_passes_the_sensor_clauses(tmp_path, rclpy_cont
         log=tmp_path / "replay.log",
     )
     try:
-        rc = suite.wait(timeout=90)
+        rc = suite.wait_exit("the conformance suite to end")
     finally:
         suite.stop()
         replay.stop()

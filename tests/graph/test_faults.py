@@ -44,7 +44,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from helpers import console_script, wait_until
+from helpers import console_script, run_to_end, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.baglib import read_bag
 from slidercrank_bringup.graph import Graph, NodeProcess, load_graph
@@ -656,11 +656,11 @@ def test_recorder_killed_leaves_plant_and_controller_running_and_the_bag_recover
     kill(ctrl)
 
     assert not (bag / "metadata.yaml").exists()
-    res = subprocess.run(
+    res = run_to_end(
         [console_script("slidercrank-bag-recover"), str(bag)],
         capture_output=True,
         text=True,
-        timeout=60,
+        what="slidercrank-bag-recover to end",
     )
     assert res.returncode == 0, res.stdout + res.stderr
     meta = read_metadata_yaml(bag)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from helpers import Process
+from helpers import Process, run_to_end
 
 
 def test_custom_message_crosses_two_processes(tmp_path):
@@ -14,14 +14,13 @@ def test_custom_message_crosses_two_processes(tmp_path):
     proc = Process(
         [sys.executable, "-m", "slidercrank_bringup.selfcheck"], log=tmp_path / "selfcheck.log"
     )
-    rc = proc.wait(timeout=60)
+    rc = proc.wait_exit("the self-check to end")
     out = proc.output()
     assert rc == 0, out
     assert "listener received ActuatorCommand(force=1.25 N, sequence=42)" in out
 
 
 def test_interfaces_import_in_an_empty_environment(tmp_path):
-    import subprocess
 
     code = (
         "from slidercrank_msgs.msg import ActuatorCommand, TurningPoint, ControllerStatus, "
@@ -30,8 +29,12 @@ def test_interfaces_import_in_an_empty_environment(tmp_path):
         "m = TurningPoint(side=TurningPoint.SIDE_TDC, rod_load=1.5)\n"
         "print(m.side, m.rod_load, ResetPlant.Request(theta0=1.0).theta0)\n"
     )
-    res = subprocess.run(
-        [sys.executable, "-c", code], env={}, capture_output=True, text=True, timeout=60
+    res = run_to_end(
+        [sys.executable, "-c", code],
+        env={},
+        capture_output=True,
+        text=True,
+        what="the interface import to end",
     )
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["1", "1.5", "1.0"]

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from helpers import Process, wait_until
+from helpers import Process, run_to_end, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.bag_lock import MARKER_NAME
 
@@ -25,11 +25,11 @@ TOPICS = ["/t/joint_states", "/t/rod_load"]
 
 
 def _recover(path: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
+    return run_to_end(
         [str(BIN / "slidercrank-bag-recover"), str(path)],
         capture_output=True,
         text=True,
-        timeout=60,
+        what="slidercrank-bag-recover to end",
         stdin=subprocess.DEVNULL,
     )
 
@@ -67,7 +67,7 @@ def test_recovery_refuses_a_bag_while_it_is_recorded(tmp_path):
             assert res.returncode == 1, res.stdout + res.stderr
             assert "is still being recorded" in res.stderr and f"pid {rec.pid} " in res.stderr
         assert sorted(p.name for p in bag.iterdir()) == sorted(["live_0.mcap", MARKER_NAME])
-        assert pub.wait(timeout=90) == 0, pub.output()
+        assert pub.wait_exit("the publisher to end") == 0, pub.output()
     finally:
         pub.stop()
         code = rec.stop(signal.SIGINT)

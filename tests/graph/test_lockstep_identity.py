@@ -144,7 +144,7 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
                 f"{exc}; got {len(got)}\nreplay:\n{replay.output()[-2000:]}\n"
                 f"controller:\n{ctrl.output()[-2000:]}"
             ) from None
-        assert replay.wait(timeout=60) == 0, replay.output()
+        assert replay.wait_exit("the replay to end") == 0, replay.output()
     finally:
         if replay is not None:
             replay.stop()

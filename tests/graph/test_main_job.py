@@ -22,7 +22,7 @@ def test_main_job_lockstep_leaves_bag_report_and_figures(tmp_path):
         ],
         log=tmp_path / "main.log",
     )
-    rc = proc.wait(timeout=300)
+    rc = proc.wait_exit("the main job to end")
     text = proc.output()
     assert rc == 0, text
     (run_dir,) = list(out.iterdir())

@@ -66,11 +66,11 @@ def test_recorder_keeps_every_message_at_1khz_and_finishes_on_sigint(tmp_path):
     )  # fmt: skip
     pub = publisher(tmp_path, count=2000)
     try:
-        assert pub.wait(timeout=90) == 0, pub.output()
+        assert pub.wait_exit("the publisher to end") == 0, pub.output()
         sent = published(pub)["published"]
         stopped_ns = time.time_ns()
         rec.send_signal(signal.SIGINT)
-        assert rec.wait(timeout=30) == 0, rec.output()
+        assert rec.wait_exit("the recorder to end") == 0, rec.output()
     finally:
         pub.stop()
         rec.stop()
@@ -130,9 +130,9 @@ def test_use_sim_time_records_log_times_in_simulated_time(tmp_path):
     rec = recorder(tmp_path, bag, JS_TOPIC, RL_TOPIC, "--use-sim-time")
     pub = publisher(tmp_path, 500, 1000.0, "--sim-clock")
     try:
-        assert pub.wait(timeout=90) == 0, pub.output()
+        assert pub.wait_exit("the publisher to end") == 0, pub.output()
         rec.send_signal(signal.SIGINT)
-        assert rec.wait(timeout=30) == 0, rec.output()
+        assert rec.wait_exit("the recorder to end") == 0, rec.output()
     finally:
         pub.stop()
         rec.stop()
@@ -169,7 +169,9 @@ def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
         kill_ns = time.time_ns()
         rec.send_signal(signal.SIGKILL)
         assert rec.wait(timeout=10) == -signal.SIGKILL
-        assert pub.wait(timeout=90) == 0, pub.output()  # the publisher never noticed
+        assert pub.wait_exit("the publisher to end") == 0, (
+            pub.output()
+        )  # the publisher never noticed
     finally:
         pub.stop()
         rec.stop()
@@ -214,9 +216,9 @@ def test_replay_at_rate_two_halves_the_intervals_and_keeps_order_and_bytes(tmp_p
         log=tmp_path / "replay.log",
     )  # fmt: skip
     try:
-        assert play.wait(timeout=90) == 0, play.output()
+        assert play.wait_exit("the replay to end") == 0, play.output()
         rec.send_signal(signal.SIGTERM)
-        assert rec.wait(timeout=30) == 0, rec.output()
+        assert rec.wait_exit("the recorder to end") == 0, rec.output()
     finally:
         play.stop()
         rec.stop()
@@ -249,8 +251,8 @@ def test_write_failure_exits_nonzero_with_a_message_and_spares_the_publisher(tmp
         )
     pub = publisher(tmp_path, count=4000)
     try:
-        assert rec.wait(timeout=60) == 1
-        assert pub.wait(timeout=90) == 0, pub.output()
+        assert rec.wait_exit("the recorder to end") == 1
+        assert pub.wait_exit("the publisher to end") == 0, pub.output()
     finally:
         pub.stop()
         if rec.poll() is None:
@@ -264,5 +266,5 @@ def test_unwritable_output_exits_nonzero_at_once(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     rec = recorder(tmp_path, blocker / "bag", "-a")
-    assert rec.wait(timeout=30) == 1
+    assert rec.wait_exit("the recorder to end") == 1
     assert "cannot create the bag" in rec.output()

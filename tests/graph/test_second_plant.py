@@ -55,7 +55,7 @@ def test_conformance_stops_when_two_plants_publish(tmp_path):
             ],
             log=tmp_path / "suite.log",
         )
-        rc = suite.wait(timeout=180)
+        rc = suite.wait_exit("the conformance suite to end")
     finally:
         for p in plants:
             p.stop()
@@ -94,7 +94,7 @@ def test_the_main_job_refuses_to_run_beside_a_foreign_plant(tmp_path):
             ],
             log=tmp_path / "run.log",
         )
-        rc = run.wait(timeout=180)
+        rc = run.wait_exit("the run to end")
     finally:
         foreign.stop()
     print(run.output())

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import REPO
+from helpers import REPO, run_to_end
 
 
 def _older_python() -> str | None:
@@ -34,12 +34,12 @@ OLDER_PYTHON = _older_python()
 @pytest.mark.skipif(OLDER_PYTHON is None, reason="needs an interpreter older than 3.11")
 def test_setup_with_an_older_python_says_what_is_wrong():
     assert OLDER_PYTHON is not None
-    res = subprocess.run(
+    res = run_to_end(
         ["bash", str(REPO / "scripts/setup.sh")],
         env={"PATH": "/usr/bin:/bin", "HOME": "/root", "SLIDERCRANK_PYTHON": OLDER_PYTHON},
         capture_output=True,
         text=True,
-        timeout=60,
+        what="setup.sh to refuse the older Python",
     )
     assert res.returncode == 1
     assert "Python 3.11 is required" in res.stderr
@@ -48,7 +48,9 @@ def test_setup_with_an_older_python_says_what_is_wrong():
 
 
 def test_setup_check_reports_complete():
-    res = subprocess.run(
-        ["bash", str(REPO / "scripts/setup.sh"), "--check"], capture_output=True, timeout=60
+    res = run_to_end(
+        ["bash", str(REPO / "scripts/setup.sh"), "--check"],
+        capture_output=True,
+        what="setup.sh --check to end",
     )
     assert res.returncode == 0

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import run_to_end
 from slidercrank_bag.bag_format import BagWriter, QosProfile
 
 REPO = Path(__file__).resolve().parents[2]
@@ -134,11 +135,11 @@ def test_bad_input_is_one_line_exit_1_and_nothing_made(cmd, env, needles, scratc
 
 @pytest.mark.parametrize("name", ["slidercrank-plant", "slidercrank-controller"])
 def test_node_help_prints_the_parameters_and_starts_nothing(name):
-    res = subprocess.run(
+    res = run_to_end(
         [str(BIN / name), "--help"],
         capture_output=True,
         text=True,
-        timeout=60,
+        what="--help to end",
         stdin=subprocess.DEVNULL,
     )
     assert res.returncode == 0, res.stderr
@@ -150,7 +151,10 @@ def test_node_help_prints_the_parameters_and_starts_nothing(name):
 
 
 def test_replay_help_lists_remap():
-    res = subprocess.run(
-        [str(BIN / "slidercrank-replay"), "--help"], capture_output=True, text=True, timeout=60
+    res = run_to_end(
+        [str(BIN / "slidercrank-replay"), "--help"],
+        capture_output=True,
+        text=True,
+        what="--help to end",
     )
     assert res.returncode == 0 and "--remap FROM:=TO" in res.stdout

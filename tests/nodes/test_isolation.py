@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import run_to_end
+
 REPO = Path(__file__).resolve().parents[2]
 
 PROBE = """
@@ -73,12 +75,15 @@ def probe(name: str, tmp: Path, env_changes: dict[str, str | None], *extra: str)
     tmp = tmp / f"probe{len(list(tmp.iterdir()))}"  # a fresh directory per run (runs/<time>)
     tmp.mkdir()
     args = [a.format(tmp=tmp) for a in ARGS[name] or []]
-    res = subprocess.run(
+    # It waits for the entry point to reach rclpy.init (the probe prints and exits) or to end
+    # without: imports and argument handling only, nothing about time is proven (alone 1-3 s,
+    # over 60 s once at a load of 12 on the two cores): the shared give-up.
+    res = run_to_end(
         [sys.executable, "-c", PROBE, name, *args, *extra],
+        what=f"{name} to reach rclpy.init or end",
         env=env,
         capture_output=True,
         text=True,
-        timeout=60,
         stdin=subprocess.DEVNULL,
     )
     lines = [ln for ln in res.stdout.splitlines() if ln.startswith("PROBE ")]

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import run_to_end
 from slidercrank_bag.bag_format import BagWriter, QosProfile
 
 MODULES = {
@@ -71,8 +72,8 @@ def run_node(node: str, params: Path, tmp_path: Path, bag: Path) -> subprocess.C
     if node == "replay":
         argv += [str(bag)]
     argv += ["--ros-args", "--params-file", str(params)]
-    return subprocess.run(
-        argv, capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL
+    return run_to_end(
+        argv, capture_output=True, text=True, what="the node to end", stdin=subprocess.DEVNULL
     )
 
 
@@ -108,11 +109,11 @@ def test_missing_parameter_file_exits_1_naming_it(node, tmp_path, tiny_bag):
     ],
 )
 def test_bad_command_line_override_exits_1_the_same_way(node, arg, needle):
-    res = subprocess.run(
+    res = run_to_end(
         [sys.executable, "-m", MODULES[node], "--ros-args", "-p", arg],
         capture_output=True,
         text=True,
-        timeout=30,
+        what="the node to refuse the override",
         stdin=subprocess.DEVNULL,
     )
     assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
@@ -148,7 +149,13 @@ def test_override_next_to_a_parameter_file_is_not_dropped(
     if node == "replay":
         argv += [str(tiny_bag)]
     argv += ["--ros-args", "--params-file", str(params), "-p", arg]
-    res = subprocess.run(argv, capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL)
+    res = run_to_end(
+        argv,
+        capture_output=True,
+        text=True,
+        what="the node to refuse the override",
+        stdin=subprocess.DEVNULL,
+    )
     assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
     assert needle in res.stderr
     assert "Traceback" not in res.stderr
