@@ -114,15 +114,17 @@ class WindowWatch:
         dt = max(0.0, now_s - self.now_s)
         receiver_lag = max(0.0, now_s - receiver_s)
         self.now_s = now_s
+        stalled = dt > AWAKE_GAP_S or receiver_lag > AWAKE_GAP_S
+        if stalled:
+            self.stalled_s += dt
+            self.max_stall_s = max(self.max_stall_s, dt, receiver_lag)
+        else:
+            self.awake_s += dt
         if count != self.count:
             self.count = count
             self.silent_s = 0.0
-        if dt > AWAKE_GAP_S or receiver_lag > AWAKE_GAP_S:
-            self.stalled_s += dt
-            self.max_stall_s = max(self.max_stall_s, dt, receiver_lag)
-            return
-        self.silent_s += dt
-        self.awake_s += dt
+        elif not stalled:
+            self.silent_s += dt
 
 
 def published_during(counters: Sequence[tuple[int, int]], lo_ns: int, hi_ns: int) -> int | None:
