@@ -44,7 +44,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from helpers import console_script, run_to_end, wait_until
+from helpers import GIVE_UP_S, console_script, run_to_end, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.baglib import read_bag
 from slidercrank_bringup.graph import Graph, NodeProcess, load_graph
@@ -70,7 +70,7 @@ JS, CMD = f"{NS}/joint_states", f"{NS}/actuator_command"
 COMMAND_TIMEOUT = 2.0  # [s]
 # Give-up times of the waits: how long a probe waits for the state it needs before it fails
 # saying what it saw. Not a bound on anything proven (a loaded machine is only slower).
-START_TIMEOUT = 90.0  # process start (imports), discovery and the first samples [s]
+START_TIMEOUT = GIVE_UP_S  # process start (imports), discovery and the first samples [s]
 WAIT = 60.0  # any later state [s]
 # Lockstep: wall-clock limits beyond any stall (every sample is answered, so they never run out).
 NEVER_S = 60.0  # [s], the largest controller sample_timeout

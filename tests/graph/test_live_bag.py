@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from helpers import Process, run_to_end, wait_until
+from helpers import GIVE_UP_S, Process, run_to_end, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.bag_lock import MARKER_NAME
 
@@ -48,11 +48,11 @@ def _start(tmp_path: Path, bag: Path, count: int) -> tuple[Process, Process]:
         [PY, str(HERE / "bag_publisher.py"), "--count", str(count), "--rate", "1000"],
         log=tmp_path / f"publisher-{bag.name}.log",
     )
-    wait_until(lambda: "matched" in pub.output(), 60, what="the publisher to match")
+    wait_until(lambda: "matched" in pub.output(), GIVE_UP_S, what="the publisher to match")
     mcap = bag / f"{bag.name}_0.mcap"
-    wait_until(lambda: mcap.exists() and mcap.stat().st_size > 0, 60, what="the bag file")
+    wait_until(lambda: mcap.exists() and mcap.stat().st_size > 0, GIVE_UP_S, what="the bag file")
     head = mcap.stat().st_size
-    wait_until(lambda: mcap.stat().st_size > head + 20_000, 60, what="chunks on disk")
+    wait_until(lambda: mcap.stat().st_size > head + 20_000, GIVE_UP_S, what="chunks on disk")
     return rec, pub
 
 
@@ -113,10 +113,12 @@ def test_runner_graph_writes_its_bag_under_out(tmp_path):
     )
     try:
         wait_until(
-            lambda: any(out.glob(f"graph-*/bag/{MARKER_NAME}")), 60, what="the recorder's bag"
+            lambda: any(out.glob(f"graph-*/bag/{MARKER_NAME}")),
+            GIVE_UP_S,
+            what="the recorder's bag",
         )
     finally:
-        code = runner.stop(signal.SIGINT, timeout=60)
+        code = runner.stop(signal.SIGINT, timeout=GIVE_UP_S)
     assert code == 0, runner.output()
     (run_dir,) = out.glob("graph-*")
     assert (run_dir / "bag" / "metadata.yaml").is_file()

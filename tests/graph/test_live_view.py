@@ -28,7 +28,7 @@ from live_ws import RawClient
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from helpers import REPO, Process, console_script, wait_until
+from helpers import GIVE_UP_S, REPO, Process, console_script, wait_until
 from slidercrank_bag.baglib import bag_mcap_files, read_bag
 from slidercrank_bringup.graph import load_graph
 from slidercrank_bringup.runner import add_live, record_run
@@ -303,7 +303,7 @@ def test_a_stalled_then_vanished_client_costs_the_graph_nothing_and_is_counted(
         client = RawClient(run.live_port(), rcvbuf=4096)
         address = f"127.0.0.1:{client.sock.getsockname()[1]}"
         fast = {f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command", "/clock"}
-        client.read_until_advertised(fast, timeout=60.0)
+        client.read_until_advertised(fast, timeout=GIVE_UP_S)
         client.subscribe(sorted(fast))
         # From here on the client reads nothing.
         wait_until(

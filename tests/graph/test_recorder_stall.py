@@ -38,7 +38,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from helpers import wait_until
+from helpers import GIVE_UP_S, wait_until
 from slidercrank_analysis.report import write_report
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.baglib import read_bag
@@ -64,7 +64,7 @@ STALL_SAMPLES = 3000  # how long the recorder is stopped, in samples of the plan
 # The watchdog of test_faults.py: on a loaded machine the Python controller's answers were seen
 # up to 1.2 s late in realtime, recorder or not (the contract's 0.1 s is tested in the node tier).
 COMMAND_TIMEOUT = 2.0  # [s]
-START_TIMEOUT = 60.0  # imports, discovery and the first samples on a loaded machine [s]
+START_TIMEOUT = GIVE_UP_S  # imports, discovery and the first samples on a loaded machine [s]
 RUN_TIMEOUT = 180.0  # for a few thousand samples, however slow the machine is [s]
 
 

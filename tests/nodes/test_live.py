@@ -85,7 +85,7 @@ def test_a_subscribed_client_is_handed_every_forwarded_message_and_counted(view)
     v.offer("/t/unknown", a, 1)  # not added: ignored
     client = RawClient(v.port)
     try:
-        client.read_until_advertised({js, tp}, timeout=10.0)
+        client.read_until_advertised({js, tp}, timeout=GIVE_UP_S)
         assert client.channels[js]["encoding"] == "cdr"
         assert client.channels[js]["schemaEncoding"] == "ros2msg"
         assert client.channels[tp]["schemaName"] == "slidercrank_msgs/msg/TurningPoint"
@@ -136,7 +136,7 @@ def test_a_stalled_client_loses_frames_counted_exactly_and_gets_every_frame_not_
     v.add_topic(tp, "slidercrank_msgs/msg/TurningPoint")
     client = RawClient(v.port, rcvbuf=4096)  # a small window, and it does not read for now
     try:
-        client.read_until_advertised({js, tp}, timeout=10.0)
+        client.read_until_advertised({js, tp}, timeout=GIVE_UP_S)
         client.subscribe([js, tp])
         wait_until(lambda: sum(len(s) for s in v._subscribers.values()) == 2, 10.0,
                    what="both subscriptions")  # fmt: skip
@@ -199,7 +199,7 @@ def test_each_client_is_counted_and_served_on_its_own(view):
 
     try:
         for c in (stalled, reader):
-            c.read_until_advertised({js}, timeout=10.0)
+            c.read_until_advertised({js}, timeout=GIVE_UP_S)
             c.subscribe([js])
         wait_until(lambda: sum(len(s) for s in v._subscribers.values()) == 2, 10.0,
                    what="both subscriptions")  # fmt: skip
