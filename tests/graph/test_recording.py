@@ -20,7 +20,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from helpers import Process, wait_until
+from helpers import GIVE_UP_S, Process, wait_until
 from slidercrank_bag.bag_format import BagWriter, QosProfile, read_metadata_yaml
 
 pytestmark = pytest.mark.graph
@@ -251,7 +251,8 @@ def test_write_failure_exits_nonzero_with_a_message_and_spares_the_publisher(tmp
         )
     pub = publisher(tmp_path, count=4000)
     try:
-        assert rec.wait_exit("the recorder to end") == 1
+        # (a plain Popen, for the size limit: the recorder must end by itself on the failure)
+        assert rec.wait(timeout=GIVE_UP_S) == 1, log.read_text()
         assert pub.wait_exit("the publisher to end") == 0, pub.output()
     finally:
         pub.stop()
