@@ -24,6 +24,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from slidercrank_interface import interface as itf
+
 
 def main() -> int:
     parser = argparse.ArgumentParser()
@@ -39,9 +41,11 @@ def main() -> int:
     args = parser.parse_args()
     rclpy.init()
     node = Node("bag_test_publisher")
-    js_pub = node.create_publisher(JointState, f"{args.prefix}/joint_states", 10)
-    w_pub = node.create_publisher(WrenchStamped, f"{args.prefix}/rod_load", 10)
-    clock_pub = node.create_publisher(Clock, "/clock", 10) if args.sim_clock else None
+    # The contract's QoS (10 s of history): with the depth of 10 it had, a recorder more than
+    # 10 ms behind on a loaded machine lost the oldest messages (5944 of 6000 recorded once).
+    js_pub = node.create_publisher(JointState, f"{args.prefix}/joint_states", itf.SENSOR_QOS)
+    w_pub = node.create_publisher(WrenchStamped, f"{args.prefix}/rod_load", itf.SENSOR_QOS)
+    clock_pub = node.create_publisher(Clock, "/clock", itf.CLOCK_QOS) if args.sim_clock else None
     try:
         deadline = time.monotonic() + args.match_timeout
         while js_pub.get_subscription_count() < 1 or w_pub.get_subscription_count() < 1:

@@ -208,12 +208,20 @@ def test_each_client_is_counted_and_served_on_its_own(view):
         reader.sock.settimeout(GIVE_UP_S)
         thread = threading.Thread(target=read, daemon=True)
         thread.start()
-        for k in range(5_000):
-            v.offer(js, serialize_message(JointState(position=[float(k)])), 1_000 + k)
+        # Offer until the stalled client's window is full and frames are dropped for it: how many
+        # that takes depends on how far the kernel grows the server's send buffer (up to
+        # net.ipv4.tcp_wmem's max), so the count is a state waited for, not a constant. 200 000
+        # frames of ~100 B outgrow any send buffer of this machine kind (4 MiB).
+        k = 0
+        while k < 200_000 and (k < 5_000 or v.stats()["per_client"][sid]["dropped"] == 0):
+            for _ in range(1_000):
+                v.offer(js, serialize_message(JointState(position=[float(k)])), 1_000 + k)
+                k += 1
+        offered = k
         per = v.stats()["per_client"]
         for cid in (sid, rid):
-            assert per[cid]["offered"] == 5_000 == per[cid]["delivered"] + per[cid]["dropped"]
-        assert per[sid]["dropped"] > 0
+            assert per[cid]["offered"] == offered == per[cid]["delivered"] + per[cid]["dropped"]
+        assert per[sid]["dropped"] > 0, f"no frame dropped for the stalled client in {offered}"
         wait_until(lambda: len(got) >= per[rid]["delivered"], GIVE_UP_S, what="the reader")
         assert len(got) == per[rid]["delivered"] and got == sorted(set(got))
         stalled.sock.settimeout(GIVE_UP_S)
@@ -229,7 +237,7 @@ def test_each_client_is_counted_and_served_on_its_own(view):
         assert deserialize_message(frame[1][13:], JointState).position[0] == -float(m)
         per = v.stats()["per_client"]
         for cid in (sid, rid):
-            assert per[cid]["offered"] == 5_000 + m == per[cid]["delivered"] + per[cid]["dropped"]
+            assert per[cid]["offered"] == offered + m == per[cid]["delivered"] + per[cid]["dropped"]
         wait_until(lambda: len(got) >= per[rid]["delivered"], GIVE_UP_S, what="the reader")
         assert len(got) == per[rid]["delivered"]
     finally:
