@@ -130,7 +130,7 @@ def floor_role(seconds: float) -> None:
     ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, node.context.handle)
     taken = 0
     end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    while time.monotonic() < end and rclpy.ok():  # (SIGINT shuts the context down)
         ws.clear_entities()
         for s in subs:
             ws.add_subscription(s.handle)

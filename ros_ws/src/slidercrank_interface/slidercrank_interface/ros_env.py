@@ -1,10 +1,11 @@
-"""Network isolation defaults shared by every node and script of the project.
+"""Network isolation and middleware defaults shared by every node and script of the project.
 
 Fast DDS multicasts on the machine's network interface by default, so an emulator left running
 would accept commands from any machine on the LAN. Every entry point of the project calls
 :func:`apply_isolation_defaults` before ``rclpy.init``: discovery stays on this host unless the
 user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (e.g. ``SUBNET`` for the real rig's network) and the
-domain id comes from ``ROS_DOMAIN_ID`` as usual.
+domain id comes from ``ROS_DOMAIN_ID`` as usual. Both also point Fast DDS at the project's
+profile (:data:`FASTDDS_PROFILES`, DataWriter defaults, see docs/recording-margin.md).
 """
 
 from __future__ import annotations
@@ -12,17 +13,22 @@ from __future__ import annotations
 import os
 import random
 from collections.abc import MutableMapping
+from pathlib import Path
 
 DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
+# Fast DDS reads this file at the first participant; a value already set (even empty) wins.
+PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+FASTDDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
 
 
 def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) -> None:
-    """Set localhost-only discovery unless the caller chose a discovery range.
+    """Set localhost-only discovery and the project's Fast DDS profile unless the caller chose.
 
     :param environ: the environment to change (``os.environ`` by default); values already set win.
     """
     env = os.environ if environ is None else environ
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_RANGE_DEFAULT)
+    env.setdefault(PROFILES_ENV, str(FASTDDS_PROFILES))
 
 
 def random_domain_id() -> int:
@@ -45,4 +51,5 @@ def isolated_env(
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(random_domain_id() if domain_id is None else domain_id)
+    env.setdefault(PROFILES_ENV, str(FASTDDS_PROFILES))
     return env
