@@ -13,12 +13,8 @@ same by the publishers' counters, the recorder's gaps, its diagnostics and the r
 Every wait is on the plant's counters (statuses), never a sleep; no assertion depends on how fast
 this machine is (the realtime rate is compared with the plant's own rate just before the stall).
 
-KNOWN DEFECT (issue 17, open): on the merged graph (SCHED_FIFO plant/controller, raw hot paths)
-these tests fail on an idle machine: after SIGCONT the recorder stopped receiving the 10 Hz,
-transient-local ``plant_status`` stream while the 1 kHz topics went on (so the counters read from
-the bag end early), and in lockstep the stopped recorder slowed the plant's writers until ~540
-lockstep waits ran out. They stay in the suite, marked ``xfail(strict=False)`` with that reason,
-so the reproduction runs on every CI and an XPASS shows when the defect is gone.
+In realtime the recorder runs under ``SCHED_FIFO`` just below the plant and the controller where
+the system allows it (``thread_priority``); in lockstep at normal priority, as they do.
 """
 
 from __future__ import annotations
@@ -26,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import resource
 import signal
 import threading
 import time
@@ -42,18 +39,12 @@ from helpers import wait_until
 from slidercrank_analysis.report import write_report
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.baglib import read_bag
+from slidercrank_bag.recorder_node import THREAD_PRIORITY
 from slidercrank_bringup.graph import Graph, load_graph
 from slidercrank_bringup.runner import STOP_ORDER
 from slidercrank_interface import interface as itf
 from slidercrank_interface.hardware import Fault
 from slidercrank_msgs.msg import ControllerStatus, PlantStatus
-
-STALL_DEFECT = pytest.mark.xfail(
-    strict=False,
-    reason="issue 17 open: after SIGCONT the recorder may stop receiving plant_status (bag "
-    "counters end early); in lockstep a stopped recorder slows the plant's writers until "
-    "lockstep waits run out (see the module docstring)",
-)
 
 pytestmark = pytest.mark.graph
 
@@ -209,7 +200,6 @@ def plant_rate_over(ps: object, n0: int, n1: int) -> float:
     return float((n[j] - n[i]) / ((ps.publish_time[j] - ps.publish_time[i]) * 1e-9))
 
 
-@STALL_DEFECT
 @pytest.mark.parametrize("clock_mode", ["lockstep", "realtime"])
 def test_a_recorder_stopped_for_3000_samples_loses_nothing_and_the_plant_runs_on(
     tmp_path, graph, probe, clock_mode
@@ -217,6 +207,17 @@ def test_a_recorder_stopped_for_3000_samples_loses_nothing_and_the_plant_runs_on
     bag = tmp_path / "bag"
     g = graph(clock_mode, bag, probe)
     n_stop, n_cont, stall_s = stall_recorder(g, probe, STALL_SAMPLES)
+    # The recorder's spinning (main) thread: SCHED_FIFO below the plant in realtime where this
+    # runner may grant it (root or an rtprio limit), else the documented normal-priority fallback.
+    soft_rtprio = resource.getrlimit(resource.RLIMIT_RTPRIO)[0]
+    granted = os.geteuid() == 0 or soft_rtprio == resource.RLIM_INFINITY
+    granted = granted or soft_rtprio >= THREAD_PRIORITY
+    rec = g.procs["recorder"].popen.pid
+    scheduling = (os.sched_getscheduler(rec), os.sched_getparam(rec).sched_priority)
+    if clock_mode == "realtime" and granted:
+        assert scheduling == (os.SCHED_FIFO, THREAD_PRIORITY), scheduling
+    else:
+        assert scheduling == (os.SCHED_OTHER, 0), scheduling
     codes = finish(g, probe, 2000)
     assert codes == {"plant": 0, "controller": 0, "recorder": 0}, codes
     counts, recorder, a = published_vs_bag(bag)
@@ -251,7 +252,6 @@ def test_a_recorder_stopped_for_3000_samples_loses_nothing_and_the_plant_runs_on
     assert int(ps["commands_rejected"][-1]) == 0 and int(ps["command_timeouts"][-1]) == 0
 
 
-@STALL_DEFECT
 def test_a_stall_past_the_margin_is_counted_by_the_recorder_and_the_report(tmp_path, graph, probe):
     margin_s = 0.5  # 500 samples of history on both sides instead of 10 000
     env = dict(os.environ, **{itf.MARGIN_ENV: str(margin_s)})

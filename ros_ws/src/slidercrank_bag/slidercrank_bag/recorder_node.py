@@ -41,7 +41,12 @@ Behaviour, and where it follows rosbag2 Jazzy:
   this touches other processes.
 - Spinning: :func:`~slidercrank_interface.raw_spin.spin_draining` (see there for the executor
   measurements); a writer thread takes the disk
-  (:class:`~slidercrank_bag.recording.RecordingSink`).
+  (:class:`~slidercrank_bag.recording.RecordingSink`). In a realtime run (not ``use_sim_time``)
+  the spinning thread and Fast DDS's threads run under ``SCHED_FIFO`` at ``thread_priority``
+  (default :data:`THREAD_PRIORITY`, below the plant's and the controller's 50, so it never
+  delays them but no longer waits behind every normal process of a busy machine); refused: a
+  warning and normal priority, as the plant (:mod:`slidercrank_interface.realtime`). The writer
+  thread keeps normal scheduling (it has the queue of ``queue_limit`` messages to catch up).
 """
 
 from __future__ import annotations
@@ -82,6 +87,13 @@ from slidercrank_bag.recording import RecordingSink, TopicSelection, TopicStats,
 from slidercrank_interface import interface as itf
 from slidercrank_interface.cli_args import ArgumentParser, Range, check_values
 from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_interface.realtime import (
+    DEFAULT_THREAD_PRIORITY,
+    PRIORITY_MAX,
+    raise_dds_threads,
+    refusal_warning,
+    set_thread_priority,
+)
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import (
     IMPLICIT_PARAMETERS,
@@ -90,6 +102,7 @@ from slidercrank_interface.ros_params import (
 )
 
 NODE_NAME = "slidercrank_recorder"
+THREAD_PRIORITY = DEFAULT_THREAD_PRIORITY - 10  # below the plant's and the controller's
 
 # name: (default, type, description); each is a ROS parameter and a command-line option.
 PARAMETERS: dict[str, tuple[Any, int, str]] = {
@@ -116,6 +129,12 @@ PARAMETERS: dict[str, tuple[Any, int, str]] = {
         ParameterType.PARAMETER_INTEGER,
         "keep-last depth [messages]; the default holds interface.RECORDER_MARGIN_S at 1 kHz",
     ),
+    "thread_priority": (
+        THREAD_PRIORITY,
+        ParameterType.PARAMETER_INTEGER,
+        "SCHED_FIFO priority of the spinning thread in a realtime run (not with use_sim_time); "
+        "refused: a warning, normal priority; 0 = normal scheduling",
+    ),
     "status_period": (1.0, ParameterType.PARAMETER_DOUBLE, "status publication period [s]"),
     "status_topic": ("/diagnostics", ParameterType.PARAMETER_STRING, "'' = no status"),
     "custom_data": ([], ParameterType.PARAMETER_STRING_ARRAY, "KEY=VALUE entries for the bag"),
@@ -141,6 +160,7 @@ _LIMITS: dict[str, Range] = {
     "chunk_size": Range(1024, integer=True),
     "chunk_interval": Range(0.0, min_inclusive=False),
     "queue_limit": Range(1, integer=True),
+    "thread_priority": Range(0, PRIORITY_MAX, integer=True),
 }
 
 
@@ -255,6 +275,8 @@ class RecorderNode(Node):
         self._depth = int(p["subscription_depth"])
         self._poll_s = float(p["polling_interval"])
         self._status_s = float(p["status_period"])
+        self._thread_priority = int(p["thread_priority"])
+        self._priority = 0  # taken by record()
         custom = run_info()
         custom["slidercrank.recorder_parameters"] = repr(p)
         custom["slidercrank.use_sim_time"] = str(self._use_sim_time).lower()
@@ -348,6 +370,7 @@ class RecorderNode(Node):
                 raw=True,
             )
             self.get_logger().info(f"subscribed to {name} [{type_name}]")
+            raise_dds_threads(self._priority)  # (threads Fast DDS added while matching)
 
     def _skip(self, name: str, why: str) -> None:
         self._skipped.add(name)
@@ -428,6 +451,16 @@ class RecorderNode(Node):
             msg.status.append(diagnostic_status(self.live, name))
         self._status_pub.publish(msg)
 
+    def _take_priority(self) -> None:
+        # Lockstep (simulated time) has no deadline and the plant runs at normal priority there.
+        priority = 0 if self._use_sim_time else self._thread_priority
+        refused = set_thread_priority(priority)
+        if refused is not None:
+            self.get_logger().warn(refusal_warning(priority, refused))
+            priority = 0
+        self._priority = priority
+        raise_dds_threads(priority)
+
     def _tick(self) -> None:
         now = time.monotonic()
         if now >= self._next_poll:
@@ -440,6 +473,7 @@ class RecorderNode(Node):
     # -- run -------------------------------------------------------------------------------
     def record(self, stop: threading.Event) -> int:
         """Record until ``stop`` is set or the bag fails; finish the bag; return the exit code."""
+        self._take_priority()
         spin_draining(self, lambda: stop.is_set() or self.sink.error is not None, self._tick)
         if self.live is not None:
             self.live.close()
