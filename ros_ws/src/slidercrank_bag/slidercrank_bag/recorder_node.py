@@ -94,6 +94,7 @@ from slidercrank_interface.realtime import (
     refusal_warning,
     set_thread_priority,
 )
+from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import (
     IMPLICIT_PARAMETERS,
@@ -556,6 +557,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     _, overrides = _parse_args(plain)
     overrides = [*command_line_overrides(argv), *overrides]  # the options win over -p
+    use_recorder_profiles()  # before the participant exists (UDP only: see the file)
     # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.
     return run_node(
         lambda: RecorderNode(overrides),

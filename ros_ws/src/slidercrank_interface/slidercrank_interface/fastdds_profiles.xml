@@ -1,9 +1,10 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   Fast DDS profile every process of the project starts with (slidercrank_interface/ros_env.py sets
-  FASTRTPS_DEFAULT_PROFILES_FILE to this file unless it is set already; an empty value turns it off).
+  FASTRTPS_DEFAULT_PROFILES_FILE to this file unless it is set already: a file of your own wins).
   Only the DataWriter defaults are changed; the QoS the nodes ask for (interface.py) still win for
-  everything rmw sets (history, depth, reliability, durability).
+  everything rmw sets (history, depth, reliability, durability). The recorder starts with
+  fastdds_recorder_profiles.xml instead: the same, plus UDP only for its participant.
 
   Why (issue 17, docs/recording-margin.md): a reliable writer keeps one entry per unacknowledged
   sample for each matched reader. With Fast DDS 2.14's defaults that list grows by one element per

@@ -19,6 +19,7 @@ DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
 # Fast DDS reads this file at the first participant; a value already set (even empty) wins.
 PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 FASTDDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
+RECORDER_PROFILES = Path(__file__).with_name("fastdds_recorder_profiles.xml")
 
 
 def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) -> None:
@@ -29,6 +30,22 @@ def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) ->
     env = os.environ if environ is None else environ
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_RANGE_DEFAULT)
     env.setdefault(PROFILES_ENV, str(FASTDDS_PROFILES))
+
+
+def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> None:
+    """Give the recorder's process its own Fast DDS profile (UDP on the loopback, no shared
+    memory: see the file) instead of the project's, with localhost discovery only.
+
+    A profile file of the user's own and another discovery range (``SUBNET``: the loopback-only
+    transport would cut the recorder off the rig's network) are left alone.
+    """
+    env = os.environ if environ is None else environ
+    apply_isolation_defaults(env)
+    if (
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == DISCOVERY_RANGE_DEFAULT
+        and env[PROFILES_ENV] == str(FASTDDS_PROFILES)
+    ):
+        env[PROFILES_ENV] = str(RECORDER_PROFILES)
 
 
 def random_domain_id() -> int:
