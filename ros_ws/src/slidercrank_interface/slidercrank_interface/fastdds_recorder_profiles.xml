@@ -50,6 +50,13 @@
         </resourceLimitsQos>
       </topic>
       <times>
+        <!-- A reader that missed samples (a recorder that was stopped, its socket full) asks for
+             them when it gets a heartbeat, 256 per request: at Fast DDS's 3 s a backlog of a few
+             thousand took longer to repair than the plant waits at shutdown (issue 17). -->
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>100000000</nanosec>
+        </heartbeatPeriod>
         <!-- At most one pass over a reader's unacknowledged samples per 20 ms instead of one per
              sample sent; a NACK for a sample sent less than 20 ms ago waits for the next one. -->
         <nackSupressionDuration>

@@ -41,9 +41,8 @@ def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> No
     """
     env = os.environ if environ is None else environ
     apply_isolation_defaults(env)
-    if (
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == DISCOVERY_RANGE_DEFAULT
-        and env[PROFILES_ENV] == str(FASTDDS_PROFILES)
+    if env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == DISCOVERY_RANGE_DEFAULT and env[PROFILES_ENV] == str(
+        FASTDDS_PROFILES
     ):
         env[PROFILES_ENV] = str(RECORDER_PROFILES)
 
