@@ -35,6 +35,33 @@
     </transport_descriptors>
     <participant profile_name="slidercrank_recorder" is_default_profile="true">
       <rtps>
+        <!-- Discovery as rmw sets it up for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (unicast on
+             the loopback, no multicast, 127.0.0.1 as the initial peer), written here because
+             use_recorder_profiles starts this process with SYSTEM_DEFAULT: with LOCALHOST,
+             rmw_fastrtps (Jazzy) gives the participant shared memory whatever this file says. -->
+        <builtin>
+          <metatrafficUnicastLocatorList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </initialPeersList>
+        </builtin>
+        <defaultUnicastLocatorList>
+          <locator>
+            <udpv4>
+              <address>127.0.0.1</address>
+            </udpv4>
+          </locator>
+        </defaultUnicastLocatorList>
         <userTransports>
           <transport_id>slidercrank_recorder_udp</transport_id>
         </userTransports>

@@ -20,6 +20,8 @@ DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
 PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 FASTDDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
 RECORDER_PROFILES = Path(__file__).with_name("fastdds_recorder_profiles.xml")
+# The recorder's range with its own profile: rmw leaves discovery and transports to the file.
+RECORDER_DISCOVERY_RANGE = "SYSTEM_DEFAULT"
 
 
 def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) -> None:
@@ -36,6 +38,11 @@ def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> No
     """Give the recorder's process its own Fast DDS profile (UDP on the loopback, no shared
     memory: see the file) instead of the project's, with localhost discovery only.
 
+    With ``LOCALHOST`` rmw_fastrtps gives the participant shared memory whatever the profile
+    says, so the range becomes ``SYSTEM_DEFAULT`` (rmw leaves discovery and transports to the
+    profile) and the profile itself restricts discovery to the loopback, as ``LOCALHOST`` does:
+    unicast on 127.0.0.1, 127.0.0.1 as the initial peer, no multicast.
+
     A profile file of the user's own and another discovery range (``SUBNET``: the loopback-only
     transport would cut the recorder off the rig's network) are left alone.
     """
@@ -45,6 +52,7 @@ def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> No
         FASTDDS_PROFILES
     ):
         env[PROFILES_ENV] = str(RECORDER_PROFILES)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = RECORDER_DISCOVERY_RANGE
 
 
 def random_domain_id() -> int:
