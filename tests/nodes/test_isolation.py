@@ -4,11 +4,13 @@ See docs/isolation.md.
 
 Each console script of the project is run with ``ROS_AUTOMATIC_DISCOVERY_RANGE`` unset and a
 chosen ``ROS_DOMAIN_ID``, under a probe that replaces ``rclpy.init``: the probe prints the two
-variables as the process has them at the moment it would join the graph, then exits. So this
-checks what rcl reads at initialisation (the range is fixed per context then), in the real entry
-point with its real arguments, without starting a graph. Whether Fast DDS then keeps discovery
-on the loopback interface is the middleware's part (Jazzy's documented meaning of LOCALHOST)
-and is not re-tested here; two hosts would be needed to observe it.
+variables (and the Fast DDS profile file) as the process has them at the moment it would join the
+graph, then exits. The recorder joins with ``SYSTEM_DEFAULT`` and its own profile, which keeps
+discovery and transport on the loopback (rmw_fastrtps would add shared memory with LOCALHOST).
+So this checks what rcl reads at initialisation (the range is fixed per context then), in the
+real entry point with its real arguments, without starting a graph. Whether Fast DDS then keeps
+discovery on the loopback interface is the middleware's part (Jazzy's documented meaning of
+LOCALHOST) and is not re-tested here; two hosts would be needed to observe it.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from pathlib import Path
 
 import pytest
 
+from slidercrank_interface.ros_env import RECORDER_DISCOVERY_RANGE, RECORDER_PROFILES
+
 REPO = Path(__file__).resolve().parents[2]
 
 PROBE = """
@@ -30,7 +34,7 @@ import json, os, sys
 import rclpy
 
 def probe(*args, **kwargs):
-    keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")
+    keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "FASTRTPS_DEFAULT_PROFILES_FILE")
     print("PROBE " + json.dumps({k: os.environ.get(k) for k in keys}), flush=True)
     os._exit(0)
 
@@ -82,7 +86,16 @@ def probe(name: str, tmp: Path, env_changes: dict[str, str | None], *extra: str)
         stdin=subprocess.DEVNULL,
     )
     lines = [ln for ln in res.stdout.splitlines() if ln.startswith("PROBE ")]
-    return json.loads(lines[-1][6:]) if lines else None
+    if not lines:
+        return None
+    got = json.loads(lines[-1][6:])
+    profile = got.pop("FASTRTPS_DEFAULT_PROFILES_FILE")
+    if profile == str(RECORDER_PROFILES) and got["ROS_AUTOMATIC_DISCOVERY_RANGE"] == (
+        RECORDER_DISCOVERY_RANGE
+    ):
+        # The recorder: rmw leaves discovery to its profile, which keeps it on the loopback.
+        got["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST (recorder profile)"
+    return got
 
 
 def test_every_entry_point_is_covered():
@@ -93,7 +106,9 @@ def test_every_entry_point_is_covered():
 @pytest.mark.parametrize("name", [n for n, a in ARGS.items() if a is not None])
 def test_entry_point_joins_on_localhost_unless_told_otherwise(name, tmp_path):
     got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": None, "ROS_DOMAIN_ID": "37"})
-    assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "37"}
+    # The recorder joins with its own profile (UDP on the loopback only, see ros_env).
+    local = "LOCALHOST (recorder profile)" if name == "slidercrank-record" else "LOCALHOST"
+    assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": local, "ROS_DOMAIN_ID": "37"}
     # The user's choice wins: opening the emulator to the rig's network is one variable.
     got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "5"})
     assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "5"}

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from slidercrank_bag.bag_format import package_version
+from slidercrank_interface.ros_env import discovery_range
 
 DISTRIBUTIONS = (
     "slidercrank_bringup", "slidercrank_plant", "slidercrank_controller", "ros-rclpy",
@@ -47,7 +48,7 @@ def run_info(argv: list[str] | None = None) -> dict[str, str]:
         "slidercrank.python": platform.python_version(),
         "slidercrank.platform": platform.platform(),
         "slidercrank.ros_domain_id": os.environ.get("ROS_DOMAIN_ID", ""),
-        "slidercrank.ros_discovery_range": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", ""),
+        "slidercrank.ros_discovery_range": discovery_range(),
         "slidercrank.rmw_implementation": os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
         "slidercrank.git_revision": git_revision(Path(__file__).resolve().parent),
     }

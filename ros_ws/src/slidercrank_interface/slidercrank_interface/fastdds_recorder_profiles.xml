@@ -28,6 +28,11 @@
       <transport_descriptor>
         <transport_id>slidercrank_recorder_udp</transport_id>
         <type>UDPv4</type>
+        <!-- The kernel's default socket buffer (rmem_default, 208 KiB) holds ~100 small datagrams,
+             30 ms of the graph's traffic: a recorder descheduled longer lost datagrams and got
+             them only from the next heartbeat's repair (command latency at the recorder p50
+             245 ms, p99 3.6 s in scripts/bench_realtime.py). Linux caps it at rmem_max. -->
+        <receiveBufferSize>4194304</receiveBufferSize>
         <interfaceWhiteList>
           <address>127.0.0.1</address>
         </interfaceWhiteList>

@@ -55,6 +55,17 @@ def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> No
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = RECORDER_DISCOVERY_RANGE
 
 
+def discovery_range(environ: MutableMapping[str, str] | None = None) -> str:
+    """The discovery range this process joins with, as the user set it: ``LOCALHOST`` for a
+    recorder that :func:`use_recorder_profiles` moved to ``SYSTEM_DEFAULT`` + its loopback
+    profile (for the bag's provenance)."""
+    env = os.environ if environ is None else environ
+    rng = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
+    if rng == RECORDER_DISCOVERY_RANGE and env.get(PROFILES_ENV) == str(RECORDER_PROFILES):
+        return DISCOVERY_RANGE_DEFAULT
+    return rng
+
+
 def random_domain_id() -> int:
     """A private ROS domain id in 1..101 (0 is everyone's default; above 101 the ports of many
     participants on one host would collide)."""
