@@ -41,7 +41,12 @@ Behaviour, and where it follows rosbag2 Jazzy:
   this touches other processes.
 - Spinning: :func:`~slidercrank_interface.raw_spin.spin_draining` (see there for the executor
   measurements); a writer thread takes the disk
-  (:class:`~slidercrank_bag.recording.RecordingSink`).
+  (:class:`~slidercrank_bag.recording.RecordingSink`). In a realtime run (not ``use_sim_time``)
+  the spinning thread and Fast DDS's threads run under ``SCHED_FIFO`` at ``thread_priority``
+  (default :data:`THREAD_PRIORITY`, below the plant's and the controller's 50, so it never
+  delays them but no longer waits behind every normal process of a busy machine); refused: a
+  warning and normal priority, as the plant (:mod:`slidercrank_interface.realtime`). The writer
+  thread keeps normal scheduling (it has the queue of ``queue_limit`` messages to catch up).
 """
 
 from __future__ import annotations
@@ -77,6 +82,14 @@ from slidercrank_interface import interface as itf
 from slidercrank_interface.cli_args import ArgumentParser
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_interface.realtime import (
+    DEFAULT_THREAD_PRIORITY,
+    PRIORITY_MAX,
+    raise_dds_threads,
+    refusal_warning,
+    set_thread_priority,
+)
+from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import check_unknown, command_line_overrides, declare_table
 from slidercrank_interface.table import (
@@ -88,6 +101,7 @@ from slidercrank_interface.table import (
 )
 
 NODE_NAME = "slidercrank_recorder"
+THREAD_PRIORITY = DEFAULT_THREAD_PRIORITY - 10  # below the plant's and the controller's
 
 COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
 
@@ -146,6 +160,16 @@ class RecorderParams(LiveViewParams):
             "messages",
             1,
             2**31,
+        ),
+    )
+    thread_priority: int = field(
+        default=THREAD_PRIORITY,
+        metadata=field_meta(
+            "SCHED_FIFO priority of the spinning thread in a realtime run (not with "
+            "use_sim_time); refused: a warning, normal priority; 0 = normal scheduling",
+            "",
+            0,
+            PRIORITY_MAX,
         ),
     )
     status_period: float = field(
@@ -286,6 +310,8 @@ class RecorderNode(Node):
         self._depth = int(p["subscription_depth"])
         self._poll_s = float(p["polling_interval"])
         self._status_s = float(p["status_period"])
+        self._thread_priority = int(p["thread_priority"])
+        self._priority = 0  # taken by record()
         custom = run_info()
         custom["slidercrank.recorder_parameters"] = repr(p)
         custom["slidercrank.use_sim_time"] = str(self._use_sim_time).lower()
@@ -365,6 +391,7 @@ class RecorderNode(Node):
                 raw=True,
             )
             self.get_logger().info(f"subscribed to {name} [{type_name}]")
+            raise_dds_threads(self._priority)  # (threads Fast DDS added while matching)
 
     def _skip(self, name: str, why: str) -> None:
         self._skipped.add(name)
@@ -445,6 +472,16 @@ class RecorderNode(Node):
             msg.status.append(diagnostic_status(self.live, name))
         self._status_pub.publish(msg)
 
+    def _take_priority(self) -> None:
+        # Lockstep (simulated time) has no deadline and the plant runs at normal priority there.
+        priority = 0 if self._use_sim_time else self._thread_priority
+        refused = set_thread_priority(priority)
+        if refused is not None:
+            self.get_logger().warn(refusal_warning(priority, refused))
+            priority = 0
+        self._priority = priority
+        raise_dds_threads(priority)
+
     def _tick(self) -> None:
         now = time.monotonic()
         if now >= self._next_poll:
@@ -457,6 +494,7 @@ class RecorderNode(Node):
     # -- run -------------------------------------------------------------------------------
     def record(self, stop: threading.Event) -> int:
         """Record until ``stop`` is set or the bag fails; finish the bag; return the exit code."""
+        self._take_priority()
         spin_draining(self, lambda: stop.is_set() or self.sink.error is not None, self._tick)
         if self.live is not None:
             self.live.close()
@@ -539,6 +577,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     _, overrides = _parse_args(plain)
     overrides = [*command_line_overrides(argv), *overrides]  # the options win over -p
+    use_recorder_profiles()  # before the participant exists (UDP only: see the file)
     # SIGINT and SIGTERM both mean "finish": the node's own loop ends and cleans up.
     return run_node(
         lambda: RecorderNode(overrides),

@@ -1,10 +1,11 @@
-"""Network isolation defaults shared by every node and script of the project.
+"""Network isolation and middleware defaults shared by every node and script of the project.
 
 Fast DDS multicasts on the machine's network interface by default, so an emulator left running
 would accept commands from any machine on the LAN. Every entry point of the project calls
 :func:`apply_isolation_defaults` before ``rclpy.init``: discovery stays on this host unless the
 user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (e.g. ``SUBNET`` for the real rig's network) and the
-domain id comes from ``ROS_DOMAIN_ID`` as usual.
+domain id comes from ``ROS_DOMAIN_ID`` as usual. Both also point Fast DDS at the project's
+profile (:data:`FASTDDS_PROFILES`, DataWriter defaults, see docs/recording-margin.md).
 """
 
 from __future__ import annotations
@@ -17,15 +18,54 @@ from collections.abc import MutableMapping
 from pathlib import Path
 
 DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
+# Fast DDS reads this file at the first participant; a value already set (even empty) wins.
+PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+FASTDDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
+RECORDER_PROFILES = Path(__file__).with_name("fastdds_recorder_profiles.xml")
+# The recorder's range with its own profile: rmw leaves discovery and transports to the file.
+RECORDER_DISCOVERY_RANGE = "SYSTEM_DEFAULT"
 
 
 def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) -> None:
-    """Set localhost-only discovery unless the caller chose a discovery range.
+    """Set localhost-only discovery and the project's Fast DDS profile unless the caller chose.
 
     :param environ: the environment to change (``os.environ`` by default); values already set win.
     """
     env = os.environ if environ is None else environ
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_RANGE_DEFAULT)
+    env.setdefault(PROFILES_ENV, str(FASTDDS_PROFILES))
+
+
+def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> None:
+    """Give the recorder's process its own Fast DDS profile (UDP on the loopback, no shared
+    memory: see the file) instead of the project's, with localhost discovery only.
+
+    With ``LOCALHOST`` rmw_fastrtps gives the participant shared memory whatever the profile
+    says, so the range becomes ``SYSTEM_DEFAULT`` (rmw leaves discovery and transports to the
+    profile) and the profile itself restricts discovery to the loopback, as ``LOCALHOST`` does:
+    unicast on 127.0.0.1, 127.0.0.1 as the initial peer, no multicast.
+
+    A profile file of the user's own and another discovery range (``SUBNET``: the loopback-only
+    transport would cut the recorder off the rig's network) are left alone.
+    """
+    env = os.environ if environ is None else environ
+    apply_isolation_defaults(env)
+    if env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == DISCOVERY_RANGE_DEFAULT and env[PROFILES_ENV] == str(
+        FASTDDS_PROFILES
+    ):
+        env[PROFILES_ENV] = str(RECORDER_PROFILES)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = RECORDER_DISCOVERY_RANGE
+
+
+def discovery_range(environ: MutableMapping[str, str] | None = None) -> str:
+    """The discovery range this process joins with, as the user set it: ``LOCALHOST`` for a
+    recorder that :func:`use_recorder_profiles` moved to ``SYSTEM_DEFAULT`` + its loopback
+    profile (for the bag's provenance)."""
+    env = os.environ if environ is None else environ
+    rng = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
+    if rng == RECORDER_DISCOVERY_RANGE and env.get(PROFILES_ENV) == str(RECORDER_PROFILES):
+        return DISCOVERY_RANGE_DEFAULT
+    return rng
 
 
 DOMAIN_LOCK_DIR = Path(tempfile.gettempdir())
@@ -80,4 +120,5 @@ def isolated_env(
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(random_domain_id() if domain_id is None else domain_id)
+    env.setdefault(PROFILES_ENV, str(FASTDDS_PROFILES))
     return env
