@@ -338,7 +338,10 @@ class LiveView:
         self._clients: dict[int, _Client] = {}
         self._subscribers: dict[int, list[_Client]] = {}  # channel id -> its clients
         self._clients_seen = 0
-        self._departed = {"offered": 0, "delivered": 0, "dropped": 0}  # of clients that left
+        # Clients that left, summed when read: the SDK's thread removes a client while offer()
+        # may be halfway through a frame for it (offered counted, delivered/dropped not yet), so
+        # their counters are read in stats(), on offer()'s thread, not copied at departure.
+        self._gone: list[_Client] = []
         self.outbox_full_reports = 0
         self.outbox_full_clients: set[str] = set()
         self.errors = 0
@@ -465,8 +468,7 @@ class LiveView:
                 subs = [c for c in subs if c is not client]
                 if not client.channels:
                     del self._clients[client_id]
-                    for key in self._departed:
-                        self._departed[key] += getattr(client, key)
+                    self._gone.append(client)
             self._subscribers[channel_id] = subs  # replaced whole: offer() reads it unlocked
 
     def _report_stall(self, client: _Client) -> None:
@@ -517,7 +519,10 @@ class LiveView:
                 }
                 for cid, c in self._clients.items()
             }
-            departed = dict(self._departed)
+            gone = list(self._gone)
+        departed = {
+            key: sum(getattr(c, key) for c in gone) for key in ("offered", "delivered", "dropped")
+        }
         topics = {
             name: {"offered": t.offered, "forwarded": t.forwarded, "every": t.every}
             for name, t in self._topics.items()
