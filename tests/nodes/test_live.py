@@ -176,7 +176,7 @@ def test_a_stalled_client_loses_frames_counted_exactly_and_gets_every_frame_not_
     finally:
         client.vanish()
     wait_until(lambda: v.stats()["clients"] == 0, 10.0, what="the client to leave")
-    assert v.stats()["departed"]["dropped"] == c["dropped"]
+    assert v.stats()["departed"]["dropped"] == after["dropped"]
 
 
 def test_each_client_is_counted_and_served_on_its_own(view):
