@@ -146,12 +146,20 @@ def test_a_stalled_client_loses_frames_counted_exactly_and_gets_every_frame_not_
             and c0["exact"]
             and c0["address"] == (f"127.0.0.1:{client.sock.getsockname()[1]}")
         )
-        frames = [serialize_message(JointState(position=[float(k)])) for k in range(20_000)]
-        for k, data in enumerate(frames):
-            v.offer(js, data, 1_000 + k)
+        # Offer until frames are dropped for it: how many that takes depends on how far the kernel
+        # grows the server's send buffer (up to net.ipv4.tcp_wmem's max; CI's machine took 20 000
+        # frames without a drop), so it is a state waited for; 200 000 frames of ~100 B outgrow any
+        # send buffer of this machine kind (4 MiB).
+        frames: list[bytes] = []
+        while len(frames) < 200_000 and v.stats()["per_client"][cid]["dropped"] == 0:
+            for _ in range(1_000):
+                frames.append(serialize_message(JointState(position=[float(len(frames))])))
+                v.offer(js, frames[-1], 1_000 + len(frames))
+        offered = len(frames)
         c = v.stats()["per_client"][cid]
-        assert c["offered"] == 20_000 == c["delivered"] + c["dropped"]
-        assert c["dropped"] > 0 and v.stats()["dropped"] == c["dropped"]
+        assert c["offered"] == offered == c["delivered"] + c["dropped"]
+        assert c["dropped"] > 0, f"no frame dropped for the stalled client in {offered}"
+        assert v.stats()["dropped"] == c["dropped"]
         assert dict(v.status_values())[f"live/client/{cid}/dropped"] == str(c["dropped"])
         # It reads again: exactly the delivered frames arrive, in order, then the next one offered.
         client.sock.settimeout(GIVE_UP_S)
@@ -171,7 +179,7 @@ def test_a_stalled_client_loses_frames_counted_exactly_and_gets_every_frame_not_
             pass
         assert struct.unpack_from("<I", frame[1], 1)[0] == client.subscription_of(tp)
         after = v.stats()["per_client"][cid]
-        assert after["offered"] == 20_000 + m and after["delivered"] == c["delivered"] + 1
+        assert after["offered"] == offered + m and after["delivered"] == c["delivered"] + 1
         assert after["dropped"] == c["dropped"] + m - 1
     finally:
         client.vanish()
