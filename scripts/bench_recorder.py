@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 from slidercrank_interface.cli_args import ArgumentParser, number
+from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY
 
 TOPICS = ("/bench/joint_states", "/bench/rod_load", "/bench/actuator_command")
 COUNTS = ("written", "dropped", "gaps", "max_lag_s", "max_backlog")
@@ -64,14 +65,19 @@ def _types() -> tuple[type, type, type]:
     return JointState, WrenchStamped, ActuatorCommand
 
 
-def publisher_role(rate: float, duration: float, out: Path) -> None:
-    """Publish the three topics at absolute deadlines; dump the timing of every period."""
+def publisher_role(rate: float, duration: float, out: Path, priority: int) -> None:
+    """Publish the three topics at absolute deadlines; dump the timing of every period.
+
+    At ``priority`` > 0 the publishing thread and Fast DDS's threads run under ``SCHED_FIFO``
+    as the plant's do in a realtime run (its ``thread_priority``); refused: normal scheduling.
+    """
     import numpy as np
     import rclpy
     from rclpy.duration import Duration
     from rclpy.serialization import serialize_message
 
     from slidercrank_interface import interface as itf
+    from slidercrank_interface.realtime import raise_dds_threads, set_thread_priority
 
     rclpy.init()
     node = rclpy.create_node("bench_publisher", start_parameter_services=False)
@@ -84,6 +90,10 @@ def publisher_role(rate: float, duration: float, out: Path) -> None:
     deadline = time.monotonic() + 60
     while any(p.get_subscription_count() < 2 for p in pubs) and time.monotonic() < deadline:
         time.sleep(0.02)
+    if priority and set_thread_priority(priority) is None:
+        raise_dds_threads(priority)  # after matching: the plant does it again then too
+    else:
+        priority = 0
     print("ready", flush=True)
     n = int(rate * duration)
     period = 1.0 / rate
@@ -107,7 +117,7 @@ def publisher_role(rate: float, duration: float, out: Path) -> None:
     np.savez(out, sched=sched, sent=sent, took=took, cpu=cpu)
     for p in pubs:
         p.wait_for_all_acked(Duration(seconds=30))
-    print(json.dumps({"rss_peak_mb": proc_mem_mb(os.getpid())}), flush=True)
+    print(json.dumps({"rss_peak_mb": proc_mem_mb(os.getpid()), "priority": priority}), flush=True)
     node.destroy_node()
     rclpy.shutdown()
 
@@ -196,13 +206,24 @@ def main() -> int:
     parser.add_argument(
         "--recorder-transports", help="FASTDDS_BUILTIN_TRANSPORTS of the recorder only"
     )
+    parser.add_argument(
+        "--publisher-priority",
+        type=int,
+        default=DEFAULT_THREAD_PRIORITY,
+        help="SCHED_FIFO priority of the publisher (the plant's thread_priority; 0 = normal)",
+    )
+    parser.add_argument(
+        "--recorder-priority",
+        type=int,
+        help="the recorder's thread_priority parameter (default: its own default)",
+    )
     parser.add_argument("--no-replay", action="store_true", help="skip the replay part")
     parser.add_argument("--keep", action="store_true", help="keep the bag (path printed)")
     parser.add_argument("--role", help=argparse.SUPPRESS)
     parser.add_argument("--npz", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.role == "publisher":
-        publisher_role(args.rate, args.duration, args.npz)
+        publisher_role(args.rate, args.duration, args.npz, args.publisher_priority)
         return 0
     if args.role == "floor":
         floor_role(args.duration)
@@ -218,8 +239,11 @@ def main() -> int:
     rec_env = dict(env)
     if args.recorder_transports:  # e.g. UDPv4: the recorder's participant without shared memory
         rec_env["FASTDDS_BUILTIN_TRANSPORTS"] = args.recorder_transports
+    rec_cmd = [sys.executable, "-m", "slidercrank_bag.recorder_node", "-o", str(bag), *TOPICS]
+    if args.recorder_priority is not None:
+        rec_cmd += ["--ros-args", "-p", f"thread_priority:={args.recorder_priority}"]
     rec = subprocess.Popen(
-        [sys.executable, "-m", "slidercrank_bag.recorder_node", "-o", str(bag), *TOPICS],
+        rec_cmd,
         stdout=logs["recorder"], stderr=subprocess.STDOUT, env=rec_env,
     )  # fmt: skip
     floor = subprocess.Popen(
@@ -228,7 +252,8 @@ def main() -> int:
     )  # fmt: skip
     npz = work / "publisher.npz"
     pub = subprocess.Popen(
-        [*me, "--role", "publisher", "--duration", str(args.duration), "--npz", str(npz)],
+        [*me, "--role", "publisher", "--duration", str(args.duration), "--npz", str(npz),
+         "--publisher-priority", str(args.publisher_priority)],
         stdout=logs["publisher"], stderr=subprocess.STDOUT, env=env,
     )  # fmt: skip
     procs = (rec, floor, pub)
@@ -289,6 +314,7 @@ def main() -> int:
             **{k: round(v, 1) for k, v in mem.items()},
             "publisher": round(pub_out["rss_peak_mb"], 1),
         },
+        "publisher_priority": pub_out["priority"],
         "recorder_exit": rc,
         "bag_bytes": sum(p.stat().st_size for p in bag.glob("*.mcap")),
         "publisher_timing": timing(npz, windows or {"all": (0.0, float("inf"))}, 1 / args.rate),
