@@ -2,9 +2,8 @@
 <!--
   Fast DDS profile every process of the project starts with (slidercrank_interface/ros_env.py sets
   FASTRTPS_DEFAULT_PROFILES_FILE to this file unless it is set already: a file of your own wins).
-  The participant gets a flow controller and the DataWriter defaults are changed; the QoS the
-  nodes ask for (interface.py) still win for everything rmw sets (history, depth, reliability,
-  durability). The recorder starts with
+  Only the DataWriter defaults are changed; the QoS the nodes ask for (interface.py) still win for
+  everything rmw sets (history, depth, reliability, durability). The recorder starts with
   fastdds_recorder_profiles.xml instead: the same, plus UDP only for its participant.
 
   Why (issue 17, docs/recording-margin.md): a reliable writer keeps one entry per unacknowledged
@@ -16,34 +15,7 @@
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
-    <participant profile_name="slidercrank_participant" is_default_profile="true">
-      <rtps>
-        <!-- Every writer publishes through this flow controller (issue 17): publish() only queues the
-             sample and the controller's thread sends it, new samples before repairs, at most
-             max_bytes_per_period per period_ms (4 MB/s; the plant's three 1 kHz topics to three
-             readers are ~1.5 MB/s). Synchronous writers (rmw's default) send repairs from an unlimited
-             thread that takes the writer's mutex for every sample: a recorder 9 s behind that came
-             back had ~27 000 repaired at once and the publisher waited in publish() for up to 40 ms
-             at a time, 1.2 s long (scripts/bench_recorder.py, a 9 s stall). Messages above
-             max_bytes_per_period are sent in fragments of that size, one per period. -->
-        <flow_controller_descriptor_list>
-          <flow_controller_descriptor>
-            <name>slidercrank_flow</name>
-            <scheduler>FIFO</scheduler>
-            <max_bytes_per_period>20000</max_bytes_per_period>
-            <period_ms>5</period_ms>
-          </flow_controller_descriptor>
-        </flow_controller_descriptor_list>
-      </rtps>
-    </participant>
     <data_writer profile_name="slidercrank_writer" is_default_profile="true">
-      <qos>
-        <!-- rmw_fastrtps keeps this only with RMW_FASTRTPS_PUBLICATION_MODE=AUTO (ros_env). -->
-        <publishMode>
-          <kind>ASYNCHRONOUS</kind>
-          <flow_controller_name>slidercrank_flow</flow_controller_name>
-        </publishMode>
-      </qos>
       <topic>
         <resourceLimitsQos>
           <!-- Reserve the history (capped at each writer's depth) and, with it, the per-reader

@@ -71,32 +71,9 @@
           <transport_id>slidercrank_recorder_udp</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
-        <!-- Every writer publishes through this flow controller (issue 17): publish() only queues the
-             sample and the controller's thread sends it, new samples before repairs, at most
-             max_bytes_per_period per period_ms (4 MB/s; the plant's three 1 kHz topics to three
-             readers are ~1.5 MB/s). Synchronous writers (rmw's default) send repairs from an unlimited
-             thread that takes the writer's mutex for every sample: a recorder 9 s behind that came
-             back had ~27 000 repaired at once and the publisher waited in publish() for up to 40 ms
-             at a time, 1.2 s long (scripts/bench_recorder.py, a 9 s stall). Messages above
-             max_bytes_per_period are sent in fragments of that size, one per period. -->
-        <flow_controller_descriptor_list>
-          <flow_controller_descriptor>
-            <name>slidercrank_flow</name>
-            <scheduler>FIFO</scheduler>
-            <max_bytes_per_period>20000</max_bytes_per_period>
-            <period_ms>5</period_ms>
-          </flow_controller_descriptor>
-        </flow_controller_descriptor_list>
       </rtps>
     </participant>
     <data_writer profile_name="slidercrank_writer" is_default_profile="true">
-      <qos>
-        <!-- rmw_fastrtps keeps this only with RMW_FASTRTPS_PUBLICATION_MODE=AUTO (ros_env). -->
-        <publishMode>
-          <kind>ASYNCHRONOUS</kind>
-          <flow_controller_name>slidercrank_flow</flow_controller_name>
-        </publishMode>
-      </qos>
       <topic>
         <resourceLimitsQos>
           <!-- Reserve the history (capped at each writer's depth) and, with it, the per-reader

@@ -5,8 +5,7 @@ would accept commands from any machine on the LAN. Every entry point of the proj
 :func:`apply_isolation_defaults` before ``rclpy.init``: discovery stays on this host unless the
 user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (e.g. ``SUBNET`` for the real rig's network) and the
 domain id comes from ``ROS_DOMAIN_ID`` as usual. Both also point Fast DDS at the project's
-profile (:data:`FASTDDS_PROFILES`, DataWriter defaults, see docs/recording-margin.md) and let
-rmw_fastrtps take the writers' publication mode from it (:data:`PUBLICATION_MODE_ENV`).
+profile (:data:`FASTDDS_PROFILES`, DataWriter defaults, see docs/recording-margin.md).
 """
 
 from __future__ import annotations
@@ -25,10 +24,6 @@ FASTDDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
 RECORDER_PROFILES = Path(__file__).with_name("fastdds_recorder_profiles.xml")
 # The recorder's range with its own profile: rmw leaves discovery and transports to the file.
 RECORDER_DISCOVERY_RANGE = "SYSTEM_DEFAULT"
-# rmw_fastrtps makes every writer synchronous unless this is AUTO ("as the profile says"): the
-# profiles publish asynchronously through a flow controller (see fastdds_profiles.xml).
-PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
-PUBLICATION_MODE = "AUTO"
 
 
 def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) -> None:
@@ -39,7 +34,6 @@ def apply_isolation_defaults(environ: MutableMapping[str, str] | None = None) ->
     env = os.environ if environ is None else environ
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", DISCOVERY_RANGE_DEFAULT)
     env.setdefault(PROFILES_ENV, str(FASTDDS_PROFILES))
-    env.setdefault(PUBLICATION_MODE_ENV, PUBLICATION_MODE)
 
 
 def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> None:
@@ -127,5 +121,4 @@ def isolated_env(
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(random_domain_id() if domain_id is None else domain_id)
     env.setdefault(PROFILES_ENV, str(FASTDDS_PROFILES))
-    env.setdefault(PUBLICATION_MODE_ENV, PUBLICATION_MODE)
     return env
