@@ -18,6 +18,9 @@ CPU is each process's user + system time from /proc over the publishing window, 
 timing (period jitter, lateness behind its deadlines, longest ``publish`` call) is printed for
 the samples sent before, during and after the stall, with the recorder's loss and largest
 backlog. Resident memory (VmHWM, the peak) of the publisher and both recorders is printed too.
+The publisher runs under ``SCHED_FIFO`` at the plant's ``thread_priority`` (50) as the plant does
+in realtime (``--publisher-priority 0``: normal scheduling, where the ``SCHED_FIFO`` 40 recorder
+catching up takes the CPU from it); ``--recorder-priority`` sets the recorder's.
 Runs on a private ROS domain with localhost discovery.
 """
 
