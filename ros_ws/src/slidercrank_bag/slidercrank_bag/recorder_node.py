@@ -103,6 +103,13 @@ from slidercrank_interface.table import (
 NODE_NAME = "slidercrank_recorder"
 THREAD_PRIORITY = DEFAULT_THREAD_PRIORITY - 10  # below the plant's and the controller's
 
+# In realtime, messages gather this long after a wake-up before they are taken: the ~2.5
+# wake-ups per ms (about one per message at 3 topics x 1 kHz), each with the wait's fixed cost,
+# become at most 200 a second. Log times come from the middleware (received_timestamp), not
+# from the take, and the reader's history holds seconds. Not on simulated time: a log time is
+# then the last /clock taken before the message, and a batch would give all its messages one.
+GATHER_S = 0.005
+
 COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
 
 
@@ -495,7 +502,12 @@ class RecorderNode(Node):
     def record(self, stop: threading.Event) -> int:
         """Record until ``stop`` is set or the bag fails; finish the bag; return the exit code."""
         self._take_priority()
-        spin_draining(self, lambda: stop.is_set() or self.sink.error is not None, self._tick)
+        spin_draining(
+            self,
+            lambda: stop.is_set() or self.sink.error is not None,
+            self._tick,
+            gather_s=0.0 if self._use_sim_time else GATHER_S,
+        )
         if self.live is not None:
             self.live.close()
         for sub in list(self.subscriptions):

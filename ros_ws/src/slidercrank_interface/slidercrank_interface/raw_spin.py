@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import inspect
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Container
 from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
@@ -53,6 +53,19 @@ class DrainedOnly(CallbackGroup):
         pass
 
 
+class _All:
+    """Contains everything (every subscription is taken after a gathering pause)."""
+
+    def __contains__(self, item: object) -> bool:
+        return True
+
+    def __bool__(self) -> bool:
+        return True
+
+
+_ALL = _All()
+
+
 def _wants_info(callback: Callable[..., object]) -> bool:
     try:
         inspect.signature(callback).bind(object())
@@ -67,6 +80,7 @@ def spin_draining(
     on_tick: Callable[[], None] | None = None,
     tick_s: float = 0.05,
     after_wake: Callable[[], None] | None = None,
+    gather_s: float = 0.0,
 ) -> None:
     """Serve ``node``'s subscriptions until ``should_stop()`` returns true.
 
@@ -77,6 +91,9 @@ def spin_draining(
     :param tick_s: period of ``on_tick`` and longest wait [s].
     :param after_wake: called once all messages of a wake-up were handled (a node that wants
         to act on the newest of them only, not on each in turn).
+    :param gather_s: after a wake-up that took messages, let the next ones gather in the
+        middleware this long before waiting again [s]: a node that needs no low latency (the
+        recorder) pays the wait's fixed cost once per batch instead of once per message.
     """
     context = node.context
     wait_set = None
@@ -109,7 +126,10 @@ def spin_draining(
             wait_set.add_subscription(entry[0])
         timeout_ns = max(0, int((next_tick - time.monotonic()) * 1e9))
         wait_set.wait(timeout_ns)
-        ready = wait_set.get_ready_entities("subscription")
+        ready: Container[int] = wait_set.get_ready_entities("subscription")
+        if ready and gather_s:
+            time.sleep(gather_s)
+            ready = _ALL  # meanwhile the others have messages too
         for handle, pointer, msg_type, raw, callback, with_info in entries if ready else ():
             if pointer not in ready:
                 continue
