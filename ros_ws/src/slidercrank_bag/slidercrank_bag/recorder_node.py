@@ -105,10 +105,10 @@ THREAD_PRIORITY = DEFAULT_THREAD_PRIORITY - 10  # below the plant's and the cont
 
 # In realtime, messages gather this long after a wake-up before they are taken: the ~2.5
 # wake-ups per ms (about one per message at 3 topics x 1 kHz), each with the wait's fixed cost,
-# become at most 200 a second. Log times come from the middleware (received_timestamp), not
+# become at most 100 a second. Log times come from the middleware (received_timestamp), not
 # from the take, and the reader's history holds seconds. Not on simulated time: a log time is
 # then the last /clock taken before the message, and a batch would give all its messages one.
-GATHER_S = 0.005
+GATHER_S = 0.01
 
 COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
 

@@ -127,10 +127,12 @@ class RecordingSink:
 
     :param bag: the (not yet opened) bag.
     :param queue_limit: messages the queue may hold before it drops [messages].
-    :param idle_s: how long the writer thread sleeps when the queue is empty [s].
+    :param idle_s: how long the writer thread sleeps when the queue is empty [s]. Each wake-up
+        costs about as much CPU as writing a few dozen messages, and the queue, not the disk, is
+        what keeps a message once it is taken: 20 wake-ups a second, not 100.
     """
 
-    def __init__(self, bag: BagWriter, *, queue_limit: int = 100_000, idle_s: float = 0.01) -> None:
+    def __init__(self, bag: BagWriter, *, queue_limit: int = 100_000, idle_s: float = 0.05) -> None:
         if queue_limit < 1:
             raise ValueError(f"queue_limit = {queue_limit} must be >= 1")
         self.bag = bag
