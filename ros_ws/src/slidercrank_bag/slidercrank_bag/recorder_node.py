@@ -376,7 +376,8 @@ class RecorderNode(Node):
     def poll_graph(self) -> None:
         """Subscribe to newly seen selected topics; refresh publisher counts."""
         for name, st in self._subscribed.items():
-            st.publishers = len(self.get_publishers_info_by_topic(name))
+            # (the count only: the endpoint infos cost ~10 x as much, per topic 5 times a second)
+            st.publishers = self.count_publishers(name)
         for found in new_topics(
             self, self.selection, self._subscribed, self._skip, skipped=self._skipped
         ):
