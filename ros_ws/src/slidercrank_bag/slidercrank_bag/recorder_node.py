@@ -103,6 +103,13 @@ from slidercrank_interface.table import (
 NODE_NAME = "slidercrank_recorder"
 THREAD_PRIORITY = DEFAULT_THREAD_PRIORITY - 10  # below the plant's and the controller's
 
+# In realtime, messages gather this long after a wake-up before they are taken: the ~2.5
+# wake-ups per ms (about one per message at 3 topics x 1 kHz), each with the wait's fixed cost,
+# become at most 100 a second. Log times come from the middleware (received_timestamp), not
+# from the take, and the reader's history holds seconds. Not on simulated time: a log time is
+# then the last /clock taken before the message, and a batch would give all its messages one.
+GATHER_S = 0.01
+
 COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
 
 
@@ -369,7 +376,8 @@ class RecorderNode(Node):
     def poll_graph(self) -> None:
         """Subscribe to newly seen selected topics; refresh publisher counts."""
         for name, st in self._subscribed.items():
-            st.publishers = len(self.get_publishers_info_by_topic(name))
+            # (the count only: the endpoint infos cost ~10 x as much, per topic 5 times a second)
+            st.publishers = self.count_publishers(name)
         for found in new_topics(
             self, self.selection, self._subscribed, self._skip, skipped=self._skipped
         ):
@@ -495,7 +503,12 @@ class RecorderNode(Node):
     def record(self, stop: threading.Event) -> int:
         """Record until ``stop`` is set or the bag fails; finish the bag; return the exit code."""
         self._take_priority()
-        spin_draining(self, lambda: stop.is_set() or self.sink.error is not None, self._tick)
+        spin_draining(
+            self,
+            lambda: stop.is_set() or self.sink.error is not None,
+            self._tick,
+            gather_s=0.0 if self._use_sim_time else GATHER_S,
+        )
         if self.live is not None:
             self.live.close()
         for sub in list(self.subscriptions):
