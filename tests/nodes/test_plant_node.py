@@ -275,3 +275,53 @@ def test_a_clear_landing_as_the_lockstep_wait_ends_latches_no_new_timeout(graph)
     plant._await_answer(wait_set, 0.001)
     assert plant.guard.fault is Fault.NONE, plant.guard.fault_message
     assert plant.guard.counters.timeouts == 0
+
+
+def test_realtime_steps_with_the_newest_answer_taken_before_each_deadline(graph):
+    # Realtime: the loop sleeps to each deadline, then takes what arrived meanwhile, each
+    # command at its reception time. Each answer carries a force unique to the sample it
+    # answers, so every sample shows which answer its step applied: always one to an earlier
+    # sample, never older than the one applied before (the newest wins), every command counted.
+    # What is proven is the order, not the timing: the watchdog is out of the way (a loaded
+    # machine may starve this process for longer than the contract's 0.1 s).
+    def force_of(js: JointState) -> float:
+        return (ns_from_time(js.header.stamp) // 1_000_000 % 1_000_000 + 1) * 1e-6
+
+    start, spin_until = graph
+    plant, peer = start(command_timeout=60.0, force_of=force_of)
+    spin_until(lambda: len(peer.joint_states) > 300, what="300 samples")
+    peer.answering = False
+    sent = peer.sequence
+    c = plant.guard.counters
+    spin_until(lambda: c.received == sent, what="every command taken")
+    answered = {force_of(js): ns_from_time(js.header.stamp) for js in peer.joint_states}
+    applied = [
+        (ns_from_time(js.header.stamp), answered[js.effort[1]])
+        for js in peer.joint_states
+        if js.effort[1] != 0.0
+    ]
+    assert len(applied) > 100
+    assert all(sample > source for sample, source in applied)  # an answer to an earlier sample
+    sources = [source for _, source in applied]
+    assert sources == sorted(sources)  # the newest answer taken wins; none goes back
+    assert c.rejected == 0 and plant.guard.fault is Fault.NONE
+    spin_until(lambda: any(s.command_latency_p50 > 0.0 for s in peer.status), what="latency")
+    s = next(s for s in peer.status if s.command_latency_p50 > 0.0)
+    assert s.command_latency_p50 <= s.command_latency_p99 <= s.command_latency_max
+
+
+def test_status_percentiles_are_numpys_bit_for_bit():
+    import random
+
+    import numpy as np
+
+    from slidercrank_plant.plant_node import percentiles
+
+    rng = random.Random(11)
+    for n in (1, 2, 3, 99, 100, 101, 1000):
+        for _ in range(50):
+            values = sorted(
+                rng.choice((rng.random() * 1e-3, rng.expovariate(1e4), 0.0)) for _ in range(n)
+            )
+            expected = [float(v) for v in np.percentile(np.asarray(values), (50, 99))]
+            assert percentiles(values, (50, 99)) == expected
