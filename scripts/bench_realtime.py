@@ -9,9 +9,11 @@ recorder) exchanging pre-serialized CDR at 1 kHz through raw takes from a wait s
 no message objects, no physics (the lead's ``rclpy_floor.py``, re-implemented here so the
 benchmark needs nothing outside the repo). It runs before and after the graph; the graph is the
 main job's recorded run (:func:`slidercrank_bringup.runner.record_run`, through
-``scripts/soak.py``'s sampler and analysis). Printed: CPU per process (% of one core), the total
-and the ratio graph / floor, sample -> answer latency p50 / p99 against the floor's, deadline
-misses, losses, how far the recorder fell behind; optionally the lockstep rate. Targets
+``scripts/soak.py``'s sampler and analysis). Printed: CPU per process (% of one core) while the
+plant samples (as the floor counts from its first message; the whole run, start-up included, is
+printed beside it), the total and the ratio graph / floor, sample -> answer latency p50 / p99
+against the floor's, deadline misses, losses, how far the recorder fell behind; optionally the
+lockstep rate. Targets
 (issue 11): CPU <= 1.2 x floor, p50 <= floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms. The
 machine may be shared: only the ratios of one run mean anything.
 
@@ -214,8 +216,11 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
 
     floor_cpu = {r: mean([f["cpu_percent"][r] for f in floors]) for r in FLOOR_ROLES}
     floor_total = sum(floor_cpu.values())
-    graph_cpu = {r: graph["processes"][r]["cpu_percent_mean"] for r in FLOOR_ROLES}
+    # While the plant samples, as the floor's roles count from their first message: the whole
+    # run also holds the plant's start-up (imports, configuration: ~1-1.5 s of CPU here).
+    graph_cpu = {r: graph["processes"][r]["cpu_percent_while_sampling"] for r in FLOOR_ROLES}
     graph_total = sum(graph_cpu.values())
+    whole_run = {r: graph["processes"][r]["cpu_percent_mean"] for r in FLOOR_ROLES}
     f50 = mean([f["latency_ms"]["p50"] for f in floors])
     f99 = mean([f["latency_ms"]["p99"] for f in floors])
     # From the bag's send times (plant's sample, controller's command): independent of when the
@@ -227,6 +232,8 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
         "cpu_percent": {"floor": floor_cpu, "graph": graph_cpu},
         "cpu_total": {"floor": floor_total, "graph": graph_total},
         "cpu_ratio": graph_total / floor_total,
+        "cpu_percent_whole_run": whole_run,
+        "cpu_ratio_whole_run": sum(whole_run.values()) / floor_total,
         "latency_ms": {
             "floor_p50": f50,
             "floor_p99": f99,
@@ -265,6 +272,12 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
         print(_row(r, c["floor"][r], c["graph"][r], c["graph"][r] / c["floor"][r]))
     t = cmp["cpu_total"]
     print(_row("**total**", t["floor"], t["graph"], cmp["cpu_ratio"]))
+    w = cmp["cpu_percent_whole_run"]
+    print(
+        "(graph CPU while the plant samples; over the whole run, start-up included: "
+        + ", ".join(f"{r} {w[r]:.2f}" for r in FLOOR_ROLES)
+        + f", ratio {cmp['cpu_ratio_whole_run']:.2f})"
+    )
     lat = cmp["latency_ms"]
     print("\n| sample -> answer [ms] | p50 | p99 |")
     print("|---|---|---|")

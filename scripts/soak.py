@@ -139,6 +139,7 @@ class Sampler:
         self.bag_dir = bag_dir
         self.live = live
         self.t0 = time.monotonic()
+        self.wall0 = time.time()  # (the bag's send times are on the system clock)
         self.procs: dict[str, list[tuple[float, float, int]]] = {}  # key: (t, cpu s, rss B)
         self.bag: list[tuple[float, int]] = []
         self.load: list[tuple[float, float]] = []
@@ -345,15 +346,23 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         )
 
     processes = {}
+    # The span the plant sampled, on the sampler's clock: a process's CPU over it leaves out
+    # its start-up (imports, configuration, discovery), as the floor's figures do.
+    sampling = (js.publish_time[[0, -1]] * 1e-9 - sampler.wall0) if len(js) else np.zeros(2)
     for key, rows in sampler.procs.items():
         arr = np.asarray(rows, dtype=float)
         t, cpu, rss = arr[:, 0], arr[:, 1], arr[:, 2]
         cpu_pct = np.diff(cpu) / np.diff(t) * 100.0 if len(t) > 1 else np.zeros(1)
+        inside = np.flatnonzero((t >= sampling[0]) & (t <= sampling[1]))
+        a, b = (inside[0], inside[-1]) if len(inside) > 1 else (0, 0)
         late = t >= min(WARMUP_S, 0.5 * t[-1])
         processes[key] = {
             "samples": len(t),
             "cpu_percent_mean": float((cpu[-1] - cpu[0]) / (t[-1] - t[0]) * 100.0)
             if len(t) > 1
+            else float("nan"),
+            "cpu_percent_while_sampling": float((cpu[b] - cpu[a]) / (t[b] - t[a]) * 100.0)
+            if b > a
             else float("nan"),
             "cpu_percent_p95": float(np.percentile(cpu_pct, 95)),
             "rss_mb_after_warmup": float(rss[late][0] / 2**20),
