@@ -896,6 +896,18 @@ def test_a_burst_of_ten_valid_commands_per_sample_is_counted_and_taken(tmp_path,
         "the plant to count the burst",
     )
     final = probe.last_plant()
+    # The probe answers each joint state in turn (ten publishes a sample in the burst), so on a
+    # busy machine its joint states lag behind its statuses: the efforts are judged once it has
+    # read every sample up to the final status (seen: none of the burst read yet at load 7-9).
+    last = ns_from_time(final.header.stamp)
+    wait_until(
+        lambda: (
+            bool(probe.joint_states) and ns_from_time(probe.joint_states[-1].header.stamp) >= last
+        ),
+        WAIT,
+        alive(plant),
+        "the probe's joint states up to the final status",
+    )
     assert final.commands_clamped == base.commands_clamped == 0
     assert_explained_by_timing(probe.plant_since(t0), final, base)
     assert final.lifecycle_state == LifecycleState.PRIMARY_STATE_ACTIVE
