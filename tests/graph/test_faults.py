@@ -416,16 +416,17 @@ def freeze_in_a_launch_phase(
     A stopped process sends nothing more: for the plant it died at that instant, and it is
     SIGKILLed afterwards. In lockstep the plant applied the answer to sample k-1 and waits for
     the one to k (its fault message names k); by the time its wait runs out (KILL_WAIT_S) every
-    answer sent has arrived, so the probe has the answer held. A freeze that landed after a
-    launch phase ended (0 N held: the drop to 0 N would be invisible) is undone - SIGCONT,
-    clear, reset - and the next launch phase is taken: this waits for a state, it repeats no
-    check.
+    answer sent has arrived at the plant, whose faulted status then holds that answer
+    (``commanded_force``) and counts every command the controller sent. A freeze that landed
+    after a launch phase ended (0 N held: the drop to 0 N would be invisible) is undone -
+    SIGCONT, clear, reset - and the next launch phase is taken: this waits for a state, it
+    repeats no check.
     """
     seen: list[float] = []
     timeouts = probe.last_plant().command_timeouts
     for _ in range(10):
         wait_until(
-            lambda: abs(probe.commands[-1][1].force) > 0.0,
+            lambda: bool(probe.commands) and abs(probe.commands[-1][1].force) > 0.0,
             WAIT,
             alive(ctrl, *others),
             "a command of a launch phase",
@@ -444,13 +445,12 @@ def freeze_in_a_launch_phase(
         )
         faulted = next(s for s in probe.plant_since(t_freeze) if tripped(s))
         # The plant waits at sample k and holds the answer to k-1 (after an undo the controller
-        # may also have sent answers to samples the faulted plant had left: those were rejected).
+        # may also have sent answers to samples the faulted plant had left: those were rejected
+        # and leave the commanded force alone). The held force is the plant's own figure: the
+        # probe's copy of the commands can lag seconds behind a busy core.
         k = int(re.search(r"answered sample (\d+)", faulted.fault_message).group(1))
-        answers = [
-            c.force for _, c in probe.commands if ns_from_time(c.sample_stamp) == (k - 1) * MS
-        ]
-        seen.append(answers[-1] if answers else math.nan)
-        if answers and answers[-1] != 0.0:
+        seen.append(faulted.commanded_force)
+        if faulted.commanded_force != 0.0:
             return timeouts, faulted, k - 1
         timeouts = faulted.command_timeouts
         os.killpg(ctrl.popen.pid, signal.SIGCONT)
@@ -479,7 +479,10 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     timeouts, faulted, j = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
     kill(ctrl)
     assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
-    killed_sent = max(c.sequence for _, c in probe.commands) + 1
+    # Every command the stopped controller sent had reached the plant when its lockstep wait ran
+    # out (KILL_WAIT_S later), and nothing came after: the plant's own count is the killed
+    # controller's. (The probe's copy lagged behind a busy core: 513 where the bag held 1 701.)
+    killed_sent = faulted.commands_received
 
     # The ERROR of this fault (a freeze that had to be undone latched one before it).
     def this_fault(d: DiagnosticStatus) -> bool:
@@ -565,7 +568,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     assert killed_sent >= 500, killed_sent  # the loop had closed on 500 answers
     assert n_killed in (killed_sent - 1, killed_sent), (n_killed, killed_sent)
     assert np.array_equal(seq[:n_killed], np.arange(n_killed))
-    f_last = [c.force for _, c in probe.commands if ns_from_time(c.sample_stamp) == j * MS][-1]
+    f_last = faulted.commanded_force  # the answer to sample j, as the plant took it
     assert f_last != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
     # Lockstep: sample j+1 carries the answer to sample j, the last one the plant got from the
