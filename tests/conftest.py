@@ -15,10 +15,14 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
 from slidercrank_interface.ros_env import isolated_env
+
+if TYPE_CHECKING:
+    from helpers import LockstepRecording
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -52,3 +56,30 @@ def rclpy_context() -> Iterator[object]:
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture(scope="session")
+def lockstep_recording(tmp_path_factory: pytest.TempPathFactory) -> LockstepRecording:
+    """The graph in lockstep, recorded once per session for the tests that only read the run
+    (test_report.py, test_lockstep_identity.py): each recording costs half a minute here, and
+    their claims (the report's numbers, bit-identity with the offline loop, lossless counts)
+    hold for any such run. Tests whose subject is the run itself (kills, stalls, the main job's
+    command, the live view) record their own.
+    """
+    from helpers import LOCKSTEP_DURATION_S, LOCKSTEP_PULSES, LockstepRecording
+    from slidercrank_bringup.graph import load_graph
+    from slidercrank_bringup.runner import record_run
+
+    run_dir = tmp_path_factory.mktemp("lockstep_recording")
+    specs = load_graph()
+    specs["controller"].parameters.update(LOCKSTEP_PULSES)
+    failure = record_run(
+        specs,
+        run_dir,
+        lockstep=True,
+        duration=LOCKSTEP_DURATION_S,
+        env=dict(os.environ),
+        quiet=True,
+    )
+    assert failure is None, failure
+    return LockstepRecording(specs, run_dir, dict(LOCKSTEP_PULSES), LOCKSTEP_DURATION_S)

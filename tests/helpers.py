@@ -8,7 +8,9 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
@@ -22,6 +24,29 @@ GIVE_UP_S = 120.0
 # How long a whole process run of several phases (a conformance suite, a recording, a replay)
 # gives up after: each of its phases gives up on its own, this only ends a hung test.
 RUN_GIVE_UP_S = 3 * GIVE_UP_S
+
+
+@dataclass(frozen=True)
+class LockstepRecording:
+    """One recorded lockstep run of the graph file's plant, controller and recorder.
+
+    :ivar specs: the node specs as ``record_run`` left them (read-only for the tests).
+    :ivar run_dir: holds ``bag/`` and ``logs/``.
+    :ivar pulses: the controller parameters changed from its YAML.
+    :ivar duration: mechanism time recorded [s].
+    """
+
+    specs: dict[str, Any]
+    run_dir: Path
+    pulses: dict[str, float]
+    duration: float
+
+
+# Larger first pulses than the default 0.5 N (+1.1 / -1.2 N, just above the minimal ones that
+# rotate from rest): rotation after about 2.6 s instead of 7.2 s, so a short run holds the
+# start-up, the hand-over to the law and many law updates after it.
+LOCKSTEP_PULSES = {"pulse_positive": 1.1, "pulse_negative": -1.2}
+LOCKSTEP_DURATION_S = 6.0
 
 
 def wait_until(

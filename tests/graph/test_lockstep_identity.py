@@ -1,40 +1,33 @@
 """Graph tier: a lockstep run through ROS (three processes, recorded) equals the offline loop.
 
-Plant, controller and recorder run as separate OS processes, exactly as the main job starts them;
-the bag's commands are then compared sample for sample with the offline loop of the same cores
+Plant, controller and recorder run as separate OS processes, exactly as the main job starts them
+(the session's shared run, ``lockstep_recording`` in tests/conftest.py: the configured graph with
+larger first pulses, which makes no difference to the identity); the bag's commands are then
+compared sample for sample with the offline loop of the same cores
 (:func:`slidercrank_analysis.lockstep.run_lockstep_offline`): bit-identical forces, stamps and
 turning points.
 """
 
 from __future__ import annotations
 
-import os
+import dataclasses
 
 import numpy as np
 import pytest
 
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_bag.baglib import read_bag
-from slidercrank_bringup.graph import load_graph
-from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams
-
-DURATION_S = 6.0  # long enough for ~50 turning points and many law updates
 
 
 @pytest.fixture(scope="module")
-def lockstep_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("lockstep")
-    specs = load_graph()
-    failure = record_run(
-        specs, run_dir, lockstep=True, duration=DURATION_S, env=dict(os.environ), quiet=True
-    )
-    assert failure is None, failure
-    return specs, run_dir
+def lockstep_run(lockstep_recording):
+    # 6 s: long enough for ~50 turning points and many law updates.
+    return lockstep_recording.specs, lockstep_recording.run_dir, lockstep_recording
 
 
 def test_lockstep_commands_equal_the_offline_loop(lockstep_run):
-    specs, run_dir = lockstep_run
+    specs, run_dir, rec = lockstep_run
     arrays = read_bag(
         run_dir / "bag",
         topics=["/slidercrank/actuator_command", "/slidercrank/joint_states"],
@@ -42,14 +35,16 @@ def test_lockstep_commands_equal_the_offline_loop(lockstep_run):
     cmd = arrays["/slidercrank/actuator_command"]
     js = arrays["/slidercrank/joint_states"]
     n = len(cmd)
-    assert n >= DURATION_S * 1000
+    assert n >= rec.duration * 1000
     # Commands answer samples 0, 1, 2, ... in order, each exactly once.
     answered_ns = np.rint(np.asarray(cmd["sample_stamp"]) * 1e9).astype(np.int64)
     assert np.array_equal(answered_ns, np.arange(n) * 1_000_000)
     assert np.array_equal(np.asarray(cmd["sequence"]), np.arange(n))
 
     plant, rig, node = plant_setup(specs["plant"].params_files[0])
-    ctrl = ControllerParams.from_ros_yaml(specs["controller"].params_files[0])
+    ctrl = dataclasses.replace(
+        ControllerParams.from_ros_yaml(specs["controller"].params_files[0]), **rec.pulses
+    )
     offline = run_lockstep_offline(plant, rig, node, ctrl, steps=n - 1)
     assert np.array_equal(np.asarray(cmd["force"]), np.asarray(offline.commands))
     m = min(len(js), n)
@@ -61,7 +56,7 @@ def test_lockstep_commands_equal_the_offline_loop(lockstep_run):
 
 
 def test_lockstep_bag_counts_equal_published(lockstep_run):
-    _, run_dir = lockstep_run
+    _, run_dir, _ = lockstep_run
     arrays = read_bag(
         run_dir / "bag",
         topics=["/slidercrank/joint_states", "/slidercrank/rod_load", "/slidercrank/plant_status"],
@@ -93,7 +88,7 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
     from slidercrank_interface import interface as itf
     from slidercrank_msgs.msg import ActuatorCommand
 
-    specs, run_dir = lockstep_run
+    specs, run_dir, _ = lockstep_run
     recorded = read_bag(run_dir / "bag", topics=["/slidercrank/actuator_command"])
     recorded_cmd = recorded["/slidercrank/actuator_command"]
     node = Node("command_probe", namespace=itf.DEFAULT_NAMESPACE, context=rclpy_context)

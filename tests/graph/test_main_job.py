@@ -7,6 +7,11 @@ import re
 
 from helpers import Process, console_script
 
+# Lockstep is deterministic: the configured graph reaches rotation at 7.19 s of mechanism time
+# (README, closed loop from rest), so 9 s hold the start-up, the rotation and its confirmation;
+# a further second of mechanism time costs seconds of lockstep and report on a loaded machine.
+DURATION_S = 9.0
+
 
 def test_main_job_lockstep_leaves_bag_report_and_figures(tmp_path):
     out = tmp_path / "runs"
@@ -16,7 +21,7 @@ def test_main_job_lockstep_leaves_bag_report_and_figures(tmp_path):
             "main",
             "--lockstep",
             "--duration",
-            "12",
+            f"{DURATION_S:g}",
             "--out",
             str(out),
         ],
@@ -30,7 +35,7 @@ def test_main_job_lockstep_leaves_bag_report_and_figures(tmp_path):
     assert (run_dir / "bag" / "metadata.yaml").is_file()
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["rotation_reached"] is True
-    assert 0.0 < summary["time_to_rotation_s"] < 12.0
+    assert 0.0 < summary["time_to_rotation_s"] < DURATION_S
     assert summary["sensor_topics_lossless"] is True
     report = (run_dir / "report.md").read_text()
     figures = re.findall(r"\]\((figures/[^)]+\.png)\)", report)

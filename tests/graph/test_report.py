@@ -1,9 +1,10 @@
 """Graph tier: a recorded lockstep run → write_report → report.md, summary.json and the figures.
 
 Plant, controller and recorder run as separate OS processes (as the main job starts them) for a
-few seconds of mechanism time. To reach rotation within that time the controller starts with
-larger pulses (+1.1 / −1.2 N, just above the minimal ones that rotate from rest) instead of the
-default 0.5 N; the law and everything else are the configured ones. The report's numbers are
+few seconds of mechanism time: the session's shared run (``lockstep_recording`` in
+tests/conftest.py), whose controller starts with larger pulses (+1.1 / −1.2 N, just above the
+minimal ones that rotate from rest) instead of the default 0.5 N, so that it reaches rotation
+within that time; the law and everything else are the configured ones. The report's numbers are
 then checked against the same run computed offline (:func:`run_lockstep_offline`, bit-identical
 samples), and the per-topic counts against the publishers' counters.
 """
@@ -13,38 +14,31 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import re
 
 import numpy as np
 import pytest
 
+from helpers import LOCKSTEP_DURATION_S, LOCKSTEP_PULSES
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_analysis.report import write_report
-from slidercrank_bringup.graph import load_graph
-from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams
 
 pytestmark = pytest.mark.graph
 
-DURATION_S = 5.0
-PULSES = {"pulse_positive": 1.1, "pulse_negative": -1.2}  # rotation after ≈ 2.6 s from rest
+DURATION_S = LOCKSTEP_DURATION_S
+PULSES = LOCKSTEP_PULSES  # rotation after ≈ 2.6 s from rest
 NS = "/slidercrank"
 
 
 @pytest.fixture(scope="module")
-def reported(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("report")
-    specs = load_graph()
-    specs["controller"].parameters.update(PULSES)
-    failure = record_run(
-        specs, run_dir, lockstep=True, duration=DURATION_S, env=dict(os.environ), quiet=True
-    )
-    assert failure is None, failure
+def reported(lockstep_recording, tmp_path_factory):
+    rec = lockstep_recording
+    out = tmp_path_factory.mktemp("report") / "report"
     lines: list[str] = []
-    summary = write_report(run_dir / "bag", run_dir / "report", progress=lines.append)
-    return specs, run_dir, summary, lines
+    summary = write_report(rec.run_dir / "bag", out, progress=lines.append)
+    return rec.specs, rec.run_dir, out, summary, lines
 
 
 def _finite_numbers(obj, path=""):
@@ -60,8 +54,7 @@ def _finite_numbers(obj, path=""):
 
 
 def test_report_files_and_figures_exist(reported):
-    _, run_dir, summary, lines = reported
-    out = run_dir / "report"
+    _, _, out, summary, lines = reported
     md = (out / "report.md").read_text(encoding="utf-8")
     on_disk = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert on_disk["rotation_reached"] is True
@@ -80,7 +73,7 @@ def test_report_files_and_figures_exist(reported):
 
 
 def test_summary_numbers_are_finite_and_plausible(reported):
-    _, _, s, _ = reported
+    _, _, _, s, _ = reported
     for path, v in _finite_numbers(s):
         assert math.isfinite(v), path
     assert s["clock_mode"] == "lockstep"
@@ -105,7 +98,7 @@ def test_summary_numbers_are_finite_and_plausible(reported):
 
 
 def test_recorded_counts_equal_the_publishers_counters(reported):
-    _, _, s, _ = reported
+    _, _, _, s, _ = reported
     topics = s["topics"]
     for name in (f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command"):
         t = topics[name]
@@ -120,7 +113,7 @@ def test_recorded_counts_equal_the_publishers_counters(reported):
 
 
 def test_report_numbers_equal_the_offline_run(reported):
-    specs, run_dir, s, _ = reported
+    specs, run_dir, _, s, _ = reported
     bag_run = ana.run_data_from_bag(run_dir / "bag")
     plant, rig, node = plant_setup(specs["plant"].params_files[0])
     ctrl = dataclasses.replace(
