@@ -479,10 +479,10 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     timeouts, faulted, j = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
     kill(ctrl)
     assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
-    # Every command the stopped controller sent had reached the plant when its lockstep wait ran
-    # out (KILL_WAIT_S later), and nothing came after: the plant's own count is the killed
-    # controller's. (The probe's copy lagged behind a busy core: 513 where the bag held 1 701.)
-    killed_sent = faulted.commands_received
+    # What the stopped controller had sent reached the plant before its lockstep wait ran out
+    # (KILL_WAIT_S later), and nothing came after: the plant's own count, not the probe's copy
+    # (which lagged behind a busy core: 513 where the bag held 1 701). Its last one answered j.
+    received = faulted.commands_received
 
     # The ERROR of this fault (a freeze that had to be undone latched one before it).
     def this_fault(d: DiagnosticStatus) -> bool:
@@ -560,14 +560,19 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
 
     arrays = read_bag(bag, topics=[JS, CMD])
     js, cmd = arrays[JS], arrays[CMD]
-    # The killed controller's commands come first, in order; the very last one may be missing:
-    # the writer was stopped, then killed, so a copy the recorder missed was never repeated
-    # (the restarted controller's first ones may be missing too: matched after discovery).
+    # The killed controller's commands come first, in order (the restarted controller's first
+    # ones may be missing: matched after discovery). The SIGSTOP may have cut its last write
+    # short between its two readers: a copy the recorder or the plant missed was never repeated
+    # (the writer was stopped, then killed). So the bag holds the plant's count, or one less
+    # (the recorder missed the answer to j), or one more (the plant missed the answer to j+1,
+    # seen: 619 in the bag, 618 received); its last one answers j plus that difference.
     seq = cmd["sequence"]
     n_killed = 1 + int(np.argmax(np.diff(seq) != 1)) if np.any(np.diff(seq) != 1) else len(seq)
-    assert killed_sent >= 500, killed_sent  # the loop had closed on 500 answers
-    assert n_killed in (killed_sent - 1, killed_sent), (n_killed, killed_sent)
+    assert received >= 500, received  # the loop had closed on 500 answers
+    assert abs(n_killed - received) <= 1, (n_killed, received)
     assert np.array_equal(seq[:n_killed], np.arange(n_killed))
+    last_answered = int(np.rint(np.asarray(cmd["sample_stamp"])[n_killed - 1] * 1e9))
+    assert last_answered == (j + n_killed - received) * MS, (last_answered, j, n_killed, received)
     f_last = faulted.commanded_force  # the answer to sample j, as the plant took it
     assert f_last != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
