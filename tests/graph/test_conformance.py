@@ -8,9 +8,11 @@ Each test prints the suite's report (``pytest -s`` or ``-rP`` shows it).
 from __future__ import annotations
 
 import json
+import math
 import re
 import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -369,12 +371,28 @@ def test_controller_closes_the_loop_against_the_emulator_renamed_in_the_graph_fi
         graph.start(specs["controller"])
         graph.start(specs["plant"])
 
+        # Rotation comes after 7.19 s of mechanism time (README), in lockstep at whatever pace
+        # the machine gives: a load of 17 on the two cores once took more than the give-up for
+        # it. So the wait gives up after GIVE_UP_S without a new plant sample, or once the plant
+        # ran far past 7.19 s (not_rotating_samples), and says how far the loop had come.
+        not_rotating_samples = 30_000
+        progress = {"samples": -1, "since": time.monotonic()}
+
         def rotating() -> bool:
             st = watcher.latest.get(itf.TOPIC_CONTROLLER_STATUS)
             assert graph.failed() is None, graph.failed().tail()
+            plant_st = watcher.latest.get(f"/rig/{itf.TOPIC_PLANT_STATUS}")
+            n = getattr(plant_st, "samples_published", -1)
+            if n != progress["samples"]:
+                progress.update(samples=n, since=time.monotonic())
+            stalled = time.monotonic() - progress["since"]
+            assert stalled < GIVE_UP_S and n < not_rotating_samples, (
+                f"not rotating after {n} plant samples, none new for {stalled:.0f} s: last "
+                f"plant status {plant_st}, last controller status {st}"
+            )
             return bool(st is not None and st.rotating)
 
-        watcher.spin_until(rotating, GIVE_UP_S, "the controller to report rotation")
+        watcher.spin_until(rotating, math.inf, "the controller to report rotation")
         nodes = {f"{ns.rstrip('/')}/{n}" for n, ns in watcher.node.get_node_names_and_namespaces()}
         assert {"/rig/rig_driver", "/slidercrank/controller"} <= nodes, nodes
         assert watcher.node.count_publishers("/slidercrank/joint_states") == 0

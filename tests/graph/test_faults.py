@@ -425,11 +425,13 @@ def freeze_in_a_launch_phase(
     seen: list[float] = []
     timeouts = probe.last_plant().command_timeouts
     for _ in range(10):
+        # The plant's 10 Hz statuses, not a copy of the 1 kHz commands: with a core busy, the
+        # probe fell seconds behind them (and missed the fault's statuses for 60 s).
         wait_until(
-            lambda: bool(probe.commands) and abs(probe.commands[-1][1].force) > 0.0,
+            lambda: probe.last_plant().commanded_force != 0.0,
             WAIT,
             alive(ctrl, *others),
-            "a command of a launch phase",
+            "a plant status in a launch phase",
         )
         os.killpg(ctrl.popen.pid, signal.SIGSTOP)
         t_freeze = time.monotonic()
@@ -468,7 +470,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     then decided by the plant's steps (in realtime a loaded machine tripped the watchdog on the
     live controller too). The realtime watchdog's timing is the conformance suite's
     CMD-WATCHDOG (tests/graph/test_conformance.py) and, on plant time, the node tier's."""
-    probe = make_probe(commands=True)
+    probe = make_probe()  # the commands are judged on the bag
     bag = tmp_path / "bag"
     rec, ctrl, plant = start_recorded_graph(
         procs, probe, bag, lockstep=True, lockstep_wait_timeout=KILL_WAIT_S
