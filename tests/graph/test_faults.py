@@ -416,19 +416,22 @@ def freeze_in_a_launch_phase(
     A stopped process sends nothing more: for the plant it died at that instant, and it is
     SIGKILLed afterwards. In lockstep the plant applied the answer to sample k-1 and waits for
     the one to k (its fault message names k); by the time its wait runs out (KILL_WAIT_S) every
-    answer sent has arrived, so the probe has the answer held. A freeze that landed after a
-    launch phase ended (0 N held: the drop to 0 N would be invisible) is undone - SIGCONT,
-    clear, reset - and the next launch phase is taken: this waits for a state, it repeats no
-    check.
+    answer sent has arrived at the plant, whose faulted status then holds that answer
+    (``commanded_force``) and counts every command the controller sent. A freeze that landed
+    after a launch phase ended (0 N held: the drop to 0 N would be invisible) is undone -
+    SIGCONT, clear, reset - and the next launch phase is taken: this waits for a state, it
+    repeats no check.
     """
     seen: list[float] = []
     timeouts = probe.last_plant().command_timeouts
     for _ in range(10):
+        # The plant's 10 Hz statuses, not a copy of the 1 kHz commands: with a core busy, the
+        # probe fell seconds behind them (and missed the fault's statuses for 60 s).
         wait_until(
-            lambda: abs(probe.commands[-1][1].force) > 0.0,
+            lambda: probe.last_plant().commanded_force != 0.0,
             WAIT,
             alive(ctrl, *others),
-            "a command of a launch phase",
+            "a plant status in a launch phase",
         )
         os.killpg(ctrl.popen.pid, signal.SIGSTOP)
         t_freeze = time.monotonic()
@@ -444,13 +447,12 @@ def freeze_in_a_launch_phase(
         )
         faulted = next(s for s in probe.plant_since(t_freeze) if tripped(s))
         # The plant waits at sample k and holds the answer to k-1 (after an undo the controller
-        # may also have sent answers to samples the faulted plant had left: those were rejected).
+        # may also have sent answers to samples the faulted plant had left: those were rejected
+        # and leave the commanded force alone). The held force is the plant's own figure: the
+        # probe's copy of the commands can lag seconds behind a busy core.
         k = int(re.search(r"answered sample (\d+)", faulted.fault_message).group(1))
-        answers = [
-            c.force for _, c in probe.commands if ns_from_time(c.sample_stamp) == (k - 1) * MS
-        ]
-        seen.append(answers[-1] if answers else math.nan)
-        if answers and answers[-1] != 0.0:
+        seen.append(faulted.commanded_force)
+        if faulted.commanded_force != 0.0:
             return timeouts, faulted, k - 1
         timeouts = faulted.command_timeouts
         os.killpg(ctrl.popen.pid, signal.SIGCONT)
@@ -468,7 +470,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     then decided by the plant's steps (in realtime a loaded machine tripped the watchdog on the
     live controller too). The realtime watchdog's timing is the conformance suite's
     CMD-WATCHDOG (tests/graph/test_conformance.py) and, on plant time, the node tier's."""
-    probe = make_probe(commands=True)
+    probe = make_probe()  # the commands are judged on the bag
     bag = tmp_path / "bag"
     rec, ctrl, plant = start_recorded_graph(
         procs, probe, bag, lockstep=True, lockstep_wait_timeout=KILL_WAIT_S
@@ -479,7 +481,10 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     timeouts, faulted, j = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
     kill(ctrl)
     assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
-    killed_sent = max(c.sequence for _, c in probe.commands) + 1
+    # What the stopped controller had sent reached the plant before its lockstep wait ran out
+    # (KILL_WAIT_S later), and nothing came after: the plant's own count, not the probe's copy
+    # (which lagged behind a busy core: 513 where the bag held 1 701). Its last one answered j.
+    received = faulted.commands_received
 
     # The ERROR of this fault (a freeze that had to be undone latched one before it).
     def this_fault(d: DiagnosticStatus) -> bool:
@@ -557,15 +562,20 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
 
     arrays = read_bag(bag, topics=[JS, CMD])
     js, cmd = arrays[JS], arrays[CMD]
-    # The killed controller's commands come first, in order; the very last one may be missing:
-    # the writer was stopped, then killed, so a copy the recorder missed was never repeated
-    # (the restarted controller's first ones may be missing too: matched after discovery).
+    # The killed controller's commands come first, in order (the restarted controller's first
+    # ones may be missing: matched after discovery). The SIGSTOP may have cut its last write
+    # short between its two readers: a copy the recorder or the plant missed was never repeated
+    # (the writer was stopped, then killed). So the bag holds the plant's count, or one less
+    # (the recorder missed the answer to j), or one more (the plant missed the answer to j+1,
+    # seen: 619 in the bag, 618 received); its last one answers j plus that difference.
     seq = cmd["sequence"]
     n_killed = 1 + int(np.argmax(np.diff(seq) != 1)) if np.any(np.diff(seq) != 1) else len(seq)
-    assert killed_sent >= 500, killed_sent  # the loop had closed on 500 answers
-    assert n_killed in (killed_sent - 1, killed_sent), (n_killed, killed_sent)
+    assert received >= 500, received  # the loop had closed on 500 answers
+    assert abs(n_killed - received) <= 1, (n_killed, received)
     assert np.array_equal(seq[:n_killed], np.arange(n_killed))
-    f_last = [c.force for _, c in probe.commands if ns_from_time(c.sample_stamp) == j * MS][-1]
+    last_answered = int(np.rint(np.asarray(cmd["sample_stamp"])[n_killed - 1] * 1e9))
+    assert last_answered == (j + n_killed - received) * MS, (last_answered, j, n_killed, received)
+    f_last = faulted.commanded_force  # the answer to sample j, as the plant took it
     assert f_last != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
     # Lockstep: sample j+1 carries the answer to sample j, the last one the plant got from the
