@@ -7,6 +7,7 @@ they separate "replayed at rate 2" from "at rate 1", nothing finer.
 
 from __future__ import annotations
 
+import io
 import json
 import resource
 import signal
@@ -16,7 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
@@ -153,6 +157,21 @@ def test_use_sim_time_records_log_times_in_simulated_time(tmp_path):
     assert np.all(send > 10**18)  # the send time stays the publisher's wall clock
 
 
+def _in_complete_chunks(data: bytes) -> dict[str, int]:
+    """Messages per topic in the chunks wholly contained in ``data`` (a file cut off anywhere)."""
+    topics: dict[int, str] = {}
+    counts: dict[str, int] = {}
+    try:
+        for record in StreamReader(io.BytesIO(data)).records:
+            if isinstance(record, Channel):
+                topics[record.id] = record.topic
+            elif isinstance(record, Message):
+                counts[topics[record.channel_id]] = counts.get(topics[record.channel_id], 0) + 1
+    except (EndOfFile, McapError):
+        pass  # the cut: a chunk (or record) the writer had not finished
+    return counts
+
+
 def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
     bag = tmp_path / "bag"
     chunk_interval = 0.25
@@ -166,7 +185,9 @@ def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
         wait_until(lambda: mcap.exists() and mcap.stat().st_size > 0, 60, what="the bag file")
         head = mcap.stat().st_size
         wait_until(lambda: mcap.stat().st_size > head + 40_000, 60, what="chunks on disk")
-        kill_ns = time.time_ns()
+        # What had reached the file when the kill was sent (it only grows until then): every
+        # message in a complete chunk of it must be recovered.
+        on_disk = _in_complete_chunks(mcap.read_bytes())
         rec.send_signal(signal.SIGKILL)
         assert rec.wait(timeout=10) == -signal.SIGKILL
         assert pub.wait_exit("the publisher to end") == 0, (
@@ -183,12 +204,12 @@ def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
     got = numbered(bag)
     for topic, numbers in got.items():
         assert numbers == list(range(len(numbers))), f"{topic}: holes in the recovered prefix"
-    with open(bag / "bag_0.mcap", "rb") as f:
-        last_log = make_reader(f).get_summary().statistics.message_end_time
-    # Everything older than the open chunk survived: the newest recovered message is at most
-    # one chunk interval (plus scheduling slack) older than the kill.
-    assert len(got[JS_TOPIC]) > 500
-    assert 0 < kill_ns - last_log < (chunk_interval + 0.75) * 1e9
+    # Everything in a closed chunk survived (the open chunk, in memory, is what a kill loses);
+    # judged on the file's bytes at the kill, not on wall time: on a busy machine the recorder
+    # may be any distance behind the publisher.
+    assert on_disk.get(JS_TOPIC, 0) > 500, on_disk
+    for topic, n in on_disk.items():
+        assert len(got.get(topic, [])) >= n, f"{topic}: {len(got.get(topic, []))} recovered of {n}"
     assert meta["message_count"] >= sum(len(v) for v in got.values())
     assert "slidercrank.recovered" in meta["custom_data"]
 
