@@ -5,20 +5,19 @@ published, commands ignored, force 0 N) → *active* (commands applied). With ``
 configures and activates itself, since there is no lifecycle CLI here.
 
 Samples come from a dedicated loop thread, not an rclpy timer (a wall timer reached only ~965 Hz
-here because rcl drops missed periods). The thread is the whole hot path: it takes the commands
-from a subscription of its own (a raw one, unknown to any executor) as CDR bytes, each at the
-time the middleware received it, and publishes pre-serialized CDR
+here because rcl drops missed periods). The thread is the whole hot path: it waits on a wait set
+of its own holding the command subscription (a raw one, unknown to any executor), takes every
+command as CDR bytes while it waits for its next deadline, and publishes pre-serialized CDR
 (:mod:`slidercrank_interface.cdr`); no message object is built per sample. It runs under
 ``SCHED_FIFO`` at ``thread_priority`` where the system allows it
 (:mod:`slidercrank_interface.realtime`).
 
-* ``realtime``: the thread sleeps to absolute 1 ms deadlines, then takes every command that
-  arrived meanwhile (through the guard, in arrival order) and steps with the latest; a sample
-  more than one period late counts as a deadline miss; stamps are the sample instants on the
-  wall clock, exactly 1 ms apart.
-* ``lockstep``: simulated time, published on ``/clock``; the thread publishes sample k, waits in
-  a wait set of its own for the command answering k, applies it over the next step. Nothing
-  else paces it, so a run is as fast as the round trip and bit-for-bit repeatable.
+* ``realtime``: the thread waits to absolute 1 ms deadlines; a sample more than one period late
+  counts as a deadline miss; stamps are the sample instants on the wall clock, exactly 1 ms apart.
+  Every command taken goes through the guard, so the step applies the latest one.
+* ``lockstep``: simulated time, published on ``/clock``; the thread publishes sample k, waits for
+  the command answering k, applies it over the next step. Nothing else paces it, so a run is as
+  fast as the round trip and bit-for-bit repeatable.
 
 The executor (main thread) serves only services, parameters and lifecycle transitions, blocked
 in its wait set otherwise, so it does not compete with the loop for the GIL; both threads share
@@ -176,7 +175,6 @@ class PlantNode(LifecycleNode):
         self._k = 0  # index of the last published sample
         self._stamp_base_ns = 0
         self._t0_wall = 0.0
-        self._last_take = 0.0  # monotonic time commands were last taken
         self._answer_k = -1  # index of the newest sample answered by a command (lockstep)
         self._pub_k = [-1] * _PUBLISH_RING  # sample index and publish wall time, by k % ring
         self._pub_wall = [0.0] * _PUBLISH_RING
@@ -340,46 +338,31 @@ class PlantNode(LifecycleNode):
         return time.monotonic() - self._t0_wall
 
     # --- commands (loop thread) ----------------------------------------------------------------
-    def _take_commands(self, wait_set: _rclpy.WaitSet | None, timeout_s: float = 0.0) -> None:
-        """Handle every queued command, in arrival order, each at the time it was received.
-
-        :param wait_set: lockstep: first wait up to ``timeout_s`` in it for a command or a
-            wake-up; ``None`` (realtime): take only what is queued now.
-        """
-        sub = self._cmd_sub
-        assert sub is not None
-        if wait_set is not None:
-            wait_set.clear_entities()
-            wait_set.add_subscription(sub)
-            wait_set.add_guard_condition(self._wake)
-            wait_set.wait(max(0, int(timeout_s * 1e9)))
-        with sub:
-            first = sub.take_message(ActuatorCommand, True)
-            if first is None:
-                return
-            taken = [first]
-            while (t := sub.take_message(ActuatorCommand, True)) is not None:
-                taken.append(t)
-        now_wall, now_ns = time.monotonic(), time.time_ns()
-        # Reception times from the middleware (system clock) on the monotonic clock: a command
-        # counts from when it arrived, not from when this thread took it. Every one of them
-        # came after the previous take, so a step of the system clock cannot place one
-        # earlier (or later than now).
-        earliest, self._last_take = self._last_take, now_wall
+    def _take_commands(self, wait_set: _rclpy.WaitSet, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` for commands (or a wake-up) and handle all that are queued."""
+        assert self._cmd_sub is not None
+        wait_set.clear_entities()
+        wait_set.add_subscription(self._cmd_sub)
+        wait_set.add_guard_condition(self._wake)
+        wait_set.wait(max(0, int(timeout_s * 1e9)))
+        taken = []
+        with self._cmd_sub:
+            while (t := self._cmd_sub.take_message(ActuatorCommand, True)) is not None:
+                taken.append(t[0])
+        if not taken:
+            return
+        now_wall = time.monotonic()
         with self._lock:
-            for data, info in taken:
-                received = info.get("received_timestamp") or now_ns
-                at = min(now_wall, max(earliest, now_wall - (now_ns - received) * 1e-9))
+            for data in taken:
                 decoded = decode_command(data)
                 if decoded is None:  # not this project's layout: the full decode
                     msg = deserialize_message(data, ActuatorCommand)
-                    self._on_command(msg.force, ns_from_time(msg.sample_stamp), at)
+                    self._on_command(msg.force, ns_from_time(msg.sample_stamp), now_wall)
                 else:
-                    self._on_command(decoded[3], decoded[1], at)
+                    self._on_command(decoded[3], decoded[1], now_wall)
 
     def _on_command(self, force: float, answered_ns: int, now_wall: float) -> None:
-        """One command received at ``now_wall`` (monotonic clock; lock held). Commands are
-        handled in arrival order: the latest wins."""
+        """One command (lock held). Commands are handled in arrival order: the latest wins."""
         k_answered, rest = divmod(answered_ns - self._stamp_base_ns, self._dt_ns)
         published = self._published_at(k_answered) if rest == 0 else None
         # An answer is stale only if its sample went out longer ago than the timeout both
@@ -394,8 +377,7 @@ class PlantNode(LifecycleNode):
         )
         if self._lockstep and k_answered != self._k:
             age = float("nan")  # lockstep: only the answer to the current sample counts
-        plant_now = self._plant_now() if self._lockstep else now_wall - self._t0_wall
-        self.guard.command(force, plant_now, age)
+        self.guard.command(force, self._plant_now(), age)
         if published is not None:
             self._timing.latencies.append(now_wall - published)
         if self._lockstep and k_answered == self._k:
@@ -496,33 +478,27 @@ class PlantNode(LifecycleNode):
         self._stamp_base_ns = 0 if self._lockstep else time.time_ns()
         self._t0_wall = time.monotonic()
         self._last_pass = self._t0_wall  # realtime: when the loop last ran
-        self._last_take = self._t0_wall  # when commands were last taken
         with self._lock:
             self._k = 0
             self.guard.set_active(self.guard.active, self._plant_now())
             sample = self._core.sample()
             self._publish(sample)
-        wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.context.handle)  # (lockstep's)
+        wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.context.handle)
         while not self._stop.is_set():
             if self._lockstep:
                 self._await_answer(wait_set, dt)
                 if self._stop.is_set():
                     break
             else:
-                # Realtime: sleep to the deadline, then take the commands that arrived meanwhile
-                # (each at its reception time) and step with the latest: one wake-up a sample.
-                # Waiting in the wait set instead woke the thread for each command as well, at
-                # about the CPU of a sample's publishing (docs/realtime.md).
                 deadline = self._t0_wall + (self._k + 1) * dt
-                if (delay := deadline - time.monotonic()) > 0:
-                    time.sleep(delay)
-                self._take_commands(None)
-                now = time.monotonic()
-                if now - deadline > dt:
+                while (delay := deadline - time.monotonic()) > 0 and not self._stop.is_set():
+                    self._take_commands(wait_set, delay)
+                if -delay > dt:
                     self._deadline_misses += 1
                 # A gap between two passes of this loop well beyond one period means this process
                 # was not run: no controller could have answered meanwhile, so that time does
                 # not count against it. (Catching up afterwards runs passes back to back.)
+                now = time.monotonic()
                 gap = now - self._last_pass
                 self._last_pass = now
                 if gap > STALL_S:
