@@ -278,8 +278,8 @@ def test_a_clear_landing_as_the_lockstep_wait_ends_latches_no_new_timeout(graph)
 
 
 def test_realtime_steps_with_the_newest_answer_taken_before_each_deadline(graph):
-    # Realtime: the loop sleeps to each deadline, then takes what arrived meanwhile, each
-    # command at its reception time. Each answer carries a force unique to the sample it
+    # Realtime: the loop takes every command as it arrives and steps with the latest at each
+    # deadline. Each answer carries a force unique to the sample it
     # answers, so every sample shows which answer its step applied: always one to an earlier
     # sample, never older than the one applied before (the newest wins), every command counted.
     # What is proven is the order, not the timing: the watchdog is out of the way (a loaded
