@@ -393,8 +393,16 @@ def test_controller_closes_the_loop_against_the_emulator_renamed_in_the_graph_fi
             return bool(st is not None and st.rotating)
 
         watcher.spin_until(rotating, math.inf, "the controller to report rotation")
-        nodes = {f"{ns.rstrip('/')}/{n}" for n, ns in watcher.node.get_node_names_and_namespaces()}
-        assert {"/rig/rig_driver", "/slidercrank/controller"} <= nodes, nodes
+
+        # Node names travel on their own discovery topic and may come after the data (seen
+        # once: the rig driver's samples and statuses received, its name not yet known).
+        def nodes() -> set[str]:
+            found = watcher.node.get_node_names_and_namespaces()
+            return {f"{ns.rstrip('/')}/{n}" for n, ns in found}
+
+        wanted = {"/rig/rig_driver", "/slidercrank/controller"}
+        watcher.spin_until(lambda: wanted <= nodes(), GIVE_UP_S, "both node names")
+        assert wanted <= nodes(), nodes()
         assert watcher.node.count_publishers("/slidercrank/joint_states") == 0
         assert watcher.node.count_publishers("/rig/joint_states") == 1
         ctrl = watcher.latest[itf.TOPIC_CONTROLLER_STATUS]
