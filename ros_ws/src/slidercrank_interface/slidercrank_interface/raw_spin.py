@@ -53,19 +53,6 @@ class DrainedOnly(CallbackGroup):
         pass
 
 
-class _All:
-    """Contains everything (every subscription is taken after a gathering pause)."""
-
-    def __contains__(self, item: object) -> bool:
-        return True
-
-    def __bool__(self) -> bool:
-        return True
-
-
-_ALL = _All()
-
-
 def _wants_info(callback: Callable[..., object]) -> bool:
     try:
         inspect.signature(callback).bind(object())
@@ -127,11 +114,12 @@ def spin_draining(
         timeout_ns = max(0, int((next_tick - time.monotonic()) * 1e9))
         wait_set.wait(timeout_ns)
         ready: Container[int] = wait_set.get_ready_entities("subscription")
+        take_all = False
         if ready and gather_s:
             time.sleep(gather_s)
-            ready = _ALL  # meanwhile the others have messages too
+            take_all = True  # meanwhile the others have messages too
         for handle, pointer, msg_type, raw, callback, with_info in entries if ready else ():
-            if pointer not in ready:
+            if not take_all and pointer not in ready:
                 continue
             with handle:
                 for _ in range(MAX_TAKE_PER_WAKE):
