@@ -308,20 +308,3 @@ def test_realtime_steps_with_the_newest_answer_taken_before_each_deadline(graph)
     spin_until(lambda: any(s.command_latency_p50 > 0.0 for s in peer.status), what="latency")
     s = next(s for s in peer.status if s.command_latency_p50 > 0.0)
     assert s.command_latency_p50 <= s.command_latency_p99 <= s.command_latency_max
-
-
-def test_status_percentiles_are_numpys_bit_for_bit():
-    import random
-
-    import numpy as np
-
-    from slidercrank_plant.plant_node import percentiles
-
-    rng = random.Random(11)
-    for n in (1, 2, 3, 99, 100, 101, 1000):
-        for _ in range(50):
-            values = sorted(
-                rng.choice((rng.random() * 1e-3, rng.expovariate(1e4), 0.0)) for _ in range(n)
-            )
-            expected = [float(v) for v in np.percentile(np.asarray(values), (50, 99))]
-            assert percentiles(values, (50, 99)) == expected

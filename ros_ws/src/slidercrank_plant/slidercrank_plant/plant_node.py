@@ -27,7 +27,6 @@ the core under one lock. All physics and hardware behaviour is in the functional
 
 from __future__ import annotations
 
-import math
 import sys
 import threading
 import time
@@ -59,6 +58,7 @@ from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, s
 from slidercrank_interface.ros_main import run_table_node, wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.stats import percentiles
 from slidercrank_interface.table import ParameterError
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.integrator import NonFiniteStateError
@@ -76,31 +76,6 @@ _PUBLISH_RING = 4096  # recent samples whose publish time is kept (answers to ol
 # recorder may be behind (what it has not taken yet dies with this process otherwise).
 ACK_TIMEOUT_S = itf.RECORDER_MARGIN_S
 SERVE_WAIT_S = 0.1  # the main thread's executor wait (services, parameters, lifecycle)
-
-
-def percentiles(ordered: list[float], percents: tuple[float, ...]) -> list[float]:
-    """``numpy.percentile(ordered, percents)`` (its default, linear method), bit for bit.
-
-    Plain Python on an already sorted list: for a window of 100 values this costs a tenth of
-    numpy's call (array conversion and the general machinery dominate at that size).
-
-    :param ordered: the values, sorted ascending, finite, at least one.
-    :param percents: the percentiles wanted, 0..100.
-    """
-    n = len(ordered)
-    out = []
-    for p in percents:
-        virtual = (n - 1) * (p / 100)
-        if virtual >= n - 1:
-            out.append(ordered[-1])
-            continue
-        below = math.floor(virtual)
-        a, b = ordered[below], ordered[below + 1]
-        gamma = virtual - below
-        diff = b - a
-        # numpy's _lerp: from the nearer end, so that gamma = 1 gives b exactly
-        out.append(b - diff * (1 - gamma) if gamma >= 0.5 else a + diff * gamma)
-    return out
 
 
 class _TimingWindow:
