@@ -1,10 +1,10 @@
 """Node tier: a bad ``--params-file`` stops every node of the project with exit 1 and a message.
 
-Plant, controller, recorder and replay each get parameter files with a value of the wrong type,
-out of range, physically impossible, a misspelt key, or no file at all. Each must exit 1 before
-it does anything, printing one line that names the key, the value and the limit, never a
-traceback. A file that leaves keys out is not an error: each node has a documented default for
-every parameter (tests/graph/test_faults.py runs a plant from a two-key file).
+Plant, controller, recorder, replay and the live node each get parameter files with a value of
+the wrong type, out of range, physically impossible, a misspelt key, or no file at all. Each must
+exit 1 before it does anything, printing one line that names the key, the value and the limit,
+never a traceback. A file that leaves keys out is not an error: each node has a documented
+default for every parameter (tests/graph/test_faults.py runs a plant from a two-key file).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ MODULES = {
     "controller": "slidercrank_controller.controller_node",
     "recorder": "slidercrank_bag.recorder_node",
     "replay": "slidercrank_bag.replay_node",
+    "live": "slidercrank_bag.live_node",
 }
 
 # node, parameter lines, what stderr must contain (key, value, limit)
@@ -45,6 +46,9 @@ CASES = [
     ("recorder", "topics: /a", ["'topics' = '/a'", "expected a list of strings"]),
     ("recorder", "chunk_interval: .nan", ["'chunk_interval' = nan", "finite"]),
     ("recorder", "polling_intervall: 1.0", ["unknown parameter 'polling_intervall'"]),
+    # the recorder's and the live node's graph-topic rows are one definition: refused alike
+    ("live", "polling_interval: -1.0", ["'polling_interval' = -1.0", "greater than 0.0"]),
+    ("live", "status_period: fast", ["'status_period' = 'fast'", "expected a number"]),
     ("replay", "rate: fast", ["'rate' = 'fast'", "expected a number"]),
     ("replay", "rate: -2.0", ["'rate' = -2.0", "greater than 0.0"]),
     ("replay", "delay: .inf", ["'delay' = inf", "finite"]),

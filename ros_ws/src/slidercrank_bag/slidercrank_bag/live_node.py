@@ -27,13 +27,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from slidercrank_bag.live import (
-    LiveViewParams,
-    add_live_arguments,
-    diagnostic_status,
-    live_view_from,
-)
-from slidercrank_bag.recorder_node import new_topics
+from slidercrank_bag.live import add_live_arguments, diagnostic_status, live_view_from
+from slidercrank_bag.recorder_node import GraphTopicsParams, new_topics
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
@@ -45,24 +40,11 @@ NODE_NAME = "slidercrank_live"
 
 
 @dataclass(frozen=True, slots=True)
-class LiveNodeParams(LiveViewParams):
+class LiveNodeParams(GraphTopicsParams):
     """The live node's parameter table (the view's, plus the topic selection)."""
 
-    regex: str = field(default="", metadata=field_meta("serve topics matching this regex"))
-    exclude_regex: str = field(default="", metadata=field_meta("do not serve topics matching this"))
-    include_hidden_topics: bool = field(
-        default=False, metadata=field_meta("also serve hidden topics")
-    )
-    polling_interval: float = field(
-        default=0.2,
-        metadata=field_meta("graph poll period", "s", 0.0, 3600.0, min_inclusive=False),
-    )
     subscription_depth: int = field(
         default=1000, metadata=field_meta("keep-last depth", "messages", 1, 2**31)
-    )
-    status_period: float = field(
-        default=1.0,
-        metadata=field_meta("status publication period", "s", 0.0, 3600.0, min_inclusive=False),
     )
 
     def __post_init__(self) -> None:

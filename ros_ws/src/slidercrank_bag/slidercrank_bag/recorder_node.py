@@ -113,9 +113,32 @@ GATHER_S = 0.01
 COMPRESSIONS = ("zstd", "lz4", "none")  # the bag writer's chunk compressions
 
 
+@dataclass(frozen=True, slots=True)
+class GraphTopicsParams(LiveViewParams):
+    """The rows of a node that takes topics from the running graph as they appear (the
+    recorder, the live node): the topic selection, the graph poll and the status period."""
+
+    regex: str = field(default="", metadata=field_meta("take topics matching this regex"))
+    exclude_regex: str = field(default="", metadata=field_meta("do not take topics matching this"))
+    include_hidden_topics: bool = field(
+        default=False, metadata=field_meta("also take hidden topics")
+    )
+    polling_interval: float = field(
+        default=0.2,
+        metadata=field_meta("graph poll period", "s", 0.0, 3600.0, min_inclusive=False),
+    )
+    status_period: float = field(
+        default=1.0,
+        metadata=field_meta("status publication period", "s", 0.0, 3600.0, min_inclusive=False),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
 # Each field is a ROS parameter and a command-line option (read at start: read-only).
 @dataclass(frozen=True, slots=True)
-class RecorderParams(LiveViewParams):
+class RecorderParams(GraphTopicsParams):
     """The recorder's parameter table, checked before the bag directory is created."""
 
     output: str = field(
@@ -123,18 +146,7 @@ class RecorderParams(LiveViewParams):
     )
     all: bool = field(default=False, metadata=field_meta("record every topic"))
     topics: tuple[str, ...] = field(default=(), metadata=field_meta("topics to record"))
-    regex: str = field(default="", metadata=field_meta("record topics matching this regex"))
     exclude_topics: tuple[str, ...] = field(default=(), metadata=field_meta("topics not to record"))
-    exclude_regex: str = field(
-        default="", metadata=field_meta("do not record topics matching this")
-    )
-    include_hidden_topics: bool = field(
-        default=False, metadata=field_meta("also record hidden topics")
-    )
-    polling_interval: float = field(
-        default=0.2,
-        metadata=field_meta("graph poll period", "s", 0.0, 3600.0, min_inclusive=False),
-    )
     max_bag_size: int = field(
         default=0, metadata=field_meta("split at this file size, 0 = no", "B", 0, 2**62)
     )
@@ -178,10 +190,6 @@ class RecorderParams(LiveViewParams):
             0,
             PRIORITY_MAX,
         ),
-    )
-    status_period: float = field(
-        default=1.0,
-        metadata=field_meta("status publication period", "s", 0.0, 3600.0, min_inclusive=False),
     )
     status_topic: str = field(default="/diagnostics", metadata=field_meta("'' = no status"))
     custom_data: tuple[str, ...] = field(
