@@ -9,9 +9,8 @@ import time
 
 import numpy as np
 
-from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.checks import NS, Verdict
-from slidercrank_bringup.conformance.probe import Policy
+from slidercrank_bringup.conformance.probe import Mark, Policy
 from slidercrank_bringup.conformance.registry import clause
 from slidercrank_bringup.conformance.suite import FAULT_COMMAND_TIMEOUT, Suite, join
 from slidercrank_interface import interface as itf
@@ -57,18 +56,19 @@ def cmd_clamp(s: Suite) -> Verdict:
 
 @clause("CMD-NONFINITE")
 def cmd_nonfinite(s: Suite) -> Verdict:
-    before = s.last_status()
     bad = [math.nan, math.inf, -math.inf]
-    v, m = s.hold(s.force, int(s.tol("CMD-NONFINITE", "samples")), queue=list(bad))
-    times, efforts = s.arrays(m)
-    ans = s.answers(m)
-    problems = [] if v.ok else [v.detail]
-    held = efforts[times > s.answer_time(ans[0])] if ans else efforts[:0]
-    if np.any(np.abs(held - s.force) > s.force_tol):
-        seen = sorted({float(e) for e in held})
-        problems.append(f"the held force did not stay through them (efforts seen {seen})")
-    inc = s.counters_between(before, ans[-1] if ans else None)
-    note = s.count_check(problems, inc, "commands_rejected", len(bad), s.late(s.answers(m)))
+
+    def held_through(v: Verdict, m: Mark) -> list[str]:
+        times, efforts = s.arrays(m)
+        ans = s.answers(m)
+        problems = [] if v.ok else [v.detail]
+        held = efforts[times > s.answer_time(ans[0])] if ans else efforts[:0]
+        if np.any(np.abs(held - s.force) > s.force_tol):
+            seen = sorted({float(e) for e in held})
+            problems.append(f"the held force did not stay through them (efforts seen {seen})")
+        return problems
+
+    problems, note = s.hold_rejecting("CMD-NONFINITE", len(bad), held_through, queue=list(bad))
     st = s.last_status()
     if st is not None and st.fault != PlantStatus.FAULT_NONE:
         problems.append(f"a fault was latched: {st.fault_message!r}")
@@ -80,20 +80,15 @@ def cmd_nonfinite(s: Suite) -> Verdict:
 
 @clause("CMD-STALE")
 def cmd_stale(s: Suite) -> Verdict:
-    before = s.last_status()
     k = int(s.tol("CMD-STALE", "commands"))
     old = round(2 * float(s.param("command_timeout")) * NS)
-    v, m = s.hold(
-        s.force,
-        int(s.tol("CMD-STALE", "samples")),
-        stale_left=k,
-        stale_force=-s.force,
-        stale_old_ns=old,
+
+    def unchanged(v: Verdict, m: Mark) -> list[str]:
+        return [] if v.ok else [v.detail.replace("not held", "changed by a stale command")]
+
+    problems, note = s.hold_rejecting(
+        "CMD-STALE", 2 * k, unchanged, stale_left=k, stale_force=-s.force, stale_old_ns=old
     )
-    problems = [] if v.ok else [v.detail.replace("not held", "changed by a stale command")]
-    ans = s.answers(m)
-    inc = s.counters_between(before, ans[-1] if ans else None)
-    note = s.count_check(problems, inc, "commands_rejected", 2 * k, s.late(s.answers(m)))
     return Verdict(
         not problems,
         "; ".join(problems)
@@ -153,10 +148,6 @@ def srv_reset(s: Suite) -> Verdict:
 
 @clause("CMD-WATCHDOG")
 def cmd_watchdog(s: Suite) -> Verdict:
-    s.switch(Policy(answer=True, force=s.force))
-    s.wait_samples(s.mark(), 10)
-    m = s.switch(Policy(answer=False))
-    last = s.probe.answers[-1]
     lockstep = s.mode == "lockstep"
     timeout = float(s.param("lockstep_wait_timeout" if lockstep else "command_timeout"))
     if lockstep:
@@ -167,11 +158,9 @@ def cmd_watchdog(s: Suite) -> Verdict:
         early, margin = 5e-4, s.tol("CMD-WATCHDOG", "realtime_margin_s")
         what = "commands stopped (command_timeout)"
     # Wall clock on both sides: the command's send instant, the zero-force sample's.
-    zero = s.wait_effort(
-        m, last.sent_wall_ns, 0.0, timeout + margin + 1.0, key=lambda r: r.source_ns
+    v, zero = s.watchdog_trip(
+        Policy(answer=False), timeout, early, margin, timeout + margin + 1.0, what, wall_clock=True
     )
-    delay = None if zero is None else (zero.source_ns - last.sent_wall_ns) / NS
-    v = chk.watchdog_delay(delay, timeout, early, margin, what)
     problems = [] if v.ok else [v.detail]
     st = s.fresh_status(zero.stamp_ns, timeout=3.0) if zero else s.last_status()
     if st is None:

@@ -8,7 +8,6 @@ import time
 
 import numpy as np
 
-from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.checks import NS, Verdict
 from slidercrank_bringup.conformance.probe import Policy
 from slidercrank_bringup.conformance.registry import clause
@@ -79,23 +78,23 @@ def srv_clear_fault(s: Suite) -> Verdict:
 
 @clause("CMD-WATCHDOG-FRESH")
 def cmd_watchdog_fresh(s: Suite) -> Verdict:
-    s.switch(Policy(answer=True, force=s.force))
-    s.wait_samples(s.mark(), 10)
-    m = s.switch(Policy(answer=True, force=math.nan))
-    valid = [a for a in s.probe.answers[: m.answers] if math.isfinite(a.force)][-1]
     timeout = float(s.param("command_timeout"))
     if s.mode == "lockstep":
         margin = s.tol("CMD-WATCHDOG-FRESH", "lockstep_margin_samples") * s.period_ns / NS
-    else:
-        margin = s.tol("CMD-WATCHDOG-FRESH", "realtime_margin_s")
-    ref = s.answer_time(valid)
-    if s.mode == "lockstep":  # plant time: as many samples as the timeout spans
+        # plant time: as many samples as the timeout spans
         wait_s = s.sample_timeout(round(timeout * float(s.param("rate_hz"))))
     else:
+        margin = s.tol("CMD-WATCHDOG-FRESH", "realtime_margin_s")
         wait_s = timeout + margin + 1.0
-    zero = s.wait_effort(m, ref, 0.0, wait_s)
-    delay = None if zero is None else (s.sample_time(zero) - ref) / NS
-    v = chk.watchdog_delay(delay, timeout, 5e-4, margin, "answered only with NaN (command_timeout)")
+    v, zero = s.watchdog_trip(
+        Policy(answer=True, force=math.nan),
+        timeout,
+        5e-4,
+        margin,
+        wait_s,
+        "answered only with NaN (command_timeout)",
+        wall_clock=False,
+    )
     problems = [] if v.ok else [v.detail]
     if zero is not None:
         st = s.fresh_status(zero.stamp_ns, timeout=3.0)

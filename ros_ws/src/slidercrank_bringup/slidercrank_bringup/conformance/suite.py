@@ -79,6 +79,10 @@ def adapted(profile: QoSProfile, offers: list[QoSProfile]) -> QoSProfile:
     return adapted_request(offers, profile.depth, profile.durability)
 
 
+def _send_instant(rec: JointRecord) -> int:
+    return rec.source_ns
+
+
 class Suite:
     """One conformance run against one driver (see the module docstring)."""
 
@@ -704,6 +708,67 @@ class Suite:
         if not sent <= got <= sent + late:
             problems.append(note)
         return note
+
+    def hold_rejecting(
+        self,
+        clause_id: str,
+        rejected: int,
+        judge: Callable[[Verdict, Mark], list[str]],
+        **policy: Any,
+    ) -> tuple[list[str], str]:
+        """Hold ``self.force`` over the clause's ``samples`` while ``policy`` also sends commands
+        the driver must reject (CMD-NONFINITE, CMD-STALE).
+
+        :param rejected: how many of them ``commands_rejected`` must count.
+        :param judge: the problems of the hold, from its verdict and its mark (before the
+            counters are looked at, so they come first in the detail).
+        :return: the problems, the counter's among them, and the counter's note.
+        """
+        before = self.last_status()
+        v, m = self.hold(self.force, int(self.tol(clause_id, "samples")), **policy)
+        problems = judge(v, m)
+        ans = self.answers(m)
+        inc = self.counters_between(before, ans[-1] if ans else None)
+        # The answers once more: counters_between waited for a status, the suite answered on.
+        note = self.count_check(
+            problems, inc, "commands_rejected", rejected, self.late(self.answers(m))
+        )
+        return problems, note
+
+    def watchdog_trip(
+        self,
+        silence: Policy,
+        timeout: float,
+        early: float,
+        margin: float,
+        wait_s: float,
+        what: str,
+        *,
+        wall_clock: bool,
+    ) -> tuple[Verdict, JointRecord | None]:
+        """Command ``self.force``, then answer by ``silence`` (no valid command from then on) and
+        judge how long after the last valid command the force drops to 0 N (CMD-WATCHDOG,
+        CMD-WATCHDOG-FRESH; :func:`chk.watchdog_delay`).
+
+        :param timeout: the driver's timeout the drop must follow [s].
+        :param early: how much earlier than ``timeout`` the drop may come [s].
+        :param margin: how much later [s].
+        :param wait_s: how long to wait for the zero-force sample [s].
+        :param wall_clock: time the delay on the wall clock (the command's send instant, the
+            sample's) in either clock mode, instead of :meth:`answer_time`/:meth:`sample_time`.
+        :return: the verdict on the delay, and the first zero-force sample (None: none came).
+        """
+        self.switch(Policy(answer=True, force=self.force))
+        self.wait_samples(self.mark(), 10)
+        m = self.switch(silence)
+        last = [a for a in self.probe.answers[: m.answers] if math.isfinite(a.force)][-1]
+        if wall_clock:
+            ref, key = last.sent_wall_ns, _send_instant
+        else:
+            ref, key = self.answer_time(last), self.sample_time
+        zero = self.wait_effort(m, ref, 0.0, wait_s, key=key)
+        delay = None if zero is None else (key(zero) - ref) / NS
+        return chk.watchdog_delay(delay, timeout, early, margin, what), zero
 
     def require_timeout_latched(self) -> None:
         """The watchdog phase left a COMMAND_TIMEOUT latched.
