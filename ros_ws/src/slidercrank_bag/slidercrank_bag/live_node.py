@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,7 +27,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from slidercrank_bag.live import add_live_arguments, diagnostic_status, live_view_from
-from slidercrank_bag.recorder_node import GraphTopicsParams, new_topics
+from slidercrank_bag.recorder_node import GraphTicker, GraphTopicsParams, new_topics
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
@@ -69,14 +68,12 @@ class LiveNode(Node):
             include_hidden=p["include_hidden_topics"],
         )
         self._depth = int(p["subscription_depth"])
-        self._poll_s, self._status_s = float(p["polling_interval"]), float(p["status_period"])
         self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.view = live_view_from(p, self.get_logger().info)
         self._served: set[str] = set()
         self._skipped: set[str] = set()
         self._status_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._next_poll = 0.0
-        self._next_status = time.monotonic() + self._status_s
+        self._tick = GraphTicker(p, self.poll_graph, self.publish_status)
 
     def poll_graph(self) -> None:
         """Subscribe to newly seen topics that have a publisher and an installed type."""
@@ -106,15 +103,6 @@ class LiveNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [diagnostic_status(self.view, f"{self.get_fully_qualified_name()}: live")]
         self._status_pub.publish(msg)
-
-    def _tick(self) -> None:
-        now = time.monotonic()
-        if now >= self._next_poll:
-            self.poll_graph()
-            self._next_poll = now + self._poll_s
-        if now >= self._next_status:
-            self.publish_status()
-            self._next_status = now + self._status_s
 
     def serve(self, stop: threading.Event) -> int:
         """Serve until ``stop`` is set; return the exit code."""

@@ -57,7 +57,7 @@ import importlib
 import sys
 import threading
 import time
-from collections.abc import Callable, Container, Iterator
+from collections.abc import Callable, Container, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -134,6 +134,31 @@ class GraphTopicsParams(LiveViewParams):
 
     def __post_init__(self) -> None:
         check_fields(self)
+
+
+class GraphTicker:
+    """The ``on_tick`` of a :class:`GraphTopicsParams` node (``spin_draining``): ``poll`` every
+    ``polling_interval``, the first at once, and ``status`` every ``status_period``, the first
+    one period after the ticker is made."""
+
+    __slots__ = ("_next_poll", "_next_status", "_poll", "_poll_s", "_status", "_status_s")
+
+    def __init__(
+        self, p: Mapping[str, Any], poll: Callable[[], None], status: Callable[[], None]
+    ) -> None:
+        self._poll, self._status = poll, status
+        self._poll_s, self._status_s = float(p["polling_interval"]), float(p["status_period"])
+        self._next_poll = 0.0
+        self._next_status = time.monotonic() + self._status_s
+
+    def __call__(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_poll:
+            self._poll()
+            self._next_poll = now + self._poll_s
+        if now >= self._next_status:
+            self._status()
+            self._next_status = now + self._status_s
 
 
 # Each field is a ROS parameter and a command-line option (read at start: read-only).
@@ -323,8 +348,6 @@ class RecorderNode(Node):
         )
         self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self._depth = int(p["subscription_depth"])
-        self._poll_s = float(p["polling_interval"])
-        self._status_s = float(p["status_period"])
         self._thread_priority = int(p["thread_priority"])
         self._priority = 0  # taken by record()
         custom = run_info()
@@ -376,8 +399,7 @@ class RecorderNode(Node):
             if p["status_topic"]
             else None
         )
-        self._next_poll = 0.0
-        self._next_status = time.monotonic() + self._status_s
+        self._tick = GraphTicker(p, self.poll_graph, self.publish_status)
         self.get_logger().info(f"recording into '{bag.bag_dir}'")
 
     # -- graph -----------------------------------------------------------------------------
@@ -497,15 +519,6 @@ class RecorderNode(Node):
             priority = 0
         self._priority = priority
         raise_dds_threads(priority)
-
-    def _tick(self) -> None:
-        now = time.monotonic()
-        if now >= self._next_poll:
-            self.poll_graph()
-            self._next_poll = now + self._poll_s
-        if now >= self._next_status:
-            self.publish_status()
-            self._next_status = now + self._status_s
 
     # -- run -------------------------------------------------------------------------------
     def record(self, stop: threading.Event) -> int:
