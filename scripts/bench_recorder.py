@@ -20,7 +20,9 @@ the samples sent before, during and after the stall, with the recorder's loss an
 backlog. Resident memory (VmHWM, the peak) of the publisher and both recorders is printed too.
 The publisher runs under ``SCHED_FIFO`` at the plant's ``thread_priority`` (50) as the plant does
 in realtime (``--publisher-priority 0``: normal scheduling, where the ``SCHED_FIFO`` 40 recorder
-catching up takes the CPU from it); ``--recorder-priority`` sets the recorder's.
+catching up takes the CPU from it); ``--recorder-priority`` sets the recorder's. Its Fast DDS
+profile is the realtime plant's (asynchronous writers); ``--publisher-clock lockstep`` gives it
+the lockstep plant's (synchronous writers) for an A/B.
 Runs on a private ROS domain with localhost discovery.
 """
 
@@ -38,7 +40,8 @@ import time
 from pathlib import Path
 
 from slidercrank_interface.cli_args import ArgumentParser, number
-from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY
+from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
+from slidercrank_plant.plant_config import CLOCK_MODES
 
 TOPICS = ("/bench/joint_states", "/bench/rod_load", "/bench/actuator_command")
 COUNTS = ("written", "dropped", "gaps", "max_lag_s", "max_backlog")
@@ -68,11 +71,13 @@ def _types() -> tuple[type, type, type]:
     return JointState, WrenchStamped, ActuatorCommand
 
 
-def publisher_role(rate: float, duration: float, out: Path, priority: int) -> None:
+def publisher_role(rate: float, duration: float, out: Path, priority: int, clock: str) -> None:
     """Publish the three topics at absolute deadlines; dump the timing of every period.
 
     At ``priority`` > 0 the publishing thread and Fast DDS's threads run under ``SCHED_FIFO``
     as the plant's do in a realtime run (its ``thread_priority``); refused: normal scheduling.
+    The process takes the Fast DDS profile a plant of clock mode ``clock`` takes
+    (:func:`slidercrank_interface.ros_env.use_plant_profiles`).
     """
     import numpy as np
     import rclpy
@@ -81,7 +86,9 @@ def publisher_role(rate: float, duration: float, out: Path, priority: int) -> No
 
     from slidercrank_interface import interface as itf
     from slidercrank_interface.realtime import raise_dds_threads, set_thread_priority
+    from slidercrank_interface.ros_env import use_plant_profiles
 
+    use_plant_profiles(clock)  # before rclpy.init, as the plant's main does
     rclpy.init()
     node = rclpy.create_node("bench_publisher", start_parameter_services=False)
     types = _types()
@@ -211,14 +218,21 @@ def main() -> int:
     )
     parser.add_argument(
         "--publisher-priority",
-        type=int,
+        type=number(0, PRIORITY_MAX, integer=True),
         default=DEFAULT_THREAD_PRIORITY,
         help="SCHED_FIFO priority of the publisher (the plant's thread_priority; 0 = normal)",
     )
     parser.add_argument(
         "--recorder-priority",
-        type=int,
+        type=number(0, PRIORITY_MAX, integer=True),
         help="the recorder's thread_priority parameter (default: its own default)",
+    )
+    parser.add_argument(
+        "--publisher-clock",
+        choices=CLOCK_MODES,
+        default="realtime",
+        help="publish with the Fast DDS profile of a plant of this clock mode (lockstep: "
+        "synchronous writers, the realtime plant's before issue 17's remedy)",
     )
     parser.add_argument("--no-replay", action="store_true", help="skip the replay part")
     parser.add_argument("--keep", action="store_true", help="keep the bag (path printed)")
@@ -226,7 +240,9 @@ def main() -> int:
     parser.add_argument("--npz", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.role == "publisher":
-        publisher_role(args.rate, args.duration, args.npz, args.publisher_priority)
+        publisher_role(
+            args.rate, args.duration, args.npz, int(args.publisher_priority), args.publisher_clock
+        )
         return 0
     if args.role == "floor":
         floor_role(args.duration)
@@ -256,7 +272,8 @@ def main() -> int:
     npz = work / "publisher.npz"
     pub = subprocess.Popen(
         [*me, "--role", "publisher", "--duration", str(args.duration), "--npz", str(npz),
-         "--publisher-priority", str(args.publisher_priority)],
+         "--publisher-priority", str(args.publisher_priority),
+         "--publisher-clock", args.publisher_clock],
         stdout=logs["publisher"], stderr=subprocess.STDOUT, env=env,
     )  # fmt: skip
     procs = (rec, floor, pub)
@@ -318,6 +335,7 @@ def main() -> int:
             "publisher": round(pub_out["rss_peak_mb"], 1),
         },
         "publisher_priority": pub_out["priority"],
+        "publisher_clock": args.publisher_clock,
         "recorder_exit": rc,
         "bag_bytes": sum(p.stat().st_size for p in bag.glob("*.mcap")),
         "publisher_timing": timing(npz, windows or {"all": (0.0, float("inf"))}, 1 / args.rate),

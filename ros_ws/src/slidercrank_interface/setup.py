@@ -8,7 +8,13 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={package_name: ["fastdds_profiles.xml", "fastdds_recorder_profiles.xml"]},
+    package_data={
+        package_name: [
+            "fastdds_profiles.xml",
+            "fastdds_recorder_profiles.xml",
+            "fastdds_plant_realtime_profiles.xml",
+        ]
+    },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),

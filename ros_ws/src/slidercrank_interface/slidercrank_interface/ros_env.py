@@ -5,7 +5,9 @@ would accept commands from any machine on the LAN. Every entry point of the proj
 :func:`apply_isolation_defaults` before ``rclpy.init``: discovery stays on this host unless the
 user sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (e.g. ``SUBNET`` for the real rig's network) and the
 domain id comes from ``ROS_DOMAIN_ID`` as usual. Both also point Fast DDS at the project's
-profile (:data:`FASTDDS_PROFILES`, DataWriter defaults, see docs/recording-margin.md).
+profile (:data:`FASTDDS_PROFILES`, DataWriter defaults, see docs/recording-margin.md); a
+realtime plant's process takes :data:`PLANT_REALTIME_PROFILES` instead
+(:func:`use_plant_profiles`: asynchronous writers).
 """
 
 from __future__ import annotations
@@ -22,6 +24,10 @@ DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
 PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 FASTDDS_PROFILES = Path(__file__).with_name("fastdds_profiles.xml")
 RECORDER_PROFILES = Path(__file__).with_name("fastdds_recorder_profiles.xml")
+PLANT_REALTIME_PROFILES = Path(__file__).with_name("fastdds_plant_realtime_profiles.xml")
+# rmw_fastrtps makes every writer synchronous unless this is AUTO ("as the profile says").
+PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
+PUBLICATION_MODE_AUTO = "AUTO"
 # The recorder's range with its own profile: rmw leaves discovery and transports to the file.
 RECORDER_DISCOVERY_RANGE = "SYSTEM_DEFAULT"
 
@@ -55,6 +61,33 @@ def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> No
     ):
         env[PROFILES_ENV] = str(RECORDER_PROFILES)
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = RECORDER_DISCOVERY_RANGE
+
+
+def use_plant_profiles(clock_mode: str, environ: MutableMapping[str, str] | None = None) -> bool:
+    """Give a realtime plant's process asynchronous writers through a flow controller.
+
+    Call before ``rclpy.init`` (rmw reads both variables when the participant is made). With
+    ``clock_mode`` ``"realtime"`` and the project's own profile file (or none) in the
+    environment, the file becomes :data:`PLANT_REALTIME_PROFILES` and
+    ``RMW_FASTRTPS_PUBLICATION_MODE`` becomes ``AUTO`` (rmw_fastrtps forces synchronous
+    writers otherwise). Its publish() then never waits while a recorder that came back is
+    repaired (docs/recording-margin.md). Lockstep keeps synchronous writers: each sample waits
+    for its command there, and the asynchronous hand-over costs that loop its throughput.
+    A profile file of the user's own, or a publication mode the user set, is left alone.
+
+    :param clock_mode: the plant's ``clock_mode`` parameter (``realtime`` or ``lockstep``).
+    :param environ: the environment to change (``os.environ`` by default).
+    :returns: true when the realtime profile was chosen.
+    """
+    env = os.environ if environ is None else environ
+    apply_isolation_defaults(env)
+    if clock_mode != "realtime" or env[PROFILES_ENV] != str(FASTDDS_PROFILES):
+        return False
+    if env.get(PUBLICATION_MODE_ENV, PUBLICATION_MODE_AUTO) != PUBLICATION_MODE_AUTO:
+        return False
+    env[PROFILES_ENV] = str(PLANT_REALTIME_PROFILES)
+    env[PUBLICATION_MODE_ENV] = PUBLICATION_MODE_AUTO
+    return True
 
 
 def discovery_range(environ: MutableMapping[str, str] | None = None) -> str:

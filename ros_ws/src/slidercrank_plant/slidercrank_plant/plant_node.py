@@ -28,11 +28,14 @@ the core under one lock. All physics and hardware behaviour is in the functional
 from __future__ import annotations
 
 import math
+import os
 import sys
 import threading
 import time
 import traceback
+from pathlib import Path
 
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import State as LifecycleStateMsg
@@ -56,8 +59,20 @@ from slidercrank_interface.cdr import (
 from slidercrank_interface.convert import ns_from_time, time_from_ns
 from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits, Fault
 from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
+from slidercrank_interface.ros_env import (
+    FASTDDS_PROFILES,
+    PLANT_REALTIME_PROFILES,
+    PROFILES_ENV,
+    PUBLICATION_MODE_ENV,
+    use_plant_profiles,
+)
 from slidercrank_interface.ros_main import run_table_node, wait_all_acked
-from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
+from slidercrank_interface.ros_params import (
+    check_unknown,
+    command_line_overrides,
+    declare_table,
+    updated_table,
+)
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import ParameterError
 from slidercrank_model.imperfection import ImperfectionParams
@@ -633,12 +648,33 @@ class PlantNode(LifecycleNode):
         self._pub_diag.publish(arr)
 
 
+def _check_profile(node: PlantNode) -> None:
+    # clock_mode_of read the arguments as rcl merges them; should it ever differ from the
+    # parameter the node took, the run works but with the other clock's middleware profile.
+    realtime_profile = os.environ.get(PROFILES_ENV) == str(PLANT_REALTIME_PROFILES)
+    if realtime_profile and node.cfg.clock_mode != "realtime":
+        node.get_logger().warning(
+            f"clock_mode {node.cfg.clock_mode}: started with the realtime Fast DDS profile "
+            "(asynchronous writers); lockstep runs slower with it"
+        )
+    elif (
+        node.cfg.clock_mode == "realtime"
+        and os.environ.get(PROFILES_ENV) == str(FASTDDS_PROFILES)
+        and not os.environ.get(PUBLICATION_MODE_ENV)
+    ):
+        node.get_logger().warning(
+            "clock_mode realtime: started with the lockstep Fast DDS profile (synchronous "
+            "writers: publish() may wait while a recorder that was stalled catches up)"
+        )
+
+
 def serve(node: PlantNode, stop: threading.Event) -> int:
     """The main thread: services, parameters and lifecycle, until ``stop`` or a shutdown.
 
     Nothing on it runs at the sample rate (the loop thread takes the commands), so it waits in
     the executor's wait set, without the GIL, and wakes only for a request.
     """
+    _check_profile(node)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     try:
@@ -651,14 +687,52 @@ def serve(node: PlantNode, stop: threading.Event) -> int:
     return 1 if node.crashed else 0
 
 
+def clock_mode_of(argv: list[str]) -> str:
+    """The ``clock_mode`` the plant started with ``argv`` will take, read before ``rclpy.init``.
+
+    As rcl merges them: the ``--params-file`` files in order (any entry's
+    ``ros__parameters.clock_mode``: the plant's files name it under ``/**`` or its node name),
+    then the ``-p clock_mode:=...`` rules; else the table's default. An unreadable file is
+    skipped here (rcl reports it at init). Only the middleware profile depends on it
+    (:func:`slidercrank_interface.ros_env.use_plant_profiles`); the node reads the parameter
+    itself and warns if the two differ.
+    """
+    mode: object = PlantNodeParams().clock_mode
+    in_ros = False
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file" and i + 1 < len(argv):
+            try:
+                doc = yaml.safe_load(Path(argv[i + 1]).read_text(encoding="utf-8"))
+            except (OSError, yaml.YAMLError):
+                continue
+            for entry in (doc or {}).values() if isinstance(doc, dict) else ():
+                params = entry.get("ros__parameters") if isinstance(entry, dict) else None
+                if isinstance(params, dict) and "clock_mode" in params:
+                    mode = params["clock_mode"]
+    for rule in command_line_overrides(argv):
+        if rule.name == "clock_mode":
+            mode = rule.value
+    return str(mode)
+
+
 def main(args: list[str] | None = None) -> int:
-    """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
+    """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters.
+
+    A realtime plant's process gets its own Fast DDS profile (asynchronous writers, see
+    :func:`slidercrank_interface.ros_env.use_plant_profiles`), chosen here before ``rclpy.init``.
+    """
+    argv = list(sys.argv if args is None else args)
+    use_plant_profiles(clock_mode_of(argv))
     return run_table_node(
         PlantNode,
         "slidercrank-plant",
         "The slider-crank emulator (1 kHz plant node, docs/contract.md).",
         _TABLES,
-        args,
+        argv,
         run=serve,
         node_kwargs={"own_process": True},
     )
