@@ -26,7 +26,12 @@ from pathlib import Path
 import pytest
 
 from helpers import run_to_end
-from slidercrank_interface.ros_env import RECORDER_DISCOVERY_RANGE, RECORDER_PROFILES
+from slidercrank_interface.ros_env import (
+    FASTDDS_PROFILES,
+    PLANT_REALTIME_PROFILES,
+    RECORDER_DISCOVERY_RANGE,
+    RECORDER_PROFILES,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -35,7 +40,8 @@ import json, os, sys
 import rclpy
 
 def probe(*args, **kwargs):
-    keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "FASTRTPS_DEFAULT_PROFILES_FILE")
+    keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "FASTRTPS_DEFAULT_PROFILES_FILE",
+            "RMW_FASTRTPS_PUBLICATION_MODE")
     print("PROBE " + json.dumps({k: os.environ.get(k) for k in keys}), flush=True)
     os._exit(0)
 
@@ -69,6 +75,23 @@ def project_entry_points() -> list[str]:
 
 
 def probe(name: str, tmp: Path, env_changes: dict[str, str | None], *extra: str) -> dict | None:
+    """Discovery range and domain id of the entry point at ``rclpy.init`` (None: it never got
+    there); the recorder's own profile is shown as part of its range."""
+    got = probe_all(name, tmp, env_changes, *extra)
+    if got is None:
+        return None
+    got.pop("RMW_FASTRTPS_PUBLICATION_MODE")
+    profile = got.pop("FASTRTPS_DEFAULT_PROFILES_FILE")
+    if profile == str(RECORDER_PROFILES) and got["ROS_AUTOMATIC_DISCOVERY_RANGE"] == (
+        RECORDER_DISCOVERY_RANGE
+    ):
+        # The recorder: rmw leaves discovery to its profile, which keeps it on the loopback.
+        got["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST (recorder profile)"
+    return got
+
+
+def probe_all(name: str, tmp: Path, env_changes: dict[str, str | None], *extra: str) -> dict | None:
+    """The middleware variables of the entry point's environment at ``rclpy.init``."""
     env = dict(os.environ)
     for key, value in env_changes.items():
         if value is None:
@@ -92,13 +115,7 @@ def probe(name: str, tmp: Path, env_changes: dict[str, str | None], *extra: str)
     lines = [ln for ln in res.stdout.splitlines() if ln.startswith("PROBE ")]
     if not lines:
         return None
-    got = json.loads(lines[-1][6:])
-    profile = got.pop("FASTRTPS_DEFAULT_PROFILES_FILE")
-    if profile == str(RECORDER_PROFILES) and got["ROS_AUTOMATIC_DISCOVERY_RANGE"] == (
-        RECORDER_DISCOVERY_RANGE
-    ):
-        # The recorder: rmw leaves discovery to its profile, which keeps it on the loopback.
-        got["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST (recorder profile)"
+    got: dict = json.loads(lines[-1][6:])
     return got
 
 
@@ -116,6 +133,33 @@ def test_entry_point_joins_on_localhost_unless_told_otherwise(name, tmp_path):
     # The user's choice wins: opening the emulator to the rig's network is one variable.
     got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "5"})
     assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "5"}
+
+
+def test_only_a_realtime_plants_process_gets_asynchronous_writers(tmp_path):
+    """Issue 17: the realtime plant publishes through the flow controller's profile (with the
+    publication mode rmw needs to keep it); lockstep and the other nodes stay synchronous."""
+    mode = "RMW_FASTRTPS_PUBLICATION_MODE"
+    project = {"FASTRTPS_DEFAULT_PROFILES_FILE": str(FASTDDS_PROFILES), mode: None}
+
+    def middleware(name: str, changes: dict[str, str | None], *extra: str) -> tuple:
+        got = probe_all(name, tmp_path, changes, *extra)
+        assert got is not None
+        return got["FASTRTPS_DEFAULT_PROFILES_FILE"], got[mode]
+
+    realtime = (str(PLANT_REALTIME_PROFILES), "AUTO")
+    assert middleware("slidercrank-plant", project) == realtime  # by hand: realtime by default
+    plant_yaml = REPO / "ros_ws/src/slidercrank_plant/config/plant.yaml"
+    assert (
+        middleware("slidercrank-plant", project, "--ros-args", "--params-file", str(plant_yaml))
+        == realtime
+    )
+    synchronous = (str(FASTDDS_PROFILES), None)
+    lockstep = ("--ros-args", "-p", "clock_mode:=lockstep")
+    assert middleware("slidercrank-plant", project, *lockstep) == synchronous
+    assert middleware("slidercrank-controller", project) == synchronous
+    # A file of the user's own wins, as for every node.
+    mine = {**project, "FASTRTPS_DEFAULT_PROFILES_FILE": str(tmp_path / "mine.xml")}
+    assert middleware("slidercrank-plant", mine) == (str(tmp_path / "mine.xml"), None)
 
 
 def test_the_runner_picks_a_private_domain_or_the_one_given(tmp_path):
