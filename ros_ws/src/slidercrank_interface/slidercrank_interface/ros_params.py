@@ -12,6 +12,7 @@ A sub-table field (:func:`slidercrank_interface.table.sub_table`) is declared as
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
@@ -105,6 +106,36 @@ def command_line_overrides(argv: list[str]) -> list[Parameter]:
             i += 1
         i += 1
     return rules
+
+
+def value_from_arguments(argv: list[str], name: str, default: Any) -> Any:
+    """The value parameter ``name`` will take from ``argv``, read before ``rclpy.init``.
+
+    As rcl merges them: the ``--params-file`` files in order (any entry's ``ros__parameters``:
+    the project's files name the node under ``/**`` or its own name; entries for other nodes
+    are not told apart), then the ``-p name:=value`` rules (:func:`command_line_overrides`);
+    ``default`` when none gives it. A file that cannot be read is skipped (rcl reports it at init).
+    """
+    value = default
+    in_ros = False
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg == "--params-file" and i + 1 < len(argv):
+            try:
+                doc = yaml.safe_load(Path(argv[i + 1]).read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, yaml.YAMLError):
+                continue
+            for entry in doc.values() if isinstance(doc, dict) else ():
+                params = entry.get("ros__parameters") if isinstance(entry, dict) else None
+                if isinstance(params, dict) and name in params:
+                    value = params[name]
+    for rule in command_line_overrides(argv):
+        if rule.name == name:
+            value = rule.value
+    return value
 
 
 def overrides_of(node: Node) -> dict[str, Any]:

@@ -33,9 +33,7 @@ import sys
 import threading
 import time
 import traceback
-from pathlib import Path
 
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from lifecycle_msgs.msg import State as LifecycleStateMsg
@@ -69,9 +67,9 @@ from slidercrank_interface.ros_env import (
 from slidercrank_interface.ros_main import run_table_node, wait_all_acked
 from slidercrank_interface.ros_params import (
     check_unknown,
-    command_line_overrides,
     declare_table,
     updated_table,
+    value_from_arguments,
 )
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import ParameterError
@@ -688,35 +686,14 @@ def serve(node: PlantNode, stop: threading.Event) -> int:
 
 
 def clock_mode_of(argv: list[str]) -> str:
-    """The ``clock_mode`` the plant started with ``argv`` will take, read before ``rclpy.init``.
+    """The ``clock_mode`` the plant started with ``argv`` will take, read before ``rclpy.init``
+    (:func:`slidercrank_interface.ros_params.value_from_arguments`; else the table's default).
 
-    As rcl merges them: the ``--params-file`` files in order (any entry's
-    ``ros__parameters.clock_mode``: the plant's files name it under ``/**`` or its node name),
-    then the ``-p clock_mode:=...`` rules; else the table's default. An unreadable file is
-    skipped here (rcl reports it at init). Only the middleware profile depends on it
+    Only the middleware profile depends on it
     (:func:`slidercrank_interface.ros_env.use_plant_profiles`); the node reads the parameter
     itself and warns if the two differ.
     """
-    mode: object = PlantNodeParams().clock_mode
-    in_ros = False
-    for i, arg in enumerate(argv):
-        if arg == "--ros-args":
-            in_ros = True
-        elif arg == "--":
-            in_ros = False
-        elif in_ros and arg == "--params-file" and i + 1 < len(argv):
-            try:
-                doc = yaml.safe_load(Path(argv[i + 1]).read_text(encoding="utf-8"))
-            except (OSError, yaml.YAMLError):
-                continue
-            for entry in (doc or {}).values() if isinstance(doc, dict) else ():
-                params = entry.get("ros__parameters") if isinstance(entry, dict) else None
-                if isinstance(params, dict) and "clock_mode" in params:
-                    mode = params["clock_mode"]
-    for rule in command_line_overrides(argv):
-        if rule.name == "clock_mode":
-            mode = rule.value
-    return str(mode)
+    return str(value_from_arguments(argv, "clock_mode", PlantNodeParams().clock_mode))
 
 
 def main(args: list[str] | None = None) -> int:
