@@ -147,12 +147,9 @@ def test_only_a_realtime_plants_process_gets_asynchronous_writers(tmp_path):
         return got["FASTRTPS_DEFAULT_PROFILES_FILE"], got[mode]
 
     realtime = (str(PLANT_REALTIME_PROFILES), "AUTO")
-    assert middleware("slidercrank-plant", project) == realtime  # by hand: realtime by default
-    plant_yaml = REPO / "ros_ws/src/slidercrank_plant/config/plant.yaml"
-    assert (
-        middleware("slidercrank-plant", project, "--ros-args", "--params-file", str(plant_yaml))
-        == realtime
-    )
+    # By hand: realtime by default (--params-file and -p are read as rcl merges them:
+    # tests/core/test_fastdds_profiles.py).
+    assert middleware("slidercrank-plant", project) == realtime
     synchronous = (str(FASTDDS_PROFILES), None)
     lockstep = ("--ros-args", "-p", "clock_mode:=lockstep")
     assert middleware("slidercrank-plant", project, *lockstep) == synchronous
