@@ -408,23 +408,33 @@ LOST_S = 5.0  # controller sample_timeout where a dead plant is the subject [s]
 
 
 def freeze_in_a_launch_phase(
-    probe: Probe, ctrl: NodeProcess, *others: NodeProcess
-) -> tuple[int, PlantStatus, int]:
-    """Stop (SIGSTOP) the controller while the force it commands is not 0 N; return the plant's
-    timeout count before, its faulted status and the sample whose answer it holds.
+    probe: Probe,
+    ctrl: NodeProcess,
+    restart: Callable[[int], NodeProcess],
+    *others: NodeProcess,
+) -> tuple[NodeProcess, int, int, PlantStatus, int]:
+    """Stop (SIGSTOP) the controller while the force it commands is not 0 N; return the stopped
+    controller, the commands the plant had received before it started (0 for the first), the
+    plant's timeout count before, its faulted status and the sample whose answer it holds.
 
     A stopped process sends nothing more: for the plant it died at that instant, and it is
     SIGKILLed afterwards. In lockstep the plant applied the answer to sample k-1 and waits for
     the one to k (its fault message names k); by the time its wait runs out (KILL_WAIT_S) every
     answer sent has arrived at the plant, whose faulted status then holds that answer
     (``commanded_force``) and counts every command the controller sent. A freeze that landed
-    after a launch phase ended (0 N held: the drop to 0 N would be invisible) is undone -
-    SIGCONT, clear, reset - and the next launch phase is taken: this waits for a state, it
-    repeats no check.
+    after a launch phase ended (0 N held: the drop to 0 N would be invisible) is undone - the
+    stopped controller killed and a new one started (``restart(n)``), clear, reset - and the
+    next launch phase is taken once the new controller answers the faulted plant's samples:
+    this waits for a state, it repeats no check. Not SIGCONT: a controller stopped for seconds
+    heard no sample after it (seen once in a fresh-clone run: "no sample for 60 s" while the
+    plant published ~48 000; likely the stopped participant's shared-memory port given up by
+    the writer, the recorder's case in docs/recording-margin.md), so the plant, cleared, waited
+    for an answer that never came and latched a second timeout.
     """
     seen: list[float] = []
     timeouts = probe.last_plant().command_timeouts
-    for _ in range(10):
+    base = 0
+    for n in range(10):
         # The plant's 10 Hz statuses, not a copy of the 1 kHz commands: with a core busy, the
         # probe fell seconds behind them (and missed the fault's statuses for 60 s).
         wait_until(
@@ -453,9 +463,23 @@ def freeze_in_a_launch_phase(
         k = int(re.search(r"answered sample (\d+)", faulted.fault_message).group(1))
         seen.append(faulted.commanded_force)
         if faulted.commanded_force != 0.0:
-            return timeouts, faulted, k - 1
+            return ctrl, base, timeouts, faulted, k - 1
         timeouts = faulted.command_timeouts
-        os.killpg(ctrl.popen.pid, signal.SIGCONT)
+        kill(ctrl)
+        # Everything the stopped controller sent had arrived when the plant's wait ran out.
+        base = faulted.commands_received
+        t_restart = time.monotonic()
+        ctrl = restart(n)
+        # A lockstep plant publishes each sample once: a controller that is not taking them
+        # when the fault is cleared never sees the one the plant then waits for.
+        wait_until(
+            lambda t=t_restart: any(
+                s.commands_sent > 300 and not s.samples_stale for s in probe.controller_since(t)
+            ),
+            START_TIMEOUT,
+            alive(ctrl, *others),
+            "the new controller to command",
+        )
         assert probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request()).success
         start = rest_angle(PlantParams()) + 0.05
         assert probe.call(ResetPlant, itf.SERVICE_RESET, ResetPlant.Request(theta0=start)).success
@@ -478,13 +502,19 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     t0 = time.monotonic()
     wait_loop_closed(probe, t0, rec, ctrl, plant)
     t_kill = time.monotonic()
-    timeouts, faulted, j = freeze_in_a_launch_phase(probe, ctrl, rec, plant)
+    ctrl, base, timeouts, faulted, j = freeze_in_a_launch_phase(
+        probe,
+        ctrl,
+        lambda n: procs("controller", as_key=f"controller-undo-{n}", **LOCKSTEP_CONTROLLER),
+        rec,
+        plant,
+    )
     kill(ctrl)
     assert faulted.applied_force == 0.0 and faulted.command_timeouts == timeouts + 1
     # What the stopped controller had sent reached the plant before its lockstep wait ran out
     # (KILL_WAIT_S later), and nothing came after: the plant's own count, not the probe's copy
     # (which lagged behind a busy core: 513 where the bag held 1 701). Its last one answered j.
-    received = faulted.commands_received
+    received = faulted.commands_received - base
 
     # The ERROR of this fault (a freeze that had to be undone latched one before it).
     def this_fault(d: DiagnosticStatus) -> bool:
@@ -568,13 +598,20 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     # (the writer was stopped, then killed). So the bag holds the plant's count, or one less
     # (the recorder missed the answer to j), or one more (the plant missed the answer to j+1,
     # seen: 619 in the bag, 618 received); its last one answers j plus that difference.
-    seq = cmd["sequence"]
-    n_killed = 1 + int(np.argmax(np.diff(seq) != 1)) if np.any(np.diff(seq) != 1) else len(seq)
-    assert received >= 500, received  # the loop had closed on 500 answers
-    assert abs(n_killed - received) <= 1, (n_killed, received)
-    assert np.array_equal(seq[:n_killed], np.arange(n_killed))
-    last_answered = int(np.rint(np.asarray(cmd["sample_stamp"])[n_killed - 1] * 1e9))
-    assert last_answered == (j + n_killed - received) * MS, (last_answered, j, n_killed, received)
+    # Judged for the first controller only: one started while the graph ran (after an undone
+    # freeze) can be missing from the bag altogether (seen: the recorder matched a restarted
+    # controller's writer after 1 738 of its commands), so its share rests on the plant's
+    # faulted status above and on the efforts below.
+    assert received > 0, (base, received)
+    if base == 0:
+        seq = cmd["sequence"]
+        breaks = np.diff(seq) != 1
+        n_killed = 1 + int(np.argmax(breaks)) if np.any(breaks) else len(seq)
+        assert received >= 500, received  # the loop had closed on 500 answers
+        assert abs(n_killed - received) <= 1, (n_killed, received)
+        assert np.array_equal(seq[:n_killed], np.arange(n_killed))
+        last_answered = int(np.rint(np.asarray(cmd["sample_stamp"])[n_killed - 1] * 1e9))
+        assert last_answered == (j + n_killed - received) * MS, (last_answered, j, n_killed)
     f_last = faulted.commanded_force  # the answer to sample j, as the plant took it
     assert f_last != 0.0  # killed in a launch phase
     effort, stamps = js["effort.piston_joint"], js.stamp_ns
