@@ -407,6 +407,19 @@ MS = 1_000_000  # one sample period [ns]
 LOST_S = 5.0  # controller sample_timeout where a dead plant is the subject [s]
 
 
+def wait_commanding(probe: Probe, since: float, *nodes: NodeProcess, what: str) -> None:
+    """Wait until a controller status since ``since`` shows more than 300 commands sent and
+    fresh samples (a controller started while the graph runs)."""
+    wait_until(
+        lambda: any(
+            s.commands_sent > 300 and not s.samples_stale for s in probe.controller_since(since)
+        ),
+        START_TIMEOUT,
+        alive(*nodes),
+        f"{what} to command",
+    )
+
+
 def freeze_in_a_launch_phase(
     probe: Probe,
     ctrl: NodeProcess,
@@ -472,14 +485,7 @@ def freeze_in_a_launch_phase(
         ctrl = restart(n)
         # A lockstep plant publishes each sample once: a controller that is not taking them
         # when the fault is cleared never sees the one the plant then waits for.
-        wait_until(
-            lambda t=t_restart: any(
-                s.commands_sent > 300 and not s.samples_stale for s in probe.controller_since(t)
-            ),
-            START_TIMEOUT,
-            alive(ctrl, *others),
-            "the new controller to command",
-        )
+        wait_commanding(probe, t_restart, ctrl, *others, what="the new controller")
         assert probe.call(ClearFault, itf.SERVICE_CLEAR_FAULT, ClearFault.Request()).success
         start = rest_angle(PlantParams()) + 0.05
         assert probe.call(ResetPlant, itf.SERVICE_RESET, ResetPlant.Request(theta0=start)).success
@@ -535,14 +541,7 @@ def test_controller_killed_zeroes_the_force_latches_the_fault_and_recovers_after
     # The controller comes back: its commands are ignored while the fault is latched ...
     t_restart = time.monotonic()
     ctrl2 = procs("controller", as_key="controller-restarted", **LOCKSTEP_CONTROLLER)
-    wait_until(
-        lambda: any(
-            s.commands_sent > 300 and not s.samples_stale for s in probe.controller_since(t_restart)
-        ),
-        START_TIMEOUT,
-        alive(rec, plant, ctrl2),
-        "the restarted controller to command",
-    )
+    wait_commanding(probe, t_restart, rec, plant, ctrl2, what="the restarted controller")
     received_before = probe.last_plant().commands_received
     wait_until(
         lambda: probe.last_plant().commands_received > received_before + 100,
