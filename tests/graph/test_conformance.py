@@ -14,11 +14,13 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.time import Time
 
 from helpers import GIVE_UP_S, Process, console_script, wait_until
 from slidercrank_bag.bag_format import read_metadata_yaml
@@ -238,17 +240,21 @@ def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
 
 
 class Watcher:
-    """An in-test node keeping the latest message of a few topics."""
+    """An in-test node keeping the messages of a few topics: ``latest`` and ``history``."""
 
     def __init__(self, context: object, namespace: str) -> None:
         self.node = Node("test_watcher", namespace=namespace, context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.latest: dict[str, object] = {}
+        self.history: dict[str, list[Any]] = {}
 
     def follow(self, msg_type: type, topic: str) -> None:
+        kept = self.history.setdefault(topic, [])
+
         def keep(msg: object) -> None:
             self.latest[topic] = msg
+            kept.append(msg)
 
         self.node.create_subscription(msg_type, topic, keep, itf.STATUS_QOS)
 
@@ -416,10 +422,20 @@ def test_controller_closes_the_loop_against_the_emulator_renamed_in_the_graph_fi
         assert ctrl.commands_sent > 1000
         assert st.fault == PlantStatus.FAULT_NONE
         # No command lost: in lockstep the plant has the answer to every sample before the one
-        # its status went out with. (The two statuses are snapshots of different instants, so
-        # the controller's count is only an upper bound.)
+        # its status went out with.
         assert st.commands_received >= st.samples_published - 1
-        assert ctrl.commands_sent >= st.commands_received
+        # Nor sent and not received, compared at one instant: each node publishes its status on
+        # its own timer, so the latest two can be a second of mechanism time apart either way
+        # (seen: controller 7.49 s, plant 8.50 s). The plant's last status stamped no later than
+        # the controller's (both in simulated time) counts commands the controller had sent.
+        t_ctrl = Time.from_msg(ctrl.header.stamp).nanoseconds
+        before = [
+            s
+            for s in watcher.history[f"/rig/{itf.TOPIC_PLANT_STATUS}"]
+            if Time.from_msg(s.header.stamp).nanoseconds <= t_ctrl
+        ]
+        assert before, f"no plant status stamped at or before the controller's {t_ctrl} ns"
+        assert ctrl.commands_sent >= before[-1].commands_received, (ctrl, before[-1])
     finally:
         watcher.close()
         codes = graph.stop(("plant", "controller"))
