@@ -19,12 +19,12 @@ import time
 import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from slidercrank_interface import interface as itf
+from slidercrank_interface.ros_main import wait_all_acked
 
 
 def main() -> int:
@@ -33,6 +33,12 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--prefix", default="/t")
     parser.add_argument("--match-timeout", type=float, default=30.0)
+    parser.add_argument(
+        "--ack-timeout",
+        type=float,
+        default=10.0,
+        help="at the end, wait this long [s] for every reader to acknowledge everything",
+    )
     parser.add_argument(
         "--sim-clock",
         action="store_true",
@@ -78,8 +84,7 @@ def main() -> int:
             if left > 0:
                 time.sleep(left)
         end_ns = time.time_ns()
-        js_pub.wait_for_all_acked(Duration(seconds=10))
-        w_pub.wait_for_all_acked(Duration(seconds=10))
+        wait_all_acked((js_pub, w_pub), args.ack_timeout)
         published = {
             f"{args.prefix}/joint_states": args.count,
             f"{args.prefix}/rod_load": args.count,

@@ -215,7 +215,10 @@ def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
     # then blocked the watchdog clauses). Lockstep's no-watchdog shows twice: no answer -> the
     # plant waits for ever holding the force (CMD-WATCHDOG); NaN answers -> the held force is
     # never dropped on plant time (CMD-WATCHDOG-FRESH).
-    p = plant(tmp_path, "broken", *LOCKSTEP, script="broken_plant.py")
+    # Its lockstep_wait_timeout latches nothing (it waits for ever): the value only sizes the
+    # suite's wait for a drop that never comes, so 2 s instead of LOCKSTEP's 8 s.
+    lockstep = ("-p", "clock_mode:=lockstep", "-p", "lockstep_wait_timeout:=2.0")
+    p = plant(tmp_path, "broken", *lockstep, script="broken_plant.py")
     try:
         rc, report = run_suite(tmp_path, "broken", "--window", "2")
     finally:
@@ -237,6 +240,8 @@ def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
     assert "best_effort" in details["QOS-JOINT-STATES"]
     assert "never dropped to 0 N" in details["CMD-WATCHDOG"]
     assert "never dropped to 0 N" in details["CMD-WATCHDOG-FRESH"]
+    values = {c["id"]: c["values"] for c in report["clauses"]}
+    assert values["CMD-WATCHDOG"]["timeout_s"] == 2.0, values["CMD-WATCHDOG"]
 
 
 class Watcher:

@@ -176,7 +176,9 @@ def test_sigkill_mid_run_then_recover_loses_at_most_the_open_chunk(tmp_path):
     bag = tmp_path / "bag"
     chunk_interval = 0.25
     rec = recorder(tmp_path, bag, JS_TOPIC, RL_TOPIC, "--chunk-interval", str(chunk_interval))
-    pub = publisher(tmp_path, count=4000)
+    # No acknowledgement to wait for at the end: the only reader is killed (matched until its
+    # lease runs out, it would cost the whole ack timeout).
+    pub = publisher(tmp_path, 4000, 1000.0, "--ack-timeout", "0")
     try:
         wait_until(lambda: "matched" in pub.output(), 60, what="the publisher to match")
         # The kill must land mid-run, once several chunks of messages (~31 B each with zstd)
