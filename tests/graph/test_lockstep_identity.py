@@ -157,3 +157,12 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
 
 def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def test_the_recording_holds_every_clock_tick_from_0_s(lockstep_run):
+    # The runner makes the plant wait for /clock's readers too (wait_for_clock_subscribers): a
+    # recorder that matched the sensor topics first once missed the first 86 /clock messages.
+    _, run_dir, _ = lockstep_run
+    arrays = read_bag(run_dir / "bag", topics=["/clock", "/slidercrank/joint_states"])
+    clock_ns = np.rint(np.asarray(arrays["/clock"]["clock"]) * 1e9).astype(np.int64)
+    assert np.array_equal(clock_ns, np.arange(len(arrays["/slidercrank/joint_states"])) * 1_000_000)

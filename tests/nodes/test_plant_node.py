@@ -308,3 +308,31 @@ def test_realtime_steps_with_the_newest_answer_taken_before_each_deadline(graph)
     spin_until(lambda: any(s.command_latency_p50 > 0.0 for s in peer.status), what="latency")
     s = next(s for s in peer.status if s.command_latency_p50 > 0.0)
     assert s.command_latency_p50 <= s.command_latency_p99 <= s.command_latency_max
+
+
+def test_lockstep_waits_for_its_clock_subscribers_so_clock_starts_at_0(graph):
+    # wait_for_clock_subscribers: a recorder can match the sensor topics before /clock (a lockstep
+    # soak's bag missed the first 86 /clock messages). Here the peer (reader and commander) is
+    # matched first, as the plant itself counts them: no sample until /clock has its subscriber,
+    # which then gets /clock from 0 s on, one message per sample.
+    from rosgraph_msgs.msg import Clock
+
+    _, spin_until = graph
+    plant, peer = start_lockstep(graph, wait_for_clock_subscribers=1)
+    spin_until(
+        lambda: (
+            getattr(plant, "_pub_js", None) is not None  # made when configured
+            and plant._pub_js.get_subscription_count() >= 1
+            and plant._pub_rod.get_subscription_count() >= 1
+            and plant._commanders() >= 1
+        ),
+        what="the peer matched as reader and commander",
+    )
+    assert not plant._graph_ready()  # the loop's own test: /clock has no subscriber yet
+    assert plant._samples_published == 0 and peer.joint_states == []
+    clocks: list[Clock] = []
+    peer.create_subscription(Clock, itf.TOPIC_CLOCK, clocks.append, itf.CLOCK_QOS)
+    n = 100
+    spin_until(lambda: len(clocks) > n and len(peer.joint_states) > n, what=f"{n + 1} samples")
+    assert [ns_from_time(c.clock) for c in clocks[: n + 1]] == [k * 1_000_000 for k in range(n + 1)]
+    assert ns_from_time(peer.joint_states[0].header.stamp) == 0

@@ -216,6 +216,9 @@ def record_run(
     if lockstep:
         rec.args.append("--use-sim-time")
         ctrl.parameters["use_sim_time"] = True
+        # The recorder and the controller read /clock: a recorder that matched the sensor
+        # topics first missed the first /clock messages (86 of a lockstep soak's).
+        plant.parameters["wait_for_clock_subscribers"] = 2
     stop = stop or threading.Event()
     graph = Graph(env, run_dir / "logs")
     monitor = _Monitor(plant.namespace or "/")

@@ -22,6 +22,7 @@
     command_timeout: 0.1          # watchdog [s]: no fresh command -> 0 N and a latched fault
     lockstep_wait_timeout: 2.0    # lockstep: wall time to wait for each answer [s]
     wait_for_subscribers: 1       # subscribers per sensor topic before sample 0 (+ a commander in lockstep)
+    wait_for_clock_subscribers: 0 # lockstep: /clock subscribers before sample 0
     autostart: true               # configure + activate on start-up
     start_from_rest: true         # start at the resting angle + rest_offset ...
     rest_offset: 0.05             # ... [rad]

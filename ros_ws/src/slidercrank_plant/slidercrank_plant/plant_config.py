@@ -85,6 +85,17 @@ class PlantNodeParams:
             100,
         ),
     )
+    wait_for_clock_subscribers: int = field(
+        default=0,
+        metadata=field_meta(
+            "lockstep: subscribers /clock must have (recorder, use_sim_time controller) before "
+            "the first sample, so a recording of simulated time starts at 0 s too (the recorder "
+            "may discover /clock after the sensor topics)",
+            "",
+            0,
+            100,
+        ),
+    )
     autostart: bool = field(
         default=True,
         metadata=field_meta(

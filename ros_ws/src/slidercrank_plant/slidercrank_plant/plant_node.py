@@ -403,16 +403,26 @@ class PlantNode(LifecycleNode):
         return res
 
     # --- the sample loop (its own thread) --------------------------------------------------------
-    def _wait_for_graph(self) -> bool:
-        """Wait until the required subscribers (and, in lockstep, a commander) are matched."""
+    def _graph_ready(self) -> bool:
+        """Whether the required subscribers (and, in lockstep, a commander and the /clock
+        subscribers) are matched and the node is active."""
         need = self.cfg.wait_for_subscribers
+        clock = self._pub_clock
+        return (
+            not self._autostart_pending.is_set()
+            and self._pub_js.get_subscription_count() >= need
+            and self._pub_rod.get_subscription_count() >= need
+            and (not self._lockstep or self._commanders() >= 1)
+            and (
+                clock is None
+                or clock.get_subscription_count() >= self.cfg.wait_for_clock_subscribers
+            )
+        )
+
+    def _wait_for_graph(self) -> bool:
+        """Wait until :meth:`_graph_ready` (false: stopped first)."""
         while not self._stop.is_set():
-            if (
-                not self._autostart_pending.is_set()
-                and self._pub_js.get_subscription_count() >= need
-                and self._pub_rod.get_subscription_count() >= need
-                and (not self._lockstep or self._commanders() >= 1)
-            ):
+            if self._graph_ready():
                 return True
             self._stop.wait(0.01)
         return False
