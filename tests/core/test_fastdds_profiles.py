@@ -193,6 +193,12 @@ def test_the_plants_clock_mode_is_read_from_its_arguments_as_rcl_merges_them(tmp
     )
     missing = str(tmp_path / "missing.yaml")
     assert plant_node.clock_mode_of([exe, "--ros-args", "--params-file", missing]) == "realtime"
+    # A section for another node does not apply; a renamed plant (__node:=) takes its own.
+    rig = _params_file(tmp_path, "lockstep", "/rig/rig_driver")
+    assert plant_node.clock_mode_of([exe, "--ros-args", "--params-file", rig]) == "realtime"
+    for remap in ("__node:=rig_driver", "plant:__node:=rig_driver"):
+        argv = [exe, "--ros-args", "-r", remap, "--params-file", rig]
+        assert plant_node.clock_mode_of(argv) == "lockstep", remap
 
 
 @pytest.mark.parametrize(

@@ -11,8 +11,7 @@ A sub-table field (:func:`slidercrank_interface.table.sub_table`) is declared as
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from pathlib import Path
+from collections.abc import Iterable, Iterator
 from typing import Any, TypeVar
 
 import yaml
@@ -24,6 +23,7 @@ from slidercrank_interface.table import (
     ParameterError,
     ParamSpec,
     coerce_mapping,
+    load_ros_params_yaml,
     parameter_specs,
     replaced,
     value_of,
@@ -82,6 +82,22 @@ def _rule_value(text: str) -> Any:
     return text
 
 
+def _ros_options(argv: list[str], flags: tuple[str, ...]) -> Iterator[str]:
+    """The values of the options ``flags`` in ``argv``'s ``--ros-args`` sections, in order."""
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg in flags and i + 1 < len(argv):
+            yield argv[i + 1]
+            i += 1
+        i += 1
+
+
 def command_line_overrides(argv: list[str]) -> list[Parameter]:
     """The ``-p name:=value`` rules of ``argv``'s ``--ros-args`` sections, in order.
 
@@ -91,47 +107,35 @@ def command_line_overrides(argv: list[str]) -> list[Parameter]:
     top of rcl's merge: the command line wins, and its value is validated like any other.
     """
     rules: list[Parameter] = []
-    in_ros = False
-    i = 0
-    while i < len(argv):
-        arg = argv[i]
-        if arg == "--ros-args":
-            in_ros = True
-        elif arg == "--":
-            in_ros = False
-        elif in_ros and arg in ("-p", "--param") and i + 1 < len(argv):
-            name, sep, value = argv[i + 1].partition(":=")
-            if sep and name and ":" not in name:
-                rules.append(Parameter(name, value=_rule_value(value)))
-            i += 1
-        i += 1
+    for rule in _ros_options(argv, ("-p", "--param")):
+        name, sep, value = rule.partition(":=")
+        if sep and name and ":" not in name:
+            rules.append(Parameter(name, value=_rule_value(value)))
     return rules
 
 
-def value_from_arguments(argv: list[str], name: str, default: Any) -> Any:
-    """The value parameter ``name`` will take from ``argv``, read before ``rclpy.init``.
+def value_from_arguments(argv: list[str], name: str, default: Any, node_name: str) -> Any:
+    """The value parameter ``name`` of node ``node_name`` will take from ``argv``, read before
+    ``rclpy.init``.
 
-    As rcl merges them: the ``--params-file`` files in order (any entry's ``ros__parameters``:
-    the project's files name the node under ``/**`` or its own name; entries for other nodes
-    are not told apart), then the ``-p name:=value`` rules (:func:`command_line_overrides`);
-    ``default`` when none gives it. A file that cannot be read is skipped (rcl reports it at init).
+    As rcl merges them: the ``--params-file`` files in order, each read as
+    :func:`slidercrank_interface.table.load_ros_params_yaml` reads it for the node (named
+    ``node_name`` unless a ``__node:=`` remap renames it), then the ``-p name:=value`` rules
+    (:func:`command_line_overrides`); ``default`` when none gives it. A file that cannot be
+    read, or has no section for the node, is skipped (rcl reports the unreadable one at init).
     """
+    for remap in _ros_options(argv, ("-r", "--remap")):
+        target, sep, new_name = remap.partition("__node:=")
+        if sep and target in ("", f"{node_name}:") and new_name:
+            node_name = new_name
     value = default
-    in_ros = False
-    for i, arg in enumerate(argv):
-        if arg == "--ros-args":
-            in_ros = True
-        elif arg == "--":
-            in_ros = False
-        elif in_ros and arg == "--params-file" and i + 1 < len(argv):
-            try:
-                doc = yaml.safe_load(Path(argv[i + 1]).read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, yaml.YAMLError):
-                continue
-            for entry in doc.values() if isinstance(doc, dict) else ():
-                params = entry.get("ros__parameters") if isinstance(entry, dict) else None
-                if isinstance(params, dict) and name in params:
-                    value = params[name]
+    for path in _ros_options(argv, ("--params-file",)):
+        try:
+            params = load_ros_params_yaml(path, node_name)
+        except ParameterError:
+            continue
+        if name in params:
+            value = params[name]
     for rule in command_line_overrides(argv):
         if rule.name == name:
             value = rule.value

@@ -678,7 +678,8 @@ def clock_mode_of(argv: list[str]) -> str:
     (:func:`slidercrank_interface.ros_env.use_plant_profiles`); the node reads the parameter
     itself and warns if the two differ.
     """
-    return str(value_from_arguments(argv, "clock_mode", PlantNodeParams().clock_mode))
+    default = PlantNodeParams().clock_mode
+    return str(value_from_arguments(argv, "clock_mode", default, itf.PLANT_NODE_NAME))
 
 
 def main(args: list[str] | None = None) -> int:
