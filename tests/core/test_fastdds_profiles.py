@@ -21,6 +21,7 @@ from slidercrank_interface.ros_env import (
     PROFILES_ENV,
     PUBLICATION_MODE_ENV,
     RECORDER_PROFILES,
+    plant_profiles_mismatch,
     use_plant_profiles,
 )
 from slidercrank_plant import plant_node
@@ -160,6 +161,34 @@ def test_a_users_profile_file_or_publication_mode_wins(users):
     before = dict(env)
     assert not use_plant_profiles("realtime", env)
     assert env == before  # apply_isolation_defaults had nothing to add either
+
+
+@pytest.mark.parametrize(
+    ("clock", "env", "warned"),
+    [
+        # What main chose fits the parameter the node took: no warning.
+        (
+            "realtime",
+            {PROFILES_ENV: str(PLANT_REALTIME_PROFILES), PUBLICATION_MODE_ENV: "AUTO"},
+            None,
+        ),
+        ("lockstep", {PROFILES_ENV: str(FASTDDS_PROFILES)}, None),
+        ("realtime", {PROFILES_ENV: "/home/me/my_profiles.xml"}, None),  # the user's choice
+        (
+            "realtime",
+            {PROFILES_ENV: str(FASTDDS_PROFILES), PUBLICATION_MODE_ENV: "SYNCHRONOUS"},
+            None,
+        ),
+        # It does not: the other clock's writers, said once.
+        ("lockstep", {PROFILES_ENV: str(PLANT_REALTIME_PROFILES)}, "asynchronous writers"),
+        ("realtime", {PROFILES_ENV: str(FASTDDS_PROFILES)}, "synchronous writers"),
+    ],
+)
+def test_a_profile_that_does_not_fit_the_plants_clock_is_named(clock, env, warned):
+    before = dict(env)
+    said = plant_profiles_mismatch(clock, env)
+    assert env == before  # judged on a copy
+    assert (said is None) if warned is None else (said is not None and warned in said), said
 
 
 def _params_file(tmp_path: Path, clock: str, key: str = "/**") -> str:

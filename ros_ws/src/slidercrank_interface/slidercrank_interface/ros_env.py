@@ -16,7 +16,7 @@ import fcntl
 import os
 import random
 import tempfile
-from collections.abc import MutableMapping
+from collections.abc import Mapping, MutableMapping
 from pathlib import Path
 
 DISCOVERY_RANGE_DEFAULT = "LOCALHOST"
@@ -88,6 +88,31 @@ def use_plant_profiles(clock_mode: str, environ: MutableMapping[str, str] | None
     env[PROFILES_ENV] = str(PLANT_REALTIME_PROFILES)
     env[PUBLICATION_MODE_ENV] = PUBLICATION_MODE_AUTO
     return True
+
+
+def plant_profiles_mismatch(
+    clock_mode: str, environ: Mapping[str, str] | None = None
+) -> str | None:
+    """Why the middleware profile of this process does not fit the plant's ``clock_mode``
+    (None: it fits), as :func:`use_plant_profiles` would have chosen it.
+
+    The choice is made from the arguments before ``rclpy.init``; should the parameter the node
+    took differ, the run works, with the other clock's writers.
+    """
+    env = dict(os.environ if environ is None else environ)
+    if env.get(PROFILES_ENV) == str(PLANT_REALTIME_PROFILES):
+        if clock_mode == "realtime":
+            return None
+        return (
+            f"clock_mode {clock_mode}: started with the realtime Fast DDS profile (asynchronous "
+            "writers); lockstep runs slower with it"
+        )
+    if clock_mode == "realtime" and use_plant_profiles(clock_mode, env):
+        return (
+            "clock_mode realtime: started with the lockstep Fast DDS profile (synchronous "
+            "writers: publish() may wait while a recorder that was stalled catches up)"
+        )
+    return None
 
 
 def discovery_range(environ: MutableMapping[str, str] | None = None) -> str:

@@ -27,7 +27,6 @@ the core under one lock. All physics and hardware behaviour is in the functional
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
@@ -56,13 +55,7 @@ from slidercrank_interface.cdr import (
 from slidercrank_interface.convert import ns_from_time, time_from_ns
 from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits, Fault
 from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
-from slidercrank_interface.ros_env import (
-    FASTDDS_PROFILES,
-    PLANT_REALTIME_PROFILES,
-    PROFILES_ENV,
-    PUBLICATION_MODE_ENV,
-    use_plant_profiles,
-)
+from slidercrank_interface.ros_env import plant_profiles_mismatch, use_plant_profiles
 from slidercrank_interface.ros_main import run_table_node, wait_all_acked
 from slidercrank_interface.ros_params import (
     check_unknown,
@@ -632,23 +625,9 @@ class PlantNode(LifecycleNode):
 
 
 def _check_profile(node: PlantNode) -> None:
-    # clock_mode_of read the arguments as rcl merges them; should it ever differ from the
-    # parameter the node took, the run works but with the other clock's middleware profile.
-    realtime_profile = os.environ.get(PROFILES_ENV) == str(PLANT_REALTIME_PROFILES)
-    if realtime_profile and node.cfg.clock_mode != "realtime":
-        node.get_logger().warning(
-            f"clock_mode {node.cfg.clock_mode}: started with the realtime Fast DDS profile "
-            "(asynchronous writers); lockstep runs slower with it"
-        )
-    elif (
-        node.cfg.clock_mode == "realtime"
-        and os.environ.get(PROFILES_ENV) == str(FASTDDS_PROFILES)
-        and not os.environ.get(PUBLICATION_MODE_ENV)
-    ):
-        node.get_logger().warning(
-            "clock_mode realtime: started with the lockstep Fast DDS profile (synchronous "
-            "writers: publish() may wait while a recorder that was stalled catches up)"
-        )
+    mismatch = plant_profiles_mismatch(node.cfg.clock_mode)
+    if mismatch is not None:
+        node.get_logger().warning(mismatch)
 
 
 def serve(node: PlantNode, stop: threading.Event) -> int:
