@@ -1,4 +1,4 @@
-"""Core tier: the plain-Python percentiles of the status windows equal numpy's, bit for bit."""
+"""Core tier: the plain-Python percentiles (status windows, replay lateness) equal numpy's."""
 
 from __future__ import annotations
 
@@ -27,3 +27,14 @@ def test_every_percent_from_either_end_is_numpys():
         values = sorted(rng.uniform(-1.0, 1.0) for _ in range(n))
         expected = [float(v) for v in np.percentile(np.asarray(values), percents)]
         assert percentiles(values, percents) == expected
+
+
+def test_a_replays_lateness_figures_are_numpys_percentiles():
+    from slidercrank_bag.playback import PlaybackStats
+
+    late = [0.004, 0.001, 0.0, 0.010, 0.002, 0.003, 0.0005]
+    got = PlaybackStats(lateness_s=list(late)).summary()["lateness_ms"]
+    assert got["p50"] == 1e3 * float(np.percentile(late, 50))
+    assert got["p99"] == 1e3 * float(np.percentile(late, 99))
+    assert got["max"] == 10.0
+    assert PlaybackStats().summary()["lateness_ms"] == {"p50": 0.0, "p99": 0.0, "max": 0.0}

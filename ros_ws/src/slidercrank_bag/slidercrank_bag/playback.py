@@ -21,6 +21,7 @@ from mcap.reader import make_reader
 from slidercrank_bag.bag_format import BagError, QosProfile, read_metadata_yaml
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_bag.recover import bag_files, is_complete, summarize_complete_file
+from slidercrank_interface.stats import percentiles
 
 
 @dataclass(frozen=True, slots=True)
@@ -225,17 +226,15 @@ class PlaybackStats:
 
     def summary(self) -> dict[str, object]:
         late = sorted(self.lateness_s)
-
-        def pct(q: float) -> float:
-            return late[min(len(late) - 1, int(q * len(late)))] if late else 0.0
-
+        # The project's one percentile (numpy's linear method), as the plant's status states it.
+        p50, p99 = percentiles(late, (50, 99)) if late else (0.0, 0.0)
         return {
             "published": dict(self.published),
             "total": sum(self.published.values()),
             "clock_messages": self.clock_messages,
             "lateness_ms": {
-                "p50": 1e3 * pct(0.50),
-                "p99": 1e3 * pct(0.99),
+                "p50": 1e3 * p50,
+                "p99": 1e3 * p99,
                 "max": 1e3 * (late[-1] if late else 0.0),
             },
         }
