@@ -440,7 +440,10 @@ def test_every_path_of_the_layout_names_a_field_of_a_recorded_topic(watched_run)
 
 def test_slidercrank_live_serves_a_graph_it_is_not_part_of(tmp_path):
     # The rig case: the graph records without a live view; slidercrank-live joins it as a node.
-    run = _Run(tmp_path, 6.0, live=False)
+    # The graph runs until the client has what it wants and is then stopped: a late joiner finds
+    # each participant's endpoints one after another, the plant's seen 1.2-2.7 s after joining
+    # (Fast DDS, docs/live.md), and a run of fixed length (once 6 s of lockstep) could end first.
+    run = _Run(tmp_path, 300.0, live=False)
     # It joins the running graph, once the recorder has the plant's topics: the plant starts on
     # two subscribers of each (controller and recorder), and a live node started beside them
     # could be counted as the second (seen: the bag began at 0.52 s, the client saw sample 0).
@@ -468,10 +471,13 @@ def test_slidercrank_live_serves_a_graph_it_is_not_part_of(tmp_path):
         assert found, live.output()
         out = tmp_path / "client.json"
         client = _watch(found[0], out, per_topic=3)
-        run.join()
     finally:
+        run.stop.set()
+        run.thread.join(300.0)
         code = live.stop()
-    assert client.returncode == 0, (client.stdout, client.stderr, live.output()[-3000:])
+    served = re.findall(r"serving (\S+)", live.output())  # the topics it had (one line each)
+    assert client.returncode == 0, (client.stdout, client.stderr, served, live.output()[-3000:])
+    assert run.failure == "interrupted", run.failure  # ended by the stop above, nothing else
     assert code == 0, live.output()[-3000:]
     assert "live view closed:" in live.output()
     got = json.loads(out.read_text())

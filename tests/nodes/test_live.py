@@ -7,6 +7,7 @@ The protocol itself is the SDK's; these tests pin what this project decides arou
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import struct
 import threading
@@ -254,3 +255,62 @@ def test_each_client_is_counted_and_served_on_its_own(view):
         reader.sock.shutdown(socket.SHUT_RDWR)  # wakes the reading thread (a close does not)
         reader.vanish()
     thread.join(GIVE_UP_S)
+
+
+def _advertised_within(client: RawClient, topics: set[str], timeout: float) -> set[str]:
+    """The topics of ``topics`` this client was advertised before ``timeout`` s without a frame."""
+    client.sock.settimeout(timeout)
+    with contextlib.suppress(AssertionError, TimeoutError):  # what is missing: the caller's say
+        client.read_until_advertised(topics, timeout=timeout)
+    return topics & set(client.channels)
+
+
+def _connect_while_adding(v: LiveView, topics: list[str], n_clients: int) -> list[RawClient]:
+    """Add ``topics`` on one thread while ``n_clients`` connect on others, all let go at once."""
+    start = threading.Barrier(n_clients + 1)
+    clients: list[RawClient] = []
+    failures: list[BaseException] = []
+
+    def add_all() -> None:
+        start.wait()
+        for t in topics:
+            v.add_topic(t, "sensor_msgs/msg/JointState")
+
+    def connect() -> None:
+        start.wait()
+        try:
+            clients.append(RawClient(v.port))
+        except OSError as exc:
+            failures.append(exc)
+
+    threads = [threading.Thread(target=add_all)]
+    threads += [threading.Thread(target=connect) for _ in range(n_clients)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(GIVE_UP_S)
+    assert not failures and len(clients) == n_clients, failures
+    return clients
+
+
+def test_clients_connecting_while_topics_appear_are_advertised_every_topic(view):
+    """Topics added (as a graph poll finds them) while clients connect: each client is advertised
+    every topic, whether it was added before, during or after that client's connection. (A
+    late-joining slidercrank-live once served a client only the controller's topics; the cause
+    was discovery, docs/live.md, but this is the SDK's part of the promise, pinned here.)"""
+    for r in range(20):
+        v = view()
+        topics = [f"/r{r}/t{i}/joint_states" for i in range(30)]
+        want = set(topics)
+        early = RawClient(v.port)  # connected before: advertised each topic as it is added
+        clients = [early, *_connect_while_adding(v, topics, 3)]
+        ids = {t: v._topics[t].channel.id() for t in topics}
+        try:
+            for c in clients:
+                got = _advertised_within(c, want, 10.0)
+                assert got == want, f"round {r}: never advertised {sorted(want - got)}"
+                assert {t: c.channels[t]["id"] for t in topics} == ids
+        finally:
+            for c in clients:
+                c.vanish()
+        v.close()

@@ -86,6 +86,7 @@ class LiveNode(Node):
                 found.msg_type, found.name, self._callback(found.name), qos, raw=True
             )
             self._served.add(found.name)
+            self.get_logger().info(f"serving {found.name} [{found.type_name}]")
 
     def _skip(self, name: str, why: str) -> None:
         self._skipped.add(name)
