@@ -441,7 +441,7 @@ def test_every_path_of_the_layout_names_a_field_of_a_recorded_topic(watched_run)
 def test_slidercrank_live_serves_a_graph_it_is_not_part_of(tmp_path):
     # The rig case: the graph records without a live view; slidercrank-live joins it as a node.
     # The graph runs until the client has what it wants and is then stopped: a late joiner finds
-    # each participant's endpoints one after another, the plant's seen 1.2-2.7 s after joining
+    # the participants' endpoints one after another, the last seen up to 3.4 s after joining
     # (Fast DDS, docs/live.md), and a run of fixed length (once 6 s of lockstep) could end first.
     run = _Run(tmp_path, 300.0, live=False)
     # It joins the running graph, once the recorder has the plant's topics: the plant starts on
