@@ -127,8 +127,10 @@ def test_every_entry_point_is_covered():
 @pytest.mark.parametrize("name", [n for n, a in ARGS.items() if a is not None])
 def test_entry_point_joins_on_localhost_unless_told_otherwise(name, tmp_path):
     got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": None, "ROS_DOMAIN_ID": "37"})
-    # The recorder joins with its own profile (UDP on the loopback only, see ros_env).
-    local = "LOCALHOST (recorder profile)" if name == "slidercrank-record" else "LOCALHOST"
+    # The recorder and the live node (a late joiner: docs/live.md) join with the recorder's
+    # profile (UDP on the loopback only, see ros_env).
+    rec = ("slidercrank-record", "slidercrank-live")
+    local = "LOCALHOST (recorder profile)" if name in rec else "LOCALHOST"
     assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": local, "ROS_DOMAIN_ID": "37"}
     # The user's choice wins: opening the emulator to the rig's network is one variable.
     got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "5"})

@@ -31,6 +31,7 @@ from slidercrank_bag.recorder_node import GraphTicker, GraphTopicsParams, new_to
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import check_unknown, declare_table
 from slidercrank_interface.table import check_fields, field_meta, parameter_specs, to_mapping
@@ -143,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if args.use_sim_time:
         overrides.append(Parameter("use_sim_time", value=True))
+    # The recorder's participant (UDP on the loopback, no shared memory): joining a running graph
+    # over shared memory it found the other participants about 1 s apart, the last up to 3.4 s
+    # after joining; over UDP at once (docs/live.md). It only reads, as the recorder does.
+    use_recorder_profiles()
     return run_node(
         lambda: LiveNode(overrides),
         "slidercrank-live",
