@@ -144,9 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if args.use_sim_time:
         overrides.append(Parameter("use_sim_time", value=True))
-    # The recorder's participant (UDP on the loopback, no shared memory): joining a running graph
-    # over shared memory it found the other participants about 1 s apart, the last up to 3.4 s
-    # after joining; over UDP at once (docs/live.md). It only reads, as the recorder does.
+    # The recorder's participant (UDP on the loopback, no shared memory): it only reads, as the
+    # recorder does, and a late joiner finds a running graph's participants sooner over UDP than
+    # over shared memory (docs/live.md: the last one a median 1.1 s after joining, not 2.4 s).
     use_recorder_profiles()
     return run_node(
         lambda: LiveNode(overrides),

@@ -7,8 +7,8 @@
   (SIGSTOP, swapped out, starved) kept listening on the orphaned port after it went on and
   received nothing more (issue 17), and every publish re-opened the port meanwhile. Over UDP the
   kernel drops what the stopped reader's socket cannot hold and the reliable writers repair it
-  from their history. slidercrank-live starts with this file too: joining a running graph over
-  shared memory it found the other participants about 1 s apart, over UDP at once (docs/live.md).
+  from their history. slidercrank-live starts with this file too: it only reads, and a late
+  joiner finds a running graph's participants sooner over UDP than over shared memory (docs/live.md).
   The DataWriter defaults below are those of fastdds_profiles.xml:
 
   Fast DDS profile every process of the project starts with (slidercrank_interface/ros_env.py sets

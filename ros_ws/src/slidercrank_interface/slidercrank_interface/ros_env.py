@@ -53,7 +53,7 @@ def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> No
 
     A profile file of the user's own and another discovery range (``SUBNET``: the loopback-only
     transport would cut the recorder off the rig's network) are left alone. ``slidercrank-live``
-    starts with it too: it joins running graphs, which over UDP it finds at once (docs/live.md).
+    starts with it too: it joins running graphs, found sooner over UDP (docs/live.md).
     """
     env = os.environ if environ is None else environ
     apply_isolation_defaults(env)
