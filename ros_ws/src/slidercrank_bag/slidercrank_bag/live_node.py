@@ -31,6 +31,7 @@ from slidercrank_bag.recorder_node import GraphTicker, GraphTopicsParams, new_to
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import check_unknown, declare_table
 from slidercrank_interface.table import check_fields, field_meta, parameter_specs, to_mapping
@@ -86,6 +87,7 @@ class LiveNode(Node):
                 found.msg_type, found.name, self._callback(found.name), qos, raw=True
             )
             self._served.add(found.name)
+            self.get_logger().info(f"serving {found.name} [{found.type_name}]")
 
     def _skip(self, name: str, why: str) -> None:
         self._skipped.add(name)
@@ -142,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if args.use_sim_time:
         overrides.append(Parameter("use_sim_time", value=True))
+    # The recorder's participant (UDP on the loopback, no shared memory): it only reads, as the
+    # recorder does, and a late joiner finds a running graph's participants sooner over UDP than
+    # over shared memory (docs/live.md: the last one a median 1.1 s after joining, not 2.4 s).
+    use_recorder_profiles()
     return run_node(
         lambda: LiveNode(overrides),
         "slidercrank-live",
