@@ -127,9 +127,10 @@ def test_every_entry_point_is_covered():
 @pytest.mark.parametrize("name", [n for n, a in ARGS.items() if a is not None])
 def test_entry_point_joins_on_localhost_unless_told_otherwise(name, tmp_path):
     got = probe(name, tmp_path, {"ROS_AUTOMATIC_DISCOVERY_RANGE": None, "ROS_DOMAIN_ID": "37"})
-    # The recorder and the live node (a late joiner: docs/live.md) join with the recorder's
-    # profile (UDP on the loopback only, see ros_env).
-    rec = ("slidercrank-record", "slidercrank-live")
+    # The recorder, the live node (a late joiner: docs/live.md) and the controller (restarted
+    # beside a stopped one: docs/realtime.md) join with the recorder's profile (UDP on the
+    # loopback only, see ros_env).
+    rec = ("slidercrank-record", "slidercrank-live", "slidercrank-controller")
     local = "LOCALHOST (recorder profile)" if name in rec else "LOCALHOST"
     assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": local, "ROS_DOMAIN_ID": "37"}
     # The user's choice wins: opening the emulator to the rig's network is one variable.
@@ -155,7 +156,9 @@ def test_only_a_realtime_plants_process_gets_asynchronous_writers(tmp_path):
     synchronous = (str(FASTDDS_PROFILES), None)
     lockstep = ("--ros-args", "-p", "clock_mode:=lockstep")
     assert middleware("slidercrank-plant", project, *lockstep) == synchronous
-    assert middleware("slidercrank-controller", project) == synchronous
+    # The controller reads over UDP on the loopback (the recorder's profile, with the same
+    # synchronous writers): a controller restarted after a stopped one heard samples again.
+    assert middleware("slidercrank-controller", project) == (str(RECORDER_PROFILES), None)
     # A file of the user's own wins, as for every node.
     mine = {**project, "FASTRTPS_DEFAULT_PROFILES_FILE": str(tmp_path / "mine.xml")}
     assert middleware("slidercrank-plant", mine) == (str(tmp_path / "mine.xml"), None)

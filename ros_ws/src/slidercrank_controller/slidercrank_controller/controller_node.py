@@ -52,6 +52,7 @@ from slidercrank_interface.convert import (
 )
 from slidercrank_interface.raw_spin import DrainedOnly
 from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
+from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_table_node, serve_draining, wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_interface.sample import Sample
@@ -408,7 +409,16 @@ def _serve(node: ControllerNode, stop: threading.Event) -> int:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters."""
+    """Run the node until Ctrl-C / SIGTERM; exit 1 on invalid parameters.
+
+    The process joins with the recorder's Fast DDS profile (UDP on the loopback, no shared
+    memory; :func:`slidercrank_interface.ros_env.use_recorder_profiles`), chosen before
+    ``rclpy.init``.
+    """
+    # Over shared memory a controller started after one that was stopped (SIGSTOP) and killed
+    # often heard no sample at all (2 of 4 restarts, docs/realtime.md), as a stopped reader's
+    # orphaned port did to the recorder (issue 17); over UDP each restart heard them (4 of 4).
+    use_recorder_profiles()
     return run_table_node(
         ControllerNode,
         "slidercrank-controller",

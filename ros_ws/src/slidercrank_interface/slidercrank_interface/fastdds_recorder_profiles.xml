@@ -8,7 +8,8 @@
   received nothing more (issue 17), and every publish re-opened the port meanwhile. Over UDP the
   kernel drops what the stopped reader's socket cannot hold and the reliable writers repair it
   from their history. slidercrank-live starts with this file too: it only reads, and a late
-  joiner finds a running graph's participants sooner over UDP than over shared memory (docs/live.md).
+  joiner finds a running graph's participants sooner over UDP than over shared memory (docs/live.md);
+  so does slidercrank-controller: one restarted after a stopped one heard samples (docs/realtime.md).
   The DataWriter defaults below are those of fastdds_profiles.xml:
 
   Fast DDS profile every process of the project starts with (slidercrank_interface/ros_env.py sets

@@ -53,7 +53,8 @@ def use_recorder_profiles(environ: MutableMapping[str, str] | None = None) -> No
 
     A profile file of the user's own and another discovery range (``SUBNET``: the loopback-only
     transport would cut the recorder off the rig's network) are left alone. ``slidercrank-live``
-    starts with it too: it joins running graphs, found sooner over UDP (docs/live.md).
+    starts with it too: it joins running graphs, found sooner over UDP (docs/live.md); and so does
+    ``slidercrank-controller``: one restarted after a stopped one hears samples (docs/realtime.md).
     """
     env = os.environ if environ is None else environ
     apply_isolation_defaults(env)
