@@ -416,8 +416,8 @@ def main(args: list[str] | None = None) -> int:
     ``rclpy.init``.
     """
     # Over shared memory a controller started after one that was stopped (SIGSTOP) and killed
-    # often heard no sample at all (2 of 4 restarts, docs/realtime.md), as a stopped reader's
-    # orphaned port did to the recorder (issue 17); over UDP each restart heard them (4 of 4).
+    # often heard no sample at all, as a stopped reader's orphaned port did to the recorder
+    # (issue 17); over UDP every restart heard them (measured: docs/realtime.md).
     use_recorder_profiles()
     return run_table_node(
         ControllerNode,
