@@ -16,6 +16,7 @@ setup(
         (f"share/{package_name}/config/studies", glob("config/studies/*.yaml")),
     ],
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     description=(
         "The one offline closed loop (lockstep mirror), figures of merit, paper figures "

@@ -13,6 +13,7 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
     ],
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     description=(
         "rosbag2-compatible MCAP bags of the slider-crank graph: writer, recorder, "

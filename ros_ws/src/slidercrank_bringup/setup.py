@@ -16,6 +16,7 @@ setup(
         (f"share/{package_name}/config", glob("config/*.yaml") + glob("config/*.json")),
     ],
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     description="Graph runner, graph file, main job and conformance suite of slidercrank.",
     license="Apache-2.0",

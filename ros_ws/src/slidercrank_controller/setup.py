@@ -16,6 +16,7 @@ setup(
         (f"share/{package_name}/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     description="Act-and-wait (bang-bang) controller of the slider-crank with its two loops.",
     license="Apache-2.0",

@@ -20,6 +20,7 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
     ],
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     description=(
         "The slider-crank contract in code: names, QoS, Sample and its codec, "

@@ -16,6 +16,7 @@ setup(
         (f"share/{package_name}/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     description="The 1 kHz plant node that emulates the slider-crank rig's actuator hardware.",
     license="Apache-2.0",
