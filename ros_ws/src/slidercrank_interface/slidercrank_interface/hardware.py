@@ -26,6 +26,8 @@ class Fault(IntEnum):
     COMMAND_TIMEOUT = 1
     STATE_OUT_OF_RANGE = 2
     NON_FINITE_STATE = 3
+    DEVICE = 4  # the device failed (raised, returned a bad reading, reported a fault)
+    SECOND_COMMANDER = 5  # commands from two live commanders interleave
 
 
 class CommandOutcome(IntEnum):

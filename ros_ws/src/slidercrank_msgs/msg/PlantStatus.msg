@@ -13,6 +13,8 @@ uint8 FAULT_NONE = 0
 uint8 FAULT_COMMAND_TIMEOUT = 1   # no fresh command within command_timeout while active
 uint8 FAULT_STATE_OUT_OF_RANGE = 2  # the mechanism left its physical range (speed limit exceeded)
 uint8 FAULT_NON_FINITE_STATE = 3    # the integrator produced a non-finite state
+uint8 FAULT_DEVICE = 4              # the device failed: a call raised, a bad reading, a device fault
+uint8 FAULT_SECOND_COMMANDER = 5    # commands of two live commanders interleave
 # Latched fault (FAULT_NONE when clear); actuation stays at 0 N until the clear_fault service [-].
 uint8 fault
 # Human-readable description of the latched fault; empty when clear [-].
@@ -46,3 +48,10 @@ uint64 commands_received
 uint64 commands_rejected
 uint64 commands_clamped
 uint64 command_timeouts
+
+# Stalls since start [-]: loop passes that came more than stall_threshold after the previous one
+# (the process was not run, or a device call blocked); that time is not charged to the commander.
+uint64 stalls
+# Publishers of actuator_command matched now, and whether commands of two of them interleave
+# (a second live commander: fault FAULT_SECOND_COMMANDER) [-].
+uint32 command_publishers
