@@ -16,7 +16,7 @@ stamps="$venv/.slidercrank-stamps"
 lock="$repo/requirements/jazzy.lock"
 msgs_src="$repo/ros_ws/src/slidercrank_msgs"
 build_dir="$repo/ros_ws/build/slidercrank_msgs"
-python_pkgs=(slidercrank_interface slidercrank_model slidercrank_plant slidercrank_controller slidercrank_bag
+python_pkgs=(slidercrank_interface slidercrank_model slidercrank_driver slidercrank_plant slidercrank_controller slidercrank_bag
   slidercrank_analysis slidercrank_bringup)
 
 say() { printf '[setup] %s\n' "$*"; }

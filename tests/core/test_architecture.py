@@ -21,6 +21,7 @@ SRC = REPO / "ros_ws" / "src"
 PACKAGES = (
     "slidercrank_interface",
     "slidercrank_model",
+    "slidercrank_driver",
     "slidercrank_plant",
     "slidercrank_controller",
     "slidercrank_bag",
@@ -75,7 +76,7 @@ def _lint(env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]
 def test_import_contracts_are_kept() -> None:
     res = _lint()
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "6 kept, 0 broken" in res.stdout
+    assert "7 kept, 0 broken" in res.stdout
 
 
 def test_a_broken_rule_fails(tmp_path: Path) -> None:
@@ -97,7 +98,7 @@ def test_a_broken_rule_fails(tmp_path: Path) -> None:
     assert "No physics module imports rclpy" in out
     assert "slidercrank_model.kinematics -> rclpy" in out
     # the layers contract and the control core's rclpy rule break too (through kinematics)
-    assert "Contracts: 2 kept, 4 broken." in out
+    assert "Contracts: 3 kept, 4 broken." in out
 
 
 def _imports(pkg: str) -> set[str]:
@@ -135,8 +136,8 @@ def test_rig_install_runs_the_controller_without_the_emulator() -> None:
 import importlib, pkgutil, sys
 class Absent:
     def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] in {"slidercrank_plant", "slidercrank_bag", "slidercrank_analysis",
-                                  "slidercrank_bringup"}:
+        if name.split(".")[0] in {"slidercrank_driver", "slidercrank_plant", "slidercrank_bag",
+                                  "slidercrank_analysis", "slidercrank_bringup"}:
             raise ModuleNotFoundError(name)
         return None
 sys.meta_path.insert(0, Absent())

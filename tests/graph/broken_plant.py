@@ -11,8 +11,8 @@ suite must fail on exactly the clauses that cover them and pass every other:
 3. **wrong QoS**: ``joint_states`` and ``rod_load`` offered best effort instead of reliable.
 
 Run as a process: ``python broken_plant.py --ros-args ...`` (same parameters as the plant).
-The overrides reach into the plant node's internals (``_publish``, the guard's held force):
-acceptable for a test double that exists to be wrong in controlled places.
+The overrides reach into the kit's internals (the guard's held force) and wrap the emulated
+device: acceptable for a test double that exists to be wrong in controlled places.
 """
 
 from __future__ import annotations
@@ -25,11 +25,12 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from slidercrank_driver.node import DriverNode
 from slidercrank_interface import interface as itf
 from slidercrank_interface.hardware import ActuatorGuard, Fault
 from slidercrank_interface.ros_env import apply_isolation_defaults
 from slidercrank_interface.sample import Sample
-from slidercrank_plant.plant_node import PlantNode
+from slidercrank_plant.emulated import TABLES, EmulatedDevice
 
 BEST_EFFORT_SENSORS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -52,20 +53,26 @@ class NoWatchdogGuard(ActuatorGuard):
             super().latch(fault, message)
 
 
-class BrokenPlantNode(PlantNode):
+class MillimetreDevice(EmulatedDevice):
+    """The emulated device reporting the piston in mm and mm/s."""
+
+    def read(self, period_ns: int) -> Sample:
+        sample = super().read(period_ns)
+        return dataclasses.replace(sample, x_p=sample.x_p * 1e3, v_p=sample.v_p * 1e3)
+
+
+class BrokenPlantNode(DriverNode):
     """The plant node with the three defects of the module docstring."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.guard = NoWatchdogGuard(self.guard.limits)
+        super().__init__(MillimetreDevice, TABLES, **kwargs)
+        guard = NoWatchdogGuard(self.guard.limits)
+        self.guard = self.path.guard = self.supervisor.guard = guard
 
     def create_publisher(self, msg_type: Any, topic: str, qos_profile: Any, **kw: Any) -> Any:
         if topic in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD):
             qos_profile = BEST_EFFORT_SENSORS
         return super().create_publisher(msg_type, topic, qos_profile, **kw)
-
-    def _publish(self, sample: Sample) -> None:
-        super()._publish(dataclasses.replace(sample, x_p=sample.x_p * 1e3, v_p=sample.v_p * 1e3))
 
 
 def main() -> int:

@@ -159,7 +159,7 @@ def test_watchdog_zeroes_the_force_and_latches_a_fault(graph):
     # ... until the clear-fault service restores actuation.
     client = peer.create_client(ClearFault, itf.SERVICE_CLEAR_FAULT)
     spin_until(client.service_is_ready, what="clear_fault service")
-    k_request = plant._k  # faulted, the plant runs on: the clear takes effect after this sample
+    k_request = plant.path.k  # faulted, the plant runs on: the clear takes effect after this sample
     future = client.call_async(ClearFault.Request())
     spin_until(future.done, what="clear_fault response")
     assert future.result().cleared_fault == Fault.COMMAND_TIMEOUT
@@ -263,16 +263,16 @@ def test_a_clear_landing_as_the_lockstep_wait_ends_latches_no_new_timeout(graph)
     plant.trigger_configure()
     plant.guard.set_active(True, 0.0)
     plant.guard.latch(Fault.COMMAND_TIMEOUT, "latched by the test")
-    waiting_on_nobody = plant._waiting_on_nobody
+    waiting_on_nobody = plant.loop._waiting_on_nobody
 
     def cleared_right_after_the_check() -> bool:
         nobody = waiting_on_nobody()
-        plant.guard.clear_fault(plant._plant_now())
+        plant.guard.clear_fault(plant.path.plant_now())
         return nobody
 
-    plant._waiting_on_nobody = cleared_right_after_the_check
+    plant.loop._waiting_on_nobody = cleared_right_after_the_check
     wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, plant.context.handle)
-    plant._await_answer(wait_set, 0.001)
+    plant.loop._await_answer(wait_set, 0.001)
     assert plant.guard.fault is Fault.NONE, plant.guard.fault_message
     assert plant.guard.counters.timeouts == 0
 
@@ -321,15 +321,15 @@ def test_lockstep_waits_for_its_clock_subscribers_so_clock_starts_at_0(graph):
     plant, peer = start_lockstep(graph, wait_for_clock_subscribers=1)
     spin_until(
         lambda: (
-            getattr(plant, "_pub_js", None) is not None  # made when configured
-            and plant._pub_js.get_subscription_count() >= 1
-            and plant._pub_rod.get_subscription_count() >= 1
-            and plant._commanders() >= 1
+            plant.pubs is not None  # made when configured
+            and plant.pubs.js.get_subscription_count() >= 1
+            and plant.pubs.rod.get_subscription_count() >= 1
+            and plant.commanders() >= 1
         ),
         what="the peer matched as reader and commander",
     )
-    assert not plant._graph_ready()  # the loop's own test: /clock has no subscriber yet
-    assert plant._samples_published == 0 and peer.joint_states == []
+    assert not plant.loop.graph_ready()  # the loop's own test: /clock has no subscriber yet
+    assert plant.loop.counters.samples_published == 0 and peer.joint_states == []
     clocks: list[Clock] = []
     peer.create_subscription(Clock, itf.TOPIC_CLOCK, clocks.append, itf.CLOCK_QOS)
     n = 100

@@ -9,6 +9,7 @@
 
   <exec_depend>slidercrank_interface</exec_depend>
   <exec_depend>slidercrank_model</exec_depend>
+  <exec_depend>slidercrank_driver</exec_depend>
   <exec_depend>slidercrank_plant</exec_depend>
   <exec_depend>slidercrank_controller</exec_depend>
   <exec_depend>slidercrank_bag</exec_depend>

@@ -3,20 +3,13 @@
 <package format="3">
   <name>slidercrank_plant</name>
   <version>0.1.0</version>
-  <description>The 1 kHz plant node that emulates the slider-crank rig's actuator hardware (force limit, command timeout, latched faults, lifecycle) around the model's plant core.</description>
+  <description>The slider-crank emulator: the driver kit with an emulated device (the model's plant core and imperfection model).</description>
   <maintainer email="dev@slidercrank.invalid">slidercrank developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>slidercrank_driver</exec_depend>
   <exec_depend>slidercrank_interface</exec_depend>
   <exec_depend>slidercrank_model</exec_depend>
-  <exec_depend>slidercrank_msgs</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -3,8 +3,9 @@
 A lockstep run through the graph is this loop with two serialisations in between: the plant
 publishes sample k stamped ``k · dt`` (integer nanoseconds), the controller rebuilds the sample
 from the messages (time = stamp / 1e9) and answers it, and the plant applies the answer over
-step k → k+1 through its guard (clamp, zero-order hold). :func:`run_lockstep_offline` does the same
-arithmetic in the same order, so both give bit-identical commands — the graph test proves it.
+step k → k+1 through its guard (clamp, zero-order hold). :func:`run_lockstep_offline` runs the
+plant node's own pieces - the emulated device behind the kit's supervisor and guard - with the
+controller core in one loop, so both give bit-identical commands — the graph test proves it.
 """
 
 from __future__ import annotations
@@ -16,12 +17,13 @@ from typing import TypeVar
 
 from slidercrank_controller.controller import ActAndWaitController, TurningPointEvent
 from slidercrank_controller.params import ControllerParams
-from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits
+from slidercrank_driver.supervisor import DeviceSupervisor
+from slidercrank_interface.hardware import ActuatorGuard
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import coerce_mapping, load_ros_params_yaml
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams
-from slidercrank_model.plant import PlantCore
+from slidercrank_plant.emulated import EmulatedDevice
 from slidercrank_plant.plant_config import PlantNodeParams
 
 NS_PER_S = 1_000_000_000
@@ -68,18 +70,20 @@ def run_lockstep_offline(
     :param controller: the controller's parameters.
     :param steps: number of steps; ``steps + 1`` samples result.
     """
-    theta0 = node.start_angle(plant)
-    dt_ns = round(1e9 / node.rate_hz)
-    core = PlantCore(plant, theta0, node.theta_dot0, dt=node.dt, imperfection=imperfection)
-    guard = ActuatorGuard(ActuatorLimits(node.force_limit, node.command_timeout))
+    period_ns = node.period_ns
+    device = EmulatedDevice(plant, imperfection, node)
+    device.open()
+    device.enable()
+    guard = ActuatorGuard(node.limits)
     guard.set_active(True, 0.0)
+    supervisor = DeviceSupervisor(device, guard, period_ns, node.max_speed)
     ctrl = ActAndWaitController(controller)
     samples: list[Sample] = []
     commands: list[float] = []
     events: list[TurningPointEvent] = []
-    sample = core.sample()
+    sample = supervisor.first()
     for k in range(steps + 1):
-        t_ns = k * dt_ns
+        t_ns = k * period_ns
         seen = dataclasses.replace(sample, t=t_ns / NS_PER_S)
         samples.append(seen)
         force = ctrl.step(seen)
@@ -89,5 +93,5 @@ def run_lockstep_offline(
             break
         now = t_ns / 1e9
         guard.command(force, now, 0.0)
-        sample = core.step(guard.force_at(now))
+        sample = supervisor.step(now, k + 1)
     return LockstepRun(samples=samples, commands=commands, events=events, controller=ctrl)

@@ -132,6 +132,21 @@ def check_reading(reading: object) -> Sample | str:
     :param reading: what :meth:`Device.read` returned.
     """
     if isinstance(reading, Sample):
+        # The hot path (every sample of the emulator): one sum is finite iff every term is.
+        try:
+            total = (
+                reading.theta
+                + reading.theta_dot
+                + reading.x_p
+                + reading.v_p
+                + reading.rod_load_x
+                + reading.rod_load_y
+                + reading.force
+            )
+            if total - total == 0.0:
+                return reading
+        except TypeError:
+            pass  # a field that is no number: named below
         values: tuple[float, ...] = (
             reading.theta,
             reading.theta_dot,
@@ -143,7 +158,7 @@ def check_reading(reading: object) -> Sample | str:
         )
     else:
         try:
-            values = tuple(reading)  # type: ignore[call-overload]
+            values = tuple(reading)
         except TypeError:
             return (
                 f"read() returned {type(reading).__name__}, not a Sample or a sequence of "

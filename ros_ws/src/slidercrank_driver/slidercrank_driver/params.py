@@ -8,11 +8,12 @@ the emulator adds its start state by subclassing this table
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from slidercrank_interface.hardware import ActuatorLimits
 from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
-from slidercrank_interface.table import check_fields, field_meta
+from slidercrank_interface.table import ParameterError, check_fields, field_meta, parameter_specs
 
 CLOCK_MODES = ("realtime", "lockstep")
 
@@ -183,3 +184,26 @@ def reset_refusal(theta0: float, theta_dot0: float, max_speed: float) -> str | N
     if abs(theta_dot0) > max_speed:
         return f"theta_dot0 = {theta_dot0:g} rad/s is beyond max_speed {max_speed:g} rad/s"
     return None
+
+
+def kit_table(tables: Sequence[type]) -> type[DriverParams]:
+    """The one table of ``tables`` that is the kit's (:class:`DriverParams` or a subclass).
+
+    :raises ParameterError: none or several, or two tables declaring one parameter name.
+    """
+    kits = [t for t in tables if isinstance(t, type) and issubclass(t, DriverParams)]
+    if len(kits) != 1:
+        raise ParameterError(
+            f"a driver's tables need exactly one DriverParams (or subclass), got "
+            f"{[t.__name__ for t in tables]}"
+        )
+    seen: dict[str, str] = {}
+    for cls in tables:
+        for spec in parameter_specs(cls):
+            if spec.name in seen:
+                raise ParameterError(
+                    f"parameter {spec.name!r} is declared by both {seen[spec.name]} and "
+                    f"{cls.__name__}: rename the device's"
+                )
+            seen[spec.name] = cls.__name__
+    return kits[0]

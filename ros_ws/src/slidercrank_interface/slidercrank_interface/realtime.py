@@ -10,6 +10,7 @@ other processes. It needs root, ``CAP_SYS_NICE`` or an ``rtprio`` limit at least
 
 from __future__ import annotations
 
+import ctypes
 import os
 
 PRIORITY_MAX = 99  # SCHED_FIFO priorities on Linux: 1 (lowest) .. 99
@@ -67,6 +68,74 @@ def raise_dds_threads(priority: int) -> list[str]:
 def refusal_warning(priority: int, reason: str) -> str:
     """The one-line warning a node logs when its real-time priority was refused."""
     return f"SCHED_FIFO priority {priority} refused: {reason}; running at normal priority"
+
+
+MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
+
+
+def lock_memory() -> str | None:
+    """Lock the process's pages in RAM, now and later (``mlockall``), as ros2_control's
+    ``lock_memory``: the hot loop then takes no page fault (a major one costs milliseconds).
+
+    :returns: ``None`` when done, else why it was refused, naming the memlock limit and the
+        memory the process maps now (what the limit must allow).
+    """
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+        return None
+    err = ctypes.get_errno()
+    soft, _hard = _memlock_limit()
+    return (
+        f"mlockall: {os.strerror(err)} (memlock limit {soft}; this process maps "
+        f"{_mapped_mib():.0f} MiB now: needs CAP_IPC_LOCK, root or ulimit -l unlimited)"
+    )
+
+
+def set_cpu_affinity(cpu: int) -> str | None:
+    """Run the calling thread on CPU ``cpu`` only (-1: leave it), as ros2_control's
+    ``cpu_affinity``.
+
+    :returns: ``None`` when done (or ``cpu`` is -1), else why it was refused (the CPUs allowed).
+    """
+    if cpu < 0:
+        return None
+    try:
+        os.sched_setaffinity(0, {cpu})  # pid 0: the calling thread
+    except OSError as exc:
+        allowed = sorted(os.sched_getaffinity(0))
+        return f"CPU {cpu}: {exc.strerror or exc} (this process may use CPUs {allowed})"
+    return None
+
+
+def affinity_warning(cpu: int, reason: str) -> str:
+    """The one-line warning of a refused ``cpu_affinity``."""
+    return f"cpu_affinity {cpu} refused: {reason}; running on any CPU"
+
+
+def memory_warning(reason: str) -> str:
+    """The one-line warning of a refused ``lock_memory``."""
+    return f"lock_memory refused: {reason}; memory not locked (page faults possible)"
+
+
+def _memlock_limit() -> tuple[str, str]:
+    import resource
+
+    def text(value: int) -> str:
+        return "unlimited" if value == resource.RLIM_INFINITY else f"{value // 1024} KiB"
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_MEMLOCK)
+    return text(soft), text(hard)
+
+
+def _mapped_mib() -> float:
+    try:
+        with open("/proc/self/status", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
 
 
 def _rtprio_limit() -> str:

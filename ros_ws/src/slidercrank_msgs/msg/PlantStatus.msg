@@ -49,9 +49,11 @@ uint64 commands_rejected
 uint64 commands_clamped
 uint64 command_timeouts
 
-# Stalls since start [-]: loop passes that came more than stall_threshold after the previous one
-# (the process was not run, or a device call blocked); that time is not charged to the commander.
+# Stalls since start [-]: realtime loop passes more than 5 ms after the previous one (the process
+# was not run, or a device call blocked; that time is not charged to the commander), and device
+# steps (write + read) that took longer than one period (either clock).
 uint64 stalls
+uint64 device_stalls
 # Publishers of actuator_command matched now, and whether commands of two of them interleave
 # (a second live commander: fault FAULT_SECOND_COMMANDER) [-].
 uint32 command_publishers
