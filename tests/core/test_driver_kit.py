@@ -285,3 +285,50 @@ def test_cpu_affinity_and_lock_memory_parameters():
     assert DriverParams().cpu_affinity == -1 and DriverParams().lock_memory is False
     with pytest.raises(ParameterError, match="cpu_affinity"):
         DriverParams(cpu_affinity=-2)
+
+
+def test_cpu_affinity_pins_the_calling_thread_or_says_which_cpus_it_may_use():
+    import os
+    import threading
+
+    from slidercrank_interface.realtime import affinity_warning, set_cpu_affinity
+
+    allowed = sorted(os.sched_getaffinity(0))
+    got: dict[str, object] = {}
+
+    def pinned() -> None:  # a thread of its own: the test's thread keeps its CPUs
+        got["refusal"] = set_cpu_affinity(allowed[-1])
+        got["cpus"] = os.sched_getaffinity(0)
+
+    t = threading.Thread(target=pinned)
+    t.start()
+    t.join()
+    assert got == {"refusal": None, "cpus": {allowed[-1]}}
+    assert sorted(os.sched_getaffinity(0)) == allowed
+    refusal = set_cpu_affinity(1023)
+    assert refusal is not None and f"this process may use CPUs {allowed}" in refusal
+    assert affinity_warning(1023, refusal).startswith("cpu_affinity 1023 refused: CPU 1023: ")
+    assert set_cpu_affinity(-1) is None
+
+
+def test_a_refused_lock_memory_names_the_memlock_limit():
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    # A 64 KiB memlock limit refuses mlockall without CAP_IPC_LOCK; root has it, so a root run
+    # drops it from the bounding set first (util-linux setpriv).
+    code = (
+        "import resource; resource.setrlimit(resource.RLIMIT_MEMLOCK, (65536, 65536));"
+        "from slidercrank_interface.realtime import lock_memory, memory_warning;"
+        "r = lock_memory(); print('LOCKED' if r is None else memory_warning(r))"
+    )
+    argv = [sys.executable, "-c", code]
+    if os.geteuid() == 0:
+        setpriv = shutil.which("setpriv")
+        assert setpriv, "setpriv (util-linux) is needed to run this as root"
+        argv = [setpriv, "--bounding-set", "-ipc_lock", *argv]
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=True).stdout
+    assert out.startswith("lock_memory refused: mlockall: "), out
+    assert "memlock limit 64 KiB" in out and "needs ulimit -l unlimited" in out

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from slidercrank_driver import main as driver_main
 from slidercrank_interface.interface import DEFAULT_RECORDER_MARGIN_S, NOMINAL_RATE_HZ
 from slidercrank_interface.ros_env import (
     FASTDDS_PROFILES,
@@ -248,6 +249,6 @@ def test_the_plants_main_chooses_the_profile_before_rclpy_init(monkeypatch, argv
         seen.update({k: os.environ.get(k) for k in (PROFILES_ENV, PUBLICATION_MODE_ENV)})
         return 0
 
-    monkeypatch.setattr(plant_node, "run_table_node", fake_run_table_node)
+    monkeypatch.setattr(driver_main, "run_table_node", fake_run_table_node)  # the kit's main
     assert plant_node.main(["slidercrank-plant", *argv]) == 0
     assert seen == {PROFILES_ENV: profiles, PUBLICATION_MODE_ENV: mode}

@@ -85,9 +85,11 @@ def lock_memory() -> str | None:
         return None
     err = ctypes.get_errno()
     soft, _hard = _memlock_limit()
+    mapped = _mapped_mib()
     return (
-        f"mlockall: {os.strerror(err)} (memlock limit {soft}; this process maps "
-        f"{_mapped_mib():.0f} MiB now: needs CAP_IPC_LOCK, root or ulimit -l unlimited)"
+        f"mlockall: {os.strerror(err)} (memlock limit {soft}; this process maps {mapped:.0f} MiB "
+        f"now and grows: needs ulimit -l unlimited, or well above {mapped:.0f} MiB, or "
+        "CAP_IPC_LOCK)"
     )
 
 
