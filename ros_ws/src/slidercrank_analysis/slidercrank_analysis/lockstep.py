@@ -76,7 +76,7 @@ def run_lockstep_offline(
     device.enable()
     guard = ActuatorGuard(node.limits)
     guard.set_active(True, 0.0)
-    supervisor = DeviceSupervisor(device, guard, period_ns, node.max_speed)
+    supervisor = DeviceSupervisor(device, guard, period_ns, node.max_speed, timed=False)
     ctrl = ActAndWaitController(controller)
     samples: list[Sample] = []
     commands: list[float] = []
@@ -84,7 +84,8 @@ def run_lockstep_offline(
     sample = supervisor.first()
     for k in range(steps + 1):
         t_ns = k * period_ns
-        seen = dataclasses.replace(sample, t=t_ns / NS_PER_S)
+        t = t_ns / NS_PER_S  # the controller's time: the stamp, as it decodes it
+        seen = sample if sample.t == t else dataclasses.replace(sample, t=t)
         samples.append(seen)
         force = ctrl.step(seen)
         commands.append(force)

@@ -29,13 +29,25 @@ class DeviceSupervisor:
     :param guard: the actuator guard (its latched fault holds 0 N).
     :param period_ns: the sample period [ns]: a device call longer than this is a stall.
     :param max_speed: the crank speed's physical range [rad/s] (beyond: a state fault).
+    :param timed: count device stalls (the driver's loop); the offline loop has no wall clock
+        to keep and skips the two clock reads per step.
     """
 
-    def __init__(self, device: Device, guard: ActuatorGuard, period_ns: int, max_speed: float):
+    def __init__(
+        self,
+        device: Device,
+        guard: ActuatorGuard,
+        period_ns: int,
+        max_speed: float,
+        timed: bool = True,
+    ) -> None:
         self.device = device
         self.guard = guard
         self.period_ns = period_ns
         self.max_speed = max_speed
+        self.timed = timed
+        # A device without a fault register of its own is not asked every step.
+        self._asks_fault = type(device).fault is not Device.fault
         self.device_stalls = 0
         """Device steps (write + read) that took longer than one period."""
         self.last: Sample | None = None
@@ -78,7 +90,7 @@ class DeviceSupervisor:
         """
         force = self.guard.force_at(now)
         device = self.device
-        started = time.monotonic()
+        started = time.monotonic() if self.timed else 0.0
         sample: Sample | str | None = None
         try:
             device.write(force)
@@ -89,7 +101,7 @@ class DeviceSupervisor:
                 sample = check_reading(device.read(self.period_ns))
             except Exception as exc:
                 self._latch(exc, f"step {k}: {_failure('read', exc)}")
-        if time.monotonic() - started > self.period_ns * 1e-9:
+        if self.timed and time.monotonic() - started > self.period_ns * 1e-9:
             self.device_stalls += 1
         if isinstance(sample, str):
             self.guard.latch(Fault.DEVICE, f"device: step {k}: {sample}; force set to 0 N")
@@ -97,12 +109,13 @@ class DeviceSupervisor:
         if sample is None:
             assert self.last is not None
             return dataclasses.replace(self.last, force=0.0)
-        try:
-            problem = device.fault()
-        except Exception as exc:
-            problem = _failure("fault()", exc)
-        if problem is not None:
-            self.guard.latch(Fault.DEVICE, f"device fault: {problem}; force set to 0 N")
+        if self._asks_fault:
+            try:
+                problem = device.fault()
+            except Exception as exc:
+                problem = _failure("fault()", exc)
+            if problem is not None:
+                self.guard.latch(Fault.DEVICE, f"device fault: {problem}; force set to 0 N")
         if abs(sample.theta_dot) > self.max_speed:
             self.guard.latch(
                 Fault.STATE_OUT_OF_RANGE,
