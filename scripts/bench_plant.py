@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 import numpy as np
 
 try:

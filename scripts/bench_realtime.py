@@ -37,6 +37,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

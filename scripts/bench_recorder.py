@@ -39,6 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 from slidercrank_interface.cli_args import ArgumentParser, number
 from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
 from slidercrank_plant.plant_config import CLOCK_MODES
@@ -247,7 +249,7 @@ def main() -> int:
     if args.role == "floor":
         floor_role(args.duration)
         return 0
-    from slidercrank_bag.bag_format import read_metadata_yaml
+    from slidercrank_bag.metadata import read_metadata_yaml
     from slidercrank_interface.ros_env import isolated_env
 
     env = isolated_env()

@@ -31,6 +31,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 import numpy as np
 
 from slidercrank_analysis import study as st

@@ -26,6 +26,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 from slidercrank_analysis import merit
 from slidercrank_analysis.lockstep import plant_setup
 from slidercrank_analysis.offline import PLANT_YAML, OfflineRun, run

@@ -38,6 +38,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 from slidercrank_analysis import offline
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, EnergyStartup

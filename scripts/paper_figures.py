@@ -17,6 +17,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 from slidercrank_analysis import analysis, figures
 from slidercrank_interface.cli_args import (
     ArgumentParser,

@@ -17,9 +17,14 @@ import shutil
 import sys
 from pathlib import Path
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 from slidercrank_analysis import merit
 from slidercrank_analysis.figures import sweep_problem
 from slidercrank_analysis.report import write_report
+from slidercrank_bag.errors import BagError
+from slidercrank_bag.provenance import bag_places
+from slidercrank_bringup.runner import report_kwargs
 from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,
@@ -50,39 +55,57 @@ def main(argv: list[str] | None = None) -> int:
         default=0.25,
         help="start-up lasts this long after rotation is confirmed [s] (0.25)",
     )
-    ap.add_argument("--namespace", default="/slidercrank", help="graph namespace (/slidercrank)")
+    ap.add_argument(
+        "--namespace",
+        help="the plant's namespace (default: where the bag says the plant was, else the one "
+        "namespace holding joint_states and rod_load)",
+    )
+    ap.add_argument("--plant-node", help="the plant's node name (default: from the bag, plant)")
+    ap.add_argument(
+        "--controller-namespace",
+        help="the controller's namespace (default: from the bag, else the plant's)",
+    )
     ap.add_argument("--no-model-figures", action="store_true", help="skip Figs. 2 and 3")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     args = ap.parse_args(argv)
     try:
         existing_path(args.bag, "BAG")
-        if not args.namespace.startswith("/"):
-            raise UsageError(f"--namespace {args.namespace!r}: must start with '/'")
+        bag = args.bag.parent if args.bag.name == "metadata.yaml" else args.bag
+        for arg, ns in (
+            ("--namespace", args.namespace),
+            ("--controller-namespace", args.controller_namespace),
+        ):
+            if ns is not None and not ns.startswith("/"):
+                raise UsageError(f"{arg} {ns!r}: must start with '/'")
+        given = {
+            "plant_namespace": args.namespace,
+            "plant_node": args.plant_node,
+            "controller_namespace": args.controller_namespace,
+        }
         problem = sweep_problem(args.sweep) if args.sweep is not None else None
         if problem:
             raise UsageError(problem)
         output_dir(args.out, "--out")
-    except UsageError as exc:
+        # A bag that cannot be read (still recorded, empty, unfinished, damaged) stops here.
+        places = bag_places(bag, {k: v for k, v in given.items() if v})
+    except (UsageError, BagError) as exc:
         return fail(PROG, exc)
     created = not args.out.exists()  # only what this run created is removed after a failure
     try:
         summary = write_report(
-            args.bag,
+            bag,
             args.out,
             sweep=args.sweep,
             model_figures=not args.no_model_figures,
             cycles=args.cycles,
             startup_margin=args.startup_margin,
-            namespace=args.namespace,
+            **report_kwargs(places),
             **({"progress": None} if args.quiet else {}),
         )
     except (OSError, KeyError, ValueError, RuntimeError) as exc:  # BagError is a RuntimeError
         if created:
             shutil.rmtree(args.out, ignore_errors=True)
-        unfinished = args.bag.is_dir() and not (args.bag / "metadata.yaml").is_file()
-        unfinished = unfinished and any(args.bag.glob("*.mcap"))
-        hint = " (an unfinished bag? try: slidercrank-bag-recover BAG)" if unfinished else ""
-        return fail(PROG, f"{args.bag}: {exc}{hint}")
+        return fail(PROG, f"{bag}: {exc}")
     # The headline figures as every script prints them (slidercrank_analysis.merit).
     for line in merit.headline_lines(summary):
         print(line)

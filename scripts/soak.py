@@ -50,11 +50,12 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 import numpy as np
 import yaml
 
-from slidercrank_bag.bag_format import read_metadata_yaml
-from slidercrank_bag.baglib import TopicArrays, read_bag
+from slidercrank_bag.metadata import read_metadata_yaml
+from slidercrank_bag.reader import TopicArrays, read_bag
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, GraphConfigError, load_graph
 from slidercrank_bringup.runner import add_live, graph_env, record_run
 from slidercrank_interface.cli_args import (

@@ -35,6 +35,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 import numpy as np
 
 from slidercrank_analysis.offline import (

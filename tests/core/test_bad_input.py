@@ -14,8 +14,11 @@ from pathlib import Path
 import pytest
 
 from slidercrank_bag import recover
-from slidercrank_bag.bag_format import BagError, BagWriter, QosProfile, read_metadata_yaml
 from slidercrank_bag.bag_lock import MARKER_NAME, BagLock, read_marker
+from slidercrank_bag.errors import BagError
+from slidercrank_bag.metadata import read_metadata_yaml
+from slidercrank_bag.qos_profiles import QosProfile
+from slidercrank_bag.writer import BagWriter
 from slidercrank_interface.cli_args import (
     DOMAIN_ID_MAX,
     ArgumentParser,
@@ -279,3 +282,81 @@ def test_report_says_recovered_and_never_gives_a_negative_loss(tmp_path):
     assert "recorder died (pid 7)" in text
     assert "more than one publisher (two plants?)" in text
     assert all(t["lost"] is None or t["lost"] >= 0 for t in s["topics"].values())
+
+
+# --- damaged and live bags get the advice that applies (issue 25 item 7) ----------------------
+
+
+def test_reading_a_live_bag_names_its_recorder_not_recovery(tmp_path):
+    from slidercrank_bag.playback import bag_mcap_files
+
+    bag = tmp_path / "live"
+    mcap = _bag(bag)
+    with BagLock.acquire(bag, purpose="record into it") as lock:
+        lock.write_marker()
+        for target in (bag, mcap):
+            with pytest.raises(BagError) as err:
+                bag_mcap_files(target)
+            text = str(err.value)
+            assert f"is still being recorded (pid {os.getpid()} " in text
+            assert "slidercrank-bag-recover" not in text
+    with pytest.raises(
+        BagError, match=r"unfinished \(its recorder died\?\): run slidercrank-bag-r"
+    ):
+        bag_mcap_files(bag)  # the lock is gone: now it is a dead recorder's bag
+
+
+def test_an_empty_mcap_file_is_called_empty(tmp_path):
+    from slidercrank_bag.playback import bag_mcap_files
+
+    bag = tmp_path / "empty"
+    bag.mkdir()
+    (bag / "empty_0.mcap").write_bytes(b"")
+    with pytest.raises(BagError, match=r"is empty \(0 bytes\): nothing was recorded into it"):
+        bag_mcap_files(bag)
+    with pytest.raises(BagError, match=r"is empty \(0 bytes\): nothing was ever written"):
+        recover.recover_bag(bag, log=lambda *_: None)
+    assert sorted(p.name for p in bag.iterdir()) == ["empty_0.mcap"]  # nothing left behind
+
+
+@pytest.mark.parametrize("keep", [0.3, 0.6, 0.9])
+def test_a_truncated_metadata_yaml_is_called_damaged(tmp_path, keep):
+    from slidercrank_bag.playback import bag_mcap_files
+
+    bag = tmp_path / "bag"
+    _bag(bag, n=50, cut=False)
+    recover.recover_bag(bag, log=lambda *_: None)  # writes a complete metadata.yaml
+    meta = bag / "metadata.yaml"
+    text = meta.read_text()
+    meta.write_text(text[: int(len(text) * keep)])
+    with pytest.raises(BagError, match=r"metadata.yaml' .*damaged.*slidercrank-bag-recover"):
+        bag_mcap_files(bag)
+    recover.recover_bag(bag, log=lambda *_: None)  # the advice works: it is rebuilt
+    assert read_metadata_yaml(bag)["message_count"] == 50
+
+
+def test_recovery_on_a_full_disk_says_so_and_leaves_nothing(tmp_path, monkeypatch):
+    import errno
+
+    from slidercrank_bag import mcap_file
+
+    bag = tmp_path / "run"
+    mcap = _bag(bag)
+    before = mcap.read_bytes()
+
+    def full(self, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(mcap_file._UnbufferedFile, "write", full)
+    with pytest.raises(BagError, match=r"cannot write '.*run_0.mcap.recovering': No space left"):
+        recover.recover_bag(bag, log=lambda *_: None)
+    assert sorted(p.name for p in bag.iterdir()) == ["run_0.mcap"]
+    assert mcap.read_bytes() == before
+
+
+@pytest.mark.parametrize("rule", ["/a:=/b c", "/a b:=/c", "/a:=/1b"])
+def test_a_remap_to_an_illegal_name_is_refused(rule):
+    from slidercrank_bag.playback import parse_remaps
+
+    with pytest.raises(ValueError, match="is not a legal topic name"):
+        parse_remaps([rule])

@@ -24,25 +24,20 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from helpers import run_to_end
 from slidercrank_bag import recover
-from slidercrank_bag.bag_format import (
-    DURATION_INFINITE_NS,
-    BagError,
-    BagWriter,
-    McapFileWriter,
-    MessageDefinitionSource,
-    QosProfile,
-    TopicInfo,
-    parse_qos_profiles,
-    read_metadata_yaml,
-)
-from slidercrank_bag.baglib import flatten_message, read_bag
+from slidercrank_bag.definitions import MessageDefinitionSource
+from slidercrank_bag.errors import BagError
+from slidercrank_bag.mcap_file import McapFileWriter
+from slidercrank_bag.metadata import TopicInfo, read_metadata_yaml
 from slidercrank_bag.playback import (
     PlaybackSchedule,
     bag_mcap_files,
     iter_bag_messages,
     parse_remaps,
 )
+from slidercrank_bag.qos_profiles import DURATION_INFINITE_NS, QosProfile, parse_qos_profiles
+from slidercrank_bag.reader import flatten_message, read_bag
 from slidercrank_bag.recording import RecordingSink, TopicSelection
+from slidercrank_bag.writer import BagWriter
 
 JS, W, CMD = "sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped", None
 CMD = "slidercrank_msgs/msg/ActuatorCommand"
@@ -362,7 +357,9 @@ def test_write_error_names_the_file_and_the_reason(tmp_path):
     # A real failing write: the file size limit makes write() fail with EFBIG like a full disk.
     script = f"""
 import resource, sys
-from slidercrank_bag.bag_format import BagWriter, BagError, QosProfile
+from slidercrank_bag.errors import BagError
+from slidercrank_bag.qos_profiles import QosProfile
+from slidercrank_bag.writer import BagWriter
 resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, resource.RLIM_INFINITY))
 bag = BagWriter({str(tmp_path / "bag")!r}, chunk_size=4096, compression="none").open()
 bag.add_topic("/x", "std_msgs/msg/String", [QosProfile()])

@@ -23,7 +23,7 @@ from rclpy.node import Node
 from rclpy.time import Time
 
 from helpers import GIVE_UP_S, Process, console_script, wait_until
-from slidercrank_bag.bag_format import read_metadata_yaml
+from slidercrank_bag.metadata import read_metadata_yaml
 from slidercrank_bringup.conformance.contract import load_contract
 from slidercrank_bringup.graph import Graph, load_graph
 from slidercrank_interface import interface as itf

@@ -45,8 +45,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from helpers import GIVE_UP_S, console_script, run_to_end, wait_until
-from slidercrank_bag.bag_format import read_metadata_yaml
-from slidercrank_bag.baglib import read_bag
+from slidercrank_bag.metadata import read_metadata_yaml
+from slidercrank_bag.reader import read_bag
 from slidercrank_bringup.graph import Graph, NodeProcess, load_graph
 from slidercrank_bringup.runner import STOP_ORDER
 from slidercrank_interface import interface as itf

@@ -13,8 +13,8 @@ import pytest
 from mcap.reader import make_reader
 
 from helpers import GIVE_UP_S, Process, run_to_end, wait_until
-from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.bag_lock import MARKER_NAME
+from slidercrank_bag.metadata import read_metadata_yaml
 
 pytestmark = pytest.mark.graph
 

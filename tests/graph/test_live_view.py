@@ -29,7 +29,7 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from helpers import GIVE_UP_S, REPO, Process, console_script, wait_until
-from slidercrank_bag.baglib import bag_mcap_files, read_bag
+from slidercrank_bag.reader import bag_mcap_files, read_bag
 from slidercrank_bringup.graph import load_graph
 from slidercrank_bringup.runner import add_live, record_run
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
-from slidercrank_bag.baglib import read_bag
+from slidercrank_bag.reader import read_bag
 from slidercrank_controller.params import ControllerParams
 
 

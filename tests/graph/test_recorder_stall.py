@@ -37,8 +37,8 @@ from rclpy.node import Node
 
 from helpers import GIVE_UP_S, wait_until
 from slidercrank_analysis.report import write_report
-from slidercrank_bag.bag_format import read_metadata_yaml
-from slidercrank_bag.baglib import read_bag
+from slidercrank_bag.metadata import read_metadata_yaml
+from slidercrank_bag.reader import read_bag
 from slidercrank_bag.recorder_node import THREAD_PRIORITY
 from slidercrank_bringup.graph import Graph, load_graph
 from slidercrank_bringup.runner import STOP_ORDER

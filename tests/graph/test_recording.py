@@ -25,7 +25,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from helpers import GIVE_UP_S, Process, wait_until
-from slidercrank_bag.bag_format import BagWriter, QosProfile, read_metadata_yaml
+from slidercrank_bag.metadata import read_metadata_yaml
+from slidercrank_bag.qos_profiles import QosProfile
+from slidercrank_bag.writer import BagWriter
 
 pytestmark = pytest.mark.graph
 

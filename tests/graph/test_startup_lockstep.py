@@ -17,7 +17,7 @@ import pytest
 
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
-from slidercrank_bag.baglib import read_bag
+from slidercrank_bag.reader import read_bag
 from slidercrank_bringup.graph import load_graph
 from slidercrank_bringup.runner import record_run
 from slidercrank_controller.params import ControllerParams

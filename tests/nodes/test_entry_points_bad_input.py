@@ -14,9 +14,12 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from helpers import run_to_end
-from slidercrank_bag.bag_format import BagWriter, QosProfile
+from slidercrank_bag.qos_profiles import QosProfile
+from slidercrank_bag.writer import BagWriter
+from slidercrank_bringup.graph import DEFAULT_GRAPH
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -79,7 +82,79 @@ CASES: list[tuple[list[str], dict[str, str], list[str]]] = [
     (["soak.py", "--plant-param", "force_limit"], {}, ["'force_limit' is not KEY=VALUE"]),
     (["bench_plant.py", "--duration", "-1"], {}, ["--duration: '-1'"]),
     (["bench_recorder.py", "--rate", "0"], {}, ["--rate: '0'"]),
+    # The whole graph file is checked before any process or folder exists (issue 25 item 6).
+    *(
+        (
+            ["slidercrank-run", cmd, "--graph", f"{{tmp}}/{name}.yaml", "--out", "{tmp}/runs"],
+            {},
+            needles,
+        )
+        for cmd in ("main", "graph")
+        for name, needles in (
+            ("g_exe", ["node 'plant'", "executable 'slidercrank-plantt' not found"]),
+            ("g_type", ["node 'plant'", "'command_timeout'", "'fast'"]),
+            ("g_key", ["node 'plant'", "unknown parameter 'forcelimit'", "'force_limit'"]),
+            ("g_limit", ["node 'plant'", "'force_limit'"]),
+            ("g_ctrl", ["node 'controller'", "unknown parameter 'pulse_postive'"]),
+            ("g_ns", ["namespace '/my lab' is not a legal namespace"]),
+            ("g_name", ["node 'controller'", "name '2ctrl' is not a legal node name"]),
+            ("g_remap", ["node 'controller'", "'joint states' is not a legal topic name"]),
+            ("g_file", ["node 'plant'", "has no '/**' or 'plant' section"]),
+        )
+    ),
+    (
+        ["slidercrank-run", "main", "--plant", "{tmp}/nodriver", "--out", "{tmp}/runs"],
+        {},
+        ["node 'plant'", "'{tmp}/nodriver': no such file"],
+    ),
+    (
+        ["slidercrank-run", "main", "--plant", "{tmp}/file", "--out", "{tmp}/runs"],
+        {},
+        ["node 'plant'", "'{tmp}/file' is not executable"],
+    ),
+    (
+        ["slidercrank-run", "main", "--plant-params", "{tmp}/file", "--out", "{tmp}/runs"],
+        {},
+        ["--plant-params needs --plant EXECUTABLE"],
+    ),
+    (
+        [
+            "slidercrank-run",
+            "graph",
+            "--plant",
+            "slidercrank-plant",
+            "--plant-params",
+            "{tmp}/no.yaml",
+        ],
+        {},
+        ["--plant-params '{tmp}/no.yaml': no such file"],
+    ),
+    (
+        ["slidercrank-replay", "{tmp}/bag", "--remap", "/t/js:=/t/j s"],
+        {},
+        ["--remap: '/t/js:=/t/j s'", "'/t/j s' is not a legal topic name"],
+    ),
+    (["slidercrank-replay", "{tmp}/empty"], {}, ["empty_0.mcap' is empty (0 bytes)"]),
+    (["report.py", "{tmp}/empty", "--out", "{tmp}/rep"], {}, ["empty_0.mcap' is empty (0 bytes)"]),
+    (
+        ["report.py", "{tmp}/bag/metadata.yaml", "--out", "{tmp}/rep"],
+        {},
+        ["where is the plant? joint_states and rod_load: none holds", "--namespace"],
+    ),
 ]
+
+# Graph files with one mistake each (the default graph otherwise).
+BAD_GRAPHS = {
+    "g_exe": ("plant", "executable", "slidercrank-plantt"),
+    "g_type": ("plant", "parameters", {"command_timeout": "fast"}),
+    "g_key": ("plant", "parameters", {"forcelimit": 2.0}),
+    "g_limit": ("plant", "parameters", {"force_limit": -1.0}),
+    "g_ctrl": ("controller", "parameters", {"pulse_postive": 1.0}),
+    "g_ns": (None, "namespace", "/my lab"),
+    "g_name": ("controller", "name", "2ctrl"),
+    "g_remap": ("controller", "remaps", {"joint_states": "joint states"}),
+    "g_file": ("plant", "params_files", ["{tmp}/plant_only.yaml"]),
+}
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +169,21 @@ def scratch(tmp_path_factory: pytest.TempPathFactory) -> Path:
         for i in range(10):
             w.write("/t/js", serialize_message(JointState()), 1_000_000 * (i + 1), 1)
     (tmp / "file").write_text("not a directory\n")
+    (tmp / "empty").mkdir()
+    (tmp / "empty" / "empty_0.mcap").write_bytes(b"")
+    # A parameter file for another node only: it does not apply to the plant (rcl ignores it).
+    (tmp / "plant_only.yaml").write_text("other_node:\n  ros__parameters:\n    force_limit: 1.0\n")
+    for name, (node, key, value) in BAD_GRAPHS.items():
+        doc = yaml.safe_load(DEFAULT_GRAPH.read_text())
+        if isinstance(value, list):
+            value = [v.format(tmp=tmp) for v in value]
+        if node is None:
+            doc[key] = value
+        elif key == "parameters":
+            doc["nodes"][node].setdefault(key, {}).update(value)
+        else:
+            doc["nodes"][node][key] = value
+        (tmp / f"{name}.yaml").write_text(yaml.safe_dump(doc))
     return tmp
 
 
@@ -158,3 +248,26 @@ def test_replay_help_lists_remap():
         what="--help to end",
     )
     assert res.returncode == 0 and "--remap FROM:=TO" in res.stdout
+
+
+@pytest.mark.parametrize(
+    "cmd", [["slidercrank-replay", "{bag}"], ["report.py", "{bag}", "--out", "{out}"]]
+)
+def test_a_bag_being_recorded_is_named_as_such_with_its_recorder(cmd, tmp_path):
+    """What a live recorder holds (its lock and marker): the answer names it, no recovery."""
+    from slidercrank_bag.bag_lock import BagLock
+
+    bag = tmp_path / "live"
+    bag.mkdir()
+    (bag / "live_0.mcap").write_bytes(b"\x89MCAP0\r\n")  # a recorder's file, just begun
+    with BagLock.acquire(bag, purpose="record into it") as lock:
+        lock.write_marker()
+        argv = [a.format(bag=bag, out=tmp_path / "rep") for a in _argv(cmd)]
+        res = subprocess.run(
+            argv, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL
+        )
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 1 and len(lines) == 1, res.stderr
+    assert f"is still being recorded (pid {os.getpid()} on " in lines[0], lines[0]
+    assert "slidercrank-bag-recover" not in lines[0]
+    assert not (tmp_path / "rep").exists()

@@ -314,3 +314,47 @@ def test_clients_connecting_while_topics_appear_are_advertised_every_topic(view)
             for c in clients:
                 c.vanish()
         v.close()
+
+
+def _handshake_status(port: int, offered: str) -> tuple[int, str]:
+    """The HTTP status and the chosen subprotocol of a WebSocket handshake offering ``offered``."""
+    import base64
+    import os
+
+    with socket.create_connection(("127.0.0.1", port), timeout=30.0) as s:
+        key = base64.b64encode(os.urandom(16)).decode()
+        s.sendall(
+            (
+                f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                f"Sec-WebSocket-Protocol: {offered}\r\n\r\n"
+            ).encode()
+        )
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            head += chunk
+    lines = head.decode(errors="replace").split("\r\n")
+    chosen = next(
+        (
+            ln.split(":", 1)[1].strip()
+            for ln in lines
+            if ln.lower().startswith("sec-websocket-protocol:")
+        ),
+        "",
+    )
+    return int(lines[0].split()[1]), chosen
+
+
+def test_the_subprotocol_is_foxglove_sdk_v1_as_docs_live_md_says(view):
+    """docs/live.md: the SDK's server takes ``foxglove.sdk.v1`` (the same protocol as
+    ``foxglove.websocket.v1`` under its new name); a client offering only the old name is
+    refused with HTTP 400, one offering both gets the new one."""
+    port = view().port
+    assert _handshake_status(port, "foxglove.websocket.v1") == (400, "")
+    assert _handshake_status(port, "foxglove.websocket.v1, foxglove.sdk.v1") == (
+        101,
+        "foxglove.sdk.v1",
+    )

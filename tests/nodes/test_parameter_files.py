@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 
 from helpers import run_to_end
-from slidercrank_bag.bag_format import BagWriter, QosProfile
+from slidercrank_bag.qos_profiles import QosProfile
+from slidercrank_bag.writer import BagWriter
 
 MODULES = {
     "plant": "slidercrank_plant.plant_node",

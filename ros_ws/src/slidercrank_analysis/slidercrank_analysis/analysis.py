@@ -3,7 +3,7 @@
 The input is a :class:`RunData`: the plant's samples as columns (:class:`SampleArrays`), and,
 when they were recorded, the controller's turning-point events, its commands and both status
 topics. :func:`run_data_from_bag` builds one from a bag (through
-:func:`slidercrank_bag.baglib.read_bag`), :func:`run_data_from_samples` from the offline
+:func:`slidercrank_bag.reader.read_bag`), :func:`run_data_from_samples` from the offline
 lockstep loop (:mod:`slidercrank_analysis.lockstep`), so a bag of a lockstep run and the same
 run offline give the same arrays and the same figures.
 
@@ -1206,7 +1206,7 @@ def run_data_from_arrays(
     recorder_summary: dict[str, Any] | None = None,
     plant_text: Mapping[str, str] | None = None,
 ) -> RunData:
-    """A :class:`RunData` from :func:`slidercrank_bag.baglib.read_bag`'s topic arrays.
+    """A :class:`RunData` from :func:`slidercrank_bag.reader.read_bag`'s topic arrays.
 
     JointState and WrenchStamped are paired by header stamp (a sample is one stamp on both); a
     stamp present on only one of them (a message the recorder missed) is left out of the samples
@@ -1215,7 +1215,7 @@ def run_data_from_arrays(
     :param arrays: ``{topic: TopicArrays}``; needs at least the joint-state and rod-load topics.
     :param params: mechanism parameters (Table 1 by default).
     :param namespace: namespace of the graph's topics.
-    :param plant_text: text fields of the last plant status (``clock_mode``), which baglib's
+    :param plant_text: text fields of the last plant status (``clock_mode``), which the reader's
         numeric columns leave out.
     """
     ns = namespace.rstrip("/")
@@ -1306,15 +1306,16 @@ def run_data_from_bag(
     mechanism parameters are, in order: ``params``, the plant's parameter file attached to the
     bag by the runner (``--run-config``), Table 1.
 
-    :param progress: ``progress(done, total)`` while reading (baglib's callback).
+    :param progress: ``progress(done, total)`` while reading (the reader's callback).
     """
-    from slidercrank_bag import bag_format, baglib
+    from slidercrank_bag.metadata import read_metadata_yaml
+    from slidercrank_bag.reader import read_bag
 
     ns = namespace.rstrip("/")
     bag_dir = Path(bag_dir)
-    # Without metadata.yaml (a recorder that was killed) baglib decides whether it is readable.
+    # Without metadata.yaml (a recorder that was killed) the reader decides whether it is readable.
     has_meta = bag_dir.is_dir() and (bag_dir / "metadata.yaml").is_file()
-    meta = bag_format.read_metadata_yaml(bag_dir) if has_meta else {}
+    meta = read_metadata_yaml(bag_dir) if has_meta else {}
     info = meta.get("rosbag2_bagfile_information", meta)
     counts: dict[str, int] = {}
     for entry in info.get("topics_with_message_count", []) or []:
@@ -1323,7 +1324,7 @@ def run_data_from_bag(
     wanted = [f"{ns}/{t}" for t in _RUN_TOPICS]
     present = set(counts) if counts else None
     topics = [t for t in wanted if present is None or t in present]
-    arrays = baglib.read_bag(bag_dir, topics=topics, progress=progress)
+    arrays = read_bag(bag_dir, topics=topics, progress=progress)
     if params is None:
         params = params_from_custom_data(custom)
     summary = None

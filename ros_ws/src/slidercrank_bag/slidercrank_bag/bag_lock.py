@@ -20,7 +20,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from slidercrank_bag.bag_format import BagError
+from slidercrank_bag.errors import BagError
 
 MARKER_NAME = "recording.lock"
 
@@ -87,3 +87,20 @@ def read_marker(bag_dir: Path | str) -> str:
         return (Path(bag_dir) / MARKER_NAME).read_text(encoding="utf-8").strip()
     except OSError:
         return ""
+
+
+def recording_holder(bag_dir: Path | str) -> str | None:
+    """Who is recording into ``bag_dir`` now (the marker's text, or "another process"), None
+    when no live process holds its lock (a finished bag, or one whose recorder died)."""
+    d = Path(bag_dir)
+    try:
+        fd = os.open(d, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # shared: never blocks another reader
+    except BlockingIOError:
+        return read_marker(d) or "another process"
+    finally:
+        os.close(fd)
+    return None

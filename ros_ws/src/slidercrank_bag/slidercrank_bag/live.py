@@ -3,7 +3,7 @@
 :class:`LiveView` is fed raw messages (CDR bytes, as a recorder takes them) with
 :meth:`LiveView.offer` and serves each topic as a channel with message encoding ``cdr`` and the
 ``ros2msg`` schema the bag writer stores
-(:class:`~slidercrank_bag.bag_format.MessageDefinitionSource`), so the Foxglove app shows a
+(:class:`~slidercrank_bag.definitions.MessageDefinitionSource`), so the Foxglove app shows a
 live graph as it shows a recorded bag. The protocol is the SDK's
 (subprotocol ``foxglove.sdk.v1``); nothing here speaks it by hand.
 
@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-from slidercrank_bag.bag_format import MessageDefinitionSource
+from slidercrank_bag.definitions import MessageDefinitionSource
 from slidercrank_interface.table import check_fields, field_meta
 
 if TYPE_CHECKING:  # the SDK itself is imported when a view starts: a recorder without --live

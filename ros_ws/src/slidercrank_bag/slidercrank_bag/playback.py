@@ -18,9 +18,13 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from slidercrank_bag.bag_format import BagError, QosProfile, read_metadata_yaml
+from slidercrank_bag.bag_lock import recording_holder
+from slidercrank_bag.errors import BagError
+from slidercrank_bag.metadata import read_metadata_yaml
+from slidercrank_bag.qos_profiles import QosProfile
 from slidercrank_bag.recording import TopicSelection
 from slidercrank_bag.recover import bag_files, is_complete, summarize_complete_file
+from slidercrank_interface.cli_args import topic_name_problem
 from slidercrank_interface.stats import percentiles
 
 
@@ -46,7 +50,8 @@ class BagMessage:
 def bag_mcap_files(path: Path) -> list[Path]:
     """The MCAP files of a bag: the given file, or a directory's files (metadata.yaml order).
 
-    :raises BagError: when there is none, or a file is unfinished (``slidercrank-bag-recover``).
+    :raises BagError: when there is none, the bag is still being recorded (naming the
+        recorder), a file is empty, or a file is unfinished (``slidercrank-bag-recover``).
     """
     path = Path(path)
     if not path.exists():
@@ -55,11 +60,18 @@ def bag_mcap_files(path: Path) -> list[Path]:
         path = path.parent
     if path.is_file() and path.suffix != ".mcap":
         raise BagError(f"bag '{path}': neither a bag directory nor an .mcap file")
+    bag_dir = path if path.is_dir() else path.parent
+    who = recording_holder(bag_dir)
+    if who is not None:
+        raise BagError(
+            f"bag '{path}' is still being recorded ({who}): its files are finished when the "
+            "recorder stops (SIGINT / Ctrl-C)"
+        )
     if path.is_file():
         files = [path]
     elif (path / "metadata.yaml").is_file():
         meta = read_metadata_yaml(path)
-        files = [path / p for p in meta.get("relative_file_paths", [])]
+        files = [path / p for p in meta["relative_file_paths"]]
     else:
         files = bag_files(path) if path.is_dir() else []
     if not files:
@@ -67,8 +79,12 @@ def bag_mcap_files(path: Path) -> list[Path]:
     for f in files:
         if not f.is_file():
             raise BagError(f"bag file '{f}' is missing")
+        if f.stat().st_size == 0:
+            raise BagError(f"bag file '{f}' is empty (0 bytes): nothing was recorded into it")
         if not is_complete(f):
-            raise BagError(f"'{f}' is unfinished (recorder killed?): run slidercrank-bag-recover")
+            raise BagError(
+                f"'{f}' is unfinished (its recorder died?): run slidercrank-bag-recover {path}"
+            )
     return files
 
 
@@ -182,6 +198,9 @@ def parse_remaps(entries: Sequence[str]) -> dict[str, str]:
         src, sep, dst = entry.partition(":=")
         if not sep or not src or not dst:
             raise ValueError(f"remap {entry!r} is not FROM:=TO")
+        for name in (src, dst):
+            if (problem := topic_name_problem(name)) is not None:
+                raise ValueError(f"remap {entry!r}: {problem}")
         out[_absolute(src)] = _absolute(dst)
     return out
 

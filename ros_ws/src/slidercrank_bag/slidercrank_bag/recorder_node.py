@@ -67,17 +67,21 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
-from slidercrank_bag import bag_format
-from slidercrank_bag.bag_format import BagError, BagWriter, QosProfile
 from slidercrank_bag.bag_lock import BagLock
+from slidercrank_bag.definitions import split_type_name
+from slidercrank_bag.errors import BagError
 from slidercrank_bag.live import (
     LiveViewParams,
     add_live_arguments,
     diagnostic_status,
     live_view_from,
 )
+from slidercrank_bag.mcap_file import DEFAULT_CHUNK_INTERVAL_S, DEFAULT_CHUNK_SIZE
+from slidercrank_bag.metadata import default_bag_name
 from slidercrank_bag.provenance import run_info
+from slidercrank_bag.qos_profiles import QosProfile
 from slidercrank_bag.recording import RecordingSink, TopicSelection, TopicStats, format_summary
+from slidercrank_bag.writer import BagWriter
 from slidercrank_interface import interface as itf
 from slidercrank_interface.cli_args import ArgumentParser
 from slidercrank_interface.qos import adapted_request
@@ -182,10 +186,10 @@ class RecorderParams(GraphTopicsParams):
         default="zstd", metadata=field_meta("chunk compression", choices=COMPRESSIONS)
     )
     chunk_size: int = field(
-        default=bag_format.DEFAULT_CHUNK_SIZE, metadata=field_meta("chunk size", "B", 1024, 2**40)
+        default=DEFAULT_CHUNK_SIZE, metadata=field_meta("chunk size", "B", 1024, 2**40)
     )
     chunk_interval: float = field(
-        default=bag_format.DEFAULT_CHUNK_INTERVAL_S,
+        default=DEFAULT_CHUNK_INTERVAL_S,
         metadata=field_meta(
             "longest time a chunk stays open, what a kill can lose",
             "s",
@@ -242,7 +246,7 @@ def message_class(type_name: str) -> type:
 
     :raises ImportError: when the package or the type is not installed.
     """
-    pkg, kind, name = bag_format.split_type_name(type_name)
+    pkg, kind, name = split_type_name(type_name)
     module = importlib.import_module(f"{pkg}.{kind}")
     try:
         return getattr(module, name)
@@ -369,7 +373,7 @@ class RecorderNode(Node):
             custom[f"slidercrank.config.{path.name}"] = data.decode("utf-8", errors="replace")
         # Before the bag exists: a port in use stops the recorder without leaving an empty bag.
         self.live = live_view_from(p, self.get_logger().info) if p["live"] else None
-        output = Path(p["output"] or bag_format.default_bag_name())
+        output = Path(p["output"] or default_bag_name())
         self._lock = _hold_bag_dir(output)
         bag = BagWriter(
             output,

@@ -2,7 +2,7 @@
 
 The recorder node takes serialized messages off the middleware and calls
 :meth:`RecordingSink.push` (a deque append: nothing is decoded, encoded or written on that
-thread). A writer thread moves them into the :class:`~slidercrank_bag.bag_format.BagWriter`,
+thread). A writer thread moves them into the :class:`~slidercrank_bag.writer.BagWriter`,
 so a slow disk never stalls the subscriptions (a stalled subscription with KEEP_LAST history
 overwrites messages in the middleware, silently). What the queue cannot hold is dropped and
 *counted*; what a write error leaves unwritten too.
@@ -37,7 +37,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from slidercrank_bag.bag_format import BagError, BagWriter, QosProfile
+from slidercrank_bag.errors import BagError
+from slidercrank_bag.qos_profiles import QosProfile
+from slidercrank_bag.writer import BagWriter
 
 
 def is_hidden_topic(name: str) -> bool:

@@ -35,18 +35,18 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 
-from slidercrank_bag.bag_format import (
+from slidercrank_bag.bag_lock import BagLock, read_marker
+from slidercrank_bag.errors import BagError
+from slidercrank_bag.mcap_file import McapFileWriter
+from slidercrank_bag.metadata import (
     ROSBAG2_RECORD_NAME,
     RUN_RECORD_NAME,
-    BagError,
     FileInfo,
-    McapFileWriter,
     TopicInfo,
     build_metadata,
-    parse_qos_profiles,
     write_metadata_yaml,
 )
-from slidercrank_bag.bag_lock import BagLock, read_marker
+from slidercrank_bag.qos_profiles import parse_qos_profiles
 from slidercrank_interface.cli_args import ArgumentParser
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -160,9 +160,11 @@ def recover_file(src: Path, dst: Path) -> FileContent:
     :raises BagError: when ``src`` is not an MCAP file at all.
     """
     size = src.stat().st_size
+    if size == 0:
+        raise BagError(f"'{src}' is empty (0 bytes): nothing was ever written into it")
     with open(src, "rb") as f:
         if f.read(len(MAGIC)) != MAGIC:
-            raise BagError(f"'{src}' does not start with the MCAP magic")
+            raise BagError(f"'{src}' does not start with the MCAP magic: not an MCAP file")
         out: McapFileWriter | None = None
         schema_map: dict[int, int] = {}
         schemas: dict[int, Schema] = {}
@@ -238,6 +240,8 @@ def recover_file(src: Path, dst: Path) -> FileContent:
                     reason = f"invalid opcode 0x{opcode:02x} at byte {offset}"
                     break
                 # Indexes and summary records are rebuilt by the writer.
+            except OSError:
+                raise  # writing the new file failed (a full disk ...): not damage of the old
             except Exception as exc:  # zstd/lz4/CRC/short-read errors all mean: damaged
                 reason = f"damaged record (opcode 0x{opcode:02x}) at byte {offset}: {exc}"
                 break
@@ -358,7 +362,11 @@ def _recover_files(
             try:
                 c = recover_file(f, tmp)
             except OSError as exc:
+                tmp.unlink(missing_ok=True)  # nothing half-written is left behind
                 raise BagError(f"cannot write '{tmp}': {exc.strerror or exc}") from exc
+            except BagError:
+                tmp.unlink(missing_ok=True)
+                raise
             if backup:
                 os.replace(f, f.with_name(f.name + BACKUP_SUFFIX))
             os.replace(tmp, f)

@@ -42,7 +42,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from slidercrank_bag.bag_format import BagError, QosProfile
+from slidercrank_bag.errors import BagError
 from slidercrank_bag.playback import (
     BagTopic,
     PlaybackSchedule,
@@ -56,9 +56,10 @@ from slidercrank_bag.playback import (
     prefetch,
     select_topics,
 )
+from slidercrank_bag.qos_profiles import QosProfile
 from slidercrank_bag.recorder_node import message_class
 from slidercrank_bag.recording import TopicSelection
-from slidercrank_interface.cli_args import ArgumentParser, UsageError, fail
+from slidercrank_interface.cli_args import ArgumentParser, UsageError, fail, topic_name_problem
 from slidercrank_interface.ros_main import run_node, strip_ros_args
 from slidercrank_interface.ros_params import check_unknown, command_line_overrides, declare_table
 from slidercrank_interface.table import check_fields, field_meta, parameter_specs, to_mapping
@@ -294,6 +295,9 @@ def split_remaps(argv: list[str]) -> tuple[list[str], list[str]]:
                 source, sep, target = argv[i].partition(":=")
                 if not (sep and source and target):
                     raise UsageError(f"argument --remap: {argv[i]!r} is not FROM:=TO")
+                for name in (source, target):
+                    if (problem := topic_name_problem(name)) is not None:
+                        raise UsageError(f"argument --remap: {argv[i]!r}: {problem}")
                 remaps.append(argv[i])
                 i += 1
             continue

@@ -84,12 +84,45 @@ class NodeSpec:
     remaps: dict[str, str] = field(default_factory=dict)
     args: list[str] = field(default_factory=list)
 
+    def executable_path(self) -> str:
+        """The path the node's executable runs from (on PATH, in this Python's bin, or a path).
+
+        :raises GraphConfigError: it does not exist or is not executable (naming the node).
+        """
+        exe = self.executable
+        if "/" in exe:
+            if not Path(exe).is_file():
+                raise GraphConfigError(f"node {self.key!r}: executable {exe!r}: no such file")
+            if not os.access(exe, os.X_OK):
+                hint = (
+                    " (a .py driver needs a shebang line and chmod +x)"
+                    if exe.endswith(".py")
+                    else ""
+                )
+                raise GraphConfigError(f"node {self.key!r}: {exe!r} is not executable{hint}")
+            return str(Path(exe).resolve())
+        bindir = Path(sys.executable).parent
+        found = shutil.which(exe) or shutil.which(exe, path=str(bindir))
+        if found is None:
+            raise GraphConfigError(
+                f"node {self.key!r}: executable {exe!r} not found (on PATH or in {bindir})"
+            )
+        return found
+
+    def resolve(self, topic: str) -> str:
+        """The absolute name ``topic`` (as the node's code names it) has for this node: its
+        remaps applied (rcl: a rule matches the name as written or as resolved), then the
+        namespace for a relative name."""
+        ns = (self.namespace or "/").rstrip("/")
+        absolute = topic if topic.startswith("/") else f"{ns}/{topic}"
+        for a, b in self.remaps.items():
+            if a in (topic, absolute):
+                return b if b.startswith("/") else f"{ns}/{b}"
+        return absolute
+
     def argv(self) -> list[str]:
         """The command line of this node."""
-        exe = self.executable
-        found = shutil.which(exe) or shutil.which(exe, path=str(Path(sys.executable).parent))
-        if found is None:
-            raise GraphConfigError(f"node {self.key!r}: executable {exe!r} not found")
+        found = self.executable_path()
         ros: list[str] = []
         if self.namespace:
             ros += ["-r", f"__ns:={self.namespace}"]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass
@@ -174,3 +175,21 @@ def existing_path(path: Path | str, arg: str, *, kind: str = "path") -> Path:
     if kind == "directory" and not p.is_dir():
         raise UsageError(f"{arg} '{p}': is not a directory")
     return p
+
+
+# rcl's rules (rcl/validate_topic_name.c): tokens of letters, digits and '_', not starting
+# with a digit; absolute, relative or private ('~'). No substitutions ({node}) here.
+_NAME_TOKEN = r"[A-Za-z_][A-Za-z0-9_]*"
+_TOPIC_NAME = re.compile(
+    rf"^(~|~/{_NAME_TOKEN}(/{_NAME_TOKEN})*|/?{_NAME_TOKEN}(/{_NAME_TOKEN})*)$"
+)
+
+
+def topic_name_problem(name: str) -> str | None:
+    """Why ``name`` is not a legal ROS topic name, None when it is."""
+    if _TOPIC_NAME.match(name):
+        return None
+    return (
+        f"{name!r} is not a legal topic name (tokens of letters, digits and '_', not starting "
+        "with a digit, separated by '/')"
+    )
