@@ -139,7 +139,7 @@ CASES: list[tuple[list[str], dict[str, str], list[str]]] = [
     (
         ["report.py", "{tmp}/bag/metadata.yaml", "--out", "{tmp}/rep"],
         {},
-        ["where is the plant? joint_states and rod_load: none holds", "--namespace"],
+        ["where is the plant? no namespace of the bag holds both joint_states", "--namespace"],
     ),
 ]
 

@@ -82,10 +82,12 @@ def run_places(custom_data: Mapping[str, str], topics: Iterable[str]) -> dict[st
     if "plant_namespace" not in found:
         both = sorted(parents("joint_states") & parents("rod_load"))
         if len(both) != 1:
-            what = f"several namespaces hold them ({', '.join(both)})" if both else "none holds"
-            raise BagError(
-                f"where is the plant? joint_states and rod_load: {what}; give --namespace"
+            what = (
+                f"several namespaces of the bag hold joint_states and rod_load ({', '.join(both)})"
+                if both
+                else "no namespace of the bag holds both joint_states and rod_load"
             )
+            raise BagError(f"where is the plant? {what}; give --namespace")
         found["plant_namespace"] = both[0]
     if "controller_namespace" not in found:
         ctrl = sorted(parents("controller_status"))

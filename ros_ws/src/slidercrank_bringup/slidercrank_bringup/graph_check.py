@@ -121,9 +121,12 @@ def check_graph(specs: Mapping[str, NodeSpec]) -> None:
 
     :raises GraphConfigError: the first problem found, one line naming the node.
     """
+    # The cheap checks of every node first: a misspelt executable is found without importing
+    # the parameter tables (the plant's pull in scipy).
     for spec in specs.values():
         check_names(spec)
         spec.executable_path()
+    for spec in specs.values():
         entry = TABLES.get(Path(spec.executable).name)
         if entry is not None:
             node_name, tables = entry
