@@ -168,8 +168,8 @@ def test_graph_lockstep_starts_the_graph_of_main_lockstep(tmp_path):
         log=tmp_path / "graph.log",
     )
     try:
-        wait_until(lambda: "running:" in proc.output(), what="the graph to start", timeout=120)
-        time.sleep(3.0)
+        wait_until(lambda: "the plant publishes" in proc.output(), 180.0, what="the plant")
+        time.sleep(2.0)
     finally:
         assert proc.stop(signal.SIGINT, timeout=60) == 0, proc.output()
     (graph_dir,) = list(out.iterdir())

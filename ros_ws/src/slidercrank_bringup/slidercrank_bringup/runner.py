@@ -238,12 +238,25 @@ def configure_clock(specs: dict[str, NodeSpec], *, lockstep: bool) -> None:
             plant.parameters["wait_for_clock_subscribers"] = readers
 
 
+def live_layout(specs: Mapping[str, NodeSpec], run_dir: Path) -> Path:
+    """The Foxglove layout for this graph: the package's for a plant in ``/slidercrank``, else
+    one for the plant's namespace written into the run folder."""
+    from slidercrank_bringup.foxglove_layout import NAMESPACE, layout_json
+
+    ns = run_places(specs)["plant_namespace"]
+    if ns == NAMESPACE:
+        return LAYOUT
+    path = run_dir / "foxglove_layout.json"
+    path.write_text(layout_json(ns), encoding="utf-8")
+    return path
+
+
 class _LiveAddress:
     """Prints the live view's address once the recorder says where it serves (port 0: the one
     the OS gave)."""
 
-    def __init__(self, graph: Graph, wanted: bool) -> None:
-        self.graph, self.pending = graph, wanted
+    def __init__(self, graph: Graph, wanted: bool, layout: Path = LAYOUT) -> None:
+        self.graph, self.pending, self.layout = graph, wanted, layout
 
     def __call__(self) -> None:
         proc = self.graph.procs.get("recorder")
@@ -252,7 +265,8 @@ class _LiveAddress:
         found = _LIVE_LINE.search(proc.log.read_text(errors="replace"))
         if found:
             url = found.group(1).replace("ws://127.0.0.1:", "ws://localhost:")
-            print(f"live view: {url} (Foxglove: open connection; layout: {LAYOUT})", flush=True)
+            layout = self.layout
+            print(f"live view: {url} (Foxglove: open connection; layout: {layout})", flush=True)
             self.pending = False
 
 
@@ -367,7 +381,8 @@ def record_run(
     codes: dict[str, int] = {}
     say = (lambda _line: None) if quiet else _print
     try:
-        start_graph(graph, specs, monitor, env, _print, _LiveAddress(graph, live))
+        layout = live_layout(specs, run_dir) if live else LAYOUT
+        start_graph(graph, specs, monitor, env, _print, _LiveAddress(graph, live, layout))
         next_print = next_tick = 0.0
         next_word = time.monotonic() + WAIT_WORD_S
         while not stop.is_set() and monitor.mechanism_time() < duration:
@@ -561,12 +576,22 @@ def run_graph(args: argparse.Namespace) -> int:
     print(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs and bag in {run_dir}", flush=True)
     rc = 0
     warned = None
-    live = _LiveAddress(graph, args.live)
+    live = _LiveAddress(graph, args.live, live_layout(specs, run_dir) if args.live else LAYOUT)
     try:
         start_graph(graph, specs, monitor, env, _print, live)
         print(f"running: {', '.join(graph.procs)} (Ctrl-C stops them)", flush=True)
+        next_word = time.monotonic() + WAIT_WORD_S
+        heard = False
         while not stop.is_set():
             live()
+            now = time.monotonic()
+            if not heard and monitor.plant is not None:
+                heard = True
+                print(f"the plant publishes: {monitor.progress()}", flush=True)
+            elif not heard and now >= next_word:
+                # The plant waits for its readers, or has not been discovered yet: say so.
+                print(f"waiting for the plant's first status on {monitor.plant_status_topic}")
+                next_word = now + WAIT_WORD_S
             dead = graph.failed()
             if dead is not None:
                 print(
