@@ -123,3 +123,22 @@ def test_a_bag_says_where_its_plant_was():
         run_places({}, ["/a/joint_states", "/b/rod_load"])
     with pytest.raises(BagError, match=r"several namespaces .* \(/a, /b\); give --namespace"):
         run_places({}, ["/a/joint_states", "/a/rod_load", "/b/joint_states", "/b/rod_load"])
+
+
+def test_an_incomplete_bag_is_told_from_the_recorders_table(tmp_path):
+    """``slidercrank-run graph`` warns when the recorder's exit table shows a loss (issue 25.1:
+    ``missed@start 5623`` went unsaid)."""
+    from slidercrank_bringup.graph import Graph
+    from slidercrank_bringup.runner import recorder_losses
+
+    log = tmp_path / "logs" / "recorder.log"
+    graph = Graph({}, log.parent)
+    graph.procs["recorder"] = type("P", (), {"log": log})()  # only its log is read
+    header = "topic  type  received  written  dropped  gaps  missed@start  max backlog [msgs / s]"
+    log.write_text(f"{header}\ntotal  12000  12000  0  0  0\n")
+    assert recorder_losses(graph) is None
+    log.write_text(f"{header}\ntotal  6377  6377  0  0  5623\n")
+    assert recorder_losses(graph) == (
+        f"the bag is incomplete: 0 dropped, 0 in gaps, 5623 missed at the start "
+        f"(the recorder's table: {log})"
+    )

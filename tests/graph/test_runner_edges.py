@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -49,6 +50,7 @@ def _children(pid: int) -> dict[int, str]:
 def test_ctrl_c_during_the_report_keeps_the_bag_and_marks_the_report_unfinished(tmp_path):
     proc = _main(tmp_path, "--duration", "2")
     wait_until(lambda: "stopped:" in proc.output(), 300.0, what="the recording to end")
+    time.sleep(0.5)  # into the report (Ctrl-C before it is taken for the report's as well)
     proc.send_signal(signal.SIGINT)
     rc = proc.wait_exit("the main job to end after Ctrl-C")
     text = proc.output()

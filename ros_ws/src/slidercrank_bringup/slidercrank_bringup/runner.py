@@ -326,6 +326,25 @@ def stop_graph(graph: Graph) -> dict[str, int]:
     return graph.stop(STOP_ORDER, grace=grace)
 
 
+def recorder_losses(graph: Graph) -> str | None:
+    """What the recorder's exit table says it did not record (its ``total`` row), None when it
+    recorded everything it was sent (or printed no table)."""
+    proc = graph.procs.get("recorder")
+    if proc is None or not proc.log.is_file():
+        return None
+    rows = [ln.split() for ln in proc.log.read_text(errors="replace").splitlines()]
+    totals = [r for r in rows if len(r) == 6 and r[0] == "total" and "".join(r[1:]).isdigit()]
+    if not totals:
+        return None
+    dropped, gaps, missed = (int(x) for x in totals[-1][3:])
+    if not (dropped or gaps or missed):
+        return None
+    return (
+        f"the bag is incomplete: {dropped} dropped, {gaps} in gaps, {missed} missed at the start "
+        f"(the recorder's table: {proc.log})"
+    )
+
+
 def _print(line: str) -> None:
     print(line, flush=True)
 
@@ -479,15 +498,22 @@ def report_kwargs(places: Mapping[str, str]) -> dict[str, Any]:
     return kwargs
 
 
-def _report(args: argparse.Namespace, specs: Mapping[str, NodeSpec], run_dir: Path) -> int:
+def _report(
+    args: argparse.Namespace,
+    specs: Mapping[str, NodeSpec],
+    run_dir: Path,
+    stop: threading.Event,
+) -> int:
     """The main job's report phase; Ctrl-C stops it, keeps the bag and says so."""
-    from slidercrank_analysis.report import write_report
-
-    bag = run_dir / "bag"
-    redo = f"scripts/report.py {bag} --out {run_dir / 'report'}"
     signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C now ends the report
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+    bag = run_dir / "bag"
+    redo = f"scripts/report.py {bag} --out {run_dir / 'report'}"
     try:
+        if stop.is_set():  # Ctrl-C after the recording ended, before this handler was in place
+            raise KeyboardInterrupt
+        from slidercrank_analysis.report import write_report
+
         kwargs = report_kwargs(run_places(specs))
         if args.quiet:
             kwargs["progress"] = None
@@ -556,7 +582,7 @@ def run_main(args: argparse.Namespace) -> int:
         print(f"slidercrank main job FAILED: {failure}", file=sys.stderr, flush=True)
         print(f"logs: {run_dir / 'logs'}", file=sys.stderr)
         return 1
-    return _report(args, specs, run_dir)
+    return _report(args, specs, run_dir, stop)
 
 
 def run_graph(args: argparse.Namespace) -> int:
@@ -611,6 +637,9 @@ def run_graph(args: argparse.Namespace) -> int:
     finally:
         stop_graph(graph)
         monitor.close()
+    lost = recorder_losses(graph)
+    if lost is not None:
+        print(f"slidercrank-run graph: WARNING {lost}", file=sys.stderr, flush=True)
     return rc
 
 
