@@ -73,12 +73,14 @@ def test_a_killed_recorder_stops_the_rest_at_once_and_is_named(tmp_path):
         120.0,
         what="the plant to start",
     )
-    (rec,) = [p for p, c in _children(proc.pid).items() if "slidercrank-record" in c]
+    nodes = _children(proc.pid)
+    (rec,) = [p for p, c in nodes.items() if "slidercrank-record" in c]
     os.kill(rec, signal.SIGKILL)
     rc = proc.wait_exit("the main job to end after its recorder was killed")
     text = proc.output()
     assert rc == 1, text
     assert "slidercrank main job FAILED: recorder exited with -9" in text, text
+    assert not [p for p in nodes if Path(f"/proc/{p}").exists()]  # nothing left running
 
 
 def test_live_port_0_prints_the_port_the_os_gave(tmp_path):

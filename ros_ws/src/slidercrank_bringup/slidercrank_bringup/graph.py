@@ -212,7 +212,8 @@ class NodeProcess:
             try:
                 self.popen.wait(timeout=grace)
             except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.popen.pid, signal.SIGKILL)
                 self.popen.wait(timeout=10)
         return self.popen.returncode
 
@@ -252,6 +253,16 @@ class Graph:
         for key in keys:
             codes[key] = self.procs[key].stop(grace)
         return codes
+
+    def stop_at_once(self, grace: float) -> dict[str, int]:
+        """SIGINT every node together, SIGKILL what still runs after ``grace`` seconds (when
+        there is nothing left to keep in order, e.g. the recorder is gone)."""
+        for proc in self.procs.values():
+            if proc.returncode is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.popen.pid, signal.SIGINT)
+        self.wait_stopped(grace)
+        return {key: proc.stop(grace=0.0) for key, proc in self.procs.items()}
 
     def wait_stopped(self, timeout: float) -> None:
         """Wait until every process has exited or ``timeout`` seconds passed."""

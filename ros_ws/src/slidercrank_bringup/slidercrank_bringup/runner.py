@@ -322,8 +322,9 @@ def start_graph(
 def stop_graph(graph: Graph) -> dict[str, int]:
     """Stop every node (sensors first, the recorder last); quickly once the recorder is dead."""
     rec = graph.procs.get("recorder")
-    grace = RECORDER_DEAD_GRACE_S if rec is not None and rec.returncode is not None else 20.0
-    return graph.stop(STOP_ORDER, grace=grace)
+    if rec is not None and rec.returncode is not None:
+        return graph.stop_at_once(RECORDER_DEAD_GRACE_S)
+    return graph.stop(STOP_ORDER)
 
 
 def recorder_losses(graph: Graph) -> str | None:
