@@ -271,3 +271,27 @@ def test_a_bag_being_recorded_is_named_as_such_with_its_recorder(cmd, tmp_path):
     assert f"is still being recorded (pid {os.getpid()} on " in lines[0], lines[0]
     assert "slidercrank-bag-recover" not in lines[0]
     assert not (tmp_path / "rep").exists()
+
+
+SYSTEM_PYTHON_DIRS = "/usr/local/bin:/usr/bin:/bin"
+
+
+@pytest.mark.skipif(
+    __import__("shutil").which("python3", path=SYSTEM_PYTHON_DIRS) is None,
+    reason="no system python3 to start the scripts' shebang with",
+)
+@pytest.mark.parametrize(
+    "script", sorted(p.name for p in SCRIPTS.glob("*.py") if p.name != "_venv.py")
+)
+def test_scripts_run_as_written_under_the_system_python(script, tmp_path):
+    """``scripts/X.py --help`` as the README writes it (issue 25.9: ``ModuleNotFoundError``):
+    the shebang's python3 is the system's, without the project; the script re-runs itself
+    under the repository's .venv/bin/python."""
+    path = SCRIPTS / script
+    assert os.access(path, os.X_OK), f"{script} is not executable"
+    env = {"PATH": SYSTEM_PYTHON_DIRS, "HOME": str(tmp_path)}
+    res = subprocess.run(
+        [str(path), "--help"], env=env, capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith(f"usage: {script}"), res.stdout[:200]
