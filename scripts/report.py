@@ -24,7 +24,7 @@ from slidercrank_analysis.figures import sweep_problem
 from slidercrank_analysis.report import write_report
 from slidercrank_bag.errors import BagError
 from slidercrank_bag.provenance import bag_places
-from slidercrank_bringup.runner import report_kwargs
+from slidercrank_bringup.launch import report_kwargs
 from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,

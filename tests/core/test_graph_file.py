@@ -14,8 +14,8 @@ from slidercrank_bag.errors import BagError
 from slidercrank_bag.provenance import run_places
 from slidercrank_bringup.graph import GraphConfigError, NodeSpec, load_graph
 from slidercrank_bringup.graph_check import check_graph
-from slidercrank_bringup.runner import configure_clock, report_kwargs, swap_plant
-from slidercrank_bringup.runner import run_places as graph_places
+from slidercrank_bringup.launch import configure_clock, report_kwargs, swap_plant
+from slidercrank_bringup.launch import run_places as graph_places
 
 
 def test_resolve_applies_remaps_then_the_namespace():
@@ -74,6 +74,9 @@ def test_main_and_graph_configure_the_same_nodes():
     del alone["recorder"]
     configure_clock(alone, lockstep=True)
     assert alone["plant"].parameters["wait_for_subscribers"] == 1  # only the controller reads
+    recorder_only = {"recorder": load_graph()["recorder"]}  # a graph without a plant
+    configure_clock(recorder_only, lockstep=True)
+    assert "--use-sim-time" in recorder_only["recorder"].args
 
 
 def test_swap_plant_keeps_name_namespace_and_remaps_but_not_the_emulators_parameters(tmp_path):
@@ -129,7 +132,7 @@ def test_an_incomplete_bag_is_told_from_the_recorders_table(tmp_path):
     """``slidercrank-run graph`` warns when the recorder's exit table shows a loss (issue 25.1:
     ``missed@start 5623`` went unsaid)."""
     from slidercrank_bringup.graph import Graph
-    from slidercrank_bringup.runner import recorder_losses
+    from slidercrank_bringup.launch import recorder_losses
 
     log = tmp_path / "logs" / "recorder.log"
     graph = Graph({}, log.parent)

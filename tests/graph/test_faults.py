@@ -48,7 +48,7 @@ from helpers import GIVE_UP_S, console_script, run_to_end, wait_until
 from slidercrank_bag.metadata import read_metadata_yaml
 from slidercrank_bag.reader import read_bag
 from slidercrank_bringup.graph import Graph, NodeProcess, load_graph
-from slidercrank_bringup.runner import STOP_ORDER
+from slidercrank_bringup.launch import STOP_ORDER
 from slidercrank_interface import interface as itf
 from slidercrank_interface.convert import ns_from_time, time_from_ns
 from slidercrank_interface.hardware import Fault
