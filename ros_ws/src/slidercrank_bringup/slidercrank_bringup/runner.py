@@ -53,6 +53,7 @@ from slidercrank_bringup.launch import (
     stop_graph,
     swap_plant,
 )
+from slidercrank_bringup.launch import STOP_ORDER as STOP_ORDER  # imported from here by others
 from slidercrank_bringup.monitor import RunMonitor
 from slidercrank_interface.cli_args import (
     ArgumentParser,
