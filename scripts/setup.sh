@@ -68,7 +68,7 @@ all_fp() {
   local files
   mapfile -t files < <(packaging_files)
   fingerprint "$lock" "$msgs_src" "$repo/scripts/setup.sh" "${files[@]}" \
-    "$repo/tests/live_client/package-lock.json"
+    "$repo/tests/live_client/package-lock.json" "$repo/ros_ws/src/slidercrank_model/slidercrank_model/_fastcore.c"
 }
 
 if [ "$check_only" = 1 ]; then
@@ -85,6 +85,7 @@ found $probe = $found. Install python3.11 or point SLIDERCRANK_PYTHON at a 3.11 
 [ "$(uname -m)" = x86_64 ] || die "the ROS 2 Jazzy wheels exist for x86_64 only; this machine is $(uname -m)."
 command -v cmake >/dev/null 2>&1 || die "cmake is required to build slidercrank_msgs (apt-get install cmake)."
 command -v c++ >/dev/null 2>&1 || die "a C++ compiler is required to build slidercrank_msgs (apt-get install g++)."
+command -v cc >/dev/null 2>&1 || die "a C compiler is required to build the plant step (apt-get install gcc)."
 
 # rosidl's Python type support compiles against Python.h.
 py_include="$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
@@ -168,6 +169,18 @@ if ! stamp_ok pkgs "$pkgs_fp"; then
   pip_ install -q --no-deps --no-build-isolation "${args[@]}" \
     || die "installing the Python packages failed (see pip's message above)."
   stamp_set pkgs "$pkgs_fp"
+fi
+
+# --- 5b. the compiled plant step (slidercrank_model/_fastcore.c, bit-for-bit the Python reference) -
+# Rebuilt in place whenever its source or setup.py changes (the editable install above builds it
+# once; this step keeps it current). The flags that keep it bit-exact are in setup.py.
+core_dir="$repo/ros_ws/src/slidercrank_model"
+core_fp="$(fingerprint "$core_dir/slidercrank_model/_fastcore.c" "$core_dir/setup.py" "$lock")"
+if ! stamp_ok fastcore "$core_fp" || ! "$vpy" -c 'import slidercrank_model._fastcore' 2>/dev/null; then
+  say "building the compiled plant step (slidercrank_model._fastcore)"
+  (cd "$core_dir" && "$vpy" setup.py -q build_ext --inplace >/dev/null) \
+    || die "building slidercrank_model/_fastcore.c failed (needs a C compiler, cc, and Python.h)."
+  stamp_set fastcore "$core_fp"
 fi
 
 # --- 6. the Foxglove WebSocket client of the live-view tests (node, npm ci) ----------------------

@@ -15,13 +15,16 @@ Modelling choices (simple, stated so a controller test knows what it is up again
   for a step input, F_k = F_{k−1} + (1 − e^(−dt/τ)) (u_k − F_{k−1}), and F_k is held over the
   step (the lag's variation within one 1 ms step is neglected).
 - One draw of 4 standard normals per sample, in a fixed order, from numpy's PCG64 seeded with
-  ``seed``; :meth:`Imperfection.reset` reseeds, so a reset run repeats a fresh run exactly.
+  ``seed``; :meth:`Imperfection.reset` reseeds, so a reset run repeats a fresh run exactly. The
+  normals are drawn :data:`NORMALS_BLOCK` samples at a time: numpy fills an array element by
+  element from the one stream, so the values are those of one draw of 4 per sample.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,6 +86,10 @@ class ImperfectionParams:
         )
 
 
+#: Samples' worth of standard normals drawn at once (one numpy call per block, not per sample).
+NORMALS_BLOCK = 1024
+
+
 def _quantise(value: float, step: float) -> float:
     # Round half up, not half to even: an encoder count boundary has no parity.
     return step * math.floor(value / step + 0.5) if step > 0.0 else value
@@ -91,9 +98,17 @@ def _quantise(value: float, step: float) -> float:
 class Imperfection:
     """Stateful imperfection model for a plant sampled every ``dt`` [s]."""
 
-    def __init__(self, params: ImperfectionParams, dt: float) -> None:
+    def __init__(
+        self,
+        params: ImperfectionParams,
+        dt: float,
+        make_sample: Callable[..., Sample] = Sample,
+    ) -> None:
+        """:param make_sample: builds the measured sample from Sample's fields, positionally
+        (the plant core passes its compiled constructor)."""
         self.params = params
         self._dt = dt
+        self._make_sample = make_sample
         tau = params.actuator_time_constant
         self._lag_gain = 1.0 if tau == 0.0 else -math.expm1(-dt / tau)
         self.reset()
@@ -101,6 +116,8 @@ class Imperfection:
     def reset(self) -> None:
         """Forget the actuator history and reseed the noise."""
         self._rng = np.random.Generator(np.random.PCG64(self.params.seed))
+        self._normals: list[float] = []
+        self._next = 0
         self._delay: deque[float] = deque([0.0] * self.params.actuator_delay_steps)
         self._force = 0.0
 
@@ -115,14 +132,19 @@ class Imperfection:
     def measure(self, true: Sample) -> Sample:
         """The sample as the rig's sensors report it."""
         p = self.params
-        n = self._rng.standard_normal(4)
-        return Sample(
-            t=true.t,
-            theta=_quantise(true.theta + p.theta_noise_std * float(n[0]), p.theta_resolution),
-            theta_dot=true.theta_dot,
-            x_p=_quantise(true.x_p + p.x_p_noise_std * float(n[1]), p.x_p_resolution),
-            v_p=true.v_p,
-            rod_load_x=true.rod_load_x + p.rod_load_noise_std * float(n[2]),
-            rod_load_y=true.rod_load_y + p.rod_load_noise_std * float(n[3]),
-            force=true.force,
+        i = self._next
+        if i == len(self._normals):
+            self._normals = self._rng.standard_normal(4 * NORMALS_BLOCK).tolist()
+            i = 0
+        n0, n1, n2, n3 = self._normals[i : i + 4]
+        self._next = i + 4
+        return self._make_sample(
+            true.t,
+            _quantise(true.theta + p.theta_noise_std * n0, p.theta_resolution),  # θ
+            true.theta_dot,
+            _quantise(true.x_p + p.x_p_noise_std * n1, p.x_p_resolution),  # x_p
+            true.v_p,
+            true.rod_load_x + p.rod_load_noise_std * n2,
+            true.rod_load_y + p.rod_load_noise_std * n3,
+            true.force,
         )

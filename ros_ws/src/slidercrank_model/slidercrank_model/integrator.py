@@ -29,13 +29,15 @@ Butcher RK6 (this)        7 (6 + reuse)     3e-11 … 2.6e-10        passes, >30
   same way (α + F γ), so reuse and recomputation give bit-identical results.
 - Fast rotation (|θ̇| dt > :data:`MAX_STEP_ANGLE`) splits the 1 ms step into equal RK6
   substeps with the same held force, so the accuracy holds up to the node's speed range.
-- Scalar stepping uses :mod:`math` on Python floats: for one degree of freedom numpy's per-call
-  overhead costs more than the arithmetic. :func:`make_batch_stepper` is the numpy variant for
-  sweeps over many initial states.
+- One definition, two executions. The readable Python below (:func:`_make_split`,
+  :func:`_make_rk6`, :func:`make_reference_stepper`, on :mod:`math` floats) is the reference;
+  :func:`make_stepper` runs the same arithmetic compiled (``_fastcore.c``, built by
+  scripts/setup.sh), term by term in the same order and without fused multiply-adds, so the two
+  agree bit for bit (tests/core/test_fastcore.py). The plant node and every offline loop step
+  through :class:`~slidercrank_model.plant.PlantCore`, i.e. the compiled step.
+  :func:`make_batch_stepper` is the numpy variant for sweeps over many initial states.
 
-Measured (scripts/bench_plant.py, 60 s from 10°, busy 2-core machine): frequency error against
-Eq. 5 3e-11 and energy drift 3e-11 at 1 ms; ~1.5e5 steps/s for the bare stepper, ~9e4 for
-``PlantCore.step`` with sample and rod load; at 4 ms still 5e-7.
+Figures (speed of the reference and the compiled step, accuracy): docs/benchmarks-offline.md.
 """
 
 from __future__ import annotations
@@ -47,6 +49,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from slidercrank_interface.sample import Sample
+from slidercrank_model import _fastcore
 from slidercrank_model.params import PlantParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -210,8 +214,75 @@ def substeps_for(theta_dot: float, dt: float, max_angle: float = MAX_STEP_ANGLE)
     return min(MAX_SUBSTEPS, math.ceil(speed * dt / angle))
 
 
+def _check_step(dt: float, max_angle: float) -> None:
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt = {dt!r} s must be a positive finite number")
+    if not (math.isfinite(max_angle) and max_angle > 0.0):
+        raise ValueError(f"max_angle = {max_angle!r} rad must be a positive finite number")
+
+
+def make_compiled_stepper(
+    p: PlantParams, dt: float = 1e-3, max_angle: float = MAX_STEP_ANGLE
+) -> _fastcore.Stepper:
+    """The compiled step object of :func:`make_stepper` for one mechanism.
+
+    Its ``step(θ, θ̇, F)`` is :func:`make_stepper`'s step; ``advance(θ, θ̇, F) -> (θ_new,
+    θ̇_new, x_p, v_p, R_x, R_y)`` adds the piston state and rod load at the new state
+    (:func:`slidercrank_model.rod_load.make_pin_state`) in the same call, and
+    ``advance_sample(θ, θ̇, F, t)`` returns them as the :class:`Sample` at ``t``;
+    ``sample(t, θ, θ̇, x_p, v_p, R_x, R_y, F)`` is ``Sample(...)`` (built without the frozen
+    dataclass's ``__init__``); ``split(θ, θ̇)`` is :func:`make_split_acceleration`,
+    ``pin_state(θ, θ̇, θ̈, F)`` is ``make_pin_state``. The constants are computed here exactly
+    as the Python reference computes them.
+
+    :raises NonFiniteStateError: from ``step``/``advance`` if the new state is not finite.
+    """
+    _check_step(dt, max_angle)
+    mechanism = (
+        float(p.r),
+        float(p.l),
+        float(p.I_r),
+        float(p.rod_tilt_inertia),
+        float(p.m_p),
+        float(p.m_l),
+        0.25 * p.m_l,  # q_l, as _make_split
+        (p.m_r + p.m_l) * p.g * 0.5,  # grav, as _make_split
+        float(p.k),
+        float(p.c),
+        0.5 * p.m_l * p.g,  # half_mlg, as rod_load.make_pin_state
+    )
+    # The compiled Sample constructor fills the slots and skips __init__: nothing may run there.
+    assert not hasattr(Sample, "__post_init__")
+    return _fastcore.Stepper(
+        mechanism,
+        float(dt),
+        float(max_angle),
+        SUBSTEP_SPEED,
+        MAX_SUBSTEPS,
+        NonFiniteStateError,
+        Sample,
+    )
+
+
 def make_stepper(p: PlantParams, dt: float = 1e-3, max_angle: float = MAX_STEP_ANGLE) -> Stepper:
     """One fixed step of length ``dt`` [s] with the force held constant (zero-order hold).
+
+    The compiled execution of :func:`make_reference_stepper` (bit-for-bit equal to it).
+
+    Returns ``step(θ, θ̇, F) -> (θ_new, θ̇_new, θ̈_new)``.
+
+    :raises NonFiniteStateError: from ``step`` if the new state is not finite.
+    """
+    step: Stepper = make_compiled_stepper(p, dt, max_angle).step
+    return step
+
+
+def make_reference_stepper(
+    p: PlantParams, dt: float = 1e-3, max_angle: float = MAX_STEP_ANGLE
+) -> Stepper:
+    """The readable Python step, reference of the compiled :func:`make_stepper`.
+
+    One fixed step of length ``dt`` [s] with the force held constant (zero-order hold).
 
     The step is one RK6 step, or :func:`substeps_for` equal RK6 substeps when the crank turns
     more than ``max_angle`` [rad] in ``dt`` (fast rotation); the force is the same throughout.
@@ -221,10 +292,7 @@ def make_stepper(p: PlantParams, dt: float = 1e-3, max_angle: float = MAX_STEP_A
 
     :raises NonFiniteStateError: from ``step`` if the new state is not finite.
     """
-    if not (math.isfinite(dt) and dt > 0.0):
-        raise ValueError(f"dt = {dt!r} s must be a positive finite number")
-    if not (math.isfinite(max_angle) and max_angle > 0.0):
-        raise ValueError(f"max_angle = {max_angle!r} rad must be a positive finite number")
+    _check_step(dt, max_angle)
     split = make_split_acceleration(p)
     h = float(dt)
     rk6 = _make_rk6(split, h)

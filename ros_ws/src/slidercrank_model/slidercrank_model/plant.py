@@ -1,6 +1,8 @@
 """The plant core: the mechanism stepped at a fixed rate with a zero-order-hold force.
 
-Plain Python; the ROS node, the offline loops and the tests all drive this one object::
+The ROS node, the offline loops and the tests all drive this one object; its step is the
+compiled RK6 step with the pin state (:func:`~slidercrank_model.integrator.make_compiled_stepper`,
+bit-for-bit equal to the readable Python reference)::
 
     plant = PlantCore(PlantParams(), theta0=math.radians(10.0))
     sample = plant.sample()            # t = 0
@@ -18,9 +20,8 @@ import math
 from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics
 from slidercrank_model.imperfection import Imperfection, ImperfectionParams
-from slidercrank_model.integrator import make_acceleration, make_stepper
+from slidercrank_model.integrator import make_compiled_stepper
 from slidercrank_model.params import PlantParams
-from slidercrank_model.rod_load import make_pin_state
 
 
 class PlantCore:
@@ -46,13 +47,15 @@ class PlantCore:
             raise ValueError(f"dt = {dt!r} s must be a positive finite number")
         self.params = params
         self.dt = float(dt)
-        self._stepper = make_stepper(params, self.dt)
-        self._acceleration = make_acceleration(params)
-        self._pin_state = make_pin_state(params)
+        core = make_compiled_stepper(params, self.dt)
+        self._advance = core.advance_sample  # step + pin state + Sample in one compiled call
+        self._split = core.split
+        self._pin_state = core.pin_state
+        self._new_sample = core.sample
         self._imperfection = (
             None
             if imperfection is None or imperfection.is_perfect
-            else Imperfection(imperfection, self.dt)
+            else Imperfection(imperfection, self.dt, make_sample=core.sample)
         )
         self.reset(theta0, theta_dot0)
 
@@ -68,8 +71,10 @@ class PlantCore:
         self._theta_dot = float(theta_dot0)
         if self._imperfection is not None:
             self._imperfection.reset()
-        theta_ddot = self._acceleration(self._theta, self._theta_dot, 0.0)
-        self._sample = self._make_sample(theta_ddot, 0.0)
+        alpha, gamma = self._split(self._theta, self._theta_dot)
+        th, w, f = self._theta, self._theta_dot, 0.0
+        true = self._new_sample(0.0, th, w, *self._pin_state(th, w, alpha + f * gamma, f), f)
+        self._sample = true if self._imperfection is None else self._imperfection.measure(true)
         return self._sample
 
     def sample(self) -> Sample:
@@ -88,30 +93,16 @@ class PlantCore:
         """
         if not math.isfinite(force):
             raise ValueError(f"force = {force!r} N is not finite; not applied")
-        applied = (
-            float(force) if self._imperfection is None else self._imperfection.actuate(float(force))
-        )
-        theta, theta_dot, theta_ddot = self._stepper(self._theta, self._theta_dot, applied)
+        imperfection = self._imperfection
+        applied = float(force) if imperfection is None else imperfection.actuate(float(force))
+        # The new state's sample at t = (k+1)·dt; its rod load with the applied force still acting
+        # (the end of the held interval).
+        true = self._advance(self._theta, self._theta_dot, applied, (self._k + 1) * self.dt)
         self._k += 1
-        self._theta = theta
-        self._theta_dot = theta_dot
-        self._sample = self._make_sample(theta_ddot, applied)
+        self._theta = true.theta
+        self._theta_dot = true.theta_dot
+        self._sample = true if imperfection is None else imperfection.measure(true)
         return self._sample
-
-    def _make_sample(self, theta_ddot: float, force: float) -> Sample:
-        th, w = self._theta, self._theta_dot
-        x_p, v_p, r_x, r_y = self._pin_state(th, w, theta_ddot, force)
-        true = Sample(
-            t=self._k * self.dt,
-            theta=th,
-            theta_dot=w,
-            x_p=x_p,
-            v_p=v_p,
-            rod_load_x=r_x,
-            rod_load_y=r_y,
-            force=force,
-        )
-        return true if self._imperfection is None else self._imperfection.measure(true)
 
     @property
     def t(self) -> float:
