@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -143,3 +144,20 @@ def test_imperfection_normals_equal_one_draw_of_four_per_sample():
                 -1.0 + 0.2 * float(n[3]),
                 0.5,
             )
+
+
+def test_step_ns_stamps_samples_as_the_graph_does():
+    """With ``step_ns`` a sample's t is the stamp's time, k·step_ns ns / 1e9 as int/int."""
+    p = PlantParams()
+    plain, stamped = PlantCore(p, 1.0), PlantCore(p, 1.0, step_ns=1_000_000)
+    for k in range(1, 5001):
+        a, b = plain.step(0.4), stamped.step(0.4)
+        assert b.t == (k * 1_000_000) / 1_000_000_000 == stamped.t
+        assert a.t == k * 1e-3 == plain.t
+        assert dataclasses.replace(a, t=b.t) == b
+    # The same conversion far into a run (days of 1 kHz steps), and at an odd rate.
+    for k in (10**6 + 7, 2**31 + 3, 86_400_000 * 30 + 11):
+        for ns in (1_000_000, 333_333, 2_500_000):
+            assert (k * ns) / 1e9 == (k * ns) / 1_000_000_000
+    with pytest.raises(ValueError, match="step_ns"):
+        PlantCore(p, 1.0, step_ns=0)

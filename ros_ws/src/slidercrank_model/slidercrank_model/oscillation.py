@@ -12,11 +12,11 @@ keep all three.
 from __future__ import annotations
 
 import math
-from typing import cast
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq
 
 from slidercrank_model import dynamics as dyn
 from slidercrank_model.kinematics import Angle, dx_p_dtheta
@@ -38,6 +38,14 @@ def _dV(theta: float, p: PlantParams) -> float:
     return float(dyn.potential_derivative(theta, p))
 
 
+def _brentq(f: Callable[..., float], a: float, b: float, **kwargs: Any) -> float:
+    # scipy.optimize is imported on first use: the import costs 0.5 s (seconds on a busy
+    # machine) and most importers of this module never solve (parameter tables, graph checks).
+    from scipy.optimize import brentq
+
+    return float(brentq(f, a, b, **kwargs))
+
+
 def _V(theta: float, p: PlantParams) -> float:
     return float(dyn.potential_energy(theta, p))
 
@@ -57,7 +65,7 @@ def rest_angle(p: PlantParams, near: float = 0.5 * math.pi) -> float:
         nxt = th + step
         if (_dV(nxt, p) > 0.0) != (d0 > 0.0):
             lo, hi = sorted((th, nxt))
-            return float(brentq(_dV, lo, hi, args=(p,), xtol=_XTOL, rtol=4 * np.finfo(float).eps))
+            return float(_brentq(_dV, lo, hi, args=(p,), xtol=_XTOL, rtol=4 * np.finfo(float).eps))
         th = nxt
     raise ValueError(f"no minimum of the potential found downhill from {near!r} rad")
 
@@ -80,14 +88,14 @@ def turning_angles(p: PlantParams, theta0: float) -> tuple[float, float, float]:
         if descending:
             if (_dV(nxt, p) > 0.0) != (d0 > 0.0):
                 lo, hi = sorted((th, nxt))
-                rest = float(brentq(_dV, lo, hi, args=(p,), xtol=_XTOL))
+                rest = float(_brentq(_dV, lo, hi, args=(p,), xtol=_XTOL))
                 descending, th = False, rest
                 continue
         else:
             if _V(nxt, p) >= v0:
                 lo, hi = sorted((th, nxt))
                 theta1 = float(
-                    brentq(
+                    _brentq(
                         lambda x: float(potential_drop(p, theta0, theta0 - x)), lo, hi, xtol=_XTOL
                     )
                 )
@@ -227,7 +235,13 @@ def turning_times(
                 + (s3 - s2) * m1
             )
 
-        s = 0.0 if y0 == 0.0 else 1.0 if y1 == 0.0 else float(brentq(hermite, 0.0, 1.0, xtol=1e-15))
+        s = (
+            0.0
+            if y0 == 0.0
+            else 1.0
+            if y1 == 0.0
+            else float(_brentq(hermite, 0.0, 1.0, xtol=1e-15))
+        )
         out[n] = t[i] + s * h
     return out
 

@@ -33,6 +33,9 @@ class PlantCore:
     :param dt: step [s]; 1 ms is the rate the accuracy requirements are stated for.
     :param imperfection: optional sensor/actuator imperfection model (``None``: perfect
         sensors and actuator).
+    :param step_ns: if given, sample k is stamped k·``step_ns``/1e9 [s] (integer nanoseconds,
+        the time a graph message carries, as a lockstep controller sees it) instead of k·dt;
+        the step itself is still ``dt``.
     """
 
     def __init__(
@@ -42,11 +45,17 @@ class PlantCore:
         theta_dot0: float = 0.0,
         dt: float = 1e-3,
         imperfection: ImperfectionParams | None = None,
+        step_ns: int | None = None,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt = {dt!r} s must be a positive finite number")
+        if step_ns is not None and not (isinstance(step_ns, int) and step_ns > 0):
+            raise ValueError(f"step_ns = {step_ns!r} must be a positive integer")
         self.params = params
         self.dt = float(dt)
+        # t_k = (k · scale) / div: k·dt / 1.0 (exact), or k·step_ns / 1e9 as a stamp converts.
+        self._t_scale: float | int = self.dt if step_ns is None else step_ns
+        self._t_div = 1.0 if step_ns is None else 1e9
         core = make_compiled_stepper(params, self.dt)
         self._advance = core.advance_sample  # step + pin state + Sample in one compiled call
         self._split = core.split
@@ -97,7 +106,8 @@ class PlantCore:
         applied = float(force) if imperfection is None else imperfection.actuate(float(force))
         # The new state's sample at t = (k+1)·dt; its rod load with the applied force still acting
         # (the end of the held interval).
-        true = self._advance(self._theta, self._theta_dot, applied, (self._k + 1) * self.dt)
+        t = ((self._k + 1) * self._t_scale) / self._t_div
+        true = self._advance(self._theta, self._theta_dot, applied, t)
         self._k += 1
         self._theta = true.theta
         self._theta_dot = true.theta_dot
@@ -106,8 +116,8 @@ class PlantCore:
 
     @property
     def t(self) -> float:
-        """Time since the last reset [s], k·dt."""
-        return self._k * self.dt
+        """Time since the last reset [s], k·dt (k·step_ns/1e9 if ``step_ns`` was given)."""
+        return (self._k * self._t_scale) / self._t_div
 
     @property
     def steps(self) -> int:
