@@ -27,6 +27,7 @@ import contextlib
 import dataclasses
 import math
 import os
+import statistics
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -106,15 +107,15 @@ class ReferencePlantCore(PlantCore):
 @contextlib.contextmanager
 def plant_class(cls: type[PlantCore]) -> Iterator[None]:
     """Every loaded module's ``PlantCore`` name bound to ``cls`` for the duration."""
-    patched = [m for m in list(sys.modules.values()) if getattr(m, "PlantCore", None) is PlantCore]
+    original = plant_module.PlantCore  # this module's own name is among those rebound
+    patched = [m for m in list(sys.modules.values()) if getattr(m, "PlantCore", None) is original]
     for m in patched:
         m.PlantCore = cls  # type: ignore[attr-defined]
     try:
         yield
     finally:
         for m in patched:
-            m.PlantCore = PlantCore  # type: ignore[attr-defined]
-    assert plant_module.PlantCore is PlantCore
+            m.PlantCore = original  # type: ignore[attr-defined]
 
 
 def cpu(fn: Callable[[], object]) -> float:
@@ -139,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=20000, help="steps per loop measurement")
     ap.add_argument("--duration", type=float, default=40.0, help="mechanism s per task (40)")
     ap.add_argument("--task", default="default", help="robustness-study task label to run")
+    ap.add_argument("--repeats", type=int, default=3, help="alternations new / today (3)")
     args = ap.parse_args(argv)
     n = args.steps
     print(
@@ -163,9 +165,23 @@ def main(argv: list[str] | None = None) -> int:
         x_p_resolution=10.0e-6,
     )
     theta0 = node.start_angle(plant)
-    rows: list[tuple[str, float, float | None]] = []  # (what, new µs, today's µs)
+    perfect = ImperfectionParams()
+    reps = args.repeats
+    # (what, [new per repeat], [today's per repeat] or None), CPU s per step
+    rows: list[tuple[str, list[float], list[float] | None]] = []
 
-    def plant_steps(cls: type[PlantCore], imp: ImperfectionParams) -> float:
+    def measure(what: str, new: Callable[[], object], old: Callable[[], object] | None) -> None:
+        """``reps`` alternations of the new and today's path, CPU s per step."""
+        a: list[float] = []
+        b: list[float] = []
+        for _ in range(reps):
+            a.append(cpu(new) / n)
+            if old is not None:
+                b.append(cpu(old) / n)
+        rows.append((what, a, b if old is not None else None))
+        print(f"  measured: {what}", flush=True)
+
+    def plant_loop(cls: type[PlantCore], imp: ImperfectionParams) -> Callable[[], None]:
         core = cls(plant, theta0, imperfection=imp)
         force = (0.0, 1.0, 0.0, -1.0)
 
@@ -174,16 +190,18 @@ def main(argv: list[str] | None = None) -> int:
             for k in range(n):
                 step(force[(k >> 7) & 3])
 
-        return cpu(loop) / n
+        return loop
 
-    perfect = ImperfectionParams()
-    for imp, what in ((perfect, "perfect"), (rig_noise, "with imperfection")):
-        rows.append(
-            (
-                f"plant step ({what})",
-                plant_steps(PlantCore, imp),
-                plant_steps(ReferencePlantCore, imp),
-            )
+    def old_path(fn: Callable[[], object]) -> Callable[[], object]:
+        def run() -> object:
+            with plant_class(ReferencePlantCore):
+                return fn()
+
+        return run
+
+    for imp, what in ((perfect, "perfect"), (rig_noise, "rig imperfection")):
+        measure(
+            f"plant step ({what})", plant_loop(PlantCore, imp), plant_loop(ReferencePlantCore, imp)
         )
 
     guard = ActuatorGuard(ActuatorLimits(node.force_limit, node.command_timeout))
@@ -195,75 +213,96 @@ def main(argv: list[str] | None = None) -> int:
             guard.command(0.5, now, 0.0)
             guard.force_at(now)
 
-    rows.append(("actuator guard (command + force_at)", cpu(guard_loop) / n, None))
-    run = lockstep.run_lockstep_offline(plant, perfect, node, ctrl, n)
-    samples = run.samples[:n]
-    controller = ActAndWaitController(ctrl)
+    measure("actuator guard (command + force_at)", guard_loop, None)
+    samples = lockstep.run_lockstep_offline(plant, perfect, node, ctrl, n).samples[:n]
 
     def controller_loop() -> None:
-        step = controller.step
+        step = ActAndWaitController(ctrl).step
         for s in samples:
             step(s)
 
-    rows.append(("controller step (its samples of a lockstep run)", cpu(controller_loop) / n, None))
+    measure("controller step (the samples of a lockstep run)", controller_loop, None)
 
     def restamp() -> None:
         replace = dataclasses.replace
         for k, s in enumerate(samples):
             replace(s, t=k * 1_000_000 / 1e9)
 
-    rows.append(("sample re-stamped (dataclasses.replace)", cpu(restamp) / n, None))
+    measure("sample re-stamped in the loop (dataclasses.replace)", restamp, None)
 
     def construct() -> None:
         for s in samples:
             Sample(s.t, s.theta, s.theta_dot, s.x_p, s.v_p, s.rod_load_x, s.rod_load_y, s.force)
 
-    rows.append(("Sample(...) constructed (8 positional)", cpu(construct) / n, None))
+    measure("Sample(...) by its dataclass __init__", construct, None)
+    loops = []
+    for imp, what in ((perfect, "perfect"), (rig_noise, "rig imperfection")):
 
-    loops: dict[str, tuple[float, float]] = {}
-    for imp, what in ((perfect, "perfect"), (rig_noise, "with imperfection")):
-        new = cpu(lambda imp=imp: lockstep.run_lockstep_offline(plant, imp, node, ctrl, n)) / n
-        with plant_class(ReferencePlantCore):
-            old = cpu(lambda imp=imp: lockstep.run_lockstep_offline(plant, imp, node, ctrl, n)) / n
-        loops[what] = (new, old)
-        rows.append((f"lockstep step, whole loop ({what})", new, old))
+        def loop(imp: ImperfectionParams = imp) -> object:
+            return lockstep.run_lockstep_offline(plant, imp, node, ctrl, n)
 
-    # One study task: lockstep run + report figures, and the figures alone.
-    t_new = cpu(lambda: st.run_task(spec))
-    with plant_class(ReferencePlantCore):
-        t_old = cpu(lambda: st.run_task(spec))
+        measure(f"lockstep step, whole loop ({what})", loop, old_path(loop))
+        loops.append(rows[-1])
+
+    # One study task (lockstep run + report figures), and the report figures alone.
     run = lockstep.run_lockstep_offline(plant, tables["imperfection"], node, ctrl, spec["steps"])
 
     def figures() -> None:
         data = ana.run_data_from_samples(run.samples, run.commands, run.events, plant)
         st.figures_of_merit(ana.analyse(data, cycles=int(spec["cycles"])), spec["outputs"])
 
-    t_fig = cpu(figures)
+    task_rows: list[tuple[str, list[float], list[float] | None]] = []
+    a: list[float] = []
+    b: list[float] = []
+    f: list[float] = []
+    for _ in range(reps):
+        a.append(cpu(lambda: st.run_task(spec)))
+        b.append(cpu(old_path(lambda: st.run_task(spec))))
+        f.append(cpu(figures))
+    task_rows.append(("run_task (lockstep + report figures)", a, b))
+    task_rows.append(("report figures alone (run data + analyse + figures of merit)", f, None))
+
+    def fmt(xs: list[float], scale: float, digits: int) -> str:
+        med = statistics.median(xs)
+        every = ", ".join(f"{x * scale:.{digits}f}" for x in xs)
+        return f"{med * scale:.{digits}f} ({every})"
 
     print()
-    print(f"Per 1 kHz step, CPU µs ({n} steps)")
+    print(f"Per 1 kHz step, CPU µs: median ({reps} alternating runs of {n} steps each)")
     print()
-    print("| what | compiled core (new) | pure-Python reference (today) | ratio |")
+    print("| what | compiled core (new) | pure-Python reference (today) | today / new |")
     print("|---|---|---|---|")
-    for what, new, old in rows:
-        old_s = f"{old * 1e6:.2f}" if old is not None else "(same)"
-        ratio = f"{old / new:.1f}x" if old is not None else ""
-        print(f"| {what} | {new * 1e6:.2f} | {old_s} | {ratio} |")
-    for what, (new, old) in loops.items():
+    for what, new_s, old_s in rows:
+        old_txt = fmt(old_s, 1e6, 2) if old_s is not None else "(same code)"
+        ratio = (
+            f"{statistics.median(old_s) / statistics.median(new_s):.1f}x"
+            if old_s is not None
+            else ""
+        )
+        print(f"| {what} | {fmt(new_s, 1e6, 2)} | {old_txt} | {ratio} |")
+    for what, new_s, old_s in loops:
+        assert old_s is not None
         print(
-            f"| real time per core, lockstep loop ({what}) | {1e-3 / new:.0f}x | "
-            f"{1e-3 / old:.0f}x | |"
+            f"| real time per core, {what.split(', ')[1]} | "
+            f"{1e-3 / statistics.median(new_s):.0f}x | {1e-3 / statistics.median(old_s):.0f}x | |"
         )
     print()
-    print(f"Study task: {spec['steps']} steps ({args.duration:g} s), robustness task {args.task!r}")
-    print()
-    print("| what | CPU s (new) | CPU s (today) | ratio |")
-    print("|---|---|---|---|")
     print(
-        f"| run_task (lockstep + report figures) | {t_new:.3f} | {t_old:.3f} | "
-        f"{t_old / t_new:.1f}x |"
+        f"Study task: {spec['steps']} steps ({args.duration:g} s), robustness task "
+        f"{args.task!r}, CPU s: median ({reps} alternating runs)"
     )
-    print(f"| report figures alone (run data + analyse + figures of merit) | {t_fig:.3f} | | |")
+    print()
+    print("| what | new | today | today / new |")
+    print("|---|---|---|---|")
+    for what, new_s, old_s in task_rows:
+        old_txt = fmt(old_s, 1.0, 3) if old_s is not None else "(same code)"
+        ratio = (
+            f"{statistics.median(old_s) / statistics.median(new_s):.1f}x"
+            if old_s is not None
+            else ""
+        )
+        print(f"| {what} | {fmt(new_s, 1.0, 3)} | {old_txt} | {ratio} |")
+    t_new, t_old = statistics.median(a), statistics.median(b)
     print(
         f"| real time per core, whole task | {args.duration / t_new:.0f}x | "
         f"{args.duration / t_old:.0f}x | |"
