@@ -84,16 +84,7 @@ class ReferencePlantCore(PlantCore):
         def advance(th: float, w: float, force: float, t: float) -> Sample:
             thn, wn, wd = stepper(th, w, force)
             x_p, v_p, r_x, r_y = pin_state(thn, wn, wd, force)
-            return Sample(
-                t=t,
-                theta=thn,
-                theta_dot=wn,
-                x_p=x_p,
-                v_p=v_p,
-                rod_load_x=r_x,
-                rod_load_y=r_y,
-                force=force,
-            )
+            return Sample(t, thn, wn, x_p, v_p, r_x, r_y, force)
 
         self._advance = advance  # type: ignore[method-assign]
         self._split = make_split_acceleration(params)  # type: ignore[method-assign]
@@ -132,6 +123,23 @@ def best_task(name: str, label: str) -> dict[str, Any]:
         if label in str(task.labels):
             return dict(task.spec)
     raise SystemExit(f"no task of {name} matches {label!r}")
+
+
+def print_rows(
+    rows: list[tuple[str, list[float], list[float] | None]], scale: float, digits: int
+) -> None:
+    """Table rows: the median of each path then every run, and today / new."""
+
+    def fmt(xs: list[float]) -> str:
+        every = ", ".join(f"{x * scale:.{digits}f}" for x in xs)
+        return f"{statistics.median(xs) * scale:.{digits}f} ({every})"
+
+    for what, new_s, old_s in rows:
+        if old_s is None:
+            print(f"| {what} | {fmt(new_s)} | (same code) | |")
+        else:
+            ratio = statistics.median(old_s) / statistics.median(new_s)
+            print(f"| {what} | {fmt(new_s)} | {fmt(old_s)} | {ratio:.1f}x |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -262,24 +270,12 @@ def main(argv: list[str] | None = None) -> int:
     task_rows.append(("run_task (lockstep + report figures)", a, b))
     task_rows.append(("report figures alone (run data + analyse + figures of merit)", f, None))
 
-    def fmt(xs: list[float], scale: float, digits: int) -> str:
-        med = statistics.median(xs)
-        every = ", ".join(f"{x * scale:.{digits}f}" for x in xs)
-        return f"{med * scale:.{digits}f} ({every})"
-
     print()
     print(f"Per 1 kHz step, CPU µs: median ({reps} alternating runs of {n} steps each)")
     print()
     print("| what | compiled core (new) | pure-Python reference (today) | today / new |")
     print("|---|---|---|---|")
-    for what, new_s, old_s in rows:
-        old_txt = fmt(old_s, 1e6, 2) if old_s is not None else "(same code)"
-        ratio = (
-            f"{statistics.median(old_s) / statistics.median(new_s):.1f}x"
-            if old_s is not None
-            else ""
-        )
-        print(f"| {what} | {fmt(new_s, 1e6, 2)} | {old_txt} | {ratio} |")
+    print_rows(rows, 1e6, 2)
     for what, new_s, old_s in loops:
         assert old_s is not None
         print(
@@ -294,14 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("| what | new | today | today / new |")
     print("|---|---|---|---|")
-    for what, new_s, old_s in task_rows:
-        old_txt = fmt(old_s, 1.0, 3) if old_s is not None else "(same code)"
-        ratio = (
-            f"{statistics.median(old_s) / statistics.median(new_s):.1f}x"
-            if old_s is not None
-            else ""
-        )
-        print(f"| {what} | {fmt(new_s, 1.0, 3)} | {old_txt} | {ratio} |")
+    print_rows(task_rows, 1.0, 3)
     t_new, t_old = statistics.median(a), statistics.median(b)
     print(
         f"| real time per core, whole task | {args.duration / t_new:.0f}x | "
