@@ -9,11 +9,11 @@ hardest case), C = 0, F = 0, for 60 s. Every peer reports
   quadrature (:func:`slidercrank_model.oscillation.oscillation_period`) and the largest relative
   drift of the energy T + V (Eq. 1) over the run.
 
-Peers: the project core (``PlantCore`` with samples and rod load, and the bare RK6 stepper),
-scipy's ``solve_ivp`` DOP853 at tight tolerances, MuJoCo as a multibody model of the same
-mechanism (crank hinge, rod hinge, piston slider, loop closed by a ``connect`` equality, the
-spring-damper as the slider's joint stiffness/damping) at fixed steps, and batched variants
-(numpy batch stepper vs ``mujoco.rollout`` over many release angles).
+Peers: the project core (``PlantCore`` with samples and rod load, the bare compiled RK6 stepper
+and its Python reference), scipy's ``solve_ivp`` DOP853 at tight tolerances, MuJoCo as a
+multibody model of the same mechanism (crank hinge, rod hinge, piston slider, loop closed by a
+``connect`` equality, the spring-damper as the slider's joint stiffness/damping) at fixed steps,
+and batched variants (numpy batch stepper vs ``mujoco.rollout`` over many release angles).
 
 MuJoCo is a benchmark-only dependency (PyPI ``mujoco``); without it the MuJoCo rows are skipped
 with a message. Figures only: no assertion, nothing here is a test. Run from the repository::
@@ -43,7 +43,12 @@ from slidercrank_interface.cli_args import ArgumentParser, number
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
 from slidercrank_model import oscillation as osc
-from slidercrank_model.integrator import MAX_STEP_ANGLE, make_batch_stepper, make_stepper
+from slidercrank_model.integrator import (
+    MAX_STEP_ANGLE,
+    make_batch_stepper,
+    make_reference_stepper,
+    make_stepper,
+)
 from slidercrank_model.params import PlantParams
 from slidercrank_model.plant import PlantCore
 
@@ -139,14 +144,16 @@ def bench_core(problem: Problem, dt: float = 1e-3) -> Result:
 
 
 def bench_core_stepper(
-    problem: Problem, dt: float = 1e-3, max_angle: float = MAX_STEP_ANGLE
+    problem: Problem, dt: float = 1e-3, max_angle: float = MAX_STEP_ANGLE, reference: bool = False
 ) -> Result:
-    """The bare RK6 stepper (what PlantCore calls), no Sample construction.
+    """The bare RK6 stepper (compiled, what PlantCore calls), no Sample construction.
 
-    ``max_angle`` large turns the substeps off (a plain fixed-step RK6 for the dt sweep).
+    ``max_angle`` large turns the substeps off (a plain fixed-step RK6 for the dt sweep);
+    ``reference`` steps the readable Python the compiled step equals bit for bit.
     """
     n = round(problem.duration / dt)
-    step = make_stepper(problem.params, dt, max_angle)
+    make = make_reference_stepper if reference else make_stepper
+    step = make(problem.params, dt, max_angle)
     theta, theta_dot = np.empty(n + 1), np.empty(n + 1)
     th, w = problem.theta0, 0.0
     theta[0], theta_dot[0] = th, w
@@ -158,7 +165,8 @@ def bench_core_stepper(
     wall = time.perf_counter() - t0
     fe, ee = _errors(problem, np.arange(n + 1) * dt, theta, theta_dot)
     note = "" if max_angle == MAX_STEP_ANGLE else "substeps off"
-    return Result("core RK6 stepper", dt, n, wall, problem.duration, fe, ee, note=note)
+    name = "core RK6 stepper, Python reference" if reference else "core RK6 stepper (C)"
+    return Result(name, dt, n, wall, problem.duration, fe, ee, note=note)
 
 
 def batch_angles(p: PlantParams, count: int) -> np.ndarray:
@@ -438,6 +446,7 @@ def offline_benchmarks(args: argparse.Namespace) -> list[Result]:
     rows: list[Result] = []
     _try(lambda: bench_core(problem), rows)
     _try(lambda: bench_core_stepper(problem), rows)
+    _try(lambda: bench_core_stepper(problem, reference=True), rows)
     for dt in args.core_dt_sweep:
         _try(lambda dt=dt: bench_core_stepper(problem, dt, max_angle=10.0), rows)
     _try(lambda: bench_scipy(problem), rows)
