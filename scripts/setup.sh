@@ -172,14 +172,19 @@ if ! stamp_ok pkgs "$pkgs_fp"; then
 fi
 
 # --- 5b. the compiled plant step (slidercrank_model/_fastcore.c, bit-for-bit the Python reference) -
-# Rebuilt in place whenever its source or setup.py changes (the editable install above builds it
-# once; this step keeps it current). The flags that keep it bit-exact are in setup.py.
+# Rebuilt whenever its source or setup.py changes (the editable install above builds it once; this
+# step keeps it current). The flags that keep it bit-exact are in setup.py. Built aside and moved
+# into the package: a rename, so a running plant keeps the library it has mapped.
 core_dir="$repo/ros_ws/src/slidercrank_model"
 core_fp="$(fingerprint "$core_dir/slidercrank_model/_fastcore.c" "$core_dir/setup.py" "$lock")"
 if ! stamp_ok fastcore "$core_fp" || ! "$vpy" -c 'import slidercrank_model._fastcore' 2>/dev/null; then
   say "building the compiled plant step (slidercrank_model._fastcore)"
-  (cd "$core_dir" && "$vpy" setup.py -q build_ext --inplace >/dev/null) \
+  core_tmp="$(mktemp -d)"
+  (cd "$core_dir" && "$vpy" setup.py -q build_ext --build-lib "$core_tmp" \
+    --build-temp "$core_tmp/obj" >/dev/null) \
+    && mv -f "$core_tmp"/slidercrank_model/_fastcore*.so "$core_dir/slidercrank_model/" \
     || die "building slidercrank_model/_fastcore.c failed (needs a C compiler, cc, and Python.h)."
+  rm -rf "$core_tmp"
   stamp_set fastcore "$core_fp"
 fi
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from slidercrank_interface.sample import Sample
+from slidercrank_model import _fastcore
 from slidercrank_model.imperfection import Imperfection, ImperfectionParams
 from slidercrank_model.integrator import (
     NonFiniteStateError,
@@ -161,3 +162,9 @@ def test_step_ns_stamps_samples_as_the_graph_does():
             assert (k * ns) / 1e9 == (k * ns) / 1_000_000_000
     with pytest.raises(ValueError, match="step_ns"):
         PlantCore(p, 1.0, step_ns=0)
+
+
+def test_uninitialised_stepper_refuses():
+    core = _fastcore.Stepper.__new__(_fastcore.Stepper)
+    with pytest.raises(RuntimeError, match="not initialised"):
+        core.step(1.0, 0.0, 0.0)

@@ -261,8 +261,12 @@ static void pin_state(const Mechanism *p, double th, double w, double wd, double
     out[0] = xp; out[1] = vp; out[2] = r_x; out[3] = r_y * ia;
 }
 
-static int get_doubles(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, double *out,
-                       const char *name) {
+static int get_doubles(Stepper *self, PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want,
+                       double *out, const char *name) {
+    if (self->error == NULL) { /* __new__ without __init__ */
+        PyErr_SetString(PyExc_RuntimeError, "Stepper is not initialised");
+        return -1;
+    }
     if (nargs != want) {
         PyErr_Format(PyExc_TypeError, "%s() takes %zd arguments (%zd given)", name, want, nargs);
         return -1;
@@ -276,7 +280,7 @@ static int get_doubles(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want,
 
 static PyObject *Stepper_step(Stepper *self, PyObject *const *args, Py_ssize_t nargs) {
     double in[3], out[3];
-    if (get_doubles(args, nargs, 3, in, "step") < 0) return NULL;
+    if (get_doubles(self, args, nargs, 3, in, "step") < 0) return NULL;
     if (do_step(self, in[0], in[1], in[2], out) < 0) return NULL;
     PyObject *t = PyTuple_New(3);
     if (t == NULL) return NULL;
@@ -286,7 +290,7 @@ static PyObject *Stepper_step(Stepper *self, PyObject *const *args, Py_ssize_t n
 
 static PyObject *Stepper_advance(Stepper *self, PyObject *const *args, Py_ssize_t nargs) {
     double in[3], st[3], pin[4];
-    if (get_doubles(args, nargs, 3, in, "advance") < 0) return NULL;
+    if (get_doubles(self, args, nargs, 3, in, "advance") < 0) return NULL;
     if (do_step(self, in[0], in[1], in[2], st) < 0) return NULL;
     pin_state(&self->m, st[0], st[1], st[2], in[2], pin);
     PyObject *t = PyTuple_New(6);
@@ -300,7 +304,7 @@ static PyObject *Stepper_advance(Stepper *self, PyObject *const *args, Py_ssize_
 static PyObject *Stepper_advance_sample(Stepper *self, PyObject *const *args,
                                         Py_ssize_t nargs) {
     double in[4], st[3], pin[4];
-    if (get_doubles(args, nargs, 4, in, "advance_sample") < 0) return NULL;
+    if (get_doubles(self, args, nargs, 4, in, "advance_sample") < 0) return NULL;
     if (do_step(self, in[0], in[1], in[2], st) < 0) return NULL;
     pin_state(&self->m, st[0], st[1], st[2], in[2], pin);
     double v[8] = {in[3], st[0], st[1], pin[0], pin[1], pin[2], pin[3], in[2]};
@@ -309,20 +313,20 @@ static PyObject *Stepper_advance_sample(Stepper *self, PyObject *const *args,
 
 static PyObject *Stepper_sample(Stepper *self, PyObject *const *args, Py_ssize_t nargs) {
     double v[8];
-    if (get_doubles(args, nargs, 8, v, "sample") < 0) return NULL;
+    if (get_doubles(self, args, nargs, 8, v, "sample") < 0) return NULL;
     return new_sample(self, v);
 }
 
 static PyObject *Stepper_split(Stepper *self, PyObject *const *args, Py_ssize_t nargs) {
     double in[2], al, ga;
-    if (get_doubles(args, nargs, 2, in, "split") < 0) return NULL;
+    if (get_doubles(self, args, nargs, 2, in, "split") < 0) return NULL;
     split(&self->m, in[0], in[1], &al, &ga);
     return Py_BuildValue("(dd)", al, ga);
 }
 
 static PyObject *Stepper_pin_state(Stepper *self, PyObject *const *args, Py_ssize_t nargs) {
     double in[4], out[4];
-    if (get_doubles(args, nargs, 4, in, "pin_state") < 0) return NULL;
+    if (get_doubles(self, args, nargs, 4, in, "pin_state") < 0) return NULL;
     pin_state(&self->m, in[0], in[1], in[2], in[3], out);
     return Py_BuildValue("(dddd)", out[0], out[1], out[2], out[3]);
 }
