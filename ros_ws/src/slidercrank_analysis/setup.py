@@ -24,7 +24,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "slidercrank-study = slidercrank_analysis.study:main",
+            "slidercrank-study = slidercrank_analysis.study.cli:main",
         ],
     },
 )

@@ -27,10 +27,10 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from slidercrank_analysis import analysis as an_mod
 from slidercrank_analysis import merit
-from slidercrank_analysis.analysis import Analysis, RunData
+from slidercrank_analysis.analysis import Analysis, RunData, analyse, run_data_from_bag
 from slidercrank_bag.recover import RECOVERED_KEY
+from slidercrank_interface.names import DEFAULT_NAMESPACE, TOPIC_JOINT_STATES, TOPIC_ROD_LOAD
 
 #: The paper's numbers the report compares with (section 3, Figs. 7-10).
 PAPER = {
@@ -86,7 +86,7 @@ def summary_dict(
         }
         for name, c in an.topics.items()
     }
-    sensor = [f"{run.namespace.rstrip('/')}/{t}" for t in (an_mod.JOINT_STATES, an_mod.ROD_LOAD)]
+    sensor = [f"{run.namespace.rstrip('/')}/{t}" for t in (TOPIC_JOINT_STATES, TOPIC_ROD_LOAD)]
     # A counter that trails the bag (its last status came before the last messages) gives a
     # negative difference: no loss, and it must not hide another topic's loss in the total.
     lost_known = [max(0, int(v["lost"])) for v in topics.values() if v["lost"] is not None]
@@ -346,7 +346,7 @@ def write_report(
     cycles: int = 10,
     startup_margin: float = 0.25,
     params: Any | None = None,
-    namespace: str = an_mod.DEFAULT_NAMESPACE,
+    namespace: str = DEFAULT_NAMESPACE,
     progress: Progress | None = _stderr,
 ) -> dict[str, Any]:
     """Analyse the run recorded in ``bag_dir`` and write its report into ``out_dir``.
@@ -380,9 +380,9 @@ def write_report(
             say(f"reading {bag_dir.name}: {done}/{total} messages ({pct:.0f} %)")
 
     rows = None if sweep is None else figs.load_sweep_rows(sweep)  # before the long part
-    run = an_mod.run_data_from_bag(bag_dir, params=params, namespace=namespace, progress=reading)
+    run = run_data_from_bag(bag_dir, params=params, namespace=namespace, progress=reading)
     say(f"read {len(run.samples)} samples in {time.monotonic() - t0:.1f} s; analysing")
-    an = an_mod.analyse(run, cycles=cycles, startup_margin=startup_margin)
+    an = analyse(run, cycles=cycles, startup_margin=startup_margin)
 
     fig_dir = out_dir / FIGURE_DIR
     paths: dict[str, Path] = {}

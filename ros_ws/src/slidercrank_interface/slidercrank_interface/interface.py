@@ -14,6 +14,27 @@ import os
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+# The names live in an rclpy-free module (the bag analysis reads them too).
+from slidercrank_interface.names import (  # noqa: F401 - re-exported: the nodes read them here
+    CONTROLLER_NODE_NAME,
+    CRANK_JOINT,
+    DEFAULT_NAMESPACE,
+    JOINT_NAMES,
+    PISTON_JOINT,
+    PLANT_NODE_NAME,
+    ROD_LOAD_FRAME,
+    SERVICE_CLEAR_FAULT,
+    SERVICE_RESET,
+    TOPIC_ACTUATOR_COMMAND,
+    TOPIC_CLOCK,
+    TOPIC_CONTROLLER_STATUS,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_JOINT_STATES,
+    TOPIC_PLANT_STATUS,
+    TOPIC_ROD_LOAD,
+    TOPIC_TURNING_POINT,
+)
+
 MARGIN_ENV = "SLIDERCRANK_RECORDER_MARGIN_S"
 DEFAULT_RECORDER_MARGIN_S = 10.0
 
@@ -30,27 +51,6 @@ def _margin_from_env() -> float:
         raise ValueError(f"{MARGIN_ENV} = {text!r}: expected seconds in (0, 600]")
     return value
 
-
-DEFAULT_NAMESPACE = "/slidercrank"
-PLANT_NODE_NAME = "plant"
-CONTROLLER_NODE_NAME = "controller"
-
-TOPIC_JOINT_STATES = "joint_states"
-TOPIC_ROD_LOAD = "rod_load"
-TOPIC_ACTUATOR_COMMAND = "actuator_command"
-TOPIC_PLANT_STATUS = "plant_status"
-TOPIC_TURNING_POINT = "turning_point"
-TOPIC_CONTROLLER_STATUS = "controller_status"
-TOPIC_DIAGNOSTICS = "/diagnostics"
-TOPIC_CLOCK = "/clock"
-SERVICE_RESET = "reset"
-SERVICE_CLEAR_FAULT = "clear_fault"
-
-# ros2_control naming: <joint>/<interface>.
-CRANK_JOINT = "crank_joint"
-PISTON_JOINT = "piston_joint"
-JOINT_NAMES = (CRANK_JOINT, PISTON_JOINT)
-ROD_LOAD_FRAME = "piston_pin"
 
 # How far behind its publishers the recorder may fall without losing a message, and the sample
 # rate that margin is sized for: every topic with a publisher counter keeps this much history on
