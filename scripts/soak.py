@@ -20,7 +20,8 @@ and the load average. Afterwards the bag is read and compared with the publisher
 
 - published vs recorded per topic: ``plant_status.samples_published`` (joint_states, rod_load,
   /clock), ``controller_status.commands_sent`` (actuator_command, by sequence number),
-  ``controller_status.turning_points``, the plant's status schedule; the recorder's own drop and
+  ``controller_status.turning_points``, the plant's status schedule (the report's count,
+  ``slidercrank_analysis.analysis.topic_counts``); the recorder's own drop and
   sequence-gap counts as a second opinion, and the largest backlog it had per topic (messages
   and seconds: how much of its margin ``interface.RECORDER_MARGIN_S`` was in use);
 - plant: achieved rate, deadline misses, faults; lateness of each sample behind its schedule;
@@ -53,6 +54,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from slidercrank_analysis.analysis import run_data_from_arrays, topic_counts
 from slidercrank_bag.bag_format import read_metadata_yaml
 from slidercrank_bag.baglib import TopicArrays, read_bag
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, GraphConfigError, load_graph
@@ -189,74 +191,24 @@ def jitter(times_ns: np.ndarray, period_s: float) -> dict[str, float]:
 
 
 # --- one run -------------------------------------------------------------------------------------
-def count_published_vs_recorded(a: dict[str, TopicArrays], meta: dict, every: int) -> dict:
-    """Per topic: what the publisher says it sent, what the bag holds, what is missing."""
+def count_published_vs_recorded(a: dict[str, TopicArrays], meta: dict) -> dict:
+    """Per topic: what the publisher says it sent, what the bag holds, what is missing (the
+    report's count, :func:`slidercrank_analysis.analysis.topic_counts`)."""
     counts = {
         t["topic_metadata"]["name"]: int(t["message_count"])
         for t in meta["topics_with_message_count"]
     }
     out: dict[str, dict[str, Any]] = {}
-    ps = a[PLANT_STATUS]
-    n_pub = int(ps["samples_published"][-1])  # at the last status, stamped with sample n_pub-1
-    last_stamp = int(ps.stamp_ns[-1])
-    for topic in (JS, ROD):
-        arr = a[topic]
-        upto = int(np.count_nonzero(arr.stamp_ns <= last_stamp))
-        holes = int(np.count_nonzero(np.diff(arr.stamp_ns) != np.median(np.diff(arr.stamp_ns))))
+    for topic, c in topic_counts(run_data_from_arrays(a, recorded_counts=counts)).items():
         out[topic] = {
-            "published": n_pub,
-            "recorded": upto,
-            "lost": n_pub - upto,
-            "recorded_total": counts[topic],
-            "stamp_holes": holes,
-            "source": "plant_status.samples_published (last status)",
+            "published": c.published,
+            "recorded": c.recorded_until,
+            "lost": c.lost,
+            "recorded_total": c.recorded,
+            "gaps": c.gaps,
+            "not_recorded_at_start": c.not_recorded_at_start,
+            "source": c.counter or "recorder only",
         }
-    if CLOCK in counts:
-        out[CLOCK] = {
-            "published": n_pub,
-            "recorded": min(counts[CLOCK], n_pub),
-            "lost": max(0, n_pub - counts[CLOCK]),
-            "recorded_total": counts[CLOCK],
-            "source": "one tick per sample (plant_status.samples_published)",
-        }
-    # One status per `every` samples, right after sample k % every == 0: the samples in the bag
-    # say how many there were at least, also when the status stream itself stopped arriving
-    # (then the last status recorded understates what was published).
-    n_samples = max(n_pub, len(a[JS]))
-    n_status = (n_samples - 1) // every + 1
-    got = len(ps)
-    out[PLANT_STATUS] = {
-        "published": n_status,
-        "recorded": got,
-        "lost": max(0, n_status - got),
-        "recorded_total": counts[PLANT_STATUS],
-        "source": f"one status per {every} samples (of those in the bag)",
-    }
-    cs = a[CTRL_STATUS]
-    sent = int(cs["commands_sent"][-1])
-    seq = a[CMD]["sequence"].astype(np.int64)
-    got = int(np.count_nonzero(seq < sent))
-    out[CMD] = {
-        "published": sent,
-        "recorded": got,
-        "lost": sent - got,
-        "recorded_total": counts[CMD],
-        "sequence_holes": int(np.count_nonzero(np.diff(seq) != 1)),
-        "source": "controller_status.commands_sent (last status), sequence numbers",
-    }
-    if TP in a:
-        n_tp = int(cs["turning_points"][-1])
-        idx = a[TP]["index"].astype(np.int64)
-        got = int(np.count_nonzero(idx < n_tp))
-        out[TP] = {
-            "published": n_tp,
-            "recorded": got,
-            "lost": n_tp - got,
-            "recorded_total": counts[TP],
-            "source": "controller_status.turning_points (last status), index",
-        }
-    for topic, n in counts.items():
-        out.setdefault(topic, {"published": None, "recorded_total": n, "source": "recorder only"})
     return out
 
 
@@ -271,10 +223,9 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
     print(f"  read the bag in {time.monotonic() - t_read:.0f} s", flush=True)
     js, cmd, ps = a[JS], a[CMD], a[PLANT_STATUS]
     period = 1.0 / float(ps["nominal_rate"][-1])
-    every = max(1, round(float(ps["nominal_rate"][-1]) / 10.0))
     recorder = json.loads(meta["custom_data"].get("slidercrank.recorder_summary", "{}"))
     rec_topics = {t["topic"]: t for t in recorder.get("topics", [])}
-    topics = count_published_vs_recorded(a, meta, every)
+    topics = count_published_vs_recorded(a, meta)
     for topic, row in topics.items():
         r = rec_topics.get(topic, {})
         row["recorder_dropped"] = r.get("dropped")

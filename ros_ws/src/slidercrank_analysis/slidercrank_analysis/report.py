@@ -30,7 +30,12 @@ from typing import Any
 from slidercrank_analysis import merit
 from slidercrank_analysis.analysis import Analysis, RunData, analyse, run_data_from_bag
 from slidercrank_bag.recover import RECOVERED_KEY
-from slidercrank_interface.names import DEFAULT_NAMESPACE, TOPIC_JOINT_STATES, TOPIC_ROD_LOAD
+from slidercrank_interface.names import (
+    DEFAULT_NAMESPACE,
+    PLANT_NODE_NAME,
+    TOPIC_JOINT_STATES,
+    TOPIC_ROD_LOAD,
+)
 
 #: The paper's numbers the report compares with (section 3, Figs. 7-10).
 PAPER = {
@@ -42,6 +47,16 @@ PAPER = {
 }
 
 FIGURE_DIR = "figures"
+
+#: The files of a report in its folder (beside ``figures/``).
+REPORT_FILES = ("report.md", "summary.json")
+
+
+class ReportExistsError(FileExistsError):
+    """The output folder holds an earlier report (``write_report(..., replace=True)`` replaces
+    it)."""
+
+
 Progress = Callable[[str], None]
 
 
@@ -83,6 +98,8 @@ def summary_dict(
             "gaps": c.gaps,
             "recorded_until_counter": c.recorded_until,
             "counter_stamp_s": c.counted_until_s,
+            "not_recorded_at_start": c.not_recorded_at_start,
+            "counter": c.counter,
         }
         for name, c in an.topics.items()
     }
@@ -90,6 +107,7 @@ def summary_dict(
     # A counter that trails the bag (its last status came before the last messages) gives a
     # negative difference: no loss, and it must not hide another topic's loss in the total.
     lost_known = [max(0, int(v["lost"])) for v in topics.values() if v["lost"] is not None]
+    late = {t: v["not_recorded_at_start"] for t, v in topics.items() if v["not_recorded_at_start"]}
     out: dict[str, Any] = {
         "generated": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "clock_mode": tm.clock_mode,
@@ -103,12 +121,16 @@ def summary_dict(
         "sensor_topics_lossless": all(topics.get(t, {}).get("lost") == 0 for t in sensor)
         and all(topics.get(t, {}).get("gaps") in (0, None) for t in sensor),
         "messages_lost_total": sum(lost_known) if lost_known else None,
+        # Sent before the bag's first message of their topic (a recorder started late): no loss.
+        "not_recorded_at_start": late,
+        "time_origin": run.time_origin,
+        "first_sample_in_bag_s": float(run.samples.t[0]) if len(run.samples) else None,
         "topics_over_counted": sorted(
             t
             for t, c in topics.items()
             if c["published"] is not None
             and c["recorded_until_counter"] is not None
-            and c["recorded_until_counter"] > c["published"]
+            and c["recorded_until_counter"] + (c["not_recorded_at_start"] or 0) > c["published"]
         ),
         "recovered": run.custom_data.get(RECOVERED_KEY) or None,
         "timing": asdict(tm),
@@ -231,12 +253,17 @@ def markdown(summary: Mapping[str, Any], bag_dir: Path) -> str:
         "counts holes in the recorded sequence (sample stamps, command sequence numbers).",
         "",
     ]
+    late = s.get("not_recorded_at_start") or {}
+    header = ["topic", "recorded", "published", "lost", "gaps"]
+    if late:
+        header.insert(3, "not recorded (started late)")
     trows = []
     for name, c in sorted(s["topics"].items()):
-        trows.append(
-            [f"`{name}`", _f(c["recorded"]), _f(c["published"]), _f(c["lost"]), _f(c["gaps"])]
-        )
-    lines += _table(["topic", "recorded", "published", "lost", "gaps"], trows)
+        row = [f"`{name}`", _f(c["recorded"]), _f(c["published"]), _f(c["lost"]), _f(c["gaps"])]
+        if late:
+            row.insert(3, _f(c.get("not_recorded_at_start")))
+        trows.append(row)
+    lines += _table(header, trows)
     if "recorder" in s:
         r = s["recorder"]
         lines += [
@@ -315,7 +342,17 @@ def _warnings(s: Mapping[str, Any]) -> list[str]:
         out.append(
             f"> **Warning:** `{topic}`: the bag holds {c['recorded_until_counter']} messages up "
             f"to the publisher's last status, which counted {c['published']}: more than one "
-            "publisher (two plants?) or a restarted one; no loss figure for it."
+            "publisher (a second plant or controller?) or a restarted one; no loss figure for it."
+        )
+    late = s.get("not_recorded_at_start") or {}
+    if late:
+        sensor = [v for t, v in late.items() if t.endswith(f"/{TOPIC_JOINT_STATES}")]
+        what = f"{sensor[0]} samples" if sensor else "messages"
+        out.append(
+            f"> **Note:** the recording started after the plant: its first {what} "
+            f"({_f(s['first_sample_in_bag_s'], '.3f', ' s')}) were sent before the bag's first "
+            "message and are not recorded (started late) — not a loss. Times count from "
+            f"{s['time_origin']}."
         )
     if s["messages_lost_total"]:
         out.append(
@@ -347,6 +384,9 @@ def write_report(
     startup_margin: float = 0.25,
     params: Any | None = None,
     namespace: str = DEFAULT_NAMESPACE,
+    plant_node: str = PLANT_NODE_NAME,
+    controller_namespace: str | None = None,
+    replace: bool = False,
     progress: Progress | None = _stderr,
 ) -> dict[str, Any]:
     """Analyse the run recorded in ``bag_dir`` and write its report into ``out_dir``.
@@ -359,15 +399,24 @@ def write_report(
     :param cycles: the steady state is the last ``cycles`` cycles.
     :param startup_margin: start-up lasts this long after rotation is confirmed [s].
     :param params: mechanism parameters (default: from the bag's configuration, else Table 1).
-    :param namespace: namespace of the graph's topics.
+    :param namespace: namespace of the plant's topics.
+    :param plant_node: the plant's node name (its section of the parameter file in the bag).
+    :param controller_namespace: namespace of the controller's topics (None: the plant's).
+    :param replace: replace an earlier report in ``out_dir`` (else refused).
     :param progress: called with one line per step and while reading a long bag (default:
         stderr); None for silence.
     :returns: the summary (as written to ``summary.json``).
     :raises KeyError: the bag lacks the plant's sensor topics.
+    :raises ReportExistsError: ``out_dir`` holds a report already and ``replace`` is false.
     """
     from slidercrank_analysis import figures as figs
 
     bag_dir, out_dir = Path(bag_dir), Path(out_dir)
+    earlier = [out_dir / n for n in REPORT_FILES if (out_dir / n).exists()]
+    if earlier and not replace:
+        raise ReportExistsError(
+            f"{earlier[0]} exists (an earlier report): choose another folder, or replace it"
+        )
     say = progress or (lambda _line: None)
     t0 = time.monotonic()
     last = [0.0]
@@ -380,7 +429,14 @@ def write_report(
             say(f"reading {bag_dir.name}: {done}/{total} messages ({pct:.0f} %)")
 
     rows = None if sweep is None else figs.load_sweep_rows(sweep)  # before the long part
-    run = run_data_from_bag(bag_dir, params=params, namespace=namespace, progress=reading)
+    run = run_data_from_bag(
+        bag_dir,
+        params=params,
+        namespace=namespace,
+        progress=reading,
+        controller_namespace=controller_namespace,
+        plant_node=plant_node,
+    )
     say(f"read {len(run.samples)} samples in {time.monotonic() - t0:.1f} s; analysing")
     an = analyse(run, cycles=cycles, startup_margin=startup_margin)
 

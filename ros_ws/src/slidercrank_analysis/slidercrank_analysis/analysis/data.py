@@ -168,9 +168,17 @@ class RunData:
     recorded: dict[str, int] = field(default_factory=dict)
     """Messages in the bag per topic (the recorder's count)."""
     topic_stamps: dict[str, IntArray] = field(default_factory=dict)
-    """Header stamps [ns] per sensor/command topic, for the loss accounting (as recorded)."""
+    """Header stamps [ns] per sensor/command/status topic, for the loss accounting (as recorded)."""
+    topic_sequences: dict[str, IntArray] = field(default_factory=dict)
+    """The sender's own numbering per topic where messages carry one, from 0 (commands'
+    ``sequence``, turning points' ``index``), for the loss accounting (as recorded)."""
     time_origin_ns: int = 0
-    """Stamp of the first sample [ns]: every time [s] of the run counts from it."""
+    """Stamp [ns] every time [s] of the run counts from: the plant's first sample."""
+    time_origin: str = "the first sample"
+    """What ``time_origin_ns`` is: the plant's first sample (known from its status also when
+    the recording started later), else the first recorded sample."""
+    plant_first_stamp_ns: int | None = None
+    """Stamp of the plant's first sample [ns] from its status (None: no status recorded)."""
     namespace: str = DEFAULT_NAMESPACE
     """Namespace of the plant's topics."""
     controller_namespace: str = ""

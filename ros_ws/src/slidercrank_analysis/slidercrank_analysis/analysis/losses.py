@@ -22,13 +22,17 @@ from slidercrank_analysis.analysis.data import (
 )
 from slidercrank_interface.names import (
     TOPIC_ACTUATOR_COMMAND,
+    TOPIC_CLOCK,
     TOPIC_JOINT_STATES,
+    TOPIC_PLANT_STATUS,
     TOPIC_ROD_LOAD,
     TOPIC_TURNING_POINT,
 )
 
 #: ``slidercrank_msgs/PlantStatus.FAULT_*`` by value.
 FAULT_NAMES = {1: "COMMAND_TIMEOUT", 2: "STATE_OUT_OF_RANGE", 3: "NON_FINITE_STATE"}
+
+EMPTY_STAMPS = np.zeros(0, np.int64)
 
 
 @dataclass(frozen=True)
@@ -42,30 +46,46 @@ class TopicCount:
     counted_until_s: float
     """Stamp of the status message that gave ``published`` [s] (NaN: none)."""
     recorded_until: int | None
-    """Messages in the bag stamped no later than that status (comparable with ``published``)."""
+    """Messages in the bag that ``published`` counts (stamped no later than that status, or
+    numbered below the count)."""
     lost: int | None
-    """``published − recorded_until`` (None when unknown, or when the bag holds more than the
-    publisher counted: then the counter does not describe the recorded stream)."""
+    """``published − not_recorded_at_start − recorded_until``: holes after the bag's first
+    message of the topic (None when unknown, or when the bag holds more than the publisher
+    counted: then the counter does not describe the recorded stream)."""
     gaps: int | None
     """Messages missing inside the recorded sequence (stamps at the sample period, or sequence
     numbers); None when the topic has no regular sequence."""
+    not_recorded_at_start: int | None = None
+    """Messages sent before the bag's first message of the topic (the recorder started after
+    the publisher): not recorded, and no loss; None when unknown."""
+    counter: str = ""
+    """Where ``published`` comes from ('' when the topic has no counter)."""
 
 
 def topic_counts(run: RunData) -> dict[str, TopicCount]:
-    """Per-topic recorded counts against the publishers' counters.
+    """Per-topic recorded counts against the publishers' counters: the report's and the soak's.
 
     The plant counts every sample it published (``plant_status.samples_published``; its status
     is published right after the sample with the same stamp, so the samples stamped up to the
-    status stamp are exactly those counted). The controller counts its commands
-    (``controller_status.commands_sent``) and turning points. Topics without such a counter get
-    ``published = None``.
+    status stamp are exactly those counted), and publishes one ``/clock`` tick per sample in
+    lockstep and one status every few samples. The controller counts its commands
+    (``controller_status.commands_sent``, numbered by ``sequence``) and turning points
+    (``turning_points``, numbered by ``index``). A loss is a hole after the bag's first message
+    of a topic; what was sent before it is counted apart (``not_recorded_at_start``), from the
+    plant's sample grid (:attr:`RunData.plant_first_stamp_ns`) or the sender's numbering.
+    Topics without such a counter get ``published = None``.
     """
     ns = run.namespace.rstrip("/")
+    cns = (run.controller_namespace or run.namespace).rstrip("/")
     js, rl = f"{ns}/{TOPIC_JOINT_STATES}", f"{ns}/{TOPIC_ROD_LOAD}"
-    cmd, tp = f"{ns}/{TOPIC_ACTUATOR_COMMAND}", f"{ns}/{TOPIC_TURNING_POINT}"
+    pst = f"{ns}/{TOPIC_PLANT_STATUS}"
+    cmd, tp = f"{cns}/{TOPIC_ACTUATOR_COMMAND}", f"{cns}/{TOPIC_TURNING_POINT}"
+    grid = _SampleGrid.of(run, pst)
+    before_samples = {t: grid.index(run.topic_stamps.get(t, EMPTY_STAMPS)[:1]) for t in (js, rl)}
     counters: dict[str, tuple[StatusArrays | None, str]] = {
         js: (run.plant_status, "samples_published"),
         rl: (run.plant_status, "samples_published"),
+        TOPIC_CLOCK: (run.plant_status, "samples_published"),
         cmd: (run.controller_status, "commands_sent"),
         tp: (run.controller_status, "turning_points"),
     }
@@ -73,29 +93,91 @@ def topic_counts(run: RunData) -> dict[str, TopicCount]:
     for topic, n in sorted(run.recorded.items()):
         status, key = counters.get(topic, (None, ""))
         stamps = run.topic_stamps.get(topic)
+        numbers = run.topic_sequences.get(topic)
         published: int | None = None
         until = math.nan
         rec_until: int | None = None
-        lost: int | None = None
-        if status is not None and len(status) and key in status.fields:
+        before: int | None = None
+        source = ""
+        if topic == pst and grid.every and status is None:
+            published, rec_until, before, until = grid.statuses(run, pst)
+            source = f"one status per {grid.every} samples (the plant's sample grid)"
+        elif status is not None and len(status) and key in status.fields:
             published = int(status.fields[key][-1])
             until = float(status.t[-1])
-            if stamps is not None:
+            source = f"{'plant' if status is run.plant_status else 'controller'}_status.{key}"
+            if topic == TOPIC_CLOCK:
+                # One tick per sample, announced before it: the bag's ticks are the samples'.
+                before = before_samples.get(js)
+                rec_until = min(n, published - (before or 0))
+                source = f"one tick per sample ({source})"
+            elif numbers is not None and numbers.size:
+                rec_until = int(np.count_nonzero(numbers < published))
+                before = int(numbers.min())
+            elif stamps is not None:
                 limit = run.time_origin_ns + round(until * 1e9)
+                if pst in run.topic_stamps and status is run.plant_status:
+                    limit = int(run.topic_stamps[pst][-1])
                 rec_until = int(np.count_nonzero(stamps <= limit))
+                before = before_samples.get(topic)
             else:
                 rec_until = n
+        lost: int | None = None
+        if published is not None and rec_until is not None:
             # More recorded than counted cannot be a loss: a second publisher of the topic
             # (two plants) or a restarted one; the difference is no figure of anything.
-            lost = published - rec_until if published >= rec_until else None
+            rest = published - (before or 0) - rec_until
+            lost = rest if rest >= 0 else None
         gaps: int | None = None
         if topic == cmd and run.commands is not None and len(run.commands):
             seq = np.sort(run.commands.sequence)
             gaps = int(seq[-1] - seq[0] + 1 - np.unique(seq).size)
         elif topic in (js, rl) and stamps is not None and stamps.size > 1:
             gaps = _stamp_gaps(stamps)
-        out[topic] = TopicCount(n, published, until, rec_until, lost, gaps)
+        out[topic] = TopicCount(n, published, until, rec_until, lost, gaps, before, source)
     return out
+
+
+@dataclass(frozen=True)
+class _SampleGrid:
+    """The plant's sample grid: first stamp, period and status spacing [ns] (0: unknown)."""
+
+    first_ns: int | None
+    dt_ns: int
+    every: int
+
+    @staticmethod
+    def of(run: RunData, status_topic: str) -> _SampleGrid:
+        ps = run.plant_status
+        rate = ps.last("nominal_rate") if ps is not None else math.nan
+        if run.plant_first_stamp_ns is None or not (math.isfinite(rate) and rate > 0.0):
+            return _SampleGrid(None, 0, 0)
+        dt_ns = round(1e9 / rate)
+        st = run.topic_stamps.get(status_topic)
+        every = 0
+        if st is not None and st.size > 1:
+            every = max(1, round(float(np.median(np.diff(st))) / dt_ns))
+        return _SampleGrid(run.plant_first_stamp_ns, dt_ns, every)
+
+    def index(self, stamps_ns: IntArray) -> int | None:
+        """Sample index of the first stamp given (None: unknown or none given)."""
+        if self.first_ns is None or not stamps_ns.size:
+            return None
+        return max(0, round((int(stamps_ns[0]) - self.first_ns) / self.dt_ns))
+
+    def statuses(self, run: RunData, topic: str) -> tuple[int, int, int, float]:
+        """Statuses published up to the last recorded sample, those recorded, those before the
+        first recorded one, and the last one's time [s]: one after every ``every``-th sample."""
+        st = run.topic_stamps[topic]
+        ns = run.namespace.rstrip("/")
+        sensor = (run.topic_stamps.get(f"{ns}/{t}") for t in (TOPIC_JOINT_STATES, TOPIC_ROD_LOAD))
+        last = max([int(st[-1]), *(int(a[-1]) for a in sensor if a is not None and a.size)])
+        k_last = self.index(np.asarray([last]))
+        k_first = self.index(st[:1])
+        assert k_last is not None and k_first is not None
+        published = k_last // self.every + 1
+        before = -(-k_first // self.every)
+        return published, int(st.size), before, (int(st[-1]) - run.time_origin_ns) / 1e9
 
 
 def _stamp_gaps(stamps: IntArray) -> int:

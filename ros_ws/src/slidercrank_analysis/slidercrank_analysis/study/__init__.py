@@ -14,7 +14,14 @@ from __future__ import annotations
 
 from slidercrank_analysis.study.cli import main
 from slidercrank_analysis.study.plot import plot_study
-from slidercrank_analysis.study.run import Outcome, run_dask, run_serial, run_study, run_task
+from slidercrank_analysis.study.run import (
+    ClusterError,
+    Outcome,
+    run_dask,
+    run_serial,
+    run_study,
+    run_task,
+)
 from slidercrank_analysis.study.spec import (
     FIGURES,
     SECTIONS,
@@ -24,7 +31,7 @@ from slidercrank_analysis.study.spec import (
     Task,
     figures_of_merit,
 )
-from slidercrank_analysis.study.store import Store
+from slidercrank_analysis.study.store import Store, StudyFolderError
 from slidercrank_analysis.study.tasks import (
     FORMAT_VERSION,
     PLANT_YAML,
@@ -34,7 +41,26 @@ from slidercrank_analysis.study.tasks import (
 )
 
 __all__ = [
-    "FIGURES", "FORMAT_VERSION", "PLANT_YAML", "SECTIONS", "STUDIES_DIR", "Outcome", "Plot",
-    "Store", "Study", "StudyError", "Task", "figures_of_merit", "load_study", "main",
-    "plot_study", "run_dask", "run_serial", "run_study", "run_task", "task_id",
+    "FIGURES",
+    "FORMAT_VERSION",
+    "PLANT_YAML",
+    "SECTIONS",
+    "STUDIES_DIR",
+    "ClusterError",
+    "Outcome",
+    "Plot",
+    "Store",
+    "Study",
+    "StudyError",
+    "StudyFolderError",
+    "Task",
+    "figures_of_merit",
+    "load_study",
+    "main",
+    "plot_study",
+    "run_dask",
+    "run_serial",
+    "run_study",
+    "run_task",
+    "task_id",
 ]  # fmt: skip

@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 
 from slidercrank_analysis.study.plot import plot_study
-from slidercrank_analysis.study.run import run_study
+from slidercrank_analysis.study.run import ClusterError, run_study
 from slidercrank_analysis.study.spec import StudyError
+from slidercrank_analysis.study.store import StudyFolderError
 from slidercrank_analysis.study.tasks import load_study
 
 
@@ -41,14 +42,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{study.name}: valid, {len(study.tasks)} tasks of {study.duration:g} s")
         return 0
     out = args.out or Path("runs") / "studies" / study.name
-    outcome = run_study(
-        study,
-        out,
-        serial=args.serial,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        progress=not args.no_progress,
-    )
+    try:
+        outcome = run_study(
+            study,
+            out,
+            serial=args.serial,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.no_progress,
+        )
+    except (StudyFolderError, ClusterError, OSError) as exc:
+        print(f"slidercrank-study: {exc}", file=sys.stderr)
+        return 1
     now = "nothing to run"
     if outcome.ran:
         rate = outcome.ran / outcome.wall_s if outcome.wall_s > 0 else math.inf

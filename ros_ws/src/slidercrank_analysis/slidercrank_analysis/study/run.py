@@ -17,6 +17,14 @@ from slidercrank_analysis.lockstep import run_lockstep_offline
 from slidercrank_analysis.study.spec import SECTIONS, Study, Task, build_table, figures_of_merit
 from slidercrank_analysis.study.store import Store
 
+#: How long ``--scheduler`` may take to answer [s].
+CONNECT_TIMEOUT_S = 5.0
+
+
+class ClusterError(RuntimeError):
+    """The Dask scheduler given did not answer."""
+
+
 #: Tasks kept in flight per Dask worker.
 IN_FLIGHT_PER_WORKER = 4
 
@@ -78,9 +86,17 @@ def _warm_up() -> None:
     import slidercrank_analysis.study  # noqa: F401 - the worker imports the task's modules once
 
 
-def run_serial(todo: Sequence[Task], on_result: Callable[[Task, dict[str, Any]], None]) -> None:
-    """Run the tasks one after the other in this process (``--serial``, no Dask)."""
+def run_serial(
+    todo: Sequence[Task],
+    on_result: Callable[[Task, dict[str, Any]], None],
+    started: Callable[[Task], None] = lambda _task: None,
+) -> None:
+    """Run the tasks one after the other in this process (``--serial``, no Dask).
+
+    :param started: called before each task.
+    """
     for task in todo:
+        started(task)
         on_result(task, run_task(task.spec))
 
 
@@ -114,7 +130,13 @@ def run_dask(
         )
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except Exception as exc:  # OSError, TimeoutError, a malformed address ...
+            raise ClusterError(
+                f"--scheduler {scheduler}: no Dask scheduler answered within "
+                f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {exc})"
+            ) from None
     try:
         info = client.scheduler_info()
         where = scheduler or f"embedded LocalCluster ({workers} processes x 1 thread)"
@@ -180,15 +202,22 @@ def run_study(
     progress: bool = True,
     log: Callable[[str], None] = print,
 ) -> Outcome:
-    """Run every task of ``study`` not yet in ``out``, writing each as it finishes."""
+    """Run every task of ``study`` not yet in ``out``, writing each as it finishes.
+
+    The folder is created once the tasks can run (an unreachable scheduler leaves nothing).
+
+    :raises StudyFolderError: ``out`` is another study's folder (see :meth:`Store.check`).
+    :raises ClusterError: the scheduler did not answer.
+    """
     store = Store(out)
-    (out / "study.yaml").write_text(study.path.read_text(encoding="utf-8"))
+    resumed = store.check(study)
     done = store.done()
     todo = [t for t in study.tasks if t.id not in done]
     skipped = len(study.tasks) - len(todo)
     log(
         f"[study] {study.name}: {len(study.tasks)} tasks of {study.duration:g} s, "
         f"{skipped} already done, {len(todo)} to run -> {out}"
+        + (f" (resuming {resumed})" if resumed else "")
     )
     bar = _progress(len(study.tasks), skipped, study.name, progress)
     failed_now = 0
@@ -205,23 +234,31 @@ def run_study(
 
     def ready() -> None:  # runs/s without the cluster's start-up
         nonlocal t0
+        store.create(study)
         t0 = time.monotonic()
         bar.reset(len(study.tasks))
         bar.update(skipped)
+        bar.set_postfix_str(f"running the first tasks of {study.duration:g} s")
 
     try:
-        if todo:
-            if serial:
-                run_serial(todo, on_result)
-            else:
-                run_dask(
-                    todo,
-                    on_result,
-                    workers=workers,
-                    scheduler=scheduler,
-                    log=bar.write,
-                    ready=ready,
-                )
+        if not todo:
+            store.create(study)
+        elif serial:
+            store.create(study)
+            run_serial(
+                todo,
+                on_result,
+                lambda task: bar.set_postfix_str(f"task {task.index} running", refresh=True),
+            )
+        else:
+            run_dask(
+                todo,
+                on_result,
+                workers=workers,
+                scheduler=scheduler,
+                log=bar.write,
+                ready=ready,
+            )
     finally:
         bar.close()
     wall = time.monotonic() - t0

@@ -13,12 +13,14 @@ value is checked by those tables; :mod:`.tasks` builds the tasks.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from slidercrank_analysis.analysis import Analysis
 from slidercrank_controller.params import ControllerParams
@@ -34,6 +36,11 @@ SECTIONS: dict[str, type] = {
     "imperfection": ImperfectionParams,
     "node": PlantNodeParams,
 }
+
+
+#: Longest mechanism time of one task [s]: a task is the unit of progress and of what a stopped
+#: study loses, so it stays minutes of CPU at most (a longer run is a study of its own axes).
+MAX_DURATION_S = 600.0
 
 
 class StudyError(ValueError):
@@ -144,7 +151,7 @@ TOP_KEYS = {
     "study": "name of the study (letters, digits, '-', '_')",
     "description": "free text",
     "seed": "integer >= 0: the source of every random number of the study",
-    "duration": "mechanism time of each run [s] (> 0)",
+    "duration": f"mechanism time of each run [s], > 0 and <= {MAX_DURATION_S:g}",
     "cycles": "the steady state is the last N cycles (the report's default 10)",
     "plant_file": (
         "plant node parameter file (plant, node and imperfection tables), relative to the study"
@@ -186,16 +193,65 @@ def check_keys(where: str, mapping: Any, allowed: Iterable[str]) -> dict[str, An
     return mapping
 
 
+#: A number as YAML 1.2 writes it; YAML 1.1 (PyYAML) reads ``1e9`` (no dot) as text.
+_NUMBER_TEXT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
 def parse_number(
-    where: str, value: Any, *, integer: bool = False, minimum: float | None = None
+    where: str,
+    value: Any,
+    *,
+    integer: bool = False,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    what: str = "",
 ) -> Any:
-    """A number (an integer with ``integer``), finite, at least ``minimum``."""
+    """A number (an integer with ``integer``), finite, within ``[minimum, maximum]``.
+
+    :param what: the allowed values in words for the error (default: built from the bounds).
+    """
+    if not integer and isinstance(value, str) and _NUMBER_TEXT.fullmatch(value.strip()):
+        value = float(value)
     ok = not isinstance(value, bool) and isinstance(value, int if integer else (int, float))
+    kind = "an integer" if integer else "a number"
+    if not what:
+        lo = f" >= {minimum:g}" if minimum is not None else ""
+        hi = f"{' and' if lo else ''} <= {maximum:g}" if maximum is not None else ""
+        what = f"{kind}{lo}{hi}" if lo or hi else ("an integer" if integer else "a finite number")
     if not ok or (not integer and not math.isfinite(value)):
-        raise not_allowed(where, value, "an integer" if integer else "a finite number")
-    if minimum is not None and value < minimum:
-        raise not_allowed(where, value, f"{'an integer' if integer else 'a number'} >= {minimum}")
+        raise not_allowed(where, value, what)
+    if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+        raise not_allowed(where, value, what)
     return int(value) if integer else float(value)
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping (it keeps the last)."""
+
+
+def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
+    seen: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        line = key_node.start_mark.line + 1
+        if key in seen:
+            raise StudyError(
+                f"line {line}: key {key!r} given twice in one mapping (first on line "
+                f"{seen[key]}); each key (case name, parameter, section) once"
+            )
+        seen[key] = line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+    _unique_mapping,  # type: ignore[arg-type]
+)
+
+
+def read_yaml(text: str) -> Any:
+    """A study file's YAML, each key of a mapping at most once (:class:`StudyError` else)."""
+    return yaml.load(text, Loader=_UniqueKeyLoader)
 
 
 def _param_key(where: str, key: Any) -> tuple[str, str]:

@@ -9,7 +9,23 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from slidercrank_analysis.study.spec import Study, Task
+
+#: The study file, as run, in its output folder: what identifies the folder's study.
+STUDY_FILE = "study.yaml"
+
+
+class StudyFolderError(ValueError):
+    """The output folder cannot take this study's results (the message says why and what to do)."""
+
+
+def _existing_parent(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists():
+        p = p.parent
+    return p
 
 
 class Store:
@@ -21,8 +37,44 @@ class Store:
         self.out = out
         self.parts = out / "parts"
         self.failed = out / "failed"
+
+    def check(self, study: Study) -> str:
+        """Whether ``study`` may write here: refuse another study's folder, or a folder that is
+        not a study's (nothing is created or changed).
+
+        :returns: '' for a new folder, else what resuming keeps.
+        :raises StudyFolderError: another study's folder, not a study folder, or not writable.
+        """
+        fresh = f"choose another --out, or remove {self.out} to start afresh"
+        mine = self.out / STUDY_FILE
+        if self.out.exists() and not self.out.is_dir():
+            raise StudyFolderError(f"--out {self.out} is a file, not a folder")
+        if mine.is_file():
+            try:
+                other = yaml.safe_load(mine.read_text(encoding="utf-8")) or {}
+            except (OSError, yaml.YAMLError) as exc:
+                raise StudyFolderError(f"{mine}: unreadable ({exc}); {fresh}") from None
+            name = other.get("study") if isinstance(other, dict) else None
+            if name != study.name:
+                raise StudyFolderError(
+                    f"{self.out} holds the results of study {name!r}, not {study.name!r} "
+                    f"(its {STUDY_FILE}); {fresh}"
+                )
+        elif self.out.is_dir() and any(self.out.iterdir()):
+            raise StudyFolderError(f"{self.out} is not empty and holds no study; {fresh}")
+        parent = self.out if self.out.is_dir() else _existing_parent(self.out)
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise StudyFolderError(f"--out {self.out}: {parent} is not writable")
+        if not mine.is_file():
+            return ""
+        same = mine.read_text(encoding="utf-8") == study.path.read_text(encoding="utf-8")
+        return "the same study file" if same else "the same study (its file changed)"
+
+    def create(self, study: Study) -> None:
+        """Create the folder (``parts/``, ``failed/``) and keep the study file in it."""
         self.parts.mkdir(parents=True, exist_ok=True)
         self.failed.mkdir(parents=True, exist_ok=True)
+        (self.out / STUDY_FILE).write_text(study.path.read_text(encoding="utf-8"))
 
     def done(self) -> set[str]:
         """Ids of the tasks whose results are on disk."""

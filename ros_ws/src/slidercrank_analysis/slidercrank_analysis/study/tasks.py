@@ -21,6 +21,7 @@ import yaml
 from slidercrank_analysis.lockstep import plant_setup
 from slidercrank_analysis.study.spec import (
     FIGURES,
+    MAX_DURATION_S,
     SECTIONS,
     TOP_KEYS,
     Study,
@@ -36,6 +37,7 @@ from slidercrank_analysis.study.spec import (
     parse_number,
     parse_plot,
     parse_random,
+    read_yaml,
 )
 from slidercrank_controller.params import DEFAULT_YAML as CONTROLLER_YAML
 from slidercrank_controller.params import ControllerParams
@@ -93,7 +95,7 @@ def load_study(path: str | Path) -> Study:
     """
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = read_yaml(path.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as exc:
         raise StudyError(f"cannot read study file {str(path)!r}: {exc}") from None
     doc = check_keys(str(path), doc, TOP_KEYS)
@@ -104,7 +106,9 @@ def load_study(path: str | Path) -> Study:
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name):
         raise not_allowed("study", name, TOP_KEYS["study"])
     seed = parse_number("seed", doc["seed"], integer=True, minimum=0)
-    duration = parse_number("duration", doc["duration"], minimum=1e-3)
+    duration = parse_number(
+        "duration", doc["duration"], minimum=1e-3, maximum=MAX_DURATION_S, what=TOP_KEYS["duration"]
+    )
     cycles = parse_number("cycles", doc.get("cycles", 10), integer=True, minimum=1)
 
     def file_key(key: str, default: Path) -> Path:
@@ -143,6 +147,7 @@ def load_study(path: str | Path) -> Study:
     steps = round(duration * float(base["node"]["rate_hz"]))
 
     tasks: list[Task] = []
+    first_of: dict[str, int] = {}  # task id -> index: two equal runs would be one row
     # The imperfection model's noise seed is the task's own unless the study sets it.
     seed_given = (
         any("seed" in ch.get("imperfection", {}) for a in axes for _, ch in a.points)
@@ -182,7 +187,15 @@ def load_study(path: str | Path) -> Study:
                         f"task {index} ({where}), section {section!r}: {exc}"
                     ) from None
             spec = {"params": params, "steps": steps, "cycles": cycles, "outputs": outputs}
-            tasks.append(Task(index, task_id(spec), labels, spec))
+            tid = task_id(spec)
+            if tid in first_of:
+                other = tasks[first_of[tid]]
+                raise StudyError(
+                    f"tasks {other.index} ({other.labels}) and {index} ({labels}) are the same "
+                    "run (the same parameters): give each axis point and case different changes"
+                )
+            first_of[tid] = index
+            tasks.append(Task(index, tid, labels, spec))
     axis_columns = (*names, *(["draw"] if dists else []), *dists)
     columns = [*axis_columns, *outputs]
     plots_spec = doc.get("plots") or []
