@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import offline as ctl_offline
+from slidercrank_analysis.report import markdown, summary_dict
+from slidercrank_bag.baglib import TopicArrays
 from slidercrank_controller.params import ControllerParams
 from slidercrank_model.kinematics import dx_p_dtheta
 from slidercrank_model.params import PlantParams
@@ -403,3 +406,117 @@ def test_offline_pulses_and_steady_load(closed_loop):
     assert an.rod_load.turning_points_mean < 0.1 * P.k * P.r
     assert an.rod_load.cycle_peak_mean > an.rod_load.turning_points_mean
     assert an.actuator.energy_abs >= an.actuator.energy_net > 0.0
+
+
+# ---- a recording that started after the plant (issue 25) ----------------------------------------
+
+
+def _bag_arrays(run: ana.RunData, start_s: float) -> dict[str, TopicArrays]:
+    """The topic arrays a bag of ``run`` holds when its recorder joined at ``start_s``: the
+    lockstep stamps (sample k at k ms), a plant status after every 100th sample and a
+    controller status every 100 ms (as the nodes publish them), nothing stamped before."""
+    ns = "/slidercrank"
+    s, cmd, tp = run.samples, run.commands, run.turning_points
+    assert cmd is not None and tp is not None
+    k = np.arange(len(s), dtype=np.int64)
+    stamps = k * 1_000_000
+    keep = stamps >= round(start_s * 1e9)
+
+    def topic(name: str, stamp_ns: np.ndarray, mask: np.ndarray, **fields: np.ndarray):
+        cols = {f: np.asarray(v, dtype=float)[mask] for f, v in fields.items()}
+        st = stamp_ns[mask]
+        return TopicArrays(f"{ns}/{name}", "", st.copy(), st.copy(), st, cols)
+
+    js = topic(
+        "joint_states", stamps, keep,
+        **{"position.crank_joint": s.theta, "velocity.crank_joint": s.theta_dot,
+           "position.piston_joint": s.x_p, "velocity.piston_joint": s.v_p,
+           "effort.piston_joint": s.force},
+    )  # fmt: skip
+    rl = topic("rod_load", stamps, keep, **{"force.x": s.rod_load_x, "force.y": s.rod_load_y})
+    at = k % 100 == 0
+    ps = topic(
+        "plant_status", stamps[at], keep[at],
+        samples_published=k[at] + 1, nominal_rate=np.full(at.sum(), 1000.0),
+    )  # fmt: skip
+    seq = cmd.sequence
+    cmd_stamps = np.rint(cmd.sample_t * 1e9).astype(np.int64)
+    ca = topic(
+        "actuator_command", cmd_stamps, cmd_stamps >= round(start_s * 1e9),
+        sample_stamp=cmd.sample_t, sequence=seq, force=cmd.force,
+    )  # fmt: skip
+    tp_stamps = np.rint(tp.t * 1e9).astype(np.int64)
+    tpa = topic(
+        "turning_point", tp_stamps, tp_stamps >= round(start_s * 1e9),
+        time=tp.t, side=tp.side, piston_position=tp.x_p, crank_angle=tp.theta,
+        rod_load=tp.rod_load, rod_load_x=tp.rod_load_x, frequency=np.nan_to_num(tp.frequency),
+        rotating=tp.rotating, pulse_height_positive=tp.pulse_positive,
+        pulse_height_negative=tp.pulse_negative, index=np.arange(len(tp)),
+    )  # fmt: skip
+    # The controller's last status comes before its last turning point (it counts 97 of 98).
+    cs_at = stamps[at][stamps[at] < tp_stamps[-1]]
+    cs = topic(
+        "controller_status", cs_at, cs_at >= round(start_s * 1e9),
+        commands_sent=cs_at // 1_000_000 + 1,
+        turning_points=np.searchsorted(tp_stamps, cs_at, side="right"),
+        samples_dropped=np.zeros(cs_at.size),
+    )  # fmt: skip
+    return {a.topic: a for a in (js, rl, ps, ca, tpa, cs)}
+
+
+def test_a_recording_that_started_late_counts_from_the_plants_first_sample(closed_loop):
+    """The recorder joined 3 s after the plant: no loss, 3000 samples 'not recorded (started
+    late)', times (rotation) from the plant's first sample, no second publisher suspected."""
+    offline, an_offline, _ = closed_loop
+    full = ana.run_data_from_arrays(_bag_arrays(offline, 0.0))
+    assert full.time_origin_ns == 0 and np.array_equal(full.samples.t, offline.samples.t)
+    late = ana.run_data_from_arrays(_bag_arrays(offline, 3.0))
+    assert late.plant_first_stamp_ns == 0 and "plant's first sample" in late.time_origin
+    assert late.samples.t[0] == 3.0
+    an_late = ana.analyse(late)
+    assert an_late.onset.t_confirmed == an_offline.onset.t_confirmed > 3.0
+    counts = ana.topic_counts(late)
+    for name in ("joint_states", "rod_load"):
+        c = counts[f"/slidercrank/{name}"]
+        assert (c.lost, c.not_recorded_at_start, c.gaps) == (0, 3000, 0), c
+    c = counts["/slidercrank/actuator_command"]
+    assert c.lost == 0 and c.not_recorded_at_start == int(np.sum(offline.commands.sample_t < 3))
+    c = counts["/slidercrank/turning_point"]
+    assert c.lost == 0 and c.recorded_until + c.not_recorded_at_start == c.published
+    assert c.recorded > c.recorded_until  # those after the controller's last status
+    c = counts["/slidercrank/plant_status"]
+    assert (c.lost, c.not_recorded_at_start) == (0, 30), c
+    summary = summary_dict(late, an_late)
+    assert summary["messages_lost_total"] == 0 and summary["topics_over_counted"] == []
+    assert summary["time_to_rotation_s"] == an_offline.onset.t_confirmed
+    text = markdown(summary, Path("bag"))
+    assert "not recorded (started late)" in text and "messages lost" not in text
+    assert "second plant" not in text and "two plants" not in text
+
+
+def test_passages_are_the_controllers_rotation_detector_over_a_whole_run(closed_loop):
+    """One definition, two forms: the controller's online RotationDetector and the analysis'
+    whole-run passages find the same dead centres in the same direction, with the same band."""
+    from slidercrank_controller.turning_points import RotationDetector, Side
+    from slidercrank_interface.sample import Sample
+
+    run, _, _ = closed_loop
+    s = run.samples
+    h = 0.01
+    det = RotationDetector(angle_hysteresis=h)
+    online = []
+    names = ("t", "theta", "theta_dot", "x_p", "v_p", "rod_load_x", "rod_load_y", "force")
+    for i in range(len(s)):
+        sample = Sample(**{f: float(getattr(s, f)[i]) for f in names})
+        if (p := det.update(sample)) is not None:
+            online.append(p)
+    whole = ana.dead_centre_passages(s.t, s.theta, h)
+    assert len(online) == len(whole) > 10
+    assert [round(p.angle / math.pi) for p in online] == whole.m.tolist()
+    assert [p.direction for p in online] == whole.direction.tolist()
+    assert [p.dead_centre for p in online] == [
+        Side.TDC if m % 2 == 0 else Side.BDC for m in whole.m
+    ]
+    # The detector confirms a passage at the sample beyond the band; the analysis reports the
+    # interpolated crossing of mπ before it.
+    assert np.all(np.asarray([p.t for p in online]) >= whole.t)

@@ -18,6 +18,7 @@ import pytest
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import study as st
 from slidercrank_analysis.lockstep import run_lockstep_offline
+from slidercrank_analysis.study import run as study_run
 from slidercrank_controller.params import ControllerParams
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams
@@ -191,7 +192,7 @@ def test_resume_after_a_crash_skips_finished_tasks(
         ran.append(st.task_id(spec))
         return real_run(spec)
 
-    monkeypatch.setattr(st, "run_task", counting)
+    monkeypatch.setattr(study_run, "run_task", counting)
     resumed = st.run_study(study, out, serial=True, progress=False, log=str)
     assert (resumed.skipped, resumed.ran) == (2, 2)
     assert sorted(ran) == sorted(t.id for t in study.tasks if t.index not in written)
@@ -289,6 +290,14 @@ def test_failing_task_is_reported_and_the_study_goes_on(
             "seed: 1\nplots: [{kind: heatmap, x: startup_peak_N, y: startup_peak_N}]\n",
             "plots[0]: a heatmap needs x, y, value; 'value' is missing",
         ),
+        (  # YAML keeps the last of two equal keys: one case would vanish
+            "seed: 1\naxes: [{name: c, cases: {a: {}, a: {plant: {k: 700.0}}}}]\n",
+            "line 4: key 'a' given twice in one mapping (first on line 4)",
+        ),
+        (
+            "seed: 1\nbase: {imperfection: {seed: 5}}\naxes: [{name: c, cases: {a: {}, b: {}}}]\n",
+            "tasks 0 ({'c': 'a'}) and 1 ({'c': 'b'}) are the same run",
+        ),
     ],
 )
 def test_bad_study_file_stops_before_any_work(
@@ -312,3 +321,74 @@ def test_shipped_studies_are_valid(name: str, tasks: int) -> None:
     assert len(study.tasks) == tasks
     assert len({t.id for t in study.tasks}) == tasks
     assert study.plots
+
+
+@pytest.mark.parametrize("duration", ["1e9", "1000000000", "600.5", "0"])
+def test_a_task_is_bounded(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], duration: str
+) -> None:
+    """A run of 10^9 s would run silently for ever: refused, with the bound as the reason (1e9,
+    text to YAML 1.1, is read as the number it is)."""
+    path = _write(tmp_path, f"study: big\nseed: 1\nduration: {duration}\n")
+    assert st.main([str(path), "--check"]) == 1
+    err = capsys.readouterr().err
+    shown = repr(float(duration)) if "e" in duration else duration
+    allowed = "allowed: mechanism time of each run [s], > 0 and <= 600"
+    assert f"duration = {shown} is not allowed; {allowed}" in err, err
+    assert len(err.strip().splitlines()) == 1
+
+
+TINY = "study: {name}\nseed: 1\nduration: 0.2\n"
+
+
+def test_a_folder_of_another_study_is_refused_and_the_same_study_resumes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    a, b = (
+        _write(tmp_path, TINY.format(name="a"), "a.yaml"),
+        _write(tmp_path, TINY.format(name="b"), "b.yaml"),
+    )
+    out = tmp_path / "out"
+    assert st.main([str(a), "--out", str(out), "--serial"]) == 0
+    err = capsys.readouterr().err
+    assert "task 0 running" in err  # progress from the first task on
+    before = {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert st.main([str(b), "--out", str(out), "--serial", "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert f"{out} holds the results of study 'a', not 'b'" in err
+    assert f"remove {out} to start afresh" in err and len(err.strip().splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert st.main([str(a), "--out", str(out), "--serial", "--no-progress"]) == 0
+    assert "0 run now" not in capsys.readouterr().out  # nothing ran: all from before
+    # A folder that holds something else is no study's.
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    assert st.main([str(a), "--out", str(tmp_path / "other"), "--serial"]) == 1
+    assert "is not empty and holds no study" in capsys.readouterr().err
+
+
+def test_an_unreachable_scheduler_is_refused_quickly_and_leaves_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path, TINY.format(name="far"))
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    rc = st.main([str(path), "--out", str(out), "--scheduler", "tcp://127.0.0.1:1"])
+    assert rc == 1 and time.monotonic() - t0 < 20.0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("slidercrank-study: --scheduler tcp://127.0.0.1:1: no Dask"), err
+    assert not out.exists()
+
+
+def test_an_unwritable_out_is_one_line(tmp_path: Path) -> None:
+    path = _write(tmp_path, TINY.format(name="nowhere"))
+    cmd = [sys.executable, "-m", "slidercrank_analysis.study", str(path), "--serial"]
+    proc = subprocess.run(
+        [*cmd, "--out", "/proc/slidercrank-study/out", "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert proc.stderr.startswith("slidercrank-study: "), proc.stderr

@@ -90,7 +90,7 @@ def summary_dict(
 ) -> dict[str, Any]:
     """The machine-readable summary of a run (see the module docstring for the keys)."""
     tm = an.timing
-    topics = {
+    topics: dict[str, dict[str, Any]] = {
         name: {
             "recorded": c.recorded,
             "published": c.published,

@@ -83,7 +83,7 @@ def _dashboard_available() -> bool:
 
 
 def _warm_up() -> None:
-    import slidercrank_analysis.study  # noqa: F401 - the worker imports the task's modules once
+    import slidercrank_analysis.study.run  # noqa: F401 - the worker imports the task's modules once
 
 
 def run_serial(
