@@ -520,3 +520,45 @@ def test_passages_are_the_controllers_rotation_detector_over_a_whole_run(closed_
     # The detector confirms a passage at the sample beyond the band; the analysis reports the
     # interpolated crossing of mπ before it.
     assert np.all(np.asarray([p.t for p in online]) >= whole.t)
+
+
+def test_a_renamed_plant_and_a_controller_elsewhere(closed_loop):
+    """Plant as /rig/rig_driver, controller in /ctl (issue 23): the same run, the same counts."""
+    offline, an_offline, _ = closed_loop
+    moved = {}
+    for topic, a in _bag_arrays(offline, 0.0).items():
+        name = topic.rsplit("/", 1)[1]
+        ns = "/rig" if name in ("joint_states", "rod_load", "plant_status") else "/ctl"
+        moved[f"{ns}/{name}"] = dataclasses.replace(a, topic=f"{ns}/{name}")
+    with pytest.raises(KeyError, match="lacks /slidercrank/joint_states"):
+        ana.run_data_from_arrays(moved)
+    run = ana.run_data_from_arrays(moved, namespace="/rig", controller_namespace="/ctl")
+    an = ana.analyse(run)
+    assert an.turning_points.source == "events" and len(an.turning_points) > 50
+    assert an.onset.t_confirmed == an_offline.onset.t_confirmed
+    assert an.rod_load.turning_points_mean == an_offline.rod_load.turning_points_mean
+    counts = ana.topic_counts(run)
+    assert counts["/ctl/actuator_command"].lost == 0 and counts["/rig/joint_states"].lost == 0
+    assert counts["/ctl/turning_point"].published is not None
+    # The plant's physics from its own section of the parameter file the bag holds.
+    yaml_text = "rig_driver:\n  ros__parameters:\n    inertia_convention: paper\n    k: 700.0\n"
+    custom = {"slidercrank.config.rig.yaml": yaml_text}
+    assert ana.params_from_custom_data(custom, "rig_driver").k == 700.0
+    assert ana.params_from_custom_data(custom, "plant").k == PlantParams().k
+
+
+def test_a_report_folder_with_an_earlier_report_is_refused(tmp_path):
+    """write_report never replaces an earlier report silently (issue 25): refused before the
+    bag is read, the folder untouched."""
+    from slidercrank_analysis.report import ReportExistsError, write_report
+
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    with pytest.raises(ReportExistsError, match=r"summary.json exists \(an earlier report\)"):
+        write_report(tmp_path / "no-bag", out, progress=None)
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    # With replace=True it goes on (and here fails on the missing bag, not on the folder).
+    with pytest.raises(Exception) as exc:
+        write_report(tmp_path / "no-bag", out, replace=True, progress=None)
+    assert not isinstance(exc.value, ReportExistsError)

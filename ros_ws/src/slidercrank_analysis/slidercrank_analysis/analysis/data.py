@@ -11,6 +11,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -225,14 +226,12 @@ def run_data_from_samples(
     :param events: the controller's turning-point events (None: not known).
     :param params: the mechanism parameters.
     """
-    rows = np.array(
-        [
-            (s.t, s.theta, s.theta_dot, s.x_p, s.v_p, s.force, s.rod_load_x, s.rod_load_y)
-            for s in samples
-        ],
-        dtype=float,
-    ).reshape(-1, 8)
-    arrays = SampleArrays(*(rows[:, i].copy() for i in range(8)))
+    # One column at a time (np.fromiter): a third less CPU than rows of tuples (scripts/
+    # bench_analysis.py), the same floats.
+    n_s = len(samples)
+    arrays = SampleArrays(
+        *(np.fromiter(map(attrgetter(f), samples), float, n_s) for f in _SAMPLE_FIELDS)
+    )
     cmd = None
     if commands is not None:
         n = min(len(commands), len(arrays))
