@@ -75,7 +75,7 @@ def _lint(env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]
 def test_import_contracts_are_kept() -> None:
     res = _lint()
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "6 kept, 0 broken" in res.stdout
+    assert "9 kept, 0 broken" in res.stdout
 
 
 def test_a_broken_rule_fails(tmp_path: Path) -> None:
@@ -96,8 +96,9 @@ def test_a_broken_rule_fails(tmp_path: Path) -> None:
     assert "slidercrank_controller.controller -> slidercrank_plant.plant_node" in out
     assert "No physics module imports rclpy" in out
     assert "slidercrank_model.kinematics -> rclpy" in out
-    # the layers contract and the control core's rclpy rule break too (through kinematics)
-    assert "Contracts: 2 kept, 4 broken." in out
+    # the layers contract and the control core's and the analysis' rclpy rules break too
+    # (through kinematics)
+    assert "Contracts: 4 kept, 5 broken." in out
 
 
 def _imports(pkg: str) -> set[str]:

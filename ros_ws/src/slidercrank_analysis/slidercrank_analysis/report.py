@@ -342,7 +342,7 @@ def _warnings(s: Mapping[str, Any]) -> list[str]:
         out.append(
             f"> **Warning:** `{topic}`: the bag holds {c['recorded_until_counter']} messages up "
             f"to the publisher's last status, which counted {c['published']}: more than one "
-            "publisher (a second plant or controller?) or a restarted one; no loss figure for it."
+            "publisher (two plants?) or a restarted one; no loss figure for it."
         )
     late = s.get("not_recorded_at_start") or {}
     if late:
