@@ -349,10 +349,11 @@ def _warnings(s: Mapping[str, Any]) -> list[str]:
         sensor = [v for t, v in late.items() if t.endswith(f"/{TOPIC_JOINT_STATES}")]
         what = f"{sensor[0]} samples" if sensor else "messages"
         out.append(
-            f"> **Note:** the recording started after the plant: its first {what} "
-            f"({_f(s['first_sample_in_bag_s'], '.3f', ' s')}) were sent before the bag's first "
-            "message and are not recorded (started late) — not a loss. Times count from "
-            f"{s['time_origin']}."
+            f"> **Note:** the recording started after the plant: its first {what} were sent "
+            "before the bag's first message and are not recorded (started late) — not a loss "
+            "(the topic table counts them apart). Times count from "
+            f"{s['time_origin']}; the bag's first complete sample is at "
+            f"{_f(s['first_sample_in_bag_s'], '.3f', ' s')}."
         )
     if s["messages_lost_total"]:
         out.append(
