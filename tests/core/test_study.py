@@ -375,8 +375,10 @@ def test_an_unreachable_scheduler_is_refused_quickly_and_leaves_nothing(
     t0 = time.monotonic()
     rc = st.main([str(path), "--out", str(out), "--scheduler", "tcp://127.0.0.1:1"])
     assert rc == 1 and time.monotonic() - t0 < 20.0
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].startswith("slidercrank-study: --scheduler tcp://127.0.0.1:1: no Dask"), err
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and not captured.out, captured
+    assert err[0].startswith("slidercrank-study: --scheduler tcp://127.0.0.1:1: no Dask"), err
     assert not out.exists()
 
 

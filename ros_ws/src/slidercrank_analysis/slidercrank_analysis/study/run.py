@@ -18,7 +18,7 @@ from slidercrank_analysis.study.spec import SECTIONS, Study, Task, build_table, 
 from slidercrank_analysis.study.store import Store
 
 #: How long ``--scheduler`` may take to answer [s].
-CONNECT_TIMEOUT_S = 5.0
+CONNECT_TIMEOUT_S = 3.0
 
 
 class ClusterError(RuntimeError):
@@ -100,6 +100,22 @@ def run_serial(
         on_result(task, run_task(task.spec))
 
 
+def connect(scheduler: str) -> Any:
+    """A Dask client of the cluster at ``scheduler`` (``tcp://HOST:PORT``).
+
+    :raises ClusterError: no scheduler answered within :data:`CONNECT_TIMEOUT_S`.
+    """
+    from dask.distributed import Client
+
+    try:
+        return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except Exception as exc:  # OSError, TimeoutError, a malformed address ...
+        raise ClusterError(
+            f"--scheduler {scheduler}: no Dask scheduler answered within "
+            f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {exc})"
+        ) from None
+
+
 def run_dask(
     todo: Sequence[Task],
     on_result: Callable[[Task, dict[str, Any]], None],
@@ -108,18 +124,20 @@ def run_dask(
     scheduler: str | None = None,
     log: Callable[[str], None] = print,
     ready: Callable[[], None] = lambda: None,
+    client: Any = None,
 ) -> None:
     """Run the tasks on Dask distributed: an embedded LocalCluster (``workers`` processes, one
     thread each) or the cluster at ``scheduler`` (``tcp://HOST:PORT``).
 
     :param ready: called once the cluster is up, before the first task is submitted.
+    :param client: a client of ``scheduler`` already connected (:func:`connect`); closed here.
     """
     import logging
 
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
-    if scheduler is None:
+    if client is None and scheduler is None:
         dashboard = ":0" if _dashboard_available() else None
         cluster = LocalCluster(
             n_workers=workers,
@@ -129,14 +147,8 @@ def run_dask(
             silence_logs=logging.ERROR,
         )
         client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-        except Exception as exc:  # OSError, TimeoutError, a malformed address ...
-            raise ClusterError(
-                f"--scheduler {scheduler}: no Dask scheduler answered within "
-                f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {exc})"
-            ) from None
+    elif client is None:
+        client = connect(str(scheduler))
     try:
         info = client.scheduler_info()
         where = scheduler or f"embedded LocalCluster ({workers} processes x 1 thread)"
@@ -214,6 +226,8 @@ def run_study(
     done = store.done()
     todo = [t for t in study.tasks if t.id not in done]
     skipped = len(study.tasks) - len(todo)
+    # An existing cluster is reached first: if it does not answer, nothing is printed or made.
+    client = connect(scheduler) if scheduler is not None and todo and not serial else None
     log(
         f"[study] {study.name}: {len(study.tasks)} tasks of {study.duration:g} s, "
         f"{skipped} already done, {len(todo)} to run -> {out}"
@@ -258,6 +272,7 @@ def run_study(
                 scheduler=scheduler,
                 log=bar.write,
                 ready=ready,
+                client=client,
             )
     finally:
         bar.close()
