@@ -82,7 +82,14 @@ def dead_centre_passages(t: FloatArray, theta: FloatArray, hysteresis: float = 0
     ts, ms, ds = [], [], []
     # Only samples outside the current band can pass anything; the band moves with each
     # passage, so scan the candidates where θ leaves the band around the nearest multiple of π.
-    cand = np.flatnonzero(np.abs(theta / math.pi - np.rint(theta / math.pi)) * math.pi >= h)
+    outside = np.abs(theta / math.pi - np.rint(theta / math.pi)) * math.pi >= h
+    # The band's state changes only where θ crosses some mπ ± h: visit those samples (and the
+    # next one, against a rounding difference at an edge), a few per half turn instead of all.
+    lo, hi = np.floor((theta - h) / math.pi), np.floor((theta + h) / math.pi)
+    edge = np.zeros(theta.size, dtype=bool)
+    edge[1:] = (lo[1:] != lo[:-1]) | (hi[1:] != hi[:-1])
+    edge[1:] |= edge[:-1].copy()
+    cand = np.flatnonzero(outside & edge)
 
     def crossing(i: int, m: int, d: int) -> float:
         # Last crossing of mπ before sample i (θ on the near side at k, not at k + 1).
