@@ -1,5 +1,5 @@
-"""The analysis of one run (plain numpy, no rclpy): every figure of merit from its samples and
-the controller's events.
+"""The analysis of one run (plain numpy; only reading a bag imports the bag package): every
+figure of merit from its samples and the controller's events.
 
 One concern per module: :mod:`.data` (the run as columns), :mod:`.bag` (a run from a bag),
 :mod:`.events` (dead-centre passages, rotation onset, turning points), :mod:`.measures`
