@@ -416,7 +416,8 @@ def write_report(
     earlier = [out_dir / n for n in REPORT_FILES if (out_dir / n).exists()]
     if earlier and not replace:
         raise ReportExistsError(
-            f"{earlier[0]} exists (an earlier report): choose another folder, or replace it"
+            f"{earlier[0]} exists (an earlier report): write into another folder, or remove it "
+            "first"
         )
     say = progress or (lambda _line: None)
     t0 = time.monotonic()
