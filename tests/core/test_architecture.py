@@ -76,7 +76,7 @@ def _lint(env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]
 def test_import_contracts_are_kept() -> None:
     res = _lint()
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "9 kept, 0 broken" in res.stdout
+    assert "10 kept, 0 broken" in res.stdout
 
 
 def test_a_broken_rule_fails(tmp_path: Path) -> None:
@@ -99,7 +99,7 @@ def test_a_broken_rule_fails(tmp_path: Path) -> None:
     assert "slidercrank_model.kinematics -> rclpy" in out
     # the layers contract and the control core's and the analysis' rclpy rules break too
     # (through kinematics)
-    assert "Contracts: 4 kept, 5 broken." in out
+    assert "Contracts: 5 kept, 5 broken." in out
 
 
 def _imports(pkg: str) -> set[str]:
