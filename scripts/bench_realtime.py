@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import struct
 import subprocess
@@ -37,6 +38,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -45,10 +47,12 @@ import soak
 from slidercrank_bringup.runner import graph_env
 
 FLOOR_ROLES = ("recorder", "controller", "plant")
+QUANTILES = ("p50", "p99", "p99_9", "max")
+WINDOW_KEYS = ("windows", "median", "max", "over_2ms", "over_5ms")
 
 
 # --- the floor (one role per process) -----------------------------------------------------------
-def _floor_role(role: str, seconds: float) -> dict[str, Any]:
+def _floor_role(role: str, seconds: float, priority: int = 0) -> dict[str, Any]:
     import rclpy
     from geometry_msgs.msg import PointStamped, WrenchStamped
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -56,11 +60,17 @@ def _floor_role(role: str, seconds: float) -> dict[str, Any]:
     from sensor_msgs.msg import JointState
 
     from slidercrank_interface.interface import JOINT_NAMES, ROD_LOAD_FRAME, SENSOR_QOS
+    from slidercrank_interface.realtime import raise_dds_threads, set_thread_priority
     from slidercrank_interface.ros_env import apply_isolation_defaults
 
     apply_isolation_defaults()
     rclpy.init()
     node = rclpy.create_node("floor_" + role, start_parameter_services=False)
+    # As the graph's processes take theirs: the recorder 10 below the plant and the controller.
+    if priority:
+        priority = max(1, priority - 10) if role == "recorder" else priority
+        if set_thread_priority(priority) is None:
+            raise_dds_threads(priority)
     qos = SENSOR_QOS  # the graph's sensor and command writers' QoS (reliable, keep last)
     js = JointState(name=list(JOINT_NAMES), position=[0.1, 0.2], velocity=[0.3, 0.4])
     js.effort = [0.0, 1.0]
@@ -90,9 +100,12 @@ def _floor_role(role: str, seconds: float) -> dict[str, Any]:
         ):
             time.sleep(0.05)
         time.sleep(1.0)
+        raise_dds_threads(priority)  # (threads Fast DDS added while matching)
         ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
         sent: dict[int, float] = {}
         lat: list[float] = []
+        answered_k: list[int] = []  # the sample each latency is of
+        sent_at = [0.0] * int(seconds * 1000)  # send time of each sample
         misses, k, n = 0, 0, int(seconds * 1000)
         t0, c0 = time.monotonic(), cpu()
         while k < n:
@@ -105,15 +118,21 @@ def _floor_role(role: str, seconds: float) -> dict[str, Any]:
                     kk = struct.unpack_from("<I", m, 8)[0]
                     if kk in sent:
                         lat.append(time.monotonic() - sent.pop(kk))
+                        answered_k.append(kk - 1)
             if -rem > 1e-3:
                 misses += 1
             k += 1
             struct.pack_into("<iI", js_b, 4, 0, k)
             struct.pack_into("<iI", wr_b, 4, 0, k)
-            sent[k] = time.monotonic()
+            sent[k] = sent_at[k - 1] = time.monotonic()
             pj.publish(bytes(js_b))
             pw.publish(bytes(wr_b))
         el, c = time.monotonic() - t0, cpu() - c0
+        windows = soak.window_p99(np.array(answered_k, dtype=int), np.array(lat) * 1e3)
+        result["window_p99_ms"] = soak.window_summary(windows)
+        result["window_p99_series_ms"] = windows.round(3).tolist()
+        result["latency_pct_ms"] = soak.pct(np.array(lat), 1e3)
+        result["period_ms"] = soak.pct(np.diff(np.array(sent_at)), 1e3)
         lat.sort()
 
         def q(f: float) -> float:
@@ -176,11 +195,26 @@ def _floor_role(role: str, seconds: float) -> dict[str, Any]:
     return result
 
 
-def run_floor(seconds: float, env: dict[str, str]) -> dict[str, Any]:
-    """The three floor roles as child processes; their figures."""
+def run_floor(seconds: float, env: dict[str, str], priority: int = 0) -> dict[str, Any]:
+    """The three floor roles as child processes; their figures.
+
+    :param priority: 0: normal scheduling, as ``rclpy_floor.py`` runs; else the plant and
+        controller roles (and their Fast DDS threads) under SCHED_FIFO at it, the recorder 10
+        below, as the graph runs.
+    """
+    load0 = os.getloadavg()[0]
     procs = {
         r: subprocess.Popen(
-            [sys.executable, __file__, "--floor-role", r, "--seconds", str(seconds)],
+            [
+                sys.executable,
+                __file__,
+                "--floor-role",
+                r,
+                "--seconds",
+                str(seconds),
+                "--floor-priority",
+                str(priority),
+            ],
             env=env,
             stdout=subprocess.PIPE,
             text=True,
@@ -204,6 +238,11 @@ def run_floor(seconds: float, env: dict[str, str]) -> dict[str, Any]:
         "deadline_misses": pl.get("deadline_misses"),
         "samples": pl.get("samples"),
         "recorder_took": out["recorder"].get("messages_taken"),
+        "load_average_1min": [load0, os.getloadavg()[0]],  # at its start and its end
+        "latency_pct_ms": pl.get("latency_pct_ms", {}),
+        "period_ms": pl.get("period_ms", {}),
+        "window_p99_ms": pl.get("window_p99_ms", {}),
+        "window_p99_series_ms": pl.get("window_p99_series_ms", []),
     }
 
 
@@ -228,6 +267,10 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
     lat = graph["latency"]["sample_sent_to_command_sent_ms"]
     received = graph["latency"]["sample_sent_to_command_received_ms"]
     own = graph["plant"]["own_command_latency_ms"]
+    # Misses over the same duration: per 10 s of samples of each.
+    floor_rate = [10_000 * f["deadline_misses"] / f["samples"] for f in floors]
+    graph_rate = 10_000 * graph["plant"]["deadline_misses"] / graph["plant"]["samples_published"]
+    windows = graph["timing"]["sample_to_command_window_p99_ms"]
     return {
         "cpu_percent": {"floor": floor_cpu, "graph": graph_cpu},
         "cpu_total": {"floor": floor_total, "graph": graph_total},
@@ -249,14 +292,33 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
             "cpu <= 1.2 x floor": graph_total <= 1.2 * floor_total,
             "p50 <= floor p50 + 1 ms": lat["p50"] <= f50 + 1.0,
             "p99 <= 2 x floor p99 + 2 ms": lat["p99"] <= 2 * f99 + 2.0,
+            "deadline misses <= 2 x floor (per 10 s)": graph_rate <= 2 * mean(floor_rate),
+            "no 0.1 s window with p99 > 5 ms": windows["over_5ms"] == 0,
         },
         "deadline_misses": {
             "floor": [f["deadline_misses"] for f in floors],
             "graph": graph["plant"]["deadline_misses"],
             "graph_samples": graph["plant"]["samples_published"],
+            "floor_per_10s": floor_rate,
+            "graph_per_10s": graph_rate,
+            "ratio": graph_rate / mean(floor_rate) if mean(floor_rate) > 0 else float("inf"),
         },
         "lost": graph["lost_total"],
         "recorder_max_lag_s": graph.get("recorder_max_lag_s"),
+        "statistics": {  # per run: p50 / p99 / p99.9 / max
+            "period_ms": {
+                "floor": [f["period_ms"] for f in floors],
+                "graph": graph["timing"]["period_ms"],
+            },
+            "sample_to_command_ms": {
+                "floor": [f["latency_pct_ms"] for f in floors],
+                "graph": graph["latency"]["sample_sent_to_next_command_sent_ms"],
+            },
+        },
+        "window_p99_ms": {  # per 0.1 s window
+            "floor": [f["window_p99_ms"] for f in floors],
+            "graph": graph["timing"]["sample_to_command_window_p99_ms"],
+        },
     }
 
 
@@ -302,15 +364,44 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
             lat["plant_own_p99_median"],
         )
     )
+    st = cmp["statistics"]
+    print("\n| per run [ms] | p50 | p99 | p99.9 | max |")
+    print("|---|---|---|---|---|")
+    for name, key in (("period", "period_ms"), ("sample -> command", "sample_to_command_ms")):
+        for i, f in enumerate(st[key]["floor"]):
+            print(_row(f"{name}, floor run {i + 1}", *(f.get(q) for q in QUANTILES)))
+        print(_row(f"{name}, graph", *(st[key]["graph"].get(q) for q in QUANTILES)))
+    print(
+        "(graph sample -> command: each sample to the first command answering it or a newer "
+        "one, from the bag's send times)"
+    )
+    wp = cmp["window_p99_ms"]
+    print(
+        "\n| sample -> command p99 per 0.1 s window [ms] | windows | median | max | > 2 ms "
+        "| > 5 ms |"
+    )
+    print("|---|---|---|---|---|---|")
+    for i, f in enumerate(wp["floor"]):
+        print(_row(f"floor run {i + 1}", *(f.get(q) for q in WINDOW_KEYS)))
+    print(_row("graph", *(wp["graph"].get(q) for q in WINDOW_KEYS)))
     d = cmp["deadline_misses"]
     print(
         f"\ndeadline misses (> 1 ms late): floor {d['floor']} of {floors[0]['samples']}, "
-        f"graph {d['graph']} of {d['graph_samples']}; graph lost {cmp['lost']}, recorder at "
-        f"most {cmp['recorder_max_lag_s']} s behind"
+        f"graph {d['graph']} of {d['graph_samples']} (per 10 s: floor "
+        f"{', '.join(f'{r:.1f}' for r in d['floor_per_10s'])}, graph {d['graph_per_10s']:.1f}; "
+        f"graph / floor {d['ratio']:.2f}); graph lost {cmp['lost']}, recorder at most "
+        f"{cmp['recorder_max_lag_s']} s behind"
     )
     la = cmp.get("load_average_1min") or {}
     if la:
-        print(f"load average (1 min) during the graph: mean {la['mean']:.2f}, max {la['max']:.2f}")
+        print(
+            f"load average (1 min) during the graph: mean {la['mean']:.2f}, max {la['max']:.2f}; "
+            "at the floor runs' start and end: "
+            + ", ".join(f"{a:.2f}-{b:.2f}" for a, b in (f["load_average_1min"] for f in floors))
+        )
+    prio = cmp.get("floor_priority") or 0
+    how = f"SCHED_FIFO {prio} (recorder {max(1, prio - 10)})" if prio else "normal"
+    print(f"floor scheduling: {how} (rclpy_floor.py: normal)")
     for name, ok in cmp["targets"].items():
         print(f"target {name}: {'holds' if ok else 'MISSED'}")
     if lockstep is not None:
@@ -323,7 +414,10 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--seconds", type=float, default=30.0, help="realtime graph run [s] (30)")
-    ap.add_argument("--floor-seconds", type=float, default=15.0, help="each floor run [s] (15)")
+    ap.add_argument(
+        "--floor-seconds", type=float, default=None, help="each floor run [s] (as --seconds)"
+    )
+    ap.add_argument("--graph", type=Path, default=None, help="graph file (the default graph)")
     ap.add_argument("--lockstep", type=float, default=0.0, help="a lockstep run too [s] (0)")
     ap.add_argument("--out", type=Path, default=None, help="(runs/bench-realtime-<date-time>)")
     ap.add_argument(
@@ -332,15 +426,25 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="plant and controller thread_priority (default: the graph file's; 0 = normal)",
     )
+    ap.add_argument(
+        "--floor-priority",
+        type=int,
+        default=0,
+        help="SCHED_FIFO priority of the floor's plant and controller (recorder 10 below), as "
+        "the graph's; 0 = normal scheduling, as rclpy_floor.py runs (0)",
+    )
     ap.add_argument("--floor-role", choices=FLOOR_ROLES, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.floor_role:
-        print(json.dumps(_floor_role(args.floor_role, args.seconds)), flush=True)
+        result = _floor_role(args.floor_role, args.seconds, args.floor_priority)
+        print(json.dumps(result), flush=True)
         return 0
     out = args.out or Path("runs") / datetime.now().strftime("bench-realtime-%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
     env = graph_env(None)
-    graph_file = soak.DEFAULT_GRAPH
+    graph_file = args.graph or soak.DEFAULT_GRAPH
+    if args.floor_seconds is None:
+        args.floor_seconds = args.seconds
     if args.thread_priority is not None:  # the graph file with that priority for both
         doc = yaml.safe_load(graph_file.read_text(encoding="utf-8"))
         for key in ("plant", "controller"):
@@ -359,10 +463,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     floors = []
     print(f"bench: floor {args.floor_seconds:g} s", flush=True)
-    floors.append(run_floor(args.floor_seconds, env))
+    floors.append(run_floor(args.floor_seconds, env, args.floor_priority))
     graph = soak.run_one(soak_args, out, False, args.seconds, env)
     print(f"bench: floor {args.floor_seconds:g} s", flush=True)
-    floors.append(run_floor(args.floor_seconds, env))
+    floors.append(run_floor(args.floor_seconds, env, args.floor_priority))
     lockstep = None
     if args.lockstep > 0:
         lock = soak.run_one(soak_args, out, True, args.lockstep, env)
@@ -371,9 +475,11 @@ def main(argv: list[str] | None = None) -> int:
     cmp["lockstep_simulated_s_per_wall_s"] = lockstep
     cmp["load_average_1min"] = graph["load_average_1min"]
     cmp["thread_priority"] = args.thread_priority
+    cmp["floor_priority"] = args.floor_priority
     print_report(cmp, floors, lockstep)
     (out / "bench.json").write_text(
-        json.dumps({"floors": floors, "comparison": cmp}, indent=1), encoding="utf-8"
+        json.dumps({"floors": floors, "graph": graph, "comparison": cmp}, indent=1),
+        encoding="utf-8",
     )
     print(f"\nbench: wrote {out / 'bench.json'}")
     return 0

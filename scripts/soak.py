@@ -163,17 +163,63 @@ class Sampler:
 
 # --- statistics ----------------------------------------------------------------------------------
 def pct(x: np.ndarray, scale: float = 1.0) -> dict[str, float]:
-    """p50 / p99 / max (and the count) of ``x`` times ``scale``."""
+    """p50 / p99 / p99.9 / max (and the count) of ``x`` times ``scale``."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     if x.size == 0:
-        return {"n": 0, "p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+        nan = float("nan")
+        return {"n": 0, "p50": nan, "p99": nan, "p99_9": nan, "max": nan}
     return {
         "n": int(x.size),
         "p50": float(np.percentile(x, 50) * scale),
         "p99": float(np.percentile(x, 99) * scale),
+        "p99_9": float(np.percentile(x, 99.9) * scale),
         "max": float(x.max() * scale),
     }
+
+
+WINDOW_SAMPLES = 100  # a window of the per-window figures: 0.1 s at 1 kHz, as the plant's status
+
+
+def window_p99(k: np.ndarray, values: np.ndarray, per: int = WINDOW_SAMPLES) -> np.ndarray:
+    """p99 of ``values`` per window of ``per`` consecutive sample indices ``k`` (finite only;
+    windows without a value are left out), in the windows' order."""
+    k, values = np.asarray(k), np.asarray(values, dtype=float)
+    ok = np.isfinite(values)
+    w, v = k[ok] // per, values[ok]
+    order = np.argsort(w, kind="stable")
+    w, v = w[order], v[order]
+    starts = np.flatnonzero(np.r_[True, w[1:] != w[:-1]]) if len(w) else np.zeros(0, int)
+    return np.array([np.percentile(part, 99) for part in np.split(v, starts[1:])] if len(w) else [])
+
+
+def window_summary(p99_ms: np.ndarray) -> dict[str, float]:
+    """The per-window p99s [ms]: their median and max, and how many windows exceed 2 and 5 ms."""
+    p = np.asarray(p99_ms, dtype=float)
+    if p.size == 0:
+        return {"windows": 0, "median": float("nan"), "max": float("nan"), "over_2ms": 0,
+                "over_5ms": 0}  # fmt: skip
+    return {
+        "windows": int(p.size),
+        "median": float(np.median(p)),
+        "max": float(p.max()),
+        "over_2ms": int((p > 2.0).sum()),
+        "over_5ms": int((p > 5.0).sum()),
+    }
+
+
+def sample_to_next_command(
+    js_sent: np.ndarray, cmd_sent: np.ndarray, k_answered: np.ndarray
+) -> np.ndarray:
+    """Per sample k: from its send time to the first command sent that answers k or a later
+    sample [s] (inf: none did). A sample the controller skipped (it answered a newer one of the
+    same wake-up) counts until that answer, so skipping hides no latency."""
+    n = len(js_sent)
+    base = js_sent[0] if n else 0
+    first = np.full(n, np.inf)
+    np.minimum.at(first, k_answered, (np.asarray(cmd_sent) - base).astype(float))
+    cover = np.minimum.accumulate(first[::-1])[::-1]
+    return (cover - (np.asarray(js_sent) - base).astype(float)) * 1e-9
 
 
 def slope_per_min(t: np.ndarray, y: np.ndarray) -> float:
@@ -316,10 +362,12 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         },
     }
     timing: dict[str, Any] = {
+        # The interval between two samples sent (ros2_control's "periodicity" is its inverse).
+        "period_ms": pct(np.diff(js.publish_time.astype(np.int64)) * 1e-9, 1e3),
         "period_jitter_ms": {
             "stamps": jitter(js.stamp_ns, period),
             "send_times": jitter(js.publish_time, period),
-        }
+        },
     }
     if not lockstep:  # in lockstep the recorder logs in simulated time (--use-sim-time)
         timing["period_jitter_ms"]["receive_times"] = jitter(js.log_time, period)
@@ -336,6 +384,12 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
             (cmd.publish_time[ok] - js.publish_time[k[ok]]) * 1e-9, 1e3
         ),
     }
+    # Every sample, answered or skipped, to the first command at least as fresh; per 0.1 s.
+    cover = sample_to_next_command(js.publish_time, cmd.publish_time[ok], k[ok])
+    latency["sample_sent_to_next_command_sent_ms"] = pct(cover, 1e3)
+    windows = window_p99(np.arange(len(js)), cover * 1e3)
+    timing["sample_to_command_window_p99_ms"] = window_summary(windows)
+    timing["sample_to_command_window_p99_series_ms"] = windows.round(3).tolist()
     if not lockstep:
         latency["command_stamp_minus_sample_stamp_ms"] = pct(
             cmd.stamp_ns - ans_ns, 1e-6

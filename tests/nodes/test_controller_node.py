@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import random
 
 import pytest
 from geometry_msgs.msg import WrenchStamped
@@ -13,6 +14,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from helpers import GIVE_UP_S, wait_until
+from slidercrank_controller import controller_node
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.controller_node import MIX_MIN_MESSAGES, ControllerNode
 from slidercrank_controller.params import ControllerParams
@@ -323,9 +325,13 @@ def test_two_plants_are_noticed_and_never_commanded(pair, rclpy_context):
         lambda: bool(fake.status) and fake.status[-1].sensor_publishers == 1,
         what="one sensor publisher again",
     )
-    assert fake.status[-1].warning == ""
+    # No interleaving any more; with no sample for a while, it says it waits for one.
+    assert "samples interleave" not in fake.status[-1].warning
     fake.send(*sample_to_msgs(sample, (k + 10) * 1_000_000))
     spin(lambda: len(fake.commands) == answered + 1, what="commanding again with one plant")
+    n_status = len(fake.status)
+    spin(lambda: len(fake.status) > n_status + 1, what="statuses while commanding")
+    assert fake.status[-1].warning == ""
 
 
 def test_nested_sub_table_parameters_are_declared_overridden_and_changed(rclpy_context):
@@ -360,3 +366,190 @@ def test_nested_sub_table_parameters_are_declared_overridden_and_changed(rclpy_c
         assert not frozen.successful and ctrl.core.params.model.k == 700.0
     finally:
         ctrl.destroy_node()
+
+
+class _Log:
+    """Stands in for the node's logger: keeps what was warned."""
+
+    def __init__(self) -> None:
+        self.warned: list[str] = []
+
+    def warn(self, message: str, **_: object) -> None:
+        self.warned.append(message)
+
+    warning = warn
+
+    def info(self, message: str, **_: object) -> None:
+        pass
+
+    error = info
+
+
+def test_without_a_plant_it_says_what_it_waits_for(rclpy_context, monkeypatch):
+    """Issue 25: a controller started without a plant says what it waits for (status warning
+    at once, the log within 5 s and then every 5 s), and stops saying it once samples come."""
+    log = _Log()
+    monkeypatch.setattr(ControllerNode, "get_logger", lambda self: log)
+    monkeypatch.setattr(controller_node, "WAIT_FIRST_LOG_S", 0.3)
+    monkeypatch.setattr(controller_node, "WAIT_LOG_EVERY_S", 0.5)
+    ctrl = ControllerNode(
+        context=rclpy_context, parameter_overrides=[Parameter("status_rate_hz", value=20.0)]
+    )
+    listener = Node("listener", namespace=itf.DEFAULT_NAMESPACE, context=rclpy_context)
+    status: list[ControllerStatus] = []
+    listener.create_subscription(
+        ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, status.append, itf.STATUS_QOS
+    )
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    for n in (ctrl, listener):
+        executor.add_node(n)
+    fake: FakePlant | None = None
+    try:
+        wait_until(
+            lambda: len(log.warned) >= 2,
+            GIVE_UP_S,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "two waiting messages",
+        )
+        topics = "/slidercrank/joint_states and /slidercrank/rod_load"
+        assert f"for a sample on {topics}: no publisher of them" in log.warned[0]
+        assert status and f"for a sample on {topics}" in status[-1].warning
+        assert status[-1].samples_stale and status[-1].commands_sent == 0
+        # A publisher appears but sends nothing: the message names it.
+        fake = FakePlant(rclpy_context)
+        executor.add_node(fake)
+        wait_until(
+            lambda: "published by /slidercrank/fake_plant" in status[-1].warning,
+            GIVE_UP_S,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "the publisher named",
+        )
+        wait_until(
+            lambda: (
+                fake.pub_js.get_subscription_count() >= 1
+                and fake.pub_rod.get_subscription_count() >= 1
+            ),
+            GIVE_UP_S,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "matching",
+        )
+        sample = PlantCore(PlantParams(), 1.5).sample()
+        fake.send(*sample_to_msgs(sample, 1_000_000))
+        wait_until(
+            lambda: len(fake.commands) == 1,
+            GIVE_UP_S,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "the answer",
+        )
+        n_status = len(status)
+        wait_until(
+            lambda: len(status) > n_status + 1,
+            GIVE_UP_S,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "statuses after it",
+        )
+        assert status[-1].warning == "" and not status[-1].samples_stale
+        warned = len(log.warned)
+        # Samples stop: plant lost, and again it says what it waits for, counting what it had.
+        wait_until(
+            lambda: any("for the next sample (after 1)" in w for w in log.warned[warned:]),
+            GIVE_UP_S,
+            lambda: executor.spin_once(timeout_sec=0.01),
+            "waiting again after the plant was lost",
+        )
+        assert "for the next sample (after 1)" in status[-1].warning
+    finally:
+        for n in (ctrl, listener, fake):
+            if n is not None:
+                executor.remove_node(n)
+                n.destroy_node()
+        executor.shutdown()
+
+
+def _burst_sizes(n: int, seed: int) -> list[int]:
+    """Wake-ups of a controller on a noisy machine: mostly one pair, now and then a burst."""
+    rng = random.Random(seed)
+    sizes: list[int] = []
+    while sum(sizes) < n:
+        sizes.append(rng.choice((1, 1, 1, 2, 3, 7, 20, 55)))
+    sizes[-1] -= sum(sizes) - n
+    return sizes
+
+
+def test_turning_points_and_forces_do_not_depend_on_how_the_samples_arrive(rclpy_context):
+    """Issue 28 item 7: late samples (bursts after a stall, answers skipped) shift no turning
+    point and no force: detection steps the core through every sample at its stamp, only the
+    answer goes to the newest. Fed one pair per wake-up, or in bursts with a half arriving in a
+    later wake-up than its other half, the core sees the same samples and gives the same forces,
+    and the events carry the same stamps."""
+    params = PlantParams()
+    plant = PlantCore(params, rest_angle(params) + 0.6)  # a large swing: turning points soon
+    samples = [plant.sample()]
+    for _ in range(3999):
+        samples.append(plant.step(0.0))
+    runs = []
+    for sizes in ([1] * len(samples), _burst_sizes(len(samples), 1), _burst_sizes(len(samples), 2)):
+        ctrl = ControllerNode(context=rclpy_context, batched=True)
+        forces: list[tuple[int, float]] = []
+        events: list[TurningPoint] = []
+        step = ctrl.core.step
+
+        def recording_step(sample, step=step, forces=forces):  # every sample the core sees
+            force = step(sample)
+            forces.append((round(sample.t * 1e9), force))
+            return force
+
+        ctrl.core.step = recording_step  # type: ignore[method-assign]
+        ctrl._pub_tp.publish = events.append  # type: ignore[method-assign]
+        k = 0
+        held_wrench: bytes | None = None
+        for size in sizes:
+            last = k + size - 1
+            for s in samples[k : k + size]:
+                stamp = k * 1_000_000
+                ctrl._on_joint_state(
+                    cdr.encode_joint_state(
+                        stamp, (s.theta, s.x_p), (s.theta_dot, s.v_p), (0.0, s.force)
+                    )
+                )
+                if held_wrench is not None:  # the half held back from the previous wake-up
+                    ctrl._on_rod_load(held_wrench)
+                    held_wrench = None
+                wrench = cdr.encode_wrench(stamp, (s.rod_load_x, s.rod_load_y, 0.0))
+                if size > 1 and k == last:
+                    held_wrench = wrench  # a burst's last half comes with the next wake-up
+                else:
+                    ctrl._on_rod_load(wrench)
+                k += 1
+            ctrl.after_wake()
+        if held_wrench is not None:
+            ctrl._on_rod_load(held_wrench)
+            ctrl.after_wake()
+        runs.append(
+            (
+                forces,
+                [
+                    (
+                        ns_from_time(e.header.stamp),
+                        e.side,
+                        e.time,
+                        e.index,
+                        e.pulse_height_positive,
+                        e.pulse_height_negative,
+                    )
+                    for e in events
+                ],
+                ctrl.received,
+                ctrl.dropped,
+                ctrl.skipped,
+            )
+        )
+        ctrl.destroy_node()
+    (forces, events, received, dropped, skipped) = runs[0]
+    assert received == len(samples) and dropped == 0 and skipped == 0
+    assert len(events) >= 4  # the swing turns at least twice each way in 4 s
+    for other in runs[1:]:
+        assert other[0] == forces  # every sample, in order, at its stamp: the same forces
+        assert other[1] == events  # the same turning points at the same stamps
+        assert other[2] == received and other[3] == 0
+        assert other[4] > 0  # some answers were skipped (bursts)

@@ -80,6 +80,7 @@ from slidercrank_bag.provenance import run_info
 from slidercrank_bag.recording import RecordingSink, TopicSelection, TopicStats, format_summary
 from slidercrank_interface import interface as itf
 from slidercrank_interface.cli_args import ArgumentParser
+from slidercrank_interface.hot_loop import IdleCollector
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.realtime import (
@@ -524,12 +525,21 @@ class RecorderNode(Node):
     def record(self, stop: threading.Event) -> int:
         """Record until ``stop`` is set or the bag fails; finish the bag; return the exit code."""
         self._take_priority()
-        spin_draining(
-            self,
-            lambda: stop.is_set() or self.sink.error is not None,
-            self._tick,
-            gather_s=0.0 if self._use_sim_time else GATHER_S,
-        )
+        # Python's cyclic GC runs on this thread after a batch, not in whichever thread crosses
+        # its threshold: a collection in the bag writer (normal priority, 36 ms once here) held
+        # the interpreter, and this real-time thread with it, while other processes ran.
+        collector = IdleCollector()
+        collector.start()
+        try:
+            spin_draining(
+                self,
+                lambda: stop.is_set() or self.sink.error is not None,
+                self._tick,
+                after_wake=collector.collect_due,
+                gather_s=0.0 if self._use_sim_time else GATHER_S,
+            )
+        finally:
+            collector.stop()
         if self.live is not None:
             self.live.close()
         for sub in list(self.subscriptions):

@@ -68,3 +68,6 @@
     sample_timeout: 0.5          # wall time without samples before the plant counts as lost [s]
     max_unpaired: 1000           # sensor messages kept while waiting for their pair
     thread_priority: 50          # SCHED_FIFO priority of the hot loop (0 = normal; README)
+    lock_memory: true            # mlockall, as ros2_control's lock_memory (docs/realtime.md)
+    cpu_affinity: -1             # CPU of the hot loop (-1 = any), as ros2_control's cpu_affinity
+    idle_gc: true                # Python's cyclic GC in the hot loop's slack, not at allocations

@@ -50,6 +50,12 @@ from slidercrank_interface.convert import (
     ns_from_time,
     time_from_ns,
 )
+from slidercrank_interface.hot_loop import (
+    IdleCollector,
+    lock_memory,
+    memory_lock_warning,
+    set_cpu_affinity,
+)
 from slidercrank_interface.raw_spin import DrainedOnly
 from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
 from slidercrank_interface.ros_env import use_recorder_profiles
@@ -68,6 +74,11 @@ ACK_TIMEOUT_S = itf.RECORDER_MARGIN_S
 MIX_MIN_MESSAGES = 20
 MIX_MIN_REVERSALS = 2
 WATCH_LIMIT = 20_000
+# While no sample comes (none yet, or the plant was lost), say in the log what the controller
+# waits for: first this long after the wait began, then at this period (the status's warning
+# says it all along).
+WAIT_FIRST_LOG_S = 2.0
+WAIT_LOG_EVERY_S = 5.0
 # The executor serves only the status timer (10 Hz by default), parameters and /clock's time
 # source (drained on the hot path anyway): one spin_once every 50 ms, not two every 5 ms. Each
 # costs ~0.25 ms of CPU even with nothing ready (it rebuilds its wait set): 0.5 % of a core
@@ -118,6 +129,9 @@ class ControllerNode(Node):
         self.mixed_sources = False
         self.sensor_publishers = 0
         self._warning = ""
+        self._waiting = ""  # what the controller waits for while no sample comes ("": none)
+        self._wait_since = time.monotonic()
+        self._wait_logged = self._wait_since - WAIT_LOG_EVERY_S + WAIT_FIRST_LOG_S
         self._watcher: Subscription | None = None
         self._sequences: list[int] = []
 
@@ -325,12 +339,7 @@ class ControllerNode(Node):
         back = sum(1 for a, b in itertools.pairwise(seqs) if b < a)
         mixed = back >= MIX_MIN_REVERSALS
         if mixed and not self.mixed_sources:
-            nodes = [
-                f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                for i in self.get_publishers_info_by_topic(
-                    self.resolve_topic_name(itf.TOPIC_JOINT_STATES)
-                )
-            ]
+            nodes = self._sensor_nodes()
             self._warning = (
                 f"{self.sensor_publishers} publishers of the sensor topics in "
                 f"{self.get_namespace()} (joint_states: {', '.join(nodes) or '?'}) and their "
@@ -351,9 +360,11 @@ class ControllerNode(Node):
         lost = time.monotonic() - self._last_wall > self.cfg.sample_timeout
         if lost and not self._stale and not self.mixed_sources:
             self._stale = True
+            self._wait_since = self._wait_logged = time.monotonic()
             self.get_logger().warn(
                 f"no sample for {self.cfg.sample_timeout:g} s: plant lost, commanding nothing"
             )
+        self._report_waiting()
         self._pub_status.publish(
             status_msg(
                 self.core.status(),
@@ -364,15 +375,61 @@ class ControllerNode(Node):
                 stale=self._stale,
                 skipped=self.skipped,
                 sensor_publishers=self.sensor_publishers,
-                warning=self._warning,
+                warning=self._warning or self._waiting,
             )
         )
+
+    def _report_waiting(self) -> None:
+        """While no sample comes, say what for: in the status's warning at once, in the log
+        :data:`WAIT_FIRST_LOG_S` after the wait began and every :data:`WAIT_LOG_EVERY_S`."""
+        if not self._stale or self.mixed_sources:
+            self._waiting = ""
+            return
+        self._waiting = waiting_message(
+            [self.resolve_topic_name(t) for t in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD)],
+            self._sensor_nodes(),
+            time.monotonic() - self._wait_since,
+            self.received,
+        )
+        now = time.monotonic()
+        if now - self._wait_logged >= WAIT_LOG_EVERY_S:
+            self._wait_logged = now
+            self.get_logger().warn(self._waiting)
+
+    def _sensor_nodes(self) -> list[str]:
+        """The nodes publishing joint_states (for the waiting message; only while waiting)."""
+        return [
+            # (a node that is gone, or not yet known, shows as rmw's _NODE_NAME_UNKNOWN_)
+            "a node not named on the graph"
+            if "_UNKNOWN_" in i.node_name
+            else f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            for i in self.get_publishers_info_by_topic(
+                self.resolve_topic_name(itf.TOPIC_JOINT_STATES)
+            )
+        ]
 
     def destroy_node(self) -> None:
         """Let subscribers acknowledge the last commands and events, then go."""
         if self.context.ok():
             wait_all_acked((self._pub_cmd, self._pub_tp), ACK_TIMEOUT_S)
         super().destroy_node()
+
+
+def waiting_message(
+    topics: list[str], publishers: list[str], waited_s: float, received: int
+) -> str:
+    """What a controller without samples says it waits for (status warning and log).
+
+    :param topics: the sensor topics it subscribes to.
+    :param publishers: the nodes that publish the first of them, as the graph shows them.
+    :param waited_s: how long it has waited [s]; :param received: samples it had before.
+    """
+    if not publishers:
+        seen = "no publisher of them on the graph yet (is the plant started, on this domain?)"
+    else:
+        seen = f"published by {', '.join(publishers)}, but no sample arrives"
+    since = "a sample" if received == 0 else f"the next sample (after {received})"
+    return f"waiting {waited_s:.0f} s for {since} on {' and '.join(topics)}: {seen}"
 
 
 def _finite(sample: Sample) -> bool:
@@ -391,21 +448,44 @@ def _finite(sample: Sample) -> bool:
 
 def _serve(node: ControllerNode, stop: threading.Event) -> int:
     # On simulated time (lockstep) there is no deadline, and at SCHED_FIFO the flat-out loop
-    # outran a recorder at normal priority on a loaded machine: normal scheduling there.
-    priority = 0 if node.get_parameter("use_sim_time").value else node.cfg.thread_priority
+    # outran a recorder at normal priority on a loaded machine: normal scheduling there, and
+    # neither locked memory nor a pinned CPU.
+    realtime = not node.get_parameter("use_sim_time").value
+    cfg = node.cfg
+    log = node.get_logger()
+    if realtime and cfg.lock_memory and (refused := lock_memory()) is not None:
+        log.warn(memory_lock_warning(refused))
+    # Before the priority: the Fast DDS threads started from here on inherit the CPU.
+    if realtime and (refused := set_cpu_affinity([cfg.cpu_affinity])) is not None:
+        log.warn(f"cpu_affinity {cfg.cpu_affinity} refused: {refused}; running on any CPU")
+    priority = cfg.thread_priority if realtime else 0
     refused = set_thread_priority(priority)
     if refused is not None:
-        node.get_logger().warn(refusal_warning(priority, refused))
+        log.warn(refusal_warning(priority, refused))
     else:
         node.dds_priority = priority
         raise_dds_threads(priority)
-    return serve_draining(
-        node,
-        stop,
-        after_wake=node.after_wake,
-        tick_s=min(SERVE_TICK_S, 0.5 / node.cfg.status_rate_hz),
-        calls_per_tick=SERVE_CALLS_PER_TICK,
-    )
+    collector = IdleCollector() if cfg.idle_gc else None
+    after_wake = node.after_wake
+    if collector is not None:
+        collector.start()
+
+        def after_wake() -> None:
+            # The answer is out; the next sample is ~1 ms away: the slack for a collection.
+            node.after_wake()
+            collector.collect_due()
+
+    try:
+        return serve_draining(
+            node,
+            stop,
+            after_wake=after_wake,
+            tick_s=min(SERVE_TICK_S, 0.5 / cfg.status_rate_hz),
+            calls_per_tick=SERVE_CALLS_PER_TICK,
+        )
+    finally:
+        if collector is not None:
+            collector.stop()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from slidercrank_interface.hot_loop import NO_CPU
 from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
 from slidercrank_interface.table import check_fields, field_meta
 
@@ -45,6 +46,35 @@ class ControllerNodeParams:
             "",
             0,
             PRIORITY_MAX,
+        ),
+    )
+
+    lock_memory: bool = field(
+        default=True,
+        metadata=field_meta(
+            "lock the process's memory into RAM (mlockall), as ros2_control's lock_memory: no "
+            "page fault on the hot loop (needs root, CAP_IPC_LOCK or ulimit -l unlimited; "
+            "refused: a warning naming the limit, unlocked); realtime only",
+            "",
+        ),
+    )
+    cpu_affinity: int = field(
+        default=NO_CPU,
+        metadata=field_meta(
+            "CPU the hot loop (and the Fast DDS threads it starts) is pinned to, as "
+            "ros2_control's cpu_affinity; -1 = any CPU; realtime only",
+            "",
+            NO_CPU,
+            1023,
+        ),
+    )
+    idle_gc: bool = field(
+        default=True,
+        metadata=field_meta(
+            "run Python's cyclic garbage collector in the hot loop's slack (after an answer) "
+            "instead of at whichever allocation crosses its threshold; start-up objects are "
+            "frozen (never scanned again)",
+            "",
         ),
     )
 
