@@ -277,6 +277,9 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
         "cpu_ratio": graph_total / floor_total,
         "cpu_percent_whole_run": whole_run,
         "cpu_ratio_whole_run": sum(whole_run.values()) / floor_total,
+        "page_faults_per_s": {
+            r: graph["processes"][r].get("page_faults_per_s_while_sampling") for r in FLOOR_ROLES
+        },
         "latency_ms": {
             "floor_p50": f50,
             "floor_p99": f99,
@@ -340,6 +343,8 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
         + ", ".join(f"{r} {w[r]:.2f}" for r in FLOOR_ROLES)
         + f", ratio {cmp['cpu_ratio_whole_run']:.2f})"
     )
+    pf = cmp["page_faults_per_s"]
+    print("graph page faults per s while sampling: " + ", ".join(f"{r} {pf[r]:.1f}" for r in pf))
     lat = cmp["latency_ms"]
     print("\n| sample -> answer [ms] | p50 | p99 |")
     print("|---|---|---|")
@@ -418,6 +423,7 @@ def main(argv: list[str] | None = None) -> int:
         "--floor-seconds", type=float, default=None, help="each floor run [s] (as --seconds)"
     )
     ap.add_argument("--graph", type=Path, default=None, help="graph file (the default graph)")
+    ap.add_argument("--keep-bags", action="store_true", help="keep the graph runs' bags")
     ap.add_argument("--lockstep", type=float, default=0.0, help="a lockstep run too [s] (0)")
     ap.add_argument("--out", type=Path, default=None, help="(runs/bench-realtime-<date-time>)")
     ap.add_argument(
@@ -457,7 +463,7 @@ def main(argv: list[str] | None = None) -> int:
         graph=graph_file,
         plant_param=[],
         progress=False,
-        delete_bags=True,
+        delete_bags=not args.keep_bags,
         live=False,  # the soak's options this benchmark does not use
         live_stall=None,
     )

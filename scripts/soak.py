@@ -83,8 +83,9 @@ WARMUP_S = 30.0  # memory slopes are fitted after this much wall time (imports, 
 
 
 # --- sampling ------------------------------------------------------------------------------------
-def proc_sample(pid: int) -> tuple[float, int] | None:
-    """CPU seconds (user + system) and resident memory [bytes] of a process, None if gone."""
+def proc_sample(pid: int) -> tuple[float, int, int] | None:
+    """CPU seconds (user + system), resident memory [bytes] and page faults (minor + major) of
+    a process, None if gone."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         status = Path(f"/proc/{pid}/status").read_text()
@@ -95,7 +96,8 @@ def proc_sample(pid: int) -> tuple[float, int] | None:
     rss = next(
         (int(ln.split()[1]) * 1024 for ln in status.splitlines() if ln.startswith("VmRSS")), 0
     )
-    return cpu, rss
+    faults = int(fields[7]) + int(fields[9])  # minflt, majflt (fields 10, 12)
+    return cpu, rss, faults
 
 
 LIVE_CLIENT = Path(__file__).resolve().parents[1] / "tests" / "live_client" / "client.mjs"
@@ -140,7 +142,7 @@ class Sampler:
         self.live = live
         self.t0 = time.monotonic()
         self.wall0 = time.time()  # (the bag's send times are on the system clock)
-        self.procs: dict[str, list[tuple[float, float, int]]] = {}  # key: (t, cpu s, rss B)
+        self.procs: dict[str, list[tuple[float, float, int, int]]] = {}  # (t, cpu s, rss B, faults)
         self.bag: list[tuple[float, int]] = []
         self.load: list[tuple[float, float]] = []
 
@@ -405,7 +407,7 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
     sampling = (js.publish_time[[0, -1]] * 1e-9 - sampler.wall0) if len(js) else np.zeros(2)
     for key, rows in sampler.procs.items():
         arr = np.asarray(rows, dtype=float)
-        t, cpu, rss = arr[:, 0], arr[:, 1], arr[:, 2]
+        t, cpu, rss, faults = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3]
         cpu_pct = np.diff(cpu) / np.diff(t) * 100.0 if len(t) > 1 else np.zeros(1)
         inside = np.flatnonzero((t >= sampling[0]) & (t <= sampling[1]))
         a, b = (inside[0], inside[-1]) if len(inside) > 1 else (0, 0)
@@ -419,6 +421,10 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
             if b > a
             else float("nan"),
             "cpu_percent_p95": float(np.percentile(cpu_pct, 95)),
+            # Page faults per second while the plant sampled (a locked process takes none).
+            "page_faults_per_s_while_sampling": float((faults[b] - faults[a]) / (t[b] - t[a]))
+            if b > a
+            else float("nan"),
             "rss_mb_after_warmup": float(rss[late][0] / 2**20),
             "rss_mb_last": float(rss[-1] / 2**20),
             "rss_mb_max": float(rss.max() / 2**20),

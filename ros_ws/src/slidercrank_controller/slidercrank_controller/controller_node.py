@@ -397,7 +397,7 @@ class ControllerNode(Node):
             self.get_logger().warn(self._waiting)
 
     def _sensor_nodes(self) -> list[str]:
-        """The nodes publishing joint_states (for the waiting message; only while waiting)."""
+        """The nodes publishing joint_states, as the graph names them (status timer only)."""
         return [
             # (a node that is gone, or not yet known, shows as rmw's _NODE_NAME_UNKNOWN_)
             "a node not named on the graph"
@@ -455,7 +455,7 @@ def _serve(node: ControllerNode, stop: threading.Event) -> int:
     log = node.get_logger()
     if realtime and cfg.lock_memory and (refused := lock_memory()) is not None:
         log.warn(memory_lock_warning(refused))
-    # Before the priority: the Fast DDS threads started from here on inherit the CPU.
+    # This thread only (the hot loop); Fast DDS's threads exist already and keep any CPU.
     if realtime and (refused := set_cpu_affinity([cfg.cpu_affinity])) is not None:
         log.warn(f"cpu_affinity {cfg.cpu_affinity} refused: {refused}; running on any CPU")
     priority = cfg.thread_priority if realtime else 0

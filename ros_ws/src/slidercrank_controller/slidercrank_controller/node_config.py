@@ -61,8 +61,8 @@ class ControllerNodeParams:
     cpu_affinity: int = field(
         default=NO_CPU,
         metadata=field_meta(
-            "CPU the hot loop (and the Fast DDS threads it starts) is pinned to, as "
-            "ros2_control's cpu_affinity; -1 = any CPU; realtime only",
+            "CPU the hot loop (the process's main thread) is pinned to, as ros2_control's "
+            "cpu_affinity; -1 = any CPU; realtime only",
             "",
             NO_CPU,
             1023,
