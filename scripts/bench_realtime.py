@@ -3,25 +3,27 @@
 
     .venv/bin/python scripts/bench_realtime.py                    # floor, graph 30 s, floor
     .venv/bin/python scripts/bench_realtime.py --seconds 20 --lockstep 10 --out runs/bench-rt
+    .venv/bin/python scripts/bench_realtime.py --seconds 20 --floor-priority 50  # like for like
 
 The floor is the graph's message pattern with nothing else: three processes (plant, controller,
 recorder) exchanging pre-serialized CDR at 1 kHz through raw takes from a wait set, no executor,
 no message objects, no physics (the lead's ``rclpy_floor.py``, re-implemented here so the
-benchmark needs nothing outside the repo). It runs before and after the graph; the graph is the
-main job's recorded run (:func:`slidercrank_bringup.runner.record_run`, through
-``scripts/soak.py``'s sampler and analysis). Printed: CPU per process (% of one core) while the
-plant samples (as the floor counts from its first message; the whole run, start-up included, is
-printed beside it), the total and the ratio graph / floor, sample -> answer latency p50 / p99
-against the floor's, deadline misses, losses, how far the recorder fell behind; optionally the
-lockstep rate. Targets
-(issue 11): CPU <= 1.2 x floor, p50 <= floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms. The
-machine may be shared: only the ratios of one run mean anything.
+benchmark needs nothing outside the repo). It runs before and after the graph, each as long as
+the graph; the graph is the main job's recorded run (:func:`slidercrank_bringup.runner.record_run`,
+through ``scripts/soak.py``'s sampler and analysis). Printed: CPU per process (% of one core)
+while the plant samples (the whole run beside it), the total and the ratio graph / floor, page
+faults per second; per run p50 / p99 / p99.9 / max of the period and of sample -> command; the
+p99 of sample -> command per 0.1 s window (how many windows above 2 and 5 ms); deadline misses
+per 10 s and the ratio graph / floor; losses, how far the recorder fell behind, the load
+average; optionally the lockstep rate. Targets (issues 11, 28): CPU <= 1.2 x floor, p50 <=
+floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms, misses <= 2 x floor's, no window above 5 ms.
+The machine may be shared: only the ratios of one run mean anything.
 
 ``--thread-priority 0`` runs the graph's plant and controller at normal priority, as the floor
-runs: on a busy machine their SCHED_FIFO threads (the default, 50) starve the recorder, which
-then falls seconds behind, and each publish to its full reliable reader costs the writers more
-(their CPU rose 1.5-2x so, load average ~8 here); at normal priority the comparison is of the
-code alone.
+runs by default; ``--floor-priority 50`` runs the floor's plant and controller (and their Fast DDS
+threads) under SCHED_FIFO 50 and its recorder at 40, as the graph runs. On a busy machine the
+floor at normal priority misses most of its deadlines (docs/realtime.md), so only the second
+compares like with like.
 """
 
 from __future__ import annotations
