@@ -1,4 +1,4 @@
-"""``colcon test`` entry of slidercrank_model: its part of the repository's suite (see
+"""``colcon test`` entry of slidercrank_driver: its part of the repository's suite (see
 :func:`helpers.run_package_suite`)."""
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[4] / "tests"))
 from helpers import run_package_suite
 
 SUITE = (
-    "tests/core/test_plant_dynamics.py",
-    "tests/core/test_plant_integration.py",
-    "tests/core/test_plant_params.py",
+    "tests/core/test_driver_kit.py",
+    "tests/core/test_contract_docs.py",
+    "tests/nodes/test_driver_kit.py",
 )
 
 
-def test_model_suite() -> None:
+def test_driver_suite() -> None:
     run_package_suite(SUITE)
