@@ -1,25 +1,15 @@
-"""Core tier: the hot-loop helpers (slidercrank_interface.hot_loop) and the controller's
-waiting message, without ROS."""
+"""Core tier: the hot loops' garbage collector (slidercrank_interface.hot_loop) and the
+controller's waiting message, without ROS."""
 
 from __future__ import annotations
 
 import gc
-import os
-import subprocess
-import sys
-import threading
 import weakref
 
 import pytest
 
 from slidercrank_controller.controller_node import waiting_message
-from slidercrank_interface.hot_loop import (
-    NO_CPU,
-    DeadlineClock,
-    IdleCollector,
-    memory_lock_warning,
-    set_cpu_affinity,
-)
+from slidercrank_interface.hot_loop import IdleCollector
 
 
 class _Cycle:
@@ -64,56 +54,6 @@ def test_the_idle_collector_runs_older_generations_by_pythons_thresholds(collect
     assert generations[:t1] == [0] * t1 and generations[t1] == 1
 
 
-def test_deadlines_and_misses_count_as_the_floor_counts():
-    clock = DeadlineClock(t0=100.0, period=0.001)
-    assert clock.deadline(0) == pytest.approx(100.001)
-    assert clock.lateness(0, 100.0005) < 0 and clock.misses == 0  # early
-    assert clock.lateness(1, 100.0025) == pytest.approx(0.0005) and clock.misses == 0
-    assert clock.lateness(2, 100.0045) == pytest.approx(0.0015) and clock.misses == 1  # > 1 period
-    # A 10 ms stall: the passes run back to back, each its own lateness, until on time again.
-    late = [clock.lateness(k, 100.0145) for k in range(3, 14)]
-    assert late[0] == pytest.approx(0.0105) and late[-1] == pytest.approx(0.0005)
-    assert clock.misses == 1 + 10  # all but the last pass more than a period late
-
-
-def test_cpu_affinity_pins_the_calling_thread_or_says_why_not():
-    allowed = sorted(os.sched_getaffinity(0))
-    assert set_cpu_affinity([]) is None and set_cpu_affinity([NO_CPU]) is None
-    refusal = set_cpu_affinity([max(allowed) + 1000])
-    assert refusal is not None and "not among this process's" in refusal
-    seen: list[set[int]] = []
-
-    def pinned() -> None:
-        assert set_cpu_affinity([allowed[0]]) is None
-        seen.append(os.sched_getaffinity(0))
-
-    t = threading.Thread(target=pinned)
-    t.start()
-    t.join()
-    assert seen == [{allowed[0]}]
-    assert sorted(os.sched_getaffinity(0)) == allowed  # the other threads keep theirs
-
-
-def test_lock_memory_locks_or_names_the_limit_it_needs():
-    # In a child process: mlockall(MCL_FUTURE) would lock every later page of the test run.
-    code = (
-        "from slidercrank_interface.hot_loop import lock_memory\n"
-        "r = lock_memory()\n"
-        "print('LOCKED' if r is None else r)\n"
-        "if r is None:\n"
-        "    print([l for l in open('/proc/self/status') if l.startswith('VmLck')][0])\n"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
-    ).stdout
-    if out.startswith("LOCKED"):
-        locked_kib = int(out.split("VmLck:")[1].split()[0])
-        assert locked_kib > 1000  # the interpreter's pages are locked
-    else:
-        assert "RLIMIT_MEMLOCK" in out and "ulimit -l" in out
-    assert memory_lock_warning("x").startswith("lock_memory refused: x;")
-
-
 def test_the_waiting_message_names_the_topics_and_what_is_missing():
     topics = ["/ns/joint_states", "/ns/rod_load"]
     none = waiting_message(topics, [], 3.2, 0)
@@ -122,3 +62,15 @@ def test_the_waiting_message_names_the_topics_and_what_is_missing():
     silent = waiting_message(topics, ["/ns/plant"], 12.0, 500)
     assert "the next sample (after 500)" in silent
     assert silent.endswith("published by /ns/plant, but no sample arrives")
+
+
+def test_an_inactive_collector_leaves_pythons_alone():
+    was = gc.isenabled()
+    c = IdleCollector(active=False)
+    c.start()
+    assert gc.isenabled() == was
+    for _ in range(2 * c.thresholds[0]):
+        _Cycle()
+    assert c.collect_due() == -1
+    c.stop()
+    assert gc.isenabled() == was

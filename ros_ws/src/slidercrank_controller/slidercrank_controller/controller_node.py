@@ -50,14 +50,17 @@ from slidercrank_interface.convert import (
     ns_from_time,
     time_from_ns,
 )
-from slidercrank_interface.hot_loop import (
-    IdleCollector,
-    lock_memory,
-    memory_lock_warning,
-    set_cpu_affinity,
-)
+from slidercrank_interface.hot_loop import IdleCollector
 from slidercrank_interface.raw_spin import DrainedOnly
-from slidercrank_interface.realtime import raise_dds_threads, refusal_warning, set_thread_priority
+from slidercrank_interface.realtime import (
+    affinity_warning,
+    lock_memory,
+    memory_warning,
+    raise_dds_threads,
+    refusal_warning,
+    set_cpu_affinity,
+    set_thread_priority,
+)
 from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_table_node, serve_draining, wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
@@ -454,10 +457,10 @@ def _serve(node: ControllerNode, stop: threading.Event) -> int:
     cfg = node.cfg
     log = node.get_logger()
     if realtime and cfg.lock_memory and (refused := lock_memory()) is not None:
-        log.warn(memory_lock_warning(refused))
+        log.warn(memory_warning(refused))
     # This thread only (the hot loop); Fast DDS's threads exist already and keep any CPU.
-    if realtime and (refused := set_cpu_affinity([cfg.cpu_affinity])) is not None:
-        log.warn(f"cpu_affinity {cfg.cpu_affinity} refused: {refused}; running on any CPU")
+    if realtime and (refused := set_cpu_affinity(cfg.cpu_affinity)) is not None:
+        log.warn(affinity_warning(cfg.cpu_affinity, refused))
     priority = cfg.thread_priority if realtime else 0
     refused = set_thread_priority(priority)
     if refused is not None:

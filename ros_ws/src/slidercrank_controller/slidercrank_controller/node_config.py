@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from slidercrank_interface.hot_loop import NO_CPU
 from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
 from slidercrank_interface.table import check_fields, field_meta
 
@@ -59,12 +58,12 @@ class ControllerNodeParams:
         ),
     )
     cpu_affinity: int = field(
-        default=NO_CPU,
+        default=-1,
         metadata=field_meta(
             "CPU the hot loop (the process's main thread) is pinned to, as ros2_control's "
             "cpu_affinity; -1 = any CPU; realtime only",
             "",
-            NO_CPU,
+            -1,
             1023,
         ),
     )

@@ -42,6 +42,7 @@ from slidercrank_interface.cdr import (
 )
 from slidercrank_interface.convert import ns_from_time
 from slidercrank_interface.hardware import Fault
+from slidercrank_interface.hot_loop import IdleCollector
 from slidercrank_interface.realtime import (
     affinity_warning,
     lock_memory,
@@ -216,6 +217,12 @@ class SampleLoop:
         if not self._wait_for_graph():
             return
         raise_dds_threads(self.priority)  # (threads Fast DDS added while matching)
+        # Python's cyclic GC from here on runs in the slack after each sample, not in whichever
+        # thread's allocation crosses its threshold (a collection in the executor's thread
+        # holds the GIL from this one). Before sample 0: its full collection takes ~40 ms here.
+        # Its own process only: embedded, the collector is the host's.
+        collector = IdleCollector(active=self.own_process)
+        collector.start()
         t0_wall = time.monotonic()
         path.begin(0 if node.cfg.lockstep else time.time_ns(), t0_wall)
         last_pass = t0_wall  # realtime: when the loop last ran
@@ -244,6 +251,8 @@ class SampleLoop:
                         guard.excuse(excused)
             with node.lock:
                 self._step_once()
+            collector.collect_due()  # the sample is out: the slack before the next deadline
+        collector.stop()
 
     def _step_once(self) -> None:
         """Advance one step with the guarded force and publish the new sample (lock held)."""

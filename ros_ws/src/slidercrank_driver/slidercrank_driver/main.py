@@ -19,6 +19,7 @@ from slidercrank_driver.device import Device
 from slidercrank_driver.node import DriverNode
 from slidercrank_driver.params import kit_table
 from slidercrank_interface import interface as itf
+from slidercrank_interface.realtime import set_thread_priority
 from slidercrank_interface.ros_env import plant_profiles_mismatch, use_plant_profiles
 from slidercrank_interface.ros_main import run_table_node
 from slidercrank_interface.ros_params import value_from_arguments
@@ -37,6 +38,12 @@ def serve(node: DriverNode, stop: threading.Event) -> int:
     mismatch = plant_profiles_mismatch(node.cfg.clock_mode)
     if mismatch is not None:
         node.get_logger().warning(mismatch)
+    # The executor's thread shares the GIL with the SCHED_FIFO loop: at normal priority, preempted
+    # while it held the interpreter (each turn ~0.25 ms, every SERVE_WAIT_S), it held the loop
+    # with it (gaps of 2-7 ms every ~0.1 s on a busy machine, docs/realtime.md). One below the
+    # loop; in realtime, as its own process, as the loop takes its priority.
+    if node.loop.own_process and not node.cfg.lockstep and node.cfg.thread_priority > 1:
+        set_thread_priority(node.cfg.thread_priority - 1)  # (refused: the loop's warning says so)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     try:
