@@ -86,8 +86,9 @@ WARMUP_S = 30.0  # memory slopes are fitted after this much wall time (imports, 
 
 
 # --- sampling ------------------------------------------------------------------------------------
-def proc_sample(pid: int) -> tuple[float, int] | None:
-    """CPU seconds (user + system) and resident memory [bytes] of a process, None if gone."""
+def proc_sample(pid: int) -> tuple[float, int, int] | None:
+    """CPU seconds (user + system), resident memory [bytes] and page faults (minor + major) of
+    a process, None if gone."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         status = Path(f"/proc/{pid}/status").read_text()
@@ -98,7 +99,8 @@ def proc_sample(pid: int) -> tuple[float, int] | None:
     rss = next(
         (int(ln.split()[1]) * 1024 for ln in status.splitlines() if ln.startswith("VmRSS")), 0
     )
-    return cpu, rss
+    faults = int(fields[7]) + int(fields[9])  # minflt, majflt (fields 10, 12)
+    return cpu, rss, faults
 
 
 LIVE_CLIENT = Path(__file__).resolve().parents[1] / "tests" / "live_client" / "client.mjs"
@@ -143,7 +145,7 @@ class Sampler:
         self.live = live
         self.t0 = time.monotonic()
         self.wall0 = time.time()  # (the bag's send times are on the system clock)
-        self.procs: dict[str, list[tuple[float, float, int]]] = {}  # key: (t, cpu s, rss B)
+        self.procs: dict[str, list[tuple[float, float, int, int]]] = {}  # (t, cpu s, rss B, faults)
         self.bag: list[tuple[float, int]] = []
         self.load: list[tuple[float, float]] = []
 
@@ -166,17 +168,63 @@ class Sampler:
 
 # --- statistics ----------------------------------------------------------------------------------
 def pct(x: np.ndarray, scale: float = 1.0) -> dict[str, float]:
-    """p50 / p99 / max (and the count) of ``x`` times ``scale``."""
+    """p50 / p99 / p99.9 / max (and the count) of ``x`` times ``scale``."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     if x.size == 0:
-        return {"n": 0, "p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+        nan = float("nan")
+        return {"n": 0, "p50": nan, "p99": nan, "p99_9": nan, "max": nan}
     return {
         "n": int(x.size),
         "p50": float(np.percentile(x, 50) * scale),
         "p99": float(np.percentile(x, 99) * scale),
+        "p99_9": float(np.percentile(x, 99.9) * scale),
         "max": float(x.max() * scale),
     }
+
+
+WINDOW_SAMPLES = 100  # a window of the per-window figures: 0.1 s at 1 kHz, as the plant's status
+
+
+def window_p99(k: np.ndarray, values: np.ndarray, per: int = WINDOW_SAMPLES) -> np.ndarray:
+    """p99 of ``values`` per window of ``per`` consecutive sample indices ``k`` (finite only;
+    windows without a value are left out), in the windows' order."""
+    k, values = np.asarray(k), np.asarray(values, dtype=float)
+    ok = np.isfinite(values)
+    w, v = k[ok] // per, values[ok]
+    order = np.argsort(w, kind="stable")
+    w, v = w[order], v[order]
+    starts = np.flatnonzero(np.r_[True, w[1:] != w[:-1]]) if len(w) else np.zeros(0, int)
+    return np.array([np.percentile(part, 99) for part in np.split(v, starts[1:])] if len(w) else [])
+
+
+def window_summary(p99_ms: np.ndarray) -> dict[str, float]:
+    """The per-window p99s [ms]: their median and max, and how many windows exceed 2 and 5 ms."""
+    p = np.asarray(p99_ms, dtype=float)
+    if p.size == 0:
+        return {"windows": 0, "median": float("nan"), "max": float("nan"), "over_2ms": 0,
+                "over_5ms": 0}  # fmt: skip
+    return {
+        "windows": int(p.size),
+        "median": float(np.median(p)),
+        "max": float(p.max()),
+        "over_2ms": int((p > 2.0).sum()),
+        "over_5ms": int((p > 5.0).sum()),
+    }
+
+
+def sample_to_next_command(
+    js_sent: np.ndarray, cmd_sent: np.ndarray, k_answered: np.ndarray
+) -> np.ndarray:
+    """Per sample k: from its send time to the first command sent that answers k or a later
+    sample [s] (inf: none did). A sample the controller skipped (it answered a newer one of the
+    same wake-up) counts until that answer, so skipping hides no latency."""
+    n = len(js_sent)
+    base = js_sent[0] if n else 0
+    first = np.full(n, np.inf)
+    np.minimum.at(first, k_answered, (np.asarray(cmd_sent) - base).astype(float))
+    cover = np.minimum.accumulate(first[::-1])[::-1]
+    return (cover - (np.asarray(js_sent) - base).astype(float)) * 1e-9
 
 
 def slope_per_min(t: np.ndarray, y: np.ndarray) -> float:
@@ -268,10 +316,12 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         },
     }
     timing: dict[str, Any] = {
+        # The interval between two samples sent (ros2_control's "periodicity" is its inverse).
+        "period_ms": pct(np.diff(js.publish_time.astype(np.int64)) * 1e-9, 1e3),
         "period_jitter_ms": {
             "stamps": jitter(js.stamp_ns, period),
             "send_times": jitter(js.publish_time, period),
-        }
+        },
     }
     if not lockstep:  # in lockstep the recorder logs in simulated time (--use-sim-time)
         timing["period_jitter_ms"]["receive_times"] = jitter(js.log_time, period)
@@ -288,6 +338,12 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
             (cmd.publish_time[ok] - js.publish_time[k[ok]]) * 1e-9, 1e3
         ),
     }
+    # Every sample, answered or skipped, to the first command at least as fresh; per 0.1 s.
+    cover = sample_to_next_command(js.publish_time, cmd.publish_time[ok], k[ok])
+    latency["sample_sent_to_next_command_sent_ms"] = pct(cover, 1e3)
+    windows = window_p99(np.arange(len(js)), cover * 1e3)
+    timing["sample_to_command_window_p99_ms"] = window_summary(windows)
+    timing["sample_to_command_window_p99_series_ms"] = windows.round(3).tolist()
     if not lockstep:
         latency["command_stamp_minus_sample_stamp_ms"] = pct(
             cmd.stamp_ns - ans_ns, 1e-6
@@ -303,7 +359,7 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
     sampling = (js.publish_time[[0, -1]] * 1e-9 - sampler.wall0) if len(js) else np.zeros(2)
     for key, rows in sampler.procs.items():
         arr = np.asarray(rows, dtype=float)
-        t, cpu, rss = arr[:, 0], arr[:, 1], arr[:, 2]
+        t, cpu, rss, faults = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3]
         cpu_pct = np.diff(cpu) / np.diff(t) * 100.0 if len(t) > 1 else np.zeros(1)
         inside = np.flatnonzero((t >= sampling[0]) & (t <= sampling[1]))
         a, b = (inside[0], inside[-1]) if len(inside) > 1 else (0, 0)
@@ -317,6 +373,10 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
             if b > a
             else float("nan"),
             "cpu_percent_p95": float(np.percentile(cpu_pct, 95)),
+            # Page faults per second while the plant sampled (a locked process takes none).
+            "page_faults_per_s_while_sampling": float((faults[b] - faults[a]) / (t[b] - t[a]))
+            if b > a
+            else float("nan"),
             "rss_mb_after_warmup": float(rss[late][0] / 2**20),
             "rss_mb_last": float(rss[-1] / 2**20),
             "rss_mb_max": float(rss.max() / 2**20),
