@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from slidercrank_analysis.offline import open_loop_params
-from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.act_and_wait import PulseHeights, PulseLimits
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.laws import (
     PaperConfig,
@@ -52,7 +52,9 @@ H = PulseHeights(1.0, -1.2)
 
 
 def test_paper_law_adjusts_the_pulse_launched_at_the_turning_point():
-    law = PaperLaw(PaperConfig(k_position=3.0, k_load=1e-3, reference_load=1.0), 0.0, 5.0)
+    law = PaperLaw(
+        PaperConfig(k_position=3.0, k_load=1e-3, reference_load=1.0), PulseLimits(0.0, 5.0)
+    )
     # BDC side, 4 mm short, |R| = 5 N: F+ += 3 * 0.004 - 1e-3 * (5 - 1) = 0.012 - 0.004.
     step = law.update(H, _tp(Side.BDC, -R + 0.004, 3.0, 4.0), rotating=False)
     assert step.heights.positive == pytest.approx(1.0 + 0.012 - 0.004, abs=1e-15)
@@ -67,7 +69,7 @@ def test_paper_law_adjusts_the_pulse_launched_at_the_turning_point():
         step = law.update(H, _tp(Side.TDC, R, 0.5), rotating=rotating)
         assert step.heights == PulseHeights(1.0, -(1.2 + 0.0005))
     # Clipping at the limits.
-    tight = dataclasses.replace(law, pulse_min=0.9, pulse_max=1.2)
+    tight = dataclasses.replace(law, limits=PulseLimits(0.9, 1.2))
     assert tight.update(H, _tp(Side.TDC, -R, 0.0), False).heights.negative == -1.2  # 1.2+0.13
     assert tight.update(H, _tp(Side.BDC, -R, 500.0), False).heights.positive == 0.9
 
@@ -76,7 +78,7 @@ def test_resonance_law_signed_load_and_pairing():
     config = ResonanceConfig(
         k_position=2.0, k_load=0.01, reference_load=0.0, position_margin=1e-3, max_step=0.05
     )
-    law = ResonanceLaw(config, pulse_min=0.0, pulse_max=5.0)
+    law = ResonanceLaw(config, PulseLimits(0.0, 5.0))
     # Rotating, TDC: R_x = +2 N means the crank holds the piston out against the spring (too
     # slow, s = +2): the positive pulse, which drives the piston to TDC, grows by 0.01 * 2.
     step = law.update(H, _tp(Side.TDC, R, 2.0, -0.5), rotating=True)

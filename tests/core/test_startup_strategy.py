@@ -19,15 +19,16 @@ import pytest
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import offline
 from slidercrank_analysis.offline import rest_start
-from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.act_and_wait import PulseHeights, PulseLimits
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.extremum import ExtremumConfig, ExtremumSeekingLaw
 from slidercrank_controller.laws import ResonanceConfig, ResonanceLaw
 from slidercrank_controller.params import ControllerParams, ParameterError
-from slidercrank_controller.startup import CoastLoss, dead_centre_speed
+from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, dead_centre_speed
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.table import replaced
 from slidercrank_model import dynamics as dyn
+from slidercrank_model.energy import CoastLoss
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.oscillation import rest_angle
 from slidercrank_model.params import PlantParams
@@ -74,7 +75,7 @@ def test_coast_loss_matches_a_coast_of_the_plant():
     """Started with E_dc + D(θ0), a free coast of the plant core arrives with E_dc."""
     w_dc = dead_centre_speed(P, Side.TDC, 0.0)
     e_dc = float(dyn.energy(0.0, w_dc, P))
-    table = CoastLoss(P, Side.TDC, e_dc, to_turning_point=False)
+    table = CoastLoss(P, DEAD_CENTRE_ANGLE[Side.TDC], e_dc, to_turning_point=False)
     for theta0 in (1.2, 2.0, -1.5):  # both branches; towards TDC θ falls on (0, π), rises below
         e0 = e_dc + table(theta0)
         speed = math.sqrt(2.0 * (e0 - float(dyn.potential_energy(theta0, P))) / dyn.mass(theta0, P))
@@ -195,7 +196,7 @@ SYNTHETIC = ExtremumConfig(cost="turning_points", half_period=4, settle=1)
 
 def test_extremum_seeking_steps_down_a_synthetic_gradient():
     """Cost J = |reference - 2|: the estimate walks to 2 from either side, then straddles it."""
-    inner = ResonanceLaw(ResonanceConfig(), 0.0, 5.0)  # the defaults
+    inner = ResonanceLaw(ResonanceConfig(), PulseLimits(0.0, 5.0))  # the defaults
     for start in (-2.0, 5.3):
         law = ExtremumSeekingLaw(inner, replace(SYNTHETIC, initial_reference=start))
         heights = PulseHeights(0.9, -1.3)
@@ -212,7 +213,7 @@ def test_extremum_seeking_steps_down_a_synthetic_gradient():
 
 
 def test_extremum_seeking_pauses_while_not_rotating():
-    inner = ResonanceLaw(ResonanceConfig(), 0.0, 5.0)  # the defaults
+    inner = ResonanceLaw(ResonanceConfig(), PulseLimits(0.0, 5.0))  # the defaults
     law = ExtremumSeekingLaw(inner, replace(SYNTHETIC, initial_reference=1.0))
     heights = PulseHeights(0.9, -1.3)
     for i in range(100):

@@ -60,6 +60,54 @@ class PulseHeights:
         return self.positive if side is Side.BDC else self.negative
 
 
+@dataclass(frozen=True, slots=True)
+class PulseLimits:
+    """Limits of each pulse magnitude in closed loop [N]: where they are checked and applied.
+
+    :raises ValueError: unless 0 <= minimum <= maximum < inf (the message names the
+        parameters ``pulse_min`` / ``pulse_max``).
+    """
+
+    minimum: float
+    """Lower limit of each pulse magnitude [N] (``pulse_min``)."""
+    maximum: float
+    """Upper limit of each pulse magnitude [N] (``pulse_max``)."""
+
+    def __post_init__(self) -> None:
+        if not (self.minimum >= 0.0 and math.isfinite(self.maximum)):
+            raise ValueError(
+                f"pulse limits must satisfy 0 <= pulse_min <= pulse_max < inf, got "
+                f"pulse_min = {self.minimum!r} N, pulse_max = {self.maximum!r} N"
+            )
+        if self.minimum > self.maximum:
+            raise ValueError(
+                f"parameter 'pulse_min' = {self.minimum!r} N is above the limit "
+                f"'pulse_max' = {self.maximum!r} N"
+            )
+
+    def contains(self, magnitude: float) -> bool:
+        """Whether a pulse magnitude lies within the limits."""
+        return self.minimum <= magnitude <= self.maximum
+
+    def clip_magnitude(self, magnitude: float) -> float:
+        """A pulse magnitude clipped to the limits [N]."""
+        return min(self.maximum, max(self.minimum, magnitude))
+
+    def clip(self, heights: PulseHeights) -> PulseHeights:
+        """Both heights with their magnitudes clipped to the limits."""
+        return PulseHeights(
+            positive=self.clip_magnitude(heights.positive),
+            negative=-self.clip_magnitude(-heights.negative),
+        )
+
+    def add(self, heights: PulseHeights, d_positive: float, d_negative: float) -> PulseHeights:
+        """Add magnitude changes to both pulses, each magnitude clipped to the limits."""
+        return PulseHeights(
+            positive=self.clip_magnitude(heights.positive + d_positive),
+            negative=-self.clip_magnitude(-heights.negative + d_negative),
+        )
+
+
 class ActAndWaitProfile:
     """Phase logic of the profile: which pulse (if any) is on at each sample.
 

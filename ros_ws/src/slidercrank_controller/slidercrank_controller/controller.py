@@ -116,8 +116,8 @@ def make_law(params: ControllerParams) -> PulseLaw:
     if params.mode == "open_loop":
         return OpenLoop()
     if params.law == "paper":
-        return PaperLaw(params.paper, params.pulse_min, params.pulse_max)
-    resonance = ResonanceLaw(params.resonance, params.pulse_min, params.pulse_max)
+        return PaperLaw(params.paper, params.pulse_limits)
+    resonance = ResonanceLaw(params.resonance, params.pulse_limits)
     if params.law == "extremum":
         return ExtremumSeekingLaw(resonance, params.extremum)
     return resonance
@@ -193,11 +193,7 @@ class ActAndWaitController:
         if isinstance(old_law, ExtremumSeekingLaw) and isinstance(self._law, ExtremumSeekingLaw):
             self._law.take_state_from(old_law)
         if params.mode == "closed_loop":
-            lo, hi = params.pulse_min, params.pulse_max
-            self._heights = PulseHeights(
-                positive=min(hi, max(lo, self._heights.positive)),
-                negative=-min(hi, max(lo, -self._heights.negative)),
-            )
+            self._heights = params.pulse_limits.clip(self._heights)
 
     def reset(self) -> None:
         """Back to the state after construction (initial pulse heights, no history)."""
@@ -280,12 +276,7 @@ class ActAndWaitController:
             return False
         if force is None:
             # Hand-over at this turning point: the law starts from heights doing the same work.
-            h = startup.handover_heights
-            lo, hi = self._params.pulse_min, self._params.pulse_max
-            self._heights = PulseHeights(
-                positive=min(hi, max(lo, h.positive)),
-                negative=-min(hi, max(lo, -h.negative)),
-            )
+            self._heights = self._params.pulse_limits.clip(startup.handover_heights)
             return False
         events: tuple[TurningPointEvent, ...] = ()
         if tp is not None:

@@ -4,8 +4,9 @@ At every turning point a law may change a pulse height. Loop 1, the position (tr
 controller, raises it from the position error against the dead centre (the piston stopping short
 of -r or +r while the crank still oscillates); loop 2, the rod-load controller, acts on the rod
 load measured at the turning point. Heights are handled as magnitudes here (the positive pulse
-``+|F|``, the negative one ``-|F|``) and clipped to ``[pulse_min, pulse_max]``. Numbers quoted
-below are from this project's plant core with Table 1 (see ``docs/controller.md`` for the runs).
+``+|F|``, the negative one ``-|F|``) and clipped to ``[pulse_min, pulse_max]``
+(:class:`~.act_and_wait.PulseLimits`). Numbers quoted below are from this project's plant core
+with Table 1 (see ``docs/controller.md`` for the runs).
 
 ``paper`` -- the law as printed
     At a turning point the pulse launched there (BDC side: the positive pulse, TDC side: the
@@ -70,11 +71,10 @@ below are from this project's plant core with Table 1 (see ``docs/controller.md`
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.act_and_wait import PulseHeights, PulseLimits
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.table import check_fields, field_meta
 
@@ -130,29 +130,8 @@ def signed_axial_load(tp: TurningPoint) -> float:
     return tp.rod_load_x if tp.side is Side.TDC else -tp.rod_load_x
 
 
-def _apply(
-    heights: PulseHeights,
-    d_positive: float,
-    d_negative: float,
-    pulse_min: float,
-    pulse_max: float,
-) -> PulseHeights:
-    """Add magnitude changes to both pulses and clip each magnitude to the limits."""
-    positive = min(pulse_max, max(pulse_min, heights.positive + d_positive))
-    negative = min(pulse_max, max(pulse_min, -heights.negative + d_negative))
-    return PulseHeights(positive=positive, negative=-negative)
-
-
 def _clip(value: float, lo: float, hi: float) -> float:
     return min(hi, max(lo, value))
-
-
-def _check_limits(pulse_min: float, pulse_max: float) -> None:
-    if not (0.0 <= pulse_min <= pulse_max and math.isfinite(pulse_max)):
-        raise ValueError(
-            f"pulse limits must satisfy 0 <= pulse_min <= pulse_max < inf, got "
-            f"pulse_min = {pulse_min!r} N, pulse_max = {pulse_max!r} N"
-        )
 
 
 class OpenLoop:
@@ -280,17 +259,12 @@ class PaperLaw:
     """The paper's two loops as printed (see the module docstring).
 
     :param config: gains and reference (:class:`PaperConfig`).
-    :param pulse_min: lower limit of each pulse magnitude [N].
-    :param pulse_max: upper limit of each pulse magnitude [N].
+    :param limits: limits of each pulse magnitude.
     """
 
     config: PaperConfig
-    pulse_min: float
-    pulse_max: float
+    limits: PulseLimits
     name: str = "paper"
-
-    def __post_init__(self) -> None:
-        _check_limits(self.pulse_min, self.pulse_max)
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """|F| <- |F| + k_position e - k_load (|R| - R_ref) for the pulse launched at ``tp``."""
@@ -299,9 +273,9 @@ class PaperLaw:
         load_term = -c.k_load * (tp.rod_load - c.reference_load)
         own = position_term + load_term
         if tp.side is Side.BDC:  # the positive pulse starts here
-            new = _apply(heights, own, 0.0, self.pulse_min, self.pulse_max)
+            new = self.limits.add(heights, own, 0.0)
             return LawStep(new, position_term, 0.0, load_term, 0.0, tp.rod_load)
-        new = _apply(heights, 0.0, own, self.pulse_min, self.pulse_max)
+        new = self.limits.add(heights, 0.0, own)
         return LawStep(new, 0.0, position_term, 0.0, load_term, tp.rod_load)
 
 
@@ -310,17 +284,12 @@ class ResonanceLaw:
     """The default law (see the module docstring).
 
     :param config: gains, reference, margin and step limit (:class:`ResonanceConfig`).
-    :param pulse_min: lower limit of each pulse magnitude [N].
-    :param pulse_max: upper limit of each pulse magnitude [N].
+    :param limits: limits of each pulse magnitude.
     """
 
     config: ResonanceConfig
-    pulse_min: float
-    pulse_max: float
+    limits: PulseLimits
     name: str = "resonance"
-
-    def __post_init__(self) -> None:
-        _check_limits(self.pulse_min, self.pulse_max)
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """Loop 1 (not rotating) or loop 2 (rotating) on the pulse that drives towards ``tp``."""
@@ -338,7 +307,7 @@ class ResonanceLaw:
         change = _clip(position_term + load_term, -c.max_step, c.max_step)
         # The positive pulse (launched at BDC) decides the arrival at TDC and vice versa.
         if tp.side is Side.TDC:
-            new = _apply(heights, change, 0.0, self.pulse_min, self.pulse_max)
+            new = self.limits.add(heights, change, 0.0)
             return LawStep(new, position_term, 0.0, load_term, 0.0, s)
-        new = _apply(heights, 0.0, change, self.pulse_min, self.pulse_max)
+        new = self.limits.add(heights, 0.0, change)
         return LawStep(new, 0.0, position_term, 0.0, load_term, s)

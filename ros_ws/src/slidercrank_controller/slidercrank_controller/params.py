@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from slidercrank_controller.act_and_wait import PulseLimits
 from slidercrank_controller.extremum import EXTREMUM_COSTS, ExtremumConfig
 from slidercrank_controller.laws import LAW_NAMES, PaperConfig, ResonanceConfig
 from slidercrank_controller.startup import EnergyConfig
@@ -238,22 +239,26 @@ class ControllerParams:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        if self.pulse_min > self.pulse_max:
-            raise ParameterError(
-                f"parameter 'pulse_min' = {self.pulse_min!r} N is above the limit "
-                f"'pulse_max' = {self.pulse_max!r} N"
-            )
+        try:
+            limits = self.pulse_limits  # the one check of pulse_min <= pulse_max
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
         if self.mode == "closed_loop":
             for name, magnitude in (
                 ("pulse_positive", self.pulse_positive),
                 ("pulse_negative", -self.pulse_negative),
             ):
-                if not self.pulse_min <= magnitude <= self.pulse_max:
+                if not limits.contains(magnitude):
                     raise ParameterError(
                         f"parameter {name!r} = {getattr(self, name)!r} N: its magnitude must lie "
                         f"within the limits pulse_min = {self.pulse_min!r} N and "
                         f"pulse_max = {self.pulse_max!r} N in closed loop"
                     )
+
+    @property
+    def pulse_limits(self) -> PulseLimits:
+        """``pulse_min`` / ``pulse_max`` as the limits the laws and the controller clip to."""
+        return PulseLimits(self.pulse_min, self.pulse_max)
 
     @classmethod
     def from_mapping(

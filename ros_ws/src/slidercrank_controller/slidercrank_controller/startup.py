@@ -78,20 +78,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-from scipy.optimize import brentq
-
 from slidercrank_controller.act_and_wait import Phase, PulseHeights
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import check_fields, field_meta
 from slidercrank_model import dynamics as dyn
-from slidercrank_model import kinematics as kin
+from slidercrank_model import energy as model_energy
+from slidercrank_model.energy import CoastLoss
 from slidercrank_model.params import PlantParams
-from slidercrank_model.rod_load import rod_load
 
 #: Crank angle of each dead centre [rad].
-DEAD_CENTRE_ANGLE = {Side.TDC: 0.0, Side.BDC: math.pi}
+DEAD_CENTRE_ANGLE = {Side.TDC: model_energy.TDC_ANGLE, Side.BDC: model_energy.BDC_ANGLE}
 
 #: Stroke kinds of :class:`EnergyStartup`.
 PUMP = "pump"
@@ -106,101 +103,10 @@ def _other(side: Side) -> Side:
     return Side.BDC if side is Side.TDC else Side.TDC
 
 
-def _wrap(angle: float) -> float:
-    """Angle wrapped into [−π, π) [rad]."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-class CoastLoss:
-    """Damper loss D(θ) [J] coasting (F = 0) from θ to a destination with a given end energy.
-
-    The destination is a dead centre (``to_turning_point=False``: arrive there with energy
-    ``end_energy``) or the turning angle where V(θ) = ``end_energy`` on the way to it. The crank
-    reaches the destination along the half-turn it is on, so the table is kept per branch:
-    θ = θ_d + b u, b = ±1, u ∈ [0, π]. Integrated backwards from the destination,
-
-        dD/du = C (dx_p/dθ)² |θ̇|,   ½ M(θ) θ̇² = end_energy + D − V(θ)     (Eq. 1, A.8)
-
-    on a grid of ``points`` angles. D is small next to E (≤ 0.04 J), so the coarse explicit
-    integration is accurate to well under a millijoule.
-    """
-
-    def __init__(
-        self,
-        model: PlantParams,
-        destination: Side,
-        end_energy: float,
-        *,
-        to_turning_point: bool,
-        points: int = 721,
-    ) -> None:
-        self.destination = destination
-        self.end_energy = end_energy
-        theta_d = DEAD_CENTRE_ANGLE[destination]
-        self._theta_d = theta_d
-        self._u = np.linspace(0.0, math.pi, points)
-        self._loss: dict[int, np.ndarray] = {}
-        for b in (1, -1):
-            th = theta_d + b * self._u
-            mid = theta_d + b * 0.5 * (self._u[1:] + self._u[:-1])
-            v_mid = dyn.potential_energy(mid, model)
-            m_mid = dyn.mass(mid, model)
-            x1_mid = kin.dx_p_dtheta(mid, model)
-            du = np.diff(self._u)
-            loss = np.zeros(points)
-            if to_turning_point:
-                below = np.flatnonzero(dyn.potential_energy(th, model) <= end_energy)
-                start = int(below[0]) if below.size else points
-            else:
-                start = 0
-            d = 0.0
-            for i in range(start, points - 1):
-                # Kinetic energy half a grid step further out; <= 0 only next to the turning
-                # angle (the coast starts from rest there) or beyond reach: no loss added.
-                kinetic = end_energy + d - float(v_mid[i])
-                if kinetic > 0.0:
-                    w = math.sqrt(2.0 * kinetic / float(m_mid[i]))
-                    d += model.c * float(x1_mid[i]) ** 2 * w * float(du[i])
-                loss[i + 1] = d
-            self._loss[b] = loss
-
-    def __call__(self, theta: float) -> float:
-        """D [J] from ``theta`` [rad, unwrapped] to the destination along the current branch."""
-        d = _wrap(theta - self._theta_d)
-        b = 1 if d >= 0.0 else -1
-        return float(np.interp(abs(d), self._u, self._loss[b]))
-
-    def branch(self, theta: float) -> int:
-        """Branch sign b of ``theta`` relative to the destination (see the class docstring)."""
-        return 1 if _wrap(theta - self._theta_d) >= 0.0 else -1
-
-
 def dead_centre_speed(model: PlantParams, side: Side, signed_load: float) -> float:
-    """Crank speed |θ̇| [rad/s] at which the signed axial load at a dead centre is ``signed_load``.
-
-    s = +R_x at TDC, −R_x at BDC (:func:`.laws.signed_axial_load`) with F = 0; s = k r at rest
-    and falls with θ̇² (the piston's inertia takes over the spring), so the root is unique.
-
-    :raises ValueError: ``signed_load`` is not below the load at rest.
-    """
-    theta = DEAD_CENTRE_ANGLE[side]
-    sign = 1.0 if side is Side.TDC else -1.0
-
-    def s(w: float) -> float:
-        thdd = float(dyn.acceleration(theta, w, 0.0, model))
-        return sign * float(rod_load(theta, w, thdd, 0.0, model)[0]) - signed_load
-
-    if not s(0.0) > 0.0:
-        raise ValueError(
-            f"signed arrival load {signed_load!r} N must be below the load at rest "
-            f"{s(0.0) + signed_load:.3f} N at the {side.name}"
-        )
-    hi = 10.0
-    while s(hi) > 0.0:
-        hi *= 2.0
-        if hi > 1e5:
-            raise ValueError(f"no crank speed gives the signed load {signed_load!r} N")
-    return float(brentq(s, 0.0, hi, xtol=1e-12))
+    """Crank speed |θ̇| [rad/s] at which the signed axial load at ``side``'s dead centre is
+    ``signed_load`` (:func:`slidercrank_model.energy.dead_centre_speed`)."""
+    return model_energy.dead_centre_speed(model, DEAD_CENTRE_ANGLE[side], signed_load)
 
 
 @dataclass(frozen=True, slots=True)
@@ -338,7 +244,8 @@ class EnergyStartup:
             s: float(dyn.energy(DEAD_CENTRE_ANGLE[s], self.arrival_speed[s], model)) for s in Side
         }
         self.pass_loss = {
-            s: CoastLoss(model, s, self.pass_energy[s], to_turning_point=False) for s in Side
+            s: CoastLoss(model, DEAD_CENTRE_ANGLE[s], self.pass_energy[s], to_turning_point=False)
+            for s in Side
         }
         self.loss_scale = 1.0
         self._nominal_pump = {(s, b): self._pump_target(s, b) for s in Side for b in (1, -1)}
@@ -368,29 +275,23 @@ class EnergyStartup:
         the energy there is V(θ) (θ̇ = 0), lower the further out, and the next stroke (to the
         other side) can pass from every u up to the limit.
         """
-        theta_s = DEAD_CENTRE_ANGLE[side]
         nxt = _other(side)
 
-        def feasible(u: float) -> bool:
-            th = theta_s + branch * u
-            e = float(dyn.potential_energy(th, self.model))
-            return self.can_pass(nxt, th, e, float(kin.x_p(th, self.model)))
+        def can_pass(theta: float, e: float, x_p: float) -> bool:
+            return self.can_pass(nxt, theta, e, x_p)
 
-        lo, hi = math.radians(0.1), 0.5 * math.pi
-        if not feasible(lo):
+        try:
+            th = model_energy.lowest_turning_angle(
+                self.model, DEAD_CENTRE_ANGLE[side], branch, can_pass
+            )
+        except ValueError:
             raise ValueError(
                 f"a launch of {self.config.force!r} N cannot carry the crank over the "
                 f"{nxt.name} dead centre from any turning point (more force needed)"
-            )
-        if feasible(hi):
-            lo = hi
-        while hi - lo > 1e-4:
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
-        th = theta_s + branch * lo
-        energy = float(dyn.potential_energy(th, self.model)) + self.config.pump_margin
-        loss = CoastLoss(self.model, side, energy, to_turning_point=True)
-        return PumpTarget(energy, th % (2.0 * math.pi), loss)
+            ) from None
+        target = float(dyn.potential_energy(th, self.model)) + self.config.pump_margin
+        loss = CoastLoss(self.model, DEAD_CENTRE_ANGLE[side], target, to_turning_point=True)
+        return PumpTarget(target, th % (2.0 * math.pi), loss)
 
     # ---- running ------------------------------------------------------------------------------
 

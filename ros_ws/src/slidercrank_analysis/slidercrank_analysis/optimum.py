@@ -1,0 +1,188 @@
+"""The open-loop optimum: the two fixed pulse heights with the lowest steady rod load.
+
+The act-and-wait profile of paper Fig. 4 keeps its widths (launch from each turning point to
+mid-stroke), so a steady orbit is set by the two pulse heights (F+, F−) alone. The optimum is
+the pair that minimises a steady figure of merit of the report (:mod:`.merit`) over that plane:
+the cycle-peak rod load (max |R| per cycle) or the rod load at the turning points, each taken
+as its *max* over the steady window (the last :data:`STEADY_CYCLES` cycles ≈ 8 s of a run, the
+window of the closed-loop targets) of an open-loop run started spinning (:func:`.offline.
+sweep_point`). The valley is narrow along F+ + |F−| (the energy per cycle, i.e. the
+frequency) and wide across it, so :func:`find_optimum` refines a coarse grid cell with
+Nelder–Mead in the coordinates (sum, difference).
+
+:data:`TABLE1` stores the result for Table 1 (``scripts/sweep_open_loop.py --optimise``
+recomputes it; the figures and the date are in ``docs/controller.md``); :func:`distance` says
+how far a run's figures are from an optimum, which the report prints beside them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slidercrank_analysis.offline import SPIN_SPEED, open_loop_params, run
+from slidercrank_model.imperfection import ImperfectionParams
+from slidercrank_model.params import PlantParams
+
+#: Steady window of the optimum and of the closed-loop targets: the last 41 cycles (≈ 8 s at
+#: the optimum's 5.15 Hz).
+STEADY_CYCLES = 41
+
+#: Objectives: name -> the figure of merit (:func:`.merit.figures` key) it minimises.
+OBJECTIVES: dict[str, str] = {
+    "cycle_peak": "rod_load_cycle_peak_max_n",
+    "turning_points": "rod_load_turning_points_max_n",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Optimum:
+    """One optimum of the (F+, F−) plane and the steady figures of its orbit."""
+
+    objective: str
+    """'cycle_peak' or 'turning_points' (:data:`OBJECTIVES`)."""
+    pulse_positive: float
+    """[N]"""
+    pulse_negative: float
+    """[N]"""
+    frequency: float
+    """Steady frequency [Hz]."""
+    cycle_peak_max: float
+    """[N]"""
+    cycle_peak_mean: float
+    """[N]"""
+    tp_load_max: float
+    """[N]"""
+    tp_load_mean: float
+    """[N]"""
+    evaluations: int = 0
+    """Open-loop runs the search took (0: stored)."""
+
+    @property
+    def value(self) -> float:
+        """The minimised figure [N]."""
+        return self.cycle_peak_max if self.objective == "cycle_peak" else self.tp_load_max
+
+
+#: The optima for Table 1 (``scripts/sweep_open_loop.py --optimise``, default arguments).
+TABLE1: dict[str, Optimum] = {}
+
+
+def steady_figures(
+    plant: PlantParams,
+    positive: float,
+    negative: float,
+    *,
+    duration: float = 30.0,
+    imperfection: ImperfectionParams | None = None,
+) -> dict[str, Any]:
+    """The figures of merit of the open-loop orbit with fixed pulses, started spinning."""
+    result = run(
+        plant,
+        open_loop_params(positive, negative),
+        duration,
+        theta0=0.0,
+        theta_dot0=SPIN_SPEED,
+        imperfection=imperfection,
+        cycles=STEADY_CYCLES,
+    )
+    return result.figures
+
+
+def _optimum(objective: str, p: float, n: float, f: dict[str, Any], evals: int) -> Optimum:
+    return Optimum(
+        objective=objective,
+        pulse_positive=p,
+        pulse_negative=n,
+        frequency=float(f["steady_frequency_hz"]),
+        cycle_peak_max=float(f["rod_load_cycle_peak_max_n"]),
+        cycle_peak_mean=float(f["rod_load_cycle_peak_n"]),
+        tp_load_max=float(f["rod_load_turning_points_max_n"]),
+        tp_load_mean=float(f["rod_load_turning_points_n"]),
+        evaluations=evals,
+    )
+
+
+def find_optimum(
+    plant: PlantParams,
+    objective: str,
+    start: tuple[float, float],
+    *,
+    sum_step: float = 0.01,
+    difference_step: float = 0.05,
+    tolerance: float = 0.002,
+    max_evaluations: int = 40,
+    imperfection: ImperfectionParams | None = None,
+    duration: float = 30.0,
+    progress: Callable[[float, float, float], None] | None = None,
+) -> Optimum:
+    """Nelder–Mead on the steady figure of ``objective`` from ``start`` (F+, F−) [N].
+
+    :param sum_step: initial simplex step along F+ + |F−| [N] (the narrow direction).
+    :param difference_step: initial simplex step along F+ − |F−| [N].
+    :param tolerance: stop when the simplex is this small in both coordinates [N].
+    :param progress: called with (F+, F−, value) after every run.
+    """
+    from scipy.optimize import minimize
+
+    key = OBJECTIVES[objective]
+    cache: dict[tuple[float, float], dict[str, Any]] = {}
+
+    def heights(z: np.ndarray) -> tuple[float, float]:
+        s, d = float(z[0]), float(z[1])
+        return round(0.5 * (s + d), 6), round(-0.5 * (s - d), 6)
+
+    def cost(z: np.ndarray) -> float:
+        p, n = heights(z)
+        if p < 0.0 or n > 0.0:
+            return math.inf
+        if (p, n) not in cache:
+            f = steady_figures(plant, p, n, duration=duration, imperfection=imperfection)
+            cache[(p, n)] = f
+            value = float(f[key]) if f["rotating_at_end"] else math.inf
+            if progress is not None:
+                progress(p, n, value)
+        f = cache[(p, n)]
+        return float(f[key]) if f["rotating_at_end"] else math.inf
+
+    p0, n0 = start
+    z0 = np.array([p0 - n0, p0 + n0])
+    simplex = z0 + np.array([[0.0, 0.0], [sum_step, 0.0], [0.0, difference_step]])
+    res = minimize(
+        cost,
+        z0,
+        method="Nelder-Mead",
+        options={
+            "initial_simplex": simplex,
+            "xatol": tolerance,
+            "fatol": 1e-3,
+            "maxfev": max_evaluations,
+        },
+    )
+    best = min(cache, key=lambda k: float(cache[k][key]) if cache[k]["rotating_at_end"] else 1e9)
+    del res
+    return _optimum(objective, best[0], best[1], cache[best], len(cache))
+
+
+def distance(figures: dict[str, Any], optimum: Optimum) -> dict[str, float]:
+    """How far a run's steady figures are from ``optimum``: ratios to the optimum's value.
+
+    :param figures: :func:`.merit.figures` of the run (with the same steady window).
+    :returns: ``cycle_peak_max_ratio``, ``tp_load_max_ratio`` and ``frequency_error``
+        (relative); NaN where the run has no figure.
+    """
+
+    def ratio(key: str, ref: float) -> float:
+        v = figures.get(key)
+        return float(v) / ref if v is not None and ref > 0 else math.nan
+
+    f = figures.get("steady_frequency_hz")
+    return {
+        "cycle_peak_max_ratio": ratio("rod_load_cycle_peak_max_n", optimum.cycle_peak_max),
+        "tp_load_max_ratio": ratio("rod_load_turning_points_max_n", optimum.tp_load_max),
+        "frequency_error": float(f) / optimum.frequency - 1.0 if f else math.nan,
+    }
