@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from slidercrank_analysis.offline import SPIN_SPEED, open_loop_params, run
+from slidercrank_controller.params import ControllerParams
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.params import PlantParams
 
@@ -79,11 +80,17 @@ def steady_figures(
     *,
     duration: float = 30.0,
     imperfection: ImperfectionParams | None = None,
+    exact_switch_off: bool = False,
 ) -> dict[str, Any]:
-    """The figures of merit of the open-loop orbit with fixed pulses, started spinning."""
+    """The figures of merit of the open-loop orbit with fixed pulses, started spinning.
+
+    :param exact_switch_off: the controller's ``exact_switch_off`` (launches end at x_mid
+        between samples).
+    """
+    base = ControllerParams(exact_switch_off=exact_switch_off)
     result = run(
         plant,
-        open_loop_params(positive, negative),
+        open_loop_params(positive, negative, base),
         duration,
         theta0=0.0,
         theta_dot0=SPIN_SPEED,
@@ -118,6 +125,7 @@ def find_optimum(
     max_evaluations: int = 40,
     imperfection: ImperfectionParams | None = None,
     duration: float = 30.0,
+    exact_switch_off: bool = False,
     progress: Callable[[float, float, float], None] | None = None,
 ) -> Optimum:
     """Nelder–Mead on the steady figure of ``objective`` from ``start`` (F+, F−) [N].
@@ -141,7 +149,14 @@ def find_optimum(
         if p < 0.0 or n > 0.0:
             return math.inf
         if (p, n) not in cache:
-            f = steady_figures(plant, p, n, duration=duration, imperfection=imperfection)
+            f = steady_figures(
+                plant,
+                p,
+                n,
+                duration=duration,
+                imperfection=imperfection,
+                exact_switch_off=exact_switch_off,
+            )
             cache[(p, n)] = f
             value = float(f[key]) if f["rotating_at_end"] else math.inf
             if progress is not None:

@@ -8,9 +8,12 @@
     mode: closed_loop            # 'closed_loop' (the law sets the pulses) or 'open_loop' (fixed)
     law: resonance               # 'resonance' (default, converges), 'paper' (section 2.2 as printed)
                                  # or 'extremum' (resonance + extremum seeking, docs/beyond-the-paper.md)
+                                 # or 'seek' (decaying-dither search of the lowest cycle peak, then
+                                 # held; use with exact_switch_off: true, docs/controller.md)
     startup: law                 # 'law' (loop 1 of the law, the paper) or 'energy' (issue 8: < 8 N)
     pulse_positive: 0.5          # launch from the BDC side [N]: fixed (open loop) / initial (closed)
     pulse_negative: -0.5         # launch from the TDC side [N]: fixed (open loop) / initial (closed)
+    exact_switch_off: false      # end launches at x_mid between samples (law 'seek': true)
     pulse_min: 0.0               # lower limit of each pulse magnitude, closed loop [N]
     pulse_max: 5.0               # upper limit of each pulse magnitude, closed loop [N]
     resonance:                   # law 'resonance' (laws.ResonanceConfig, docs/controller.md)
@@ -34,6 +37,19 @@
       max_step: 0.75             # largest reference change per period [N]
       reference_min: -8.0        # [N]
       reference_max: 8.0         # [N]
+    seek:                        # law 'seek' (seek.SeekConfig; inner loop: resonance.*)
+      initial_reference: -0.5    # initial signed dead-centre load reference [N]
+      turning_point_weight: 0.6  # cost = cycle peak + this x the cycle's larger turning-point load
+      dither: 0.5                # first square-wave dither amplitude on the reference [N]
+      decay: 0.5                 # dither amplitude factor per period (+ - - +)
+      dither_off: 0.1            # below this the dither stops and the reference is held [N]
+      settled_load: 1.0          # search starts once mean |s - s_ref| is below this [N]
+      half_period: 6             # cycles per quarter of the dither period
+      settle: 3                  # cycles after each switch left out of the average
+      gain: 1.5                  # reference change per unit cost gradient, per period [N]
+      max_step: 0.5              # largest reference change per period at the first amplitude [N]
+      reference_min: -5.0        # [N]
+      reference_max: 5.0         # [N]
     energy:                      # start-up 'energy' (startup.EnergyConfig, docs/beyond-the-paper.md)
       force: 3.0                 # launch height during start-up [N] (the start-up's peak force)
       arrival_load: 0.0          # signed dead-centre load aimed for on arrival [N] (0: resonance)

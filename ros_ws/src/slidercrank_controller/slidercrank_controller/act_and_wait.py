@@ -114,10 +114,11 @@ class ActAndWaitProfile:
     :param x_mid: mid-stroke piston position x_p(90°) where each launch ends [m].
     """
 
-    def __init__(self, x_mid: float) -> None:
+    def __init__(self, x_mid: float, *, exact_switch_off: bool = False) -> None:
         if not math.isfinite(x_mid):
             raise ValueError(f"x_mid = {x_mid!r} must be finite")
         self._x_mid = x_mid
+        self._exact = exact_switch_off
         self.reset()
 
     @property
@@ -133,12 +134,23 @@ class ActAndWaitProfile:
     def reset(self) -> None:
         """Back to waiting for the first turning point."""
         self._phase = Phase.WAIT
+        self._fraction = 1.0
 
-    def update(self, x_p: float, turning_point: Side | None) -> Phase:
+    @property
+    def fraction(self) -> float:
+        """Share of the pulse height to hold over the next step: 1, except on the last step of a
+        launch with ``exact_switch_off`` (the part of that step before x_mid)."""
+        return self._fraction
+
+    def update(
+        self, x_p: float, turning_point: Side | None, v_p: float = 0.0, dt: float = 0.0
+    ) -> Phase:
         """Advance the phase by one sample.
 
         :param x_p: piston position of the sample [m].
         :param turning_point: side of the turning point confirmed at this sample, if any.
+        :param v_p: piston velocity of the sample [m/s] (``exact_switch_off`` only).
+        :param dt: time to the next sample [s] (``exact_switch_off`` only; 0: unknown).
         :returns: the phase that holds over the step that follows this sample.
         """
         if turning_point is Side.BDC:
@@ -150,7 +162,27 @@ class ActAndWaitProfile:
         )
         if ended:
             self._phase = Phase.WAIT
+        if self._exact:
+            self._fraction = self._last_step_share(x_p, v_p, dt)
         return self._phase
+
+    def _last_step_share(self, x_p: float, v_p: float, dt: float) -> float:
+        """The part of the next step a launch still has before x_mid (1: all of it).
+
+        A launch ends at the first sample past x_mid, so it overshoots by up to one step
+        (v_p dt ≈ 0.7 mm at 1 kHz) and does up to F v_p dt (≈ 1 mJ) more work than the profile's,
+        different from cycle to cycle: that work is the cycle-to-cycle jitter of the dead-centre
+        speeds (≈ ±0.5 N of signed load). Holding F (x_mid − x_p) / (v_p dt) over the last step
+        does the profile's work F |x_mid − x_tp| to first order, as a switch-off between
+        samples would.
+        """
+        if self._phase is Phase.WAIT or dt <= 0.0:
+            return 1.0
+        ahead = v_p * dt
+        remaining = self._x_mid - x_p
+        if ahead * remaining > 0.0 and abs(ahead) > abs(remaining):
+            return remaining / ahead
+        return 1.0
 
     @staticmethod
     def force(phase: Phase, heights: PulseHeights) -> float:

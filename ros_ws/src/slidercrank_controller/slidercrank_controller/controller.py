@@ -43,6 +43,7 @@ from slidercrank_controller.laws import (
     signed_axial_load,
 )
 from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.seek import SeekLaw
 from slidercrank_controller.startup import EnergyStartup
 from slidercrank_controller.turning_points import (
     DeadCentrePassage,
@@ -120,6 +121,8 @@ def make_law(params: ControllerParams) -> PulseLaw:
     resonance = ResonanceLaw(params.resonance, params.pulse_limits)
     if params.law == "extremum":
         return ExtremumSeekingLaw(resonance, params.extremum)
+    if params.law == "seek":
+        return SeekLaw(resonance, params.seek)
     return resonance
 
 
@@ -152,7 +155,7 @@ class ActAndWaitController:
         self._law = make_law(params)
         self._rotation = RotationDetector(**asdict(params.rotation))
         self._turning = TurningPointDetector(params.model.r, **asdict(params.turning_points))
-        self._profile = ActAndWaitProfile(self._x_mid)
+        self._profile = ActAndWaitProfile(self._x_mid, exact_switch_off=params.exact_switch_off)
         self._startup = make_startup(params)
         self.reset()
 
@@ -192,6 +195,8 @@ class ActAndWaitController:
         old_law, self._law = self._law, make_law(params)
         if isinstance(old_law, ExtremumSeekingLaw) and isinstance(self._law, ExtremumSeekingLaw):
             self._law.take_state_from(old_law)
+        if isinstance(old_law, SeekLaw) and isinstance(self._law, SeekLaw):
+            self._law.take_state_from(old_law)
         if params.mode == "closed_loop":
             self._heights = params.pulse_limits.clip(self._heights)
 
@@ -225,6 +230,8 @@ class ActAndWaitController:
         The turning-point events this sample produced are in :attr:`last_events` afterwards.
         """
         self._samples += 1
+        # The step this answer is held over, taken as the last one (lockstep: exactly dt).
+        dt = sample.t - self._t if math.isfinite(self._t) else 0.0
         self._t = sample.t
         self._last_passage = self._rotation.update(sample)
         tp = self._turning.update(sample)
@@ -252,8 +259,10 @@ class ActAndWaitController:
                 ),
             )
         self._last_events = events
-        phase = self._profile.update(sample.x_p, tp.side if tp is not None else None)
-        self._force = ActAndWaitProfile.force(phase, self._heights)
+        phase = self._profile.update(
+            sample.x_p, tp.side if tp is not None else None, sample.v_p, dt
+        )
+        self._force = ActAndWaitProfile.force(phase, self._heights) * self._profile.fraction
         return self._force
 
     def _startup_step(self, sample: Sample, tp: TurningPoint | None) -> bool:

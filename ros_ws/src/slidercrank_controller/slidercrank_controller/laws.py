@@ -80,8 +80,9 @@ from slidercrank_interface.table import check_fields, field_meta
 
 #: Names of the selectable laws (the ``law`` parameter), the default first. ``extremum`` (the
 #: ``resonance`` law with its reference found online by extremum seeking) lives in
-#: :mod:`slidercrank_controller.extremum`.
-LAW_NAMES: tuple[str, ...] = ("resonance", "paper", "extremum")
+#: :mod:`slidercrank_controller.extremum`, ``seek`` (the same with a decaying dither, then
+#: held) in :mod:`slidercrank_controller.seek`.
+LAW_NAMES: tuple[str, ...] = ("resonance", "paper", "extremum", "seek")
 
 
 @dataclass(frozen=True, slots=True)

@@ -9,7 +9,8 @@ file (``config/controller.yaml``, ``/**: ros__parameters:``) with
 
 Nested sub-tables, as ros2_controllers' parameter files: each law's own configuration dataclass
 is its sub-table (``resonance.*`` :class:`~.laws.ResonanceConfig`, ``paper.*``
-:class:`~.laws.PaperConfig`, ``extremum.*`` :class:`~.extremum.ExtremumConfig`, ``energy.*``
+:class:`~.laws.PaperConfig`, ``extremum.*`` :class:`~.extremum.ExtremumConfig`, ``seek.*``
+:class:`~.seek.SeekConfig`, ``energy.*``
 :class:`~.startup.EnergyConfig`), the detectors' are ``turning_points.*`` and ``rotation.*``, and
 ``model.*`` is the plant's own :class:`~slidercrank_model.params.PlantParams` (same names,
 descriptions, ranges and Table 1 defaults; r and l among them).
@@ -28,6 +29,7 @@ from typing import Any
 from slidercrank_controller.act_and_wait import PulseLimits
 from slidercrank_controller.extremum import EXTREMUM_COSTS, ExtremumConfig
 from slidercrank_controller.laws import LAW_NAMES, PaperConfig, ResonanceConfig
+from slidercrank_controller.seek import SeekConfig
 from slidercrank_controller.startup import EnergyConfig
 from slidercrank_interface.table import (
     ParameterError,
@@ -180,7 +182,8 @@ class ControllerParams:
             "closed-loop law: 'resonance' (default, converges: signed dead-centre rod load, "
             "pulse paired with the side it drives towards), 'paper' (as printed, section 2.2) "
             "or 'extremum' ('resonance' with its reference found online by extremum seeking "
-            "on the measured rod load)",
+            "on the measured rod load) or 'seek' (the same on the cycle peak with a decaying "
+            "dither, then held)",
             choices=LAW_NAMES,
             read_only=True,
         ),
@@ -217,6 +220,15 @@ class ControllerParams:
             read_only=True,
         ),
     )
+    exact_switch_off: bool = field(
+        default=False,
+        metadata=_m(
+            "end each launch at x_mid between samples: the last step of a launch holds the "
+            "share of the pulse height that does the profile's work up to x_mid (false: the "
+            "launch ends at the first sample past x_mid, up to one step late)",
+            read_only=True,
+        ),
+    )
     pulse_min: float = field(
         default=0.0,
         metadata=_m("lower limit of each pulse magnitude in closed loop", "N", 0.0, 1000.0),
@@ -228,6 +240,7 @@ class ControllerParams:
     resonance: ResonanceConfig = sub_table(ResonanceConfig)
     paper: PaperConfig = sub_table(PaperConfig)
     extremum: ExtremumConfig = sub_table(ExtremumConfig)
+    seek: SeekConfig = sub_table(SeekConfig)
     energy: EnergyConfig = sub_table(EnergyConfig)
     turning_points: TurningPointConfig = sub_table(TurningPointConfig)
     rotation: RotationConfig = sub_table(RotationConfig)

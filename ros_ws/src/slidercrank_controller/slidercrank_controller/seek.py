@@ -1,0 +1,346 @@
+"""Law ``seek``: find the lowest measured cycle peak, then hold it (issue 27).
+
+The ``resonance`` law (:mod:`.laws`) settles the signed dead-centre load s at a model-based
+reference (0: the dead centres passed on inertia alone); the cycle peak, the largest |R| over a
+cycle, is lowest elsewhere: it occurs just after the top dead centre, when the negative launch
+pushes the piston while dx_p/dθ is still small, so a crank slightly faster than resonance
+(s < 0, the inertia taking part of the pulse) lowers it. Where exactly depends on the mechanism,
+so this law finds it from the measurement:
+
+* the inner loop is the ``resonance`` law with its gains (loop 1 until rotation, loop 2 after),
+  its reference s_ref = ŝ ± a moved by a square-wave dither, + − − + (:data:`DITHER_SEQUENCE`),
+  switched every ``half_period`` cycles; the cost J of a cycle is its measured peak plus
+  ``turning_point_weight`` × its larger turning-point load, averaged over each half period
+  after ``settle`` cycles (the inner loop's common mode settles in ≈ 3 cycles). The search
+  starts once the inner loop has settled (mean |s − ŝ| < ``settled_load``);
+* after each full period, g = (J₊ − J₋) / 2a and ŝ ← ŝ − clip(γ g, ±max_step · a / a₀): near
+  the minimum J ≈ J* + ½ κ (s − s*)² with κ ≈ 0.7 N/N², so γ ≈ 1/κ is a Newton step;
+* the dither decays, a ← ``decay`` · a per period from a₀ = ``dither``; once it is below
+  ``dither_off`` it is switched off and ŝ is held: the law then *is* the ``resonance`` law at
+  the found reference, without any search cost left.
+
+What makes holding the optimum possible is the profile's exact switch-off
+(``exact_switch_off``, :class:`~.act_and_wait.ActAndWaitProfile`): a launch ended at the first
+sample past mid-stroke does up to F v_p dt ≈ 1 mJ of extra work, different in every cycle, which
+is ±0.5 N of dead-centre load and 0.3–0.7 N between the mean and the max cycle peak even with
+fixed pulses; ended between samples the jitter nearly vanishes. If rotation is lost the search
+restarts from the held ŝ with the dither at its last amplitude (no dither once held).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.laws import LawStep, ResonanceLaw, signed_axial_load
+from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_interface.sample import Sample
+from slidercrank_interface.table import ParameterError, check_fields, field_meta
+
+#: Dither signs over one period, each held for ``half_period`` cycles: + − − + cancels a linear
+#: drift of the cost (the inner loop's slow differential mode, ≈ 50 cycles) from the gradient.
+DITHER_SEQUENCE: tuple[float, ...] = (1.0, -1.0, -1.0, 1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class SeekConfig:
+    """Configuration of law ``seek`` (parameters ``seek.<name>``), validated at construction;
+    its inner loop is law ``resonance`` with the ``resonance.*`` gains."""
+
+    initial_reference: float = field(
+        default=-0.5,
+        metadata=field_meta(
+            "law 'seek': initial estimate of the signed dead-centre load reference with the "
+            "lowest cycle peak (> 0: slower, < 0: faster than resonance)",
+            "N",
+            -100.0,
+            100.0,
+        ),
+    )
+    turning_point_weight: float = field(
+        default=0.6,
+        metadata=field_meta(
+            "law 'seek': weight of the cycle's larger turning-point load in the cost (cost = "
+            "cycle peak + weight × that load; 0: the cycle peak alone)",
+            "",
+            0.0,
+            100.0,
+            read_only=False,
+        ),
+    )
+    dither: float = field(
+        default=0.5,
+        metadata=field_meta(
+            "law 'seek': first square-wave dither amplitude on the reference",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+        ),
+    )
+    decay: float = field(
+        default=0.5,
+        metadata=field_meta(
+            "law 'seek': dither amplitude factor per dither period",
+            "",
+            0.0,
+            1.0,
+            min_inclusive=False,
+        ),
+    )
+    dither_off: float = field(
+        default=0.1,
+        metadata=field_meta(
+            "law 'seek': below this amplitude the dither stops and the reference is held",
+            "N",
+            0.0,
+            100.0,
+        ),
+    )
+    settled_load: float = field(
+        default=1.0,
+        metadata=field_meta(
+            "law 'seek': the search starts (and restarts after a loss of rotation) once the "
+            "inner loop's mean |s − s_ref| over a half period is below this",
+            "N",
+            0.0,
+            1000.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    half_period: int = field(
+        default=6,
+        metadata=field_meta(
+            "law 'seek': cycles per dither step (four steps per period: + − − +)", "cycles", 2, 1000
+        ),
+    )
+    settle: int = field(
+        default=3,
+        metadata=field_meta(
+            "law 'seek': cycles after each dither switch left out of the cost average",
+            "cycles",
+            0,
+            999,
+        ),
+    )
+    gain: float = field(
+        default=1.5,
+        metadata=field_meta(
+            "law 'seek': reference change per unit of measured cost gradient (1/κ: a Newton step)",
+            "N",
+            0.0,
+            100.0,
+            read_only=False,
+        ),
+    )
+    max_step: float = field(
+        default=0.5,
+        metadata=field_meta(
+            "law 'seek': largest reference change per dither period at the first amplitude "
+            "(scaled by the amplitude over the first one)",
+            "N",
+            0.0,
+            100.0,
+            min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    reference_min: float = field(
+        default=-5.0,
+        metadata=field_meta(
+            "law 'seek': lowest reference (fastest)", "N", -100.0, 100.0, read_only=False
+        ),
+    )
+    reference_max: float = field(
+        default=5.0,
+        metadata=field_meta(
+            "law 'seek': highest reference (slowest)", "N", -100.0, 100.0, read_only=False
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.reference_min > self.reference_max:
+            raise ParameterError(
+                f"parameter 'reference_min' = {self.reference_min!r} N is above the limit "
+                f"'reference_max' = {self.reference_max!r} N"
+            )
+        if self.settle >= self.half_period:
+            raise ParameterError(
+                f"parameter 'settle' = {self.settle!r} cycles must be below "
+                f"'half_period' = {self.half_period!r} cycles (nothing left to measure)"
+            )
+        if not self.reference_min <= self.initial_reference <= self.reference_max:
+            raise ParameterError(
+                f"parameter 'initial_reference' = {self.initial_reference!r} N lies outside "
+                f"[reference_min, reference_max] = [{self.reference_min!r}, "
+                f"{self.reference_max!r}] N"
+            )
+
+
+@dataclass(frozen=True, slots=True)
+class SeekPeriod:
+    """One completed dither period of :class:`SeekLaw`."""
+
+    t: float
+    """Time of the turning point that completed it [s]."""
+    estimate: float
+    """Reference estimate ŝ during the period [N]."""
+    amplitude: float
+    """Dither amplitude a during the period [N]."""
+    cost_plus: float
+    """Mean cycle peak with ŝ + a [N]."""
+    cost_minus: float
+    """Mean cycle peak with ŝ − a [N]."""
+    new_estimate: float
+    """ŝ after the step [N]."""
+
+
+class SeekLaw:
+    """The ``resonance`` law with its reference found by a decaying-dither search, then held.
+
+    :param inner: the inner ``resonance`` law (its ``reference_load`` is replaced online).
+    :param config: dither, its decay, gain and the reference's range (:class:`SeekConfig`).
+    """
+
+    name = "seek"
+
+    # state of the dither period in progress (set by _restart_period)
+    _warm: bool
+    _error: float
+    _sign: float
+    _tps: int
+    _sum: float
+    _n: int
+    _quarter: int
+    _costs: dict[float, list[float]]
+    _cycle_peak: float
+    _cycle_tp: float
+
+    def __init__(self, inner: ResonanceLaw, config: SeekConfig) -> None:
+        self.inner = inner
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial estimate and amplitude, no history."""
+        self._estimate = self.config.initial_reference
+        self._amplitude = self.config.dither
+        self.history: list[SeekPeriod] = []
+        """Every completed dither period, in order."""
+        self._restart_period()
+
+    def take_state_from(self, other: SeekLaw) -> None:
+        """Continue where ``other`` was (new gains, same estimate, amplitude and period)."""
+        self._estimate = self._clip(other._estimate)
+        self._amplitude = other._amplitude
+        self.history = other.history
+        self._warm, self._sign, self._tps = other._warm, other._sign, other._tps
+        self._error = other._error
+        self._sum, self._n = other._sum, other._n
+        self._quarter = other._quarter
+        self._costs = {k: list(v) for k, v in other._costs.items()}
+        self._cycle_peak = other._cycle_peak
+        self._cycle_tp = other._cycle_tp
+
+    def _restart_period(self) -> None:
+        self._warm = True  # not measured until the inner loop has settled
+        self._error = 0.0
+        self._quarter = 0
+        self._sign = DITHER_SEQUENCE[0]
+        self._tps = 0
+        self._sum = 0.0
+        self._n = 0
+        self._costs = {1.0: [], -1.0: []}
+        self._cycle_peak = -1.0  # < 0: no cycle started yet
+        self._cycle_tp = 0.0
+
+    @property
+    def estimate(self) -> float:
+        """Current estimate ŝ of the best reference [N]."""
+        return self._estimate
+
+    @property
+    def amplitude(self) -> float:
+        """Current dither amplitude a [N] (0: held)."""
+        return self._amplitude
+
+    @property
+    def holding(self) -> bool:
+        """True once the dither is off and the reference is held."""
+        return self._amplitude == 0.0
+
+    @property
+    def reference(self) -> float:
+        """Reference the inner law uses now: ŝ ± a while searching, ŝ warming up or holding."""
+        if self._warm or self.holding:
+            return self._estimate
+        return self._clip(self._estimate + self._sign * self._amplitude)
+
+    def _clip(self, value: float) -> float:
+        return min(self.config.reference_max, max(self.config.reference_min, value))
+
+    def observe(self, sample: Sample) -> None:
+        """Feed every sample (the cycle peak needs the load between the turning points)."""
+        if self._cycle_peak >= 0.0:
+            self._cycle_peak = max(self._cycle_peak, sample.rod_load)
+
+    def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
+        """Dither bookkeeping, then the inner law with the current reference."""
+        if not rotating:
+            self._restart_period()
+        elif not self.holding:
+            self._measure(tp)
+        c = self.inner.config
+        law = replace(self.inner, config=replace(c, reference_load=self.reference))
+        return law.update(heights, tp, rotating)
+
+    def _measure(self, tp: TurningPoint) -> None:
+        cost: float | None = None
+        if tp.side is Side.BDC:  # a cycle runs from one BDC-side turning point to the next
+            if self._cycle_peak >= 0.0:
+                tp_load = max(self._cycle_tp, tp.rod_load)
+                peak = max(self._cycle_peak, tp.rod_load)
+                cost = peak + self.config.turning_point_weight * tp_load
+            self._cycle_peak = tp.rod_load
+            self._cycle_tp = tp.rod_load
+        else:
+            self._cycle_tp = max(self._cycle_tp, tp.rod_load)
+        self._tps += 1
+        if self._warm:
+            self._error += abs(signed_axial_load(tp) - self._estimate)
+        if cost is not None and self._tps > 2 * self.config.settle:
+            self._sum += cost
+            self._n += 1
+        if self._tps < 2 * self.config.half_period:
+            return
+        if self._warm:
+            # Searching starts once the inner loop has settled at the estimate: a cost measured
+            # during the start-up transient says nothing about the reference.
+            self._warm = self._error / self._tps >= self.config.settled_load
+            self._error = 0.0
+        else:
+            if self._n:
+                self._costs[self._sign].append(self._sum / self._n)
+            self._quarter += 1
+            if self._quarter == len(DITHER_SEQUENCE):
+                self._quarter = 0
+                if self._costs[1.0] and self._costs[-1.0]:
+                    self._step(tp.t)
+                self._costs = {1.0: [], -1.0: []}
+            self._sign = DITHER_SEQUENCE[self._quarter]
+        self._tps, self._sum, self._n = 0, 0.0, 0
+
+    def _step(self, t: float) -> None:
+        cfg, a = self.config, self._amplitude
+        j_plus = sum(self._costs[1.0]) / len(self._costs[1.0])
+        j_minus = sum(self._costs[-1.0]) / len(self._costs[-1.0])
+        gradient = (j_plus - j_minus) / (2.0 * a)
+        limit = cfg.max_step * a / cfg.dither
+        change = min(limit, max(-limit, -cfg.gain * gradient))
+        new = self._clip(self._estimate + change)
+        self.history.append(SeekPeriod(t, self._estimate, a, j_plus, j_minus, new))
+        self._estimate = new
+        a *= cfg.decay
+        self._amplitude = a if a >= cfg.dither_off else 0.0
