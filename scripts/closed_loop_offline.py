@@ -40,7 +40,7 @@ from slidercrank_interface.cli_args import (
     number,
     output_dir,
 )
-from slidercrank_interface.table import ParameterError
+from slidercrank_interface.table import ParameterError, replaced
 
 
 def plot(runs: dict[str, OfflineRun], path: Path) -> None:
@@ -190,6 +190,13 @@ def main(argv: list[str] | None = None) -> int:
         help="output directory (default runs/closed_loop_offline)",
     )
     ap.add_argument("--plot", action="store_true", help="also write closed_loop.png")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a controller parameter on top of --params, e.g. exact_switch_off=true (repeatable)",
+    )
     args = ap.parse_args(argv)
     laws = [s.strip() for s in args.laws.split(",") if s.strip()]
     for law in laws:
@@ -203,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         existing_path(args.params, "--params", kind="file")
         base = ControllerParams.from_ros_yaml(args.params)
+        base = replaced(base, dict(_setting(item) for item in args.set))
         arg = "--plant-params"
         existing_path(args.plant_params, "--plant-params", kind="file")
         plant, imperfection, node = plant_setup(args.plant_params)
@@ -270,6 +278,16 @@ def main(argv: list[str] | None = None) -> int:
         plot(runs, args.out / "closed_loop.png")
     print(f"wrote {args.out}/closed_loop.json" + (", closed_loop.png" if args.plot else ""))
     return 0
+
+
+def _setting(item: str) -> tuple[str, object]:
+    """``NAME=VALUE`` with VALUE parsed as YAML (true, 0.5, energy)."""
+    import yaml
+
+    name, sep, value = item.partition("=")
+    if not sep:
+        raise ParameterError(f"--set {item!r}: expected NAME=VALUE")
+    return name.strip(), yaml.safe_load(value)
 
 
 def _f(value: float | None, digits: int) -> str:

@@ -18,6 +18,13 @@ against frequency as Fig. 9, and frequency against pulse height).
 By default the pulses move along the paper's ratio -1.1 / 1.02 (``F- = -ratio F+``); ``--negative``
 gives a grid instead. Runs in parallel processes (``--workers``, default 2).
 
+``--optimise`` finds the open-loop optimum instead (:mod:`slidercrank_analysis.optimum`): the
+grid of ``--positive`` x ``--negative`` started spinning, then Nelder-Mead from the best cell,
+once for the cycle-peak max and once for the turning-point load max over the last 41 cycles;
+writes ``optimum.json`` and ``optimum_map.png`` (the grid's cycle-peak max over the plane with
+the searches' points and both optima). ``--exact-switch-off`` runs the profile of law ``seek``,
+``--plant k=798`` (repeatable) a mechanism other than Table 1, ``--rig-noise`` the "1x" noise.
+
 Example::
 
     .venv/bin/python scripts/sweep_open_loop.py --out runs/sweep
@@ -32,8 +39,10 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,6 +54,7 @@ from slidercrank_analysis.offline import (
     sweep_point,
     sweep_row,
 )
+from slidercrank_analysis.optimum import Optimum
 from slidercrank_interface.cli_args import ArgumentParser, UsageError, fail, number, output_dir
 from slidercrank_model.params import PlantParams
 
@@ -234,7 +244,42 @@ def main(argv: list[str] | None = None) -> int:
         help="output directory (default runs/sweep_open_loop)",
     )
     ap.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    ap.add_argument(
+        "--optimise", action="store_true", help="find the open-loop optimum (module docstring)"
+    )
+    ap.add_argument(
+        "--exact-switch-off", action="store_true", help="--optimise: launches end between samples"
+    )
+    ap.add_argument(
+        "--plant",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="--optimise: a plant parameter other than Table 1's (repeatable)",
+    )
+    ap.add_argument(
+        "--rig-noise", action="store_true", help='--optimise: the "1x" sensor noise of the studies'
+    )
+    ap.add_argument(
+        "--start",
+        default=None,
+        metavar="F+,F-",
+        help="--optimise: start the searches here instead of the grid's best cell [N]",
+    )
+    ap.add_argument(
+        "--objectives",
+        default="cycle_peak,turning_points",
+        help="--optimise: comma-separated objectives (default cycle_peak,turning_points)",
+    )
+    ap.add_argument(
+        "--evaluations",
+        type=number(3, 1000, integer=True),
+        default=40,
+        help="--optimise: runs per Nelder-Mead search (default 40)",
+    )
     args = ap.parse_args(argv)
+    if args.optimise:
+        return optimise(args, ap)
 
     starts = [s.strip() for s in args.starts.split(",") if s.strip()]
     for s in starts:
@@ -293,6 +338,174 @@ def main(argv: list[str] | None = None) -> int:
     _print_summary(summary)
     print(f"wrote {args.out}/sweep.csv, sweep.json" + ("" if args.no_plot else ", sweep.png"))
     return 0
+
+
+#: The "1x" sensor noise of config/studies/rig_imperfections.yaml.
+RIG_NOISE = {"theta_noise_std": 1.0e-3, "x_p_noise_std": 20.0e-6, "rod_load_noise_std": 0.2}
+
+
+def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
+    """``--optimise``: the grid, then both Nelder-Mead searches; print and write the optimum."""
+    from dataclasses import asdict
+
+    from slidercrank_analysis.optimum import OBJECTIVES, find_optimum, steady_figures
+    from slidercrank_interface.table import ParameterError, replaced
+    from slidercrank_model.imperfection import ImperfectionParams
+
+    start_at: tuple[float, float] | None = None
+    if args.start is not None:
+        try:
+            sp, sn = (float(x) for x in args.start.split(","))
+        except ValueError:
+            ap.error(f"argument --start: expected F+,F- in newtons, got {args.start!r}")
+        start_at = (sp, sn)
+    elif args.negative is None:
+        ap.error("argument --optimise: needs the grid's --negative (or --start)")
+    try:
+        changes: dict[str, object] = {}
+        for item in args.plant:
+            name, _, value = item.partition("=")
+            changes[name.strip()] = float(value)
+        plant = replaced(PlantParams(), changes)
+        output_dir(args.out, "--out")
+    except (ValueError, ParameterError, UsageError) as exc:
+        return fail(ap.prog, exc)
+    imperfection = ImperfectionParams(seed=11, **RIG_NOISE) if args.rig_noise else None
+    exact = bool(args.exact_switch_off)
+    t0 = time.monotonic()
+    grid: list[dict[str, Any]] = []
+    for p in args.positive if start_at is None else []:
+        for n in args.negative:
+            f = steady_figures(plant, p, n, imperfection=imperfection, exact_switch_off=exact)
+            grid.append({"pulse_positive_N": p, "pulse_negative_N": n, **_brief(f)})
+            print(f"grid {time.monotonic() - t0:6.1f} s  F+={p:.3f} F-={n:.3f}  {grid[-1]}")
+    searched: dict[str, list[tuple[float, float, float]]] = {}
+    optima = {}
+    wanted = [o.strip() for o in args.objectives.split(",") if o.strip()]
+    for objective in wanted:
+        if objective not in OBJECTIVES:
+            ap.error(f"argument --objectives: unknown {objective!r} ({', '.join(OBJECTIVES)})")
+    for objective in wanted:
+        field = "cycle_peak_max_N" if objective == "cycle_peak" else "tp_load_max_N"
+        rows = [r for r in grid if r["rotating"]]
+        if start_at is not None:
+            start = start_at
+        elif rows:
+            best = min(rows, key=lambda r: float(r[field]))
+            start = (float(best["pulse_positive_N"]), float(best["pulse_negative_N"]))
+        else:
+            return fail(ap.prog, "nothing in the grid rotates")
+        points: list[tuple[float, float, float]] = []
+        searched[objective] = points
+        optima[objective] = find_optimum(
+            plant,
+            objective,
+            start,
+            max_evaluations=args.evaluations,
+            imperfection=imperfection,
+            exact_switch_off=exact,
+            progress=_recorder(objective, points, t0),
+        )
+    doc = {
+        "plant": changes,
+        "rig_noise": bool(args.rig_noise),
+        "exact_switch_off": exact,
+        "optima": {k: asdict(v) for k, v in optima.items()},
+        "grid": grid,
+        "searched": searched,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "optimum.json").write_text(json.dumps(doc, indent=2), encoding="utf-8")
+    if not args.no_plot and grid:
+        _plot_map(grid, searched, optima, args.out / "optimum_map.png")
+    for name, o in optima.items():
+        print(
+            f"optimum ({name}): F+={o.pulse_positive:.4f} N F-={o.pulse_negative:.4f} N "
+            f"f={o.frequency:.4f} Hz  cycle peak max/mean={o.cycle_peak_max:.3f}/"
+            f"{o.cycle_peak_mean:.3f} N  TP load max/mean={o.tp_load_max:.3f}/"
+            f"{o.tp_load_mean:.3f} N  ({o.evaluations} runs)"
+        )
+    print(f"wrote {args.out}/optimum.json" + ("" if args.no_plot else ", optimum_map.png"))
+    return 0
+
+
+def _recorder(
+    objective: str, points: list[tuple[float, float, float]], t0: float
+) -> Callable[[float, float, float], None]:
+    """A progress callback of one search: keeps and prints every run."""
+
+    def seen(p: float, n: float, v: float) -> None:
+        points.append((p, n, v))
+        print(f"{objective} {time.monotonic() - t0:6.1f} s  F+={p:.5f} F-={n:.5f}  {v:.4f}")
+
+    return seen
+
+
+def _brief(f: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "rotating": bool(f["rotating_at_end"]),
+        "frequency_Hz": f["steady_frequency_hz"],
+        "cycle_peak_max_N": f["rod_load_cycle_peak_max_n"],
+        "cycle_peak_mean_N": f["rod_load_cycle_peak_n"],
+        "tp_load_max_N": f["rod_load_turning_points_max_n"],
+        "tp_load_mean_N": f["rod_load_turning_points_n"],
+    }
+
+
+def _plot_map(
+    grid: list[dict[str, Any]],
+    searched: dict[str, list[tuple[float, float, float]]],
+    optima: dict[str, Optimum],
+    path: Path,
+) -> None:
+    """The grid's cycle-peak max over the (F+, F-) plane, the searches and the optima."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    ps = sorted({float(r["pulse_positive_N"]) for r in grid})
+    ns = sorted({float(r["pulse_negative_N"]) for r in grid})
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
+    for ax, field, title in (
+        (axes[0], "cycle_peak_max_N", "cycle-peak rod load, max [N]"),
+        (axes[1], "tp_load_max_N", "rod load at the turning points, max [N]"),
+    ):
+        z = np.full((len(ns), len(ps)), np.nan)
+        for r in grid:
+            if r["rotating"]:
+                i = ns.index(float(r["pulse_negative_N"]))
+                j = ps.index(float(r["pulse_positive_N"]))
+                z[i, j] = float(r[field])
+        mesh = ax.pcolormesh(ps, ns, z, shading="nearest", norm=LogNorm(), cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label=title)
+        for (name, pts), marker in zip(searched.items(), "os^v", strict=False):
+            ax.plot(
+                [p[0] for p in pts],
+                [p[1] for p in pts],
+                marker,
+                ms=3,
+                mfc="none",
+                color="w",
+                label=f"search: {name}",
+            )
+        for (name, o), marker in zip(optima.items(), "*XPD", strict=False):
+            ax.plot(
+                o.pulse_positive,
+                o.pulse_negative,
+                marker,
+                ms=14,
+                color="r",
+                label=f"optimum: {name}",
+            )
+        ax.set_xlabel("positive pulse F+ [N]")
+        ax.set_ylabel("negative pulse F- [N]")
+        ax.set_title(title)
+        ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _progress(i: int, n: int, p: SweepPoint, t0: float) -> None:

@@ -69,8 +69,26 @@ class Optimum:
         return self.cycle_peak_max if self.objective == "cycle_peak" else self.tp_load_max
 
 
-#: The optima for Table 1 (``scripts/sweep_open_loop.py --optimise``, default arguments).
-TABLE1: dict[str, Optimum] = {}
+#: The optima for Table 1 with the profile of law ``seek`` (``exact_switch_off``:
+#: ``scripts/sweep_open_loop.py --optimise --exact-switch-off``; docs/controller.md).
+TABLE1: dict[str, Optimum] = {
+    "cycle_peak": Optimum(
+        "cycle_peak", 0.96642, -1.269822, 5.20626, 2.58301, 2.58122, 1.88229, 1.52159, 40
+    ),
+    "turning_points": Optimum(
+        "turning_points", 0.972388, -1.25397, 5.14580, 3.18656, 3.18498, 0.60277, 0.58511, 31
+    ),
+}
+
+#: The same with the launches ended at the first sample past mid-stroke (the other laws).
+TABLE1_SAMPLED: dict[str, Optimum] = {
+    "cycle_peak": Optimum(
+        "cycle_peak", 1.005703, -1.197109, 5.16958, 2.95296, 2.72579, 2.28166, 1.00393, 40
+    ),
+    "turning_points": Optimum(
+        "turning_points", 0.99845, -1.198416, 5.13193, 3.37693, 3.08070, 1.18543, 0.75658, 40
+    ),
+}
 
 
 def steady_figures(
@@ -201,3 +219,45 @@ def distance(figures: dict[str, Any], optimum: Optimum) -> dict[str, float]:
         "tp_load_max_ratio": ratio("rod_load_turning_points_max_n", optimum.tp_load_max),
         "frequency_error": float(f) / optimum.frequency - 1.0 if f else math.nan,
     }
+
+
+def report_entry(figures: dict[str, Any], plant: PlantParams) -> dict[str, Any] | None:
+    """The stored Table 1 optima and the run's distance from them (None: another mechanism).
+
+    :param figures: the run's :func:`.merit.figures`.
+    :param plant: the run's mechanism (the optimum is stored for Table 1 only).
+    """
+    if plant != PlantParams() or not TABLE1:
+        return None
+    return {
+        name: {
+            "optimum": {
+                "pulse_positive_n": o.pulse_positive,
+                "pulse_negative_n": o.pulse_negative,
+                "frequency_hz": o.frequency,
+                "cycle_peak_max_n": o.cycle_peak_max,
+                "tp_load_max_n": o.tp_load_max,
+            },
+            **distance(figures, o),
+        }
+        for name, o in (
+            ("exact_switch_off", TABLE1["cycle_peak"]),
+            ("sampled_switch_off", TABLE1_SAMPLED["cycle_peak"]),
+        )
+    }
+
+
+def markdown_lines(entry: dict[str, Any] | None) -> list[str]:
+    """The report's lines on the open-loop optimum (:func:`report_entry`)."""
+    if entry is None:
+        return []
+    lines = ["", "## Distance from the open-loop optimum (Table 1)", ""]
+    for name, e in entry.items():
+        o = e["optimum"]
+        lines.append(
+            f"- {name.replace('_', ' ')}: optimum F+ = {o['pulse_positive_n']:.3f} N, "
+            f"F− = {o['pulse_negative_n']:.3f} N, {o['frequency_hz']:.3f} Hz, cycle peak max "
+            f"{o['cycle_peak_max_n']:.3f} N (last {STEADY_CYCLES} cycles); this run: cycle peak "
+            f"max × {e['cycle_peak_max_ratio']:.3f}, frequency {100 * e['frequency_error']:+.2f} %"
+        )
+    return lines

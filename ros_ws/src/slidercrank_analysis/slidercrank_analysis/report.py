@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from slidercrank_analysis import analysis as an_mod
-from slidercrank_analysis import merit
+from slidercrank_analysis import merit, optimum
 from slidercrank_analysis.analysis import Analysis, RunData
 from slidercrank_bag.recover import RECOVERED_KEY
 
@@ -121,6 +121,7 @@ def summary_dict(
             "g_m_per_s2": run.params.g,
         },
         "figures": dict(figures or {}),
+        "open_loop_optimum": optimum.report_entry(merit.figures(an), run.params),
     }
     if run.recorder_summary is not None:
         out["recorder"] = run.recorder_summary.get("totals", {})
@@ -223,6 +224,7 @@ def markdown(summary: Mapping[str, Any], bag_dir: Path) -> str:
         ["revolutions", _f(s["revolutions"], ".1f"), ""],
     ]  # fmt: skip
     lines += _table(["figure", "this run", "paper"], rows)
+    lines += optimum.markdown_lines(s.get("open_loop_optimum"))
     lines += ["", "## Samples and losses per topic", ""]
     lines += [
         "`published` is the publisher's own counter in its last status message "

@@ -14,7 +14,6 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from scipy.optimize import brentq
 
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
@@ -101,6 +100,10 @@ def dead_centre_speed(model: PlantParams, theta_d: float, signed_load: float) ->
 
     :raises ValueError: ``signed_load`` is not below the load at rest.
     """
+    # Imported here: scipy.optimize costs seconds under load, and importing the controller's
+    # parameters (the graph-file check of slidercrank-run) must not pay for it.
+    from scipy.optimize import brentq
+
     sign = 1.0 if math.cos(theta_d) > 0.0 else -1.0
     name = "TDC" if sign > 0.0 else "BDC"
 
