@@ -39,6 +39,7 @@ kept and the period restarts (with a warm-up half) once rotation is back.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.laws import LawStep, ResonanceLaw
@@ -157,27 +158,51 @@ class ExtremumConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        if self.reference_min > self.reference_max:
-            raise ParameterError(
-                f"parameter 'reference_min' = {self.reference_min!r} N is above the limit "
-                f"'reference_max' = {self.reference_max!r} N"
-            )
         if self.dither_min > self.dither:
             raise ParameterError(
                 f"parameter 'dither_min' = {self.dither_min!r} N is above the limit "
                 f"'dither' = {self.dither!r} N"
             )
-        if self.settle >= self.half_period:
-            raise ParameterError(
-                f"parameter 'settle' = {self.settle!r} cycles must be below "
-                f"'half_period' = {self.half_period!r} cycles (nothing left to measure)"
-            )
-        if not self.reference_min <= self.initial_reference <= self.reference_max:
-            raise ParameterError(
-                f"parameter 'initial_reference' = {self.initial_reference!r} N lies outside "
-                f"[reference_min, reference_max] = [{self.reference_min!r}, "
-                f"{self.reference_max!r}] N"
-            )
+        check_search(self)
+
+
+class SearchConfig(Protocol):
+    """What :func:`check_search` reads of a search law's configuration."""
+
+    @property
+    def reference_min(self) -> float: ...
+    @property
+    def reference_max(self) -> float: ...
+    @property
+    def initial_reference(self) -> float: ...
+    @property
+    def settle(self) -> int: ...
+    @property
+    def half_period(self) -> int: ...
+
+
+def check_search(config: SearchConfig) -> None:
+    """The checks across fields of a dither search's configuration (laws 'extremum', 'seek').
+
+    :raises ParameterError: an empty reference range, no cycle left to measure after the
+        settling ones, or an initial reference outside the range.
+    """
+    if config.reference_min > config.reference_max:
+        raise ParameterError(
+            f"parameter 'reference_min' = {config.reference_min!r} N is above the limit "
+            f"'reference_max' = {config.reference_max!r} N"
+        )
+    if config.settle >= config.half_period:
+        raise ParameterError(
+            f"parameter 'settle' = {config.settle!r} cycles must be below "
+            f"'half_period' = {config.half_period!r} cycles (nothing left to measure)"
+        )
+    if not config.reference_min <= config.initial_reference <= config.reference_max:
+        raise ParameterError(
+            f"parameter 'initial_reference' = {config.initial_reference!r} N lies outside "
+            f"[reference_min, reference_max] = [{config.reference_min!r}, "
+            f"{config.reference_max!r}] N"
+        )
 
 
 @dataclass(frozen=True, slots=True)

@@ -32,10 +32,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.extremum import check_search
 from slidercrank_controller.laws import LawStep, ResonanceLaw, signed_axial_load
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.sample import Sample
-from slidercrank_interface.table import ParameterError, check_fields, field_meta
+from slidercrank_interface.table import check_fields, field_meta
 
 #: Dither signs over one period, each held for ``half_period`` cycles: + − − + cancels a linear
 #: drift of the cost (the inner loop's slow differential mode, ≈ 50 cycles) from the gradient.
@@ -161,22 +162,7 @@ class SeekConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        if self.reference_min > self.reference_max:
-            raise ParameterError(
-                f"parameter 'reference_min' = {self.reference_min!r} N is above the limit "
-                f"'reference_max' = {self.reference_max!r} N"
-            )
-        if self.settle >= self.half_period:
-            raise ParameterError(
-                f"parameter 'settle' = {self.settle!r} cycles must be below "
-                f"'half_period' = {self.half_period!r} cycles (nothing left to measure)"
-            )
-        if not self.reference_min <= self.initial_reference <= self.reference_max:
-            raise ParameterError(
-                f"parameter 'initial_reference' = {self.initial_reference!r} N lies outside "
-                f"[reference_min, reference_max] = [{self.reference_min!r}, "
-                f"{self.reference_max!r}] N"
-            )
+        check_search(self)
 
 
 @dataclass(frozen=True, slots=True)
