@@ -70,6 +70,14 @@ STRATEGIES: dict[str, tuple[str, dict[str, Any]]] = {
         "start-up 'energy' + law 'resonance'",
         {"law": "resonance", "startup": "energy"},
     ),
+    "seek": (
+        "law 'seek' (exact switch-off)",
+        {"law": "seek", "startup": "law", "exact_switch_off": True},
+    ),
+    "seek-energy": (
+        "start-up 'energy' + law 'seek'",
+        {"law": "seek", "startup": "energy", "exact_switch_off": True},
+    ),
     "strategy-tp": (
         "start-up 'energy' + 'extremum' on turning points",
         {"law": "extremum", "startup": "energy", "extremum.cost": "turning_points"},
