@@ -251,13 +251,20 @@ def markdown_lines(entry: dict[str, Any] | None) -> list[str]:
     """The report's lines on the open-loop optimum (:func:`report_entry`)."""
     if entry is None:
         return []
+
+    def num(value: Any, spec: str) -> str:
+        ok = isinstance(value, int | float) and math.isfinite(value)
+        return format(value, spec) if ok else "-"
+
     lines = ["", "## Distance from the open-loop optimum (Table 1)", ""]
     for name, e in entry.items():
         o = e["optimum"]
+        ratio, error = e["cycle_peak_max_ratio"], e["frequency_error"]
         lines.append(
             f"- {name.replace('_', ' ')}: optimum F+ = {o['pulse_positive_n']:.3f} N, "
             f"F− = {o['pulse_negative_n']:.3f} N, {o['frequency_hz']:.3f} Hz, cycle peak max "
             f"{o['cycle_peak_max_n']:.3f} N (last {STEADY_CYCLES} cycles); this run: cycle peak "
-            f"max × {e['cycle_peak_max_ratio']:.3f}, frequency {100 * e['frequency_error']:+.2f} %"
+            f"max × {num(ratio, '.3f')}, frequency "
+            f"{num(100 * error if isinstance(error, float) else None, '+.2f')} %"
         )
     return lines
