@@ -34,11 +34,9 @@ _IMPLICIT = frozenset({"use_sim_time", "start_type_description_service"})
 
 
 def _plant_tables() -> tuple[type, ...]:
-    from slidercrank_model.imperfection import ImperfectionParams
-    from slidercrank_model.params import PlantParams
-    from slidercrank_plant.plant_config import PlantNodeParams
+    from slidercrank_plant.emulated import TABLES  # the emulator's, as its node declares them
 
-    return (PlantParams, ImperfectionParams, PlantNodeParams)
+    return tuple(TABLES)
 
 
 def _controller_tables() -> tuple[type, ...]:
