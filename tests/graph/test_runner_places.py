@@ -49,20 +49,9 @@ def _graph(tmp_path: Path, edit) -> Path:
 
 def _main(tmp_path: Path, *args: str) -> tuple[int, str, Path]:
     out = tmp_path / "runs"
-    proc = Process(
-        [
-            console_script("slidercrank-run"),
-            "main",
-            "--lockstep",
-            "--quiet",
-            "--duration",
-            f"{DURATION_S:g}",
-            "--out",
-            str(out),
-            *args,
-        ],
-        log=tmp_path / "main.log",
-    )
+    run = [console_script("slidercrank-run"), "main", "--lockstep", "--quiet"]
+    argv = [*run, f"--duration={DURATION_S:g}", f"--out={out}", *args]
+    proc = Process(argv, log=tmp_path / "main.log")
     rc = proc.wait_exit("the main job to end")
     (run_dir,) = list(out.iterdir())
     return rc, proc.output(), run_dir
