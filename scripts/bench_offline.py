@@ -252,6 +252,20 @@ def main(argv: list[str] | None = None) -> int:
         measure(f"lockstep step, whole loop ({what})", loop, old_path(loop))
         loops.append(rows[-1])
 
+    class StampedPlantCore(PlantCore):
+        """PlantCore stamping its samples as the graph does, so the loop need not re-stamp."""
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs, step_ns=node.period_ns)
+
+    def stamped_loop() -> lockstep.LockstepRun:
+        with plant_class(StampedPlantCore):
+            return lockstep.run_lockstep_offline(plant, perfect, node, ctrl, n)
+
+    a_run, b_run = stamped_loop(), lockstep.run_lockstep_offline(plant, perfect, node, ctrl, n)
+    assert (a_run.samples, a_run.commands) == (b_run.samples, b_run.commands), "stamping changed it"
+    measure("lockstep step, whole loop (perfect), PlantCore(step_ns=period)", stamped_loop, None)
+
     # One study task (lockstep run + report figures), and the report figures alone.
     run = lockstep.run_lockstep_offline(plant, tables["imperfection"], node, ctrl, spec["steps"])
 
