@@ -14,6 +14,7 @@ Example::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -71,6 +72,10 @@ def _stop_after_recorder_kill(out: Path) -> float:
         return time.monotonic() - t0
     finally:
         if proc.poll() is None:
+            # The nodes run in their own sessions: kill them by pid, then the runner.
+            for child in _children(proc.pid):
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(child, signal.SIGKILL)
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
 
