@@ -7,21 +7,20 @@ from __future__ import annotations
 import ast
 import importlib.util
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 import yaml
 
-from slidercrank_bringup.conformance.checks import NS, JointRecord
+from slidercrank_bringup.conformance.checks import NS, Geometry, JointRecord
 from slidercrank_bringup.conformance.contract import (
     DEFAULT_CONTRACT,
     Result,
     Status,
     load_contract,
 )
+from slidercrank_bringup.conformance.observations import Context, FaultHold, Window
 from slidercrank_bringup.conformance.registry import (
     FAMILIES,
-    BlockedError,
     clause,
     family_ids,
     gate,
@@ -73,10 +72,13 @@ def _result(cid: str, status: Status) -> Result:
 def test_a_clause_whose_needs_failed_or_did_not_run_is_blocked_and_its_check_not_called():
     c = CONTRACT.clause("DATA-RANGE")
     assert c.needs == ("DATA-LAYOUT",)
-    nothing = object()  # any attribute access would raise: the check must not run
+
+    def phase() -> None:
+        raise AssertionError("the phase of a blocked clause must not run")
+
     failed = {"DATA-LAYOUT": _result("DATA-LAYOUT", Status.FAIL)}
     for results, why in ((failed, "failed"), ({}, "not run")):
-        r = run_check(c, nothing, results, read_only=False, mode="realtime")
+        r = run_check(c, object(), phase, results, read_only=False, mode="realtime")
         assert (r.status, r.detail) == (Status.BLOCKED, "needs DATA-LAYOUT"), why
     # A need that does not apply (n/a) is no failure.
     na = {n: _result(n, Status.NOT_APPLICABLE) for n in CONTRACT.clause("LC-ACTIVE").needs}
@@ -102,49 +104,50 @@ def test_needs_are_read_from_the_contract_file(tmp_path):
 
 
 def test_modes_and_read_only_come_from_the_contract_with_the_checks_reason():
-    r = run_check(CONTRACT.clause("TIME-RATE"), object(), {}, read_only=False, mode="lockstep")
+    r = run_check(
+        CONTRACT.clause("TIME-RATE"), object(), object, {}, read_only=False, mode="lockstep"
+    )
     assert (r.status, r.detail) == (
         Status.NOT_APPLICABLE,
         registry()["TIME-RATE"].not_applicable_why,
     )
     assert "lockstep" in r.detail
-    r = run_check(CONTRACT.clause("CMD-HOLD"), object(), {}, read_only=False, mode="lockstep")
+    r = run_check(
+        CONTRACT.clause("CMD-HOLD"), object(), object, {}, read_only=False, mode="lockstep"
+    )
     assert (r.status, r.detail) == (
         Status.NOT_APPLICABLE,
         "lockstep: every sample is answered before the next step",
     )
-    r = run_check(CONTRACT.clause("IF-NODE"), object(), {}, read_only=True, mode="realtime")
+    r = run_check(CONTRACT.clause("IF-NODE"), object(), object, {}, read_only=True, mode="realtime")
     assert (r.status, r.detail) == (Status.NOT_APPLICABLE, "read-only source: takes no commands")
 
 
-def _stand_in(period_ns: int, n: int = 2001) -> SimpleNamespace:
-    """What TIME-RATE reads of a suite: the window's samples, a parameter and a tolerance."""
+def _window(period_ns: int, n: int = 2001) -> Window:
+    """What TIME-RATE judges: a window's samples, sent ``period_ns`` apart."""
     t0 = 1_700_000_000 * NS
     js = [JointRecord(t0 + k * 1_000_000, t0 + k * period_ns, 0, (), (), (), ()) for k in range(n)]
-    return SimpleNamespace(
-        window_js=js,
-        param=lambda name: {"rate_hz": 1000.0}[name],
-        tol=lambda cid, key: CONTRACT.clause(cid).tol(key),
-    )
+    return Window(tuple(js), (), None, (), (), (), None, 0, (0, 0), False, 0.0)
 
 
-def test_a_clause_whose_needs_passed_runs_its_check_on_the_suite():
+CTX = Context(CONTRACT, "realtime", False, {"rate_hz": 1000.0}, Geometry(0.0221, 0.127), "/", "p")
+
+
+def test_a_clause_whose_needs_passed_runs_its_check_on_the_phases_observation():
     c = CONTRACT.clause("TIME-RATE")
     ok = {"DATA-LAYOUT": _result("DATA-LAYOUT", Status.PASS)}
-    on_time = run_check(c, _stand_in(1_000_000), ok, read_only=False, mode="realtime")
+    args = {"read_only": False, "mode": "realtime"}
+    on_time = run_check(c, CTX, lambda: _window(1_000_000), ok, **args)
     assert on_time.status is Status.PASS, on_time.detail
-    slow = run_check(c, _stand_in(1_100_000), ok, read_only=False, mode="realtime")
+    slow = run_check(c, CTX, lambda: _window(1_100_000), ok, **args)
     assert slow.status is Status.FAIL, slow.detail
 
 
 def test_a_check_that_finds_nothing_to_test_reports_blocked():
-    def no_fault() -> None:
-        raise BlockedError("no COMMAND_TIMEOUT fault latched (CMD-WATCHDOG)")
-
-    suite = SimpleNamespace(require_timeout_latched=no_fault)
-    needs = {n: _result(n, Status.PASS) for n in CONTRACT.clause("SRV-CLEAR-FAULT").needs}
+    hold = FaultHold(latched=False, force=2.0, efforts=(), statuses=(), diags=())
+    needs = {n: _result(n, Status.PASS) for n in CONTRACT.clause("FAULT-LATCHED").needs}
     r = run_check(
-        CONTRACT.clause("SRV-CLEAR-FAULT"), suite, needs, read_only=False, mode="realtime"
+        CONTRACT.clause("FAULT-LATCHED"), CTX, lambda: hold, needs, read_only=False, mode="realtime"
     )
     assert (r.status, r.detail) == (
         Status.BLOCKED,

@@ -1,16 +1,25 @@
-"""A deliberately broken plant for the conformance tests: the emulator with three defects.
+"""A deliberately broken plant for the conformance tests: the emulator with chosen defects.
 
-It is the real plant node with exactly these departures from docs/contract.md, so that the
-suite must fail on exactly the clauses that cover them and pass every other:
+It is the real plant node with exactly the chosen departures from docs/contract.md (``--defects
+a,b``; the default is the first three), so that the suite must fail on the clauses that cover
+them:
 
 1. **wrong units**: the piston position and velocity of ``joint_states`` in millimetres
    (mm, mm/s) instead of metres;
 2. **no watchdog**: the force is held for ever without fresh commands (no command timeout, no
    fault), although the ``command_timeout`` parameter still says 0.1 s; in lockstep it waits
    for ever for an answer (the ``lockstep_wait_timeout`` latches nothing either);
-3. **wrong QoS**: ``joint_states`` and ``rod_load`` offered best effort instead of reliable.
+3. **wrong QoS** (``best-effort``): ``joint_states`` and ``rod_load`` offered best effort;
+4. ``force-sign``: the force is applied with its sign flipped between the command and the drive
+   (the effort still reports the commanded force, as a driver that believes it applied it);
+5. ``rod-zero``: the rod load is always 0 N (a dead or unconnected load cell);
+6. ``self-clearing``: a latched COMMAND_TIMEOUT clears itself on the next valid command;
+7. ``encoder-backwards``: the crank angle counts backwards (clockwise), its velocity does not;
+8. ``missing-counter``: rejected commands are not counted (``commands_rejected`` stays);
+9. ``diag-key``: the diagnostics key ``applied_force [N]`` is published as ``applied_force``.
 
-Run as a process: ``python broken_plant.py --ros-args ...`` (same parameters as the plant).
+Run as a process: ``python broken_plant.py [--defects a,b] --ros-args ...`` (the plant's
+parameters; the defects ``units`` and ``no-watchdog`` are 1 and 2).
 The overrides reach into the plant node's internals (``_publish``, the guard's held force):
 acceptable for a test double that exists to be wrong in controlled places.
 """
@@ -18,6 +27,7 @@ acceptable for a test double that exists to be wrong in controlled places.
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 from typing import Any
 
@@ -26,7 +36,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from slidercrank_interface import interface as itf
-from slidercrank_interface.hardware import ActuatorGuard, Fault
+from slidercrank_interface.hardware import ActuatorGuard, CommandOutcome, Fault
 from slidercrank_interface.ros_env import apply_isolation_defaults
 from slidercrank_interface.sample import Sample
 from slidercrank_plant.plant_node import PlantNode
@@ -39,41 +49,113 @@ BEST_EFFORT_SENSORS = QoSProfile(
 )
 
 
-class NoWatchdogGuard(ActuatorGuard):
-    """Clamp, rejection and lifecycle as the real guard, but no command timeout."""
+DEFAULT_DEFECTS = ("units", "no-watchdog", "best-effort")
+DEFECTS = (
+    *DEFAULT_DEFECTS,
+    "force-sign",
+    "rod-zero",
+    "self-clearing",
+    "encoder-backwards",
+    "missing-counter",
+    "diag-key",
+)
+
+
+class BrokenGuard(ActuatorGuard):
+    """The real guard with the guard's defects among ``defects``."""
+
+    defects: frozenset[str] = frozenset()
 
     def force_at(self, now: float) -> float:
-        if not self.active or self.fault is not Fault.NONE:
-            return 0.0
-        return self._held
+        if "no-watchdog" in self.defects:
+            if not self.active or self.fault is not Fault.NONE:
+                return 0.0
+            force = self._held
+        else:
+            force = super().force_at(now)
+        return -force if "force-sign" in self.defects else force
 
     def latch(self, fault: Fault, message: str) -> None:
-        if fault is not Fault.COMMAND_TIMEOUT:  # the lockstep wait's timeout latches nothing
+        # Without a watchdog the lockstep wait's timeout latches nothing either.
+        if "no-watchdog" not in self.defects or fault is not Fault.COMMAND_TIMEOUT:
             super().latch(fault, message)
+
+    def command(self, force: float, now: float, answered_age: float = 0.0) -> CommandOutcome:
+        if (
+            "self-clearing" in self.defects
+            and self.fault is Fault.COMMAND_TIMEOUT
+            and math.isfinite(force)
+            and 0.0 <= answered_age <= self.limits.command_timeout
+        ):
+            self.fault, self.fault_message = Fault.NONE, ""
+        rejected = self.counters.rejected
+        outcome = super().command(force, now, answered_age)
+        if "missing-counter" in self.defects:
+            self.counters.rejected = rejected
+        return outcome
+
+
+def _renaming(publish: Any) -> Any:
+    """A /diagnostics ``publish`` that renames ``applied_force [N]`` (the diag-key defect)."""
+
+    def renamed(msg: Any) -> None:
+        for st in msg.status:
+            for kv in st.values:
+                if kv.key == "applied_force [N]":
+                    kv.key = "applied_force"
+        publish(msg)
+
+    return renamed
 
 
 class BrokenPlantNode(PlantNode):
-    """The plant node with the three defects of the module docstring."""
+    """The plant node with the defects of the module docstring chosen by ``defects``."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, defects: frozenset[str] = frozenset(DEFAULT_DEFECTS), **kwargs: Any) -> None:
+        self.defects = defects
         super().__init__(**kwargs)
-        self.guard = NoWatchdogGuard(self.guard.limits)
+        guard = type("Guard", (BrokenGuard,), {"defects": defects})(self.guard.limits)
+        self.guard = guard
 
     def create_publisher(self, msg_type: Any, topic: str, qos_profile: Any, **kw: Any) -> Any:
-        if topic in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD):
+        if "best-effort" in self.defects and topic in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD):
             qos_profile = BEST_EFFORT_SENSORS
-        return super().create_publisher(msg_type, topic, qos_profile, **kw)
+        pub = super().create_publisher(msg_type, topic, qos_profile, **kw)
+        if "diag-key" in self.defects and topic == itf.TOPIC_DIAGNOSTICS:
+            pub.publish = _renaming(pub.publish)
+        return pub
 
     def _publish(self, sample: Sample) -> None:
-        super()._publish(dataclasses.replace(sample, x_p=sample.x_p * 1e3, v_p=sample.v_p * 1e3))
+        d = self.defects
+        if "units" in d:
+            sample = dataclasses.replace(sample, x_p=sample.x_p * 1e3, v_p=sample.v_p * 1e3)
+        if "force-sign" in d:  # reports the force it believes it applied
+            sample = dataclasses.replace(sample, force=-sample.force)
+        if "rod-zero" in d:
+            sample = dataclasses.replace(sample, rod_load_x=0.0, rod_load_y=0.0)
+        if "encoder-backwards" in d:
+            sample = dataclasses.replace(sample, theta=-sample.theta)
+        super()._publish(sample)
+
+
+def _defects(argv: list[str]) -> tuple[frozenset[str], list[str]]:
+    """The ``--defects a,b`` option (before ``--ros-args``) and the remaining arguments."""
+    if len(argv) >= 2 and argv[0] == "--defects":
+        chosen = frozenset(d for d in argv[1].split(",") if d)
+        unknown = sorted(chosen - set(DEFECTS))
+        if unknown:
+            raise SystemExit(f"broken_plant.py: unknown defects {unknown}; known {DEFECTS}")
+        return chosen, argv[2:]
+    return frozenset(DEFAULT_DEFECTS), argv
 
 
 def main() -> int:
+    defects, rest = _defects(sys.argv[1:])
     apply_isolation_defaults()
-    rclpy.init()
+    rclpy.init(args=[sys.argv[0], *rest])
     node = None
     try:
-        node = BrokenPlantNode()
+        node = BrokenPlantNode(defects)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()

@@ -123,6 +123,19 @@ clauses:
     needs: [DATA-LAYOUT]
     tolerances: {abs_m_s: 1.0e-3, rel: 1.0e-3}
 
+  - id: ENC-CONSISTENCY
+    section: "2"
+    title: theta, theta_dot, x_p, v_p agree in sign and rate (finite differences, kinematics), over motion
+    needs: [DATA-LAYOUT]
+    # span of the finite differences (quantised encoders need a few samples); factor within rate_rel
+    tolerances: {difference_span_s: 0.01, min_motion_rad: 0.02, rate_rel: 0.1}
+  - id: ROD-LOAD-SENSOR
+    section: "2"
+    title: the rod load varies with the motion and opposes the piston's acceleration at its oscillation ends
+    needs: [DATA-LAYOUT]
+    tolerances: {min_variation_n: 0.02, min_excursion_m: 5.0e-4, min_accel_m_s2: 0.5,
+                 min_turning_points: 3, agree_fraction: 0.8}
+
   # --- 5 stamps ----------------------------------------------------------------------------------
   - id: STAMP-PAIRED
     section: "5"
@@ -180,6 +193,15 @@ clauses:
     needs: [IF-COMMAND-TOPIC, DATA-LAYOUT]
     tolerances: {force_abs_n: 1.0e-6, realtime_latency_s: 0.02, lockstep_latency_samples: 1,
                  hold_samples: 50, fraction_of_limit: 0.4}
+  - id: ACT-DIRECTION
+    section: "6"
+    title: a force pulse moves the piston along the force (+x towards TDC) and the crank as the kinematics say
+    read_only: not_applicable
+    needs: [IF-COMMAND-TOPIC, DATA-LAYOUT]
+    # pulses of +-fraction_of_limit * force_limit for pulse_s each, free_s of free motion after
+    # each, from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s)
+    tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 1.0, settle_s: 2.0,
+                 rest_v_p_m_s: 0.02, min_displacement_m: 5.0e-4}
   - id: CMD-HOLD
     section: "6"
     title: zero-order hold, the force is held between commands (one command per 10 samples)
@@ -252,3 +274,11 @@ clauses:
     title: "activate -> active: commands applied again"
     read_only: not_applicable
     needs: [LC-INACTIVE]
+
+  # --- 12 the closed loop (--closed-loop S; on by default in realtime) ---------------------------
+  - id: LOOP-CLOSED
+    section: "12"
+    title: the project's controller and recorder run against the driver without fault, loss or trip
+    read_only: not_applicable
+    needs: [CMD-RESPONSE, CMD-WATCHDOG]
+    tolerances: {rate_rel: 0.02, deadline_miss_fraction: 0.001}

@@ -61,6 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=3.0,
         help="observation window [s]",
     )
+    p.add_argument(
+        "--closed-loop",
+        type=number(0.0, 3600.0, unit="s"),
+        default=None,
+        metavar="S",
+        help="run the project's controller and recorder against the driver for S s of "
+        "mechanism time (LOOP-CLOSED; default 10 in realtime, 0 = off in lockstep)",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the report as JSON here")
     p.add_argument("--contract", type=Path, default=DEFAULT_CONTRACT, help="contract YAML")
     p.add_argument("--clock-mode", choices=("auto", *CLOCK_MODES), default="auto")

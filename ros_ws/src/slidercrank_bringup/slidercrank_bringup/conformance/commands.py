@@ -10,29 +10,30 @@ import time
 import numpy as np
 
 from slidercrank_bringup.conformance.checks import NS, Verdict
+from slidercrank_bringup.conformance.observations import Context
 from slidercrank_bringup.conformance.probe import Mark, Policy
 from slidercrank_bringup.conformance.registry import clause
-from slidercrank_bringup.conformance.suite import FAULT_COMMAND_TIMEOUT, Suite, join
+from slidercrank_bringup.conformance.session import FAULT_COMMAND_TIMEOUT, Session, join
 from slidercrank_interface import interface as itf
 from slidercrank_msgs.msg import PlantStatus
 from slidercrank_msgs.srv import ResetPlant
 
 
 @clause("CMD-RESPONSE")
-def cmd_response(s: Suite) -> Verdict:
+def cmd_response(ctx: Context, s: Session) -> Verdict:
     v, _ = s.hold(s.force, int(s.tol("CMD-RESPONSE", "hold_samples")))
     return v
 
 
 @clause("CMD-HOLD", not_applicable_why="lockstep: every sample is answered before the next step")
-def cmd_hold(s: Suite) -> Verdict:
+def cmd_hold(ctx: Context, s: Session) -> Verdict:
     every = int(s.tol("CMD-HOLD", "every"))
     v, _ = s.hold(-s.force, int(s.tol("CMD-HOLD", "samples")), every=every)
     return Verdict(v.ok, f"one command per {every} samples: {v.detail}", v.values)
 
 
 @clause("CMD-CLAMP")
-def cmd_clamp(s: Suite) -> Verdict:
+def cmd_clamp(ctx: Context, s: Session) -> Verdict:
     limit = float(s.param("force_limit"))
     n = int(s.tol("CMD-CLAMP", "samples"))
     before = s.last_status()
@@ -55,7 +56,7 @@ def cmd_clamp(s: Suite) -> Verdict:
 
 
 @clause("CMD-NONFINITE")
-def cmd_nonfinite(s: Suite) -> Verdict:
+def cmd_nonfinite(ctx: Context, s: Session) -> Verdict:
     bad = [math.nan, math.inf, -math.inf]
 
     def held_through(v: Verdict, m: Mark) -> list[str]:
@@ -79,7 +80,7 @@ def cmd_nonfinite(s: Suite) -> Verdict:
 
 
 @clause("CMD-STALE")
-def cmd_stale(s: Suite) -> Verdict:
+def cmd_stale(ctx: Context, s: Session) -> Verdict:
     k = int(s.tol("CMD-STALE", "commands"))
     old = round(2 * float(s.param("command_timeout")) * NS)
 
@@ -97,7 +98,7 @@ def cmd_stale(s: Suite) -> Verdict:
 
 
 @clause("SRV-RESET")
-def srv_reset(s: Suite) -> Verdict:
+def srv_reset(ctx: Context, s: Session) -> Verdict:
     name = join(s.ns, itf.SERVICE_RESET)
     # The start angle (near rest: small accelerations, so the first sample after the reset
     # shows theta_dot0) one or more turns away from where the crank is now (unwrapped
@@ -147,7 +148,7 @@ def srv_reset(s: Suite) -> Verdict:
 
 
 @clause("CMD-WATCHDOG")
-def cmd_watchdog(s: Suite) -> Verdict:
+def cmd_watchdog(ctx: Context, s: Session) -> Verdict:
     lockstep = s.mode == "lockstep"
     timeout = float(s.param("lockstep_wait_timeout" if lockstep else "command_timeout"))
     if lockstep:

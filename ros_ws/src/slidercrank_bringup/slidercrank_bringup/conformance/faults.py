@@ -9,42 +9,51 @@ import time
 import numpy as np
 
 from slidercrank_bringup.conformance.checks import NS, Verdict
+from slidercrank_bringup.conformance.observations import Context, FaultHold
 from slidercrank_bringup.conformance.probe import Policy
-from slidercrank_bringup.conformance.registry import clause
-from slidercrank_bringup.conformance.suite import FAULT_COMMAND_TIMEOUT, Suite
+from slidercrank_bringup.conformance.registry import BlockedError, clause
+from slidercrank_bringup.conformance.session import FAULT_COMMAND_TIMEOUT, Session
 from slidercrank_msgs.msg import PlantStatus
 
 
 @clause("FAULT-LATCHED")
-def fault_latched(s: Suite) -> Verdict:
-    """Judged from the switch to commanding that the procedure made after CMD-WATCHDOG."""
-    s.require_timeout_latched()
-    assert s.fault_mark is not None
-    m = s.fault_mark
-    n = int(s.tol("FAULT-LATCHED", "samples"))
-    s.wait_samples(m, n)
-    _, efforts = s.arrays(m)
-    wrong = int(np.count_nonzero(np.abs(efforts) > s.force_tol))
+def fault_latched(ctx: Context, o: FaultHold) -> Verdict:
+    """Judged on the valid commands sent after CMD-WATCHDOG latched its fault: a fault that clears
+    itself on them fails (only clear_fault may clear it); blocked only when none was latched."""
+    if not o.latched:
+        raise BlockedError("no COMMAND_TIMEOUT fault latched (CMD-WATCHDOG)")
+    tol = ctx.tol("CMD-RESPONSE", "force_abs_n")
+    efforts = np.asarray(o.efforts, dtype=float)
+    wrong = int(np.count_nonzero(np.abs(efforts) > tol))
     problems = []
+    cleared = [st for st in o.statuses if st.fault != FAULT_COMMAND_TIMEOUT]
     if wrong:
-        problems.append(f"{wrong} of {len(efforts)} samples applied a force, fault latched")
-    sts = [st for st in s.probe.status if st.received_ns >= m.t_ns]
-    if not sts or any(st.fault != FAULT_COMMAND_TIMEOUT or not st.fault_message for st in sts):
+        problems.append(
+            f"{wrong} of {len(efforts)} samples applied a force while the COMMAND_TIMEOUT fault "
+            f"should be latched ({o.force:g} N commanded, 0 N required until clear_fault)"
+        )
+    if cleared:
+        problems.append(
+            f"the COMMAND_TIMEOUT fault cleared itself on valid commands alone (plant_status "
+            f"fault {cleared[0].fault} after {len(o.statuses) - len(cleared)} statuses): only "
+            "clear_fault may clear a latched fault"
+        )
+    elif not o.statuses or any(not st.fault_message for st in o.statuses):
         problems.append("plant_status did not keep reporting the fault with a message")
-    diags = [d for d in s.probe.diag if d.received_ns >= m.t_ns]
-    if not diags or any(d.level != 2 for d in diags):
-        levels = sorted({d.level for d in diags})
+    if not o.diags or any(d.level != 2 for d in o.diags):
+        levels = sorted({d.level for d in o.diags})
         problems.append(f"/diagnostics levels {levels} with a fault (want ERROR = 2)")
     return Verdict(
         not problems,
         "; ".join(problems)
-        or f"{len(efforts)} samples at 0 N despite {s.force:g} N commands; "
+        or f"{len(efforts)} samples at 0 N despite {o.force:g} N commands; "
         f"plant_status and /diagnostics (ERROR) report it",
+        {"samples": len(efforts), "applied": wrong},
     )
 
 
 @clause("SRV-CLEAR-FAULT")
-def srv_clear_fault(s: Suite) -> Verdict:
+def srv_clear_fault(ctx: Context, s: Session) -> Verdict:
     s.require_timeout_latched()
     res, _ = s.clear_fault()
     t_resp = time.time_ns()
@@ -77,7 +86,7 @@ def srv_clear_fault(s: Suite) -> Verdict:
 
 
 @clause("CMD-WATCHDOG-FRESH")
-def cmd_watchdog_fresh(s: Suite) -> Verdict:
+def cmd_watchdog_fresh(ctx: Context, s: Session) -> Verdict:
     timeout = float(s.param("command_timeout"))
     if s.mode == "lockstep":
         margin = s.tol("CMD-WATCHDOG-FRESH", "lockstep_margin_samples") * s.period_ns / NS

@@ -1,5 +1,6 @@
 """Checks of the graph interface and the offered QoS (contract §1, §3, §5, §7, §9): read from the
-graph and the parameter service, before the suite subscribes."""
+graph and the parameter service, before the suite subscribes. They read the graph through the
+:class:`~.session.Session` (their observation is the graph itself, queried as they judge)."""
 
 from __future__ import annotations
 
@@ -9,12 +10,12 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile
 
-from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.checks import Verdict
 from slidercrank_bringup.conformance.contract import CLOCK_MODES, resolve
+from slidercrank_bringup.conformance.observations import Context
 from slidercrank_bringup.conformance.probe import NODE_NAME
 from slidercrank_bringup.conformance.registry import clause
-from slidercrank_bringup.conformance.suite import Suite, join
+from slidercrank_bringup.conformance.session import Session, join
 from slidercrank_interface import interface as itf
 
 _PARAM_TYPES = {
@@ -42,7 +43,7 @@ def qos_verdict(topic: str, offers: list[QoSProfile], want: QoSProfile) -> Verdi
     )
 
 
-def _own_typed(s: Suite, key: str, publishers: bool) -> tuple[list[Any], str | None]:
+def _own_typed(s: Session, key: str, publishers: bool) -> tuple[list[Any], str | None]:
     """The driver's endpoints of a contract topic, and what is wrong with them (None: nothing)."""
     spec = s.contract.topics[key]
     name = resolve(spec["name"])
@@ -58,7 +59,7 @@ def _own_typed(s: Suite, key: str, publishers: bool) -> tuple[list[Any], str | N
 
 
 @clause("IF-NODE")
-def if_node(s: Suite) -> Verdict:
+def if_node(ctx: Context, s: Session) -> Verdict:
     found = s.wait(
         lambda: (s.node_name, s.ns) in s.probe.get_node_names_and_namespaces(),
         s.args.discovery_timeout,
@@ -71,41 +72,47 @@ def if_node(s: Suite) -> Verdict:
     return Verdict(found, f"{s.fqn} found" if found else f"{s.fqn} not among {seen}")
 
 
-@clause("IF-PARAMETERS")
-def if_parameters(s: Suite) -> Verdict:
-    c = s.contract
-    names = list(c.parameters_required) + list(c.parameters_optional)
-    res = s.param_response
-    if res is None:
-        return Verdict(False, f"{s.fqn}/get_parameters not served")
-    problems = []
-    for name, value in zip(names, res.values, strict=False):
+def read_parameters(contract: Any, response: Any) -> tuple[dict[str, Any], list[str]]:
+    """The driver's parameters from a GetParameters response (the contract's names, in order),
+    and what is wrong with them; the procedure builds the run's context from the first."""
+    names = list(contract.parameters_required) + list(contract.parameters_optional)
+    params: dict[str, Any] = {}
+    problems: list[str] = []
+    for name, value in zip(names, response.values, strict=False):
         want = _PARAM_TYPES[
-            c.parameters_required.get(name) or c.parameters_optional.get(name, "double")
+            contract.parameters_required.get(name)
+            or contract.parameters_optional.get(name, "double")
         ]
         if value.type == ParameterType.PARAMETER_NOT_SET:
-            if name in c.parameters_required:
+            if name in contract.parameters_required:
                 problems.append(f"{name} not declared")
             continue
         if value.type != want:
             problems.append(f"{name} has type {value.type}, not {want}")
             continue
-        s.params[name] = parameter_value_to_python(value)
-    if s.params.get("clock_mode", "realtime") not in CLOCK_MODES:
-        problems.append(f"clock_mode {s.params['clock_mode']!r} not in {CLOCK_MODES}")
+        params[name] = parameter_value_to_python(value)
+    if params.get("clock_mode", "realtime") not in CLOCK_MODES:
+        problems.append(f"clock_mode {params['clock_mode']!r} not in {CLOCK_MODES}")
     for name in ("rate_hz", "force_limit", "command_timeout", "status_rate_hz"):
-        if name in s.params and not s.params[name] > 0:
-            problems.append(f"{name} = {s.params[name]} must be > 0")
-    if "r" in s.params and "l" in s.params and not s.args.geometry:
-        s.geometry = chk.Geometry(float(s.params["r"]), float(s.params["l"]))
-    shown = {k: s.params[k] for k in c.parameters_required if k in s.params}
-    return Verdict(not problems, "; ".join(problems) or f"{shown}", {"parameters": s.params})
+        if name in params and not params[name] > 0:
+            problems.append(f"{name} = {params[name]} must be > 0")
+    return params, problems
+
+
+@clause("IF-PARAMETERS")
+def if_parameters(ctx: Context, response: Any) -> Verdict:
+    """Judged on the GetParameters response (None: not served)."""
+    if response is None:
+        return Verdict(False, f"{ctx.fqn}/get_parameters not served")
+    params, problems = read_parameters(ctx.contract, response)
+    shown = {k: params[k] for k in ctx.contract.parameters_required if k in params}
+    return Verdict(not problems, "; ".join(problems) or f"{shown}", {"parameters": params})
 
 
 @clause("IF-SENSOR-TOPICS")
-def if_sensor_topics(s: Suite) -> Verdict:
-    """One publisher each, the driver, with the contract's type; a crowded topic is noted in
-    ``s.crowded`` (the procedure then stops)."""
+def if_sensor_topics(ctx: Context, s: Session) -> Verdict:
+    """One publisher each, the driver, with the contract's type (a crowded topic: the procedure
+    then stops, :meth:`.suite.Suite.refuse_crowded`)."""
     problems = []
     for key in _SENSORS.values():
         spec = s.contract.topics[key]
@@ -116,15 +123,13 @@ def if_sensor_topics(s: Suite) -> Verdict:
         if len(pubs) != 1 or len(mine) != 1:
             who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in pubs]
             problems.append(f"{full}: publishers {who or 'none'} (want exactly one, the driver)")
-            if len(pubs) > 1:
-                s.crowded.append(f"{full}: {len(pubs)} publishers {who}")
         types = {i.topic_type for i in mine}
         if mine and types != {spec["type"]}:
             problems.append(f"{full}: type {sorted(types)}, not {spec['type']}")
     return Verdict(not problems, "; ".join(problems) or "one publisher each, types as contracted")
 
 
-def _sensor_qos(s: Suite, clause_id: str) -> Verdict:
+def _sensor_qos(s: Session, clause_id: str) -> Verdict:
     spec = s.contract.topics[_SENSORS[clause_id]]
     name = resolve(spec["name"])
     mine = s.own(s.endpoints(name, True))
@@ -134,23 +139,23 @@ def _sensor_qos(s: Suite, clause_id: str) -> Verdict:
 
 
 @clause("QOS-JOINT-STATES")
-def qos_joint_states(s: Suite) -> Verdict:
+def qos_joint_states(ctx: Context, s: Session) -> Verdict:
     return _sensor_qos(s, "QOS-JOINT-STATES")
 
 
 @clause("QOS-ROD-LOAD")
-def qos_rod_load(s: Suite) -> Verdict:
+def qos_rod_load(ctx: Context, s: Session) -> Verdict:
     return _sensor_qos(s, "QOS-ROD-LOAD")
 
 
 @clause("IF-COMMAND-TOPIC")
-def if_command_topic(s: Suite) -> Verdict:
+def if_command_topic(ctx: Context, s: Session) -> Verdict:
     _, err = _own_typed(s, "actuator_command", False)
     return Verdict(err is None, err or "subscribed, type as contracted")
 
 
 @clause("QOS-COMMAND")
-def qos_command(s: Suite) -> Verdict:
+def qos_command(ctx: Context, s: Session) -> Verdict:
     cmd, _ = _own_typed(s, "actuator_command", False)
     return qos_verdict(
         join(s.ns, itf.TOPIC_ACTUATOR_COMMAND), [i.qos_profile for i in cmd], itf.COMMAND_QOS
@@ -158,7 +163,7 @@ def qos_command(s: Suite) -> Verdict:
 
 
 @clause("IF-STATUS-TOPICS")
-def if_status_topics(s: Suite) -> Verdict:
+def if_status_topics(ctx: Context, s: Session) -> Verdict:
     _, err1 = _own_typed(s, "plant_status", True)
     _, err2 = _own_typed(s, "diagnostics", True)
     errs = [e for e in (err1, err2) if e]
@@ -166,7 +171,7 @@ def if_status_topics(s: Suite) -> Verdict:
 
 
 @clause("QOS-STATUS")
-def qos_status(s: Suite) -> Verdict:
+def qos_status(ctx: Context, s: Session) -> Verdict:
     st, _ = _own_typed(s, "plant_status", True)
     dg, _ = _own_typed(s, "diagnostics", True)
     v1 = qos_verdict(
@@ -177,7 +182,7 @@ def qos_status(s: Suite) -> Verdict:
 
 
 @clause("IF-SERVICES")
-def if_services(s: Suite) -> Verdict:
+def if_services(ctx: Context, s: Session) -> Verdict:
     """Waits for the services up to the discovery timeout: a driver that was just configured
     creates them after its topics, and their discovery may come later (seen at load ~10)."""
 
@@ -200,9 +205,9 @@ def if_services(s: Suite) -> Verdict:
 
 
 @clause("IF-CLOCK")
-def if_clock(s: Suite) -> Verdict:
+def if_clock(ctx: Context, s: Session) -> Verdict:
     clocks = s.own(s.endpoints(itf.TOPIC_CLOCK, True))
-    if s.mode == "lockstep":
+    if ctx.mode == "lockstep":
         types = {i.topic_type for i in clocks}
         ok = types == {s.contract.topics["clock"]["type"]}
         return Verdict(ok, f"/clock published, type {sorted(types) or 'none'}")

@@ -9,14 +9,15 @@ from lifecycle_msgs.msg import State as LcState
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import GetState
 
-from slidercrank_bringup.conformance.checks import Verdict
+from slidercrank_bringup.conformance.checks import JointRecord, Verdict
+from slidercrank_bringup.conformance.observations import Context
 from slidercrank_bringup.conformance.probe import Policy
-from slidercrank_bringup.conformance.registry import clause
-from slidercrank_bringup.conformance.suite import Suite
+from slidercrank_bringup.conformance.registry import BlockedError, clause
+from slidercrank_bringup.conformance.session import Session
 
 
 @clause("LC-STATE")
-def lc_state(s: Suite) -> Verdict:
+def lc_state(ctx: Context, s: Session) -> Verdict:
     res = s.call(GetState, f"{s.fqn}/get_state", GetState.Request())
     if res is None:
         return Verdict(False, "get_state not answered")
@@ -26,7 +27,7 @@ def lc_state(s: Suite) -> Verdict:
 
 
 @clause("LC-INACTIVE")
-def lc_inactive(s: Suite) -> Verdict:
+def lc_inactive(ctx: Context, s: Session) -> Verdict:
     s.wait_samples(s.switch(Policy(answer=True, force=s.force)), 10)
     res = s.transition(Transition.TRANSITION_DEACTIVATE)
     t_resp = time.time_ns()
@@ -38,11 +39,24 @@ def lc_inactive(s: Suite) -> Verdict:
     if state is None or state.current_state.id != LcState.PRIMARY_STATE_INACTIVE:
         problems.append(f"get_state: {getattr(state, 'current_state', None)}")
     n = int(s.tol("LC-INACTIVE", "samples"))
-    if not s.wait_samples(m, n):
+
+    def sent_after() -> list[JointRecord]:
+        return [r for r in s.probe.js[m.js :] if r.source_ns > t_resp]
+
+    # Judged on samples the driver sent after it answered; a suite behind the driver first
+    # takes the ones still queued from before (the window extends until n such have come).
+    s.wait(lambda: len(sent_after()) >= n, s.sample_timeout(n))
+    after = sent_after()
+    came = len(s.probe.js) - m.js
+    if not after and came == 0:
         problems.append("samples stopped while inactive")
-    after = [r for r in s.probe.js[m.js :] if r.source_ns > t_resp]
+    elif not after:
+        raise BlockedError(
+            f"{came} samples received after the deactivate answer, none sent after it within "
+            f"{s.sample_timeout(n):.0f} s: the suite is behind the driver, nothing to judge"
+        )
     wrong = sum(1 for r in after if abs(s.effort(r)) > s.force_tol)
-    if wrong or not after:
+    if wrong:
         problems.append(f"{wrong} of {len(after)} samples applied a force while inactive")
     st = s.fresh_status(s.latest_stamp(), timeout=3.0)
     if st is not None and st.lifecycle_state != LcState.PRIMARY_STATE_INACTIVE:
@@ -58,7 +72,7 @@ def lc_inactive(s: Suite) -> Verdict:
 
 
 @clause("LC-ACTIVE")
-def lc_active(s: Suite) -> Verdict:
+def lc_active(ctx: Context, s: Session) -> Verdict:
     res = s.transition(Transition.TRANSITION_ACTIVATE)
     t_resp = time.time_ns()
     # From the first sample sent after the answer: an inactive driver does not wait for

@@ -15,7 +15,8 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from slidercrank_bringup.conformance.checks import NS, Answer, JointRecord, RodRecord
+from slidercrank_bringup.conformance.observations import DiagRecord, StatusRecord
+from slidercrank_bringup.conformance.records import NS, Answer, JointRecord, RodRecord
 from slidercrank_interface import interface as itf
 from slidercrank_interface.convert import ns_from_time, time_from_ns
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
@@ -37,34 +38,6 @@ class Policy:
     """Samples still preceded by two stale commands (future and too old) of ``stale_force``."""
     stale_force: float = 0.0
     stale_old_ns: int = 0
-
-
-@dataclass
-class StatusRecord:
-    """One PlantStatus, as plain values."""
-
-    received_ns: int
-    stamp_ns: int
-    lifecycle_state: int
-    clock_mode: str
-    fault: int
-    fault_message: str
-    force_limit: float
-    nominal_rate: float
-    counters: dict[str, int]
-
-
-@dataclass
-class DiagRecord:
-    """One DiagnosticStatus of the driver."""
-
-    received_ns: int
-    stamp_ns: int
-    level: int
-    name: str
-    hardware_id: str
-    message: str
-    values: dict[str, str]
 
 
 class Probe(Node):

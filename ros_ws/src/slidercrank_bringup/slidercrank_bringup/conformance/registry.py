@@ -1,8 +1,9 @@
 """One registered check per clause of ``config/contract.yaml``, and the gate every check passes.
 
-A check is a function of the running suite that returns the :class:`~.checks.Verdict` of its
-clause; ``@clause("ID")`` registers it. Whether it runs is decided here from the contract alone
-(its ``read_only``, ``modes`` and ``needs``, read from the YAML, never copied): n/a for a
+A check is a function ``(context, observation) -> Verdict`` of the frozen observation a phase
+returned (:mod:`.observations`); ``@clause("ID")`` registers it. Whether it runs is decided here
+from the contract alone (its ``read_only``, ``modes`` and ``needs``, read from the YAML, never
+copied): n/a for a
 read-only source or the other clock mode, blocked when a clause it needs failed or has not run.
 No rclpy here, so the gate is tested without a graph (``tests/core``).
 """
@@ -14,8 +15,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from slidercrank_bringup.conformance.checks import Verdict
 from slidercrank_bringup.conformance.contract import Clause, Contract, Result, Status
+from slidercrank_bringup.conformance.records import Verdict
 
 # The modules that register the checks, one per clause family.
 FAMILIES = (
@@ -27,9 +28,11 @@ FAMILIES = (
     "slidercrank_bringup.conformance.commands",
     "slidercrank_bringup.conformance.faults",
     "slidercrank_bringup.conformance.lifecycle",
+    "slidercrank_bringup.conformance.actuation",
+    "slidercrank_bringup.conformance.loop",
 )
 
-CheckFn = Callable[[Any], Verdict]
+CheckFn = Callable[[Any, Any], Verdict]
 F = TypeVar("F", bound=CheckFn)
 
 
@@ -110,10 +113,21 @@ def gate(
 
 
 def run_check(
-    c: Clause, suite: Any, results: Mapping[str, Result], *, read_only: bool, mode: str
+    c: Clause,
+    ctx: Any,
+    observe: Callable[[], Any],
+    results: Mapping[str, Result],
+    *,
+    read_only: bool,
+    mode: str,
 ) -> Result:
-    """Gate ``c`` and, if it may run, run its registered check on ``suite`` (a clause of another
-    contract file that has no check is an ``error``)."""
+    """Gate ``c`` and, if it may run, run the phase ``observe`` and the registered check on its
+    observation (a clause of another contract file that has no check is an ``error``).
+
+    :param ctx: the run's :class:`~.observations.Context`.
+    :param observe: the phase (called only when the clause may run); it may raise
+        :class:`BlockedError` too.
+    """
     check = registry().get(c.id)
     why_na = check.not_applicable_why if check is not None else ""
     gated = gate(c, results, read_only=read_only, mode=mode, why_na=why_na)
@@ -122,7 +136,7 @@ def run_check(
     if check is None:
         return Result(c, Status.ERROR, "the suite has no check for this clause")
     try:
-        verdict = check.fn(suite)
+        verdict = check.fn(ctx, observe())
     except BlockedError as exc:
         return Result(c, Status.BLOCKED, str(exc))
     status = Status.PASS if verdict.ok else Status.FAIL

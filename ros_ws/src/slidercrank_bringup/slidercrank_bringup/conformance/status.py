@@ -6,50 +6,69 @@ from lifecycle_msgs.msg import State as LcState
 
 from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.checks import Verdict
-from slidercrank_bringup.conformance.registry import clause
-from slidercrank_bringup.conformance.suite import Suite
+from slidercrank_bringup.conformance.observations import Context, Window
+from slidercrank_bringup.conformance.registry import BlockedError, clause
 from slidercrank_msgs.msg import PlantStatus
 
 
+def _suites_own_timeout(ctx: Context, w: Window) -> None:
+    """A command timeout latched in a window in which the suite itself was not running for longer
+    than the timeout allows is the suite's doing (it could not answer): not judged.
+
+    :raises BlockedError: that is the case.
+    """
+    timeout = float(ctx.param("command_timeout"))
+    timeouts = [st for st in w.statuses if st.fault == PlantStatus.FAULT_COMMAND_TIMEOUT]
+    if timeouts and ctx.mode == "realtime" and w.max_stall_s >= 0.5 * timeout:
+        raise BlockedError(
+            f"a COMMAND_TIMEOUT latched in the window while the suite itself was not running for "
+            f"{w.max_stall_s:.2f} s (command_timeout {timeout:g} s): the suite's own silence, "
+            "not judged"
+        )
+
+
 @clause("STATUS-PLANT")
-def status_plant(s: Suite) -> Verdict:
-    statuses = s.window_statuses
+def status_plant(ctx: Context, w: Window) -> Verdict:
+    _suites_own_timeout(ctx, w)
+    statuses = w.statuses
     v = chk.status_period(
         [st.stamp_ns for st in statuses],
-        float(s.param("status_rate_hz")),
-        s.tol("STATUS-PLANT", "period_rel"),
+        float(ctx.param("status_rate_hz")),
+        ctx.tol("STATUS-PLANT", "period_rel"),
     )
     problems = [] if v.ok else [v.detail]
+    p = ctx.params
     for st in statuses:
         if st.lifecycle_state != LcState.PRIMARY_STATE_ACTIVE:
             problems.append(f"lifecycle_state {st.lifecycle_state} while active")
         if st.fault != PlantStatus.FAULT_NONE:
             problems.append(f"fault {st.fault} ({st.fault_message!r}) without cause")
-        if "clock_mode" in s.params and st.clock_mode != s.params["clock_mode"]:
+        if "clock_mode" in p and st.clock_mode != p["clock_mode"]:
             problems.append(f"clock_mode {st.clock_mode!r} != parameter")
-        if "force_limit" in s.params and st.force_limit != s.params["force_limit"]:
+        if "force_limit" in p and st.force_limit != p["force_limit"]:
             problems.append(f"force_limit {st.force_limit} != parameter")
-        if "rate_hz" in s.params and st.nominal_rate != s.params["rate_hz"]:
+        if "rate_hz" in p and st.nominal_rate != p["rate_hz"]:
             problems.append(f"nominal_rate {st.nominal_rate} != parameter rate_hz")
         if problems:
             break
-    dec = chk.monotonic_counters([st.counters for st in statuses])
+    dec = chk.monotonic_counters([dict(st.counters) for st in statuses])
     if dec:
         problems.append(f"counters decreased: {dec}")
     return Verdict(not problems, "; ".join(problems) or f"{v.detail}, consistent", v.values)
 
 
 @clause("STATUS-DIAGNOSTICS")
-def status_diagnostics(s: Suite) -> Verdict:
-    diags = s.window_diags
+def status_diagnostics(ctx: Context, w: Window) -> Verdict:
+    _suites_own_timeout(ctx, w)
+    diags = w.diags
     problems = []
     if not diags:
         problems.append(
-            f"no DiagnosticStatus named '{s.fqn}: ...' on /diagnostics in the window "
-            f"({s.probe.other_diag} other statuses seen)"
+            f"no DiagnosticStatus named '{ctx.fqn}: ...' on /diagnostics in the window "
+            f"({w.other_diag} other statuses seen)"
         )
     else:
-        missing = [k for k in s.contract.diagnostics_keys if k not in diags[-1].values]
+        missing = [k for k in ctx.contract.diagnostics_keys if k not in diags[-1].values]
         if missing:
             problems.append(f"keys missing: {missing}")
         levels = sorted({d.level for d in diags})

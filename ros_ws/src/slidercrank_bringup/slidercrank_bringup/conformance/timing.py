@@ -5,26 +5,24 @@ from __future__ import annotations
 
 from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.checks import Verdict
+from slidercrank_bringup.conformance.observations import Context, Window
 from slidercrank_bringup.conformance.registry import clause
-from slidercrank_bringup.conformance.suite import Suite
 
 _LOCKSTEP = "lockstep: the answering node sets the pace"
 
 
 @clause("TIME-RATE", not_applicable_why=_LOCKSTEP)
-def time_rate(s: Suite) -> Verdict:
+def time_rate(ctx: Context, w: Window) -> Verdict:
     return chk.publication_rate(
-        [m.source_ns for m in s.window_js],
-        float(s.param("rate_hz")),
-        s.tol("TIME-RATE", "rel"),
+        [m.source_ns for m in w.js], float(ctx.param("rate_hz")), ctx.tol("TIME-RATE", "rel")
     )
 
 
 @clause("TIME-JITTER", not_applicable_why=_LOCKSTEP)
-def time_jitter(s: Suite) -> Verdict:
+def time_jitter(ctx: Context, w: Window) -> Verdict:
     return chk.publication_jitter(
-        [m.source_ns for m in s.window_js],
-        float(s.param("rate_hz")),
-        s.tol("TIME-JITTER", "p99_s"),
-        s.tol("TIME-JITTER", "max_fraction_of_timeout") * float(s.param("command_timeout")),
+        [m.source_ns for m in w.js],
+        float(ctx.param("rate_hz")),
+        ctx.tol("TIME-JITTER", "p99_s"),
+        ctx.tol("TIME-JITTER", "max_fraction_of_timeout") * float(ctx.param("command_timeout")),
     )

@@ -1,0 +1,148 @@
+"""The closed-loop phase (``--closed-loop S``): the project's controller and recorder against the
+driver, as the main job runs them (the graph file's nodes, moved into the driver's namespace),
+for S seconds of mechanism time; what it saw as a frozen :class:`ClosedLoop`.
+
+The suite answers until the controller's command publisher and sample subscription are matched,
+then falls silent; it answers again before the controller stops (so that the driver's watchdog
+stays fed), and the recorder stops last and finishes its bag.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slidercrank_bringup.conformance.observations import StatusRecord
+from slidercrank_bringup.conformance.probe import Policy
+from slidercrank_bringup.conformance.session import Session
+from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
+from slidercrank_bringup.runner import STOP_ORDER
+from slidercrank_interface import interface as itf
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """What the closed-loop phase saw."""
+
+    seconds: float
+    """Mechanism time asked for [s]."""
+    failure: str
+    """Why the loop could not be run ('' when it ran)."""
+    statuses: tuple[StatusRecord, ...] = ()
+    """plant_status over the loop (from the controller's first command on)."""
+    theta: tuple[float, ...] = ()
+    t_s: tuple[float, ...] = ()
+    """The crank angle over the loop and its stamps [s]."""
+    lost: dict[str, int | None] = field(default_factory=dict)
+    """Messages lost in the recording per sensor / command topic (None: not countable)."""
+    recorded: dict[str, int] = field(default_factory=dict)
+    bag: str = ""
+    mode: str = "realtime"
+
+
+def _specs(s: Session, out: Path) -> dict[str, Any]:
+    specs = load_graph(DEFAULT_GRAPH)
+    rec, ctrl = specs["recorder"], specs["controller"]
+    for spec in (rec, ctrl):
+        spec.namespace = s.ns
+    rec.args += ["-o", str(out / "bag")]
+    if s.mode == "lockstep":
+        rec.args.append("--use-sim-time")
+        ctrl.parameters["use_sim_time"] = True
+    return {"recorder": rec, "controller": ctrl}
+
+
+def _lost(bag: Path, namespace: str) -> tuple[dict[str, int | None], dict[str, int]]:
+    from slidercrank_analysis.analysis import run_data_from_bag, topic_counts
+
+    run = run_data_from_bag(bag, namespace=namespace)
+    counts = topic_counts(run)
+    ns = namespace.rstrip("/")
+    topics = [
+        f"{ns}/{t}"
+        for t in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD, itf.TOPIC_ACTUATOR_COMMAND)
+    ]
+    lost = {t: counts[t].lost if t in counts else None for t in topics}
+    return lost, {t: counts[t].recorded for t in topics if t in counts}
+
+
+def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
+    """Run the controller and the recorder against the driver for ``seconds`` of its samples."""
+    out = Path(tempfile.mkdtemp(prefix="slidercrank-conformance-loop-"))
+    specs = _specs(s, out)
+    graph = Graph(dict(os.environ), out / "logs")
+    rate = float(s.param("rate_hz"))
+    probe = s.probe
+    jst = f"{s.ns.rstrip('/')}/{itf.TOPIC_JOINT_STATES}"
+    cmd = f"{s.ns.rstrip('/')}/{itf.TOPIC_ACTUATOR_COMMAND}"
+    failure = ""
+    first = 0
+    t_end = 0
+    try:
+        graph.start(specs["recorder"])
+        subs0 = 1  # the suite's own
+        if not s.wait(lambda: probe.count_subscribers(jst) > subs0, 30.0):
+            failure = "the recorder never subscribed to the samples"
+        graph.start(specs["controller"])
+        ok = s.wait(
+            lambda: probe.count_publishers(cmd) >= 2 and probe.count_subscribers(jst) >= 3,
+            30.0,
+        )
+        if not ok and not failure:
+            failure = "the controller never joined the driver's topics"
+        dead = graph.failed()
+        if dead is not None:
+            failure = f"{dead.spec.key} exited with {dead.returncode}: {dead.tail()}"
+        if not failure:
+            m = s.switch(Policy(answer=False))
+            first = probe.js[m.js - 1].stamp_ns if m.js else 0
+            n = round(seconds * rate)
+            deadline = time.monotonic() + s.sample_timeout(n) + seconds
+            while len(probe.js) - m.js < n and time.monotonic() < deadline:
+                dead = graph.failed()
+                if dead is not None:
+                    failure = f"{dead.spec.key} exited with {dead.returncode}: {dead.tail()}"
+                    break
+                time.sleep(0.05)
+            t_end = s.latest_stamp()
+            s.fresh_status(t_end, timeout=3.0)
+            js = probe.js[m.js :]
+    finally:
+        s.switch(Policy(answer=True, force=0.0))
+        codes = graph.stop(tuple(k for k in STOP_ORDER if k in specs))
+    if failure:
+        return ClosedLoop(seconds, failure, mode=s.mode, bag=str(out / "bag"))
+    if codes.get("recorder") != 0:
+        return ClosedLoop(seconds, f"the recorder exited with {codes.get('recorder')}")
+    crank = [r.names.index(itf.CRANK_JOINT) if itf.CRANK_JOINT in r.names else -1 for r in js]
+    theta = tuple(r.position[i] for r, i in zip(js, crank, strict=True) if i >= 0)
+    t_s = tuple(r.stamp_ns * 1e-9 for r, i in zip(js, crank, strict=True) if i >= 0)
+    lost, recorded = _lost(out / "bag", s.ns)
+    return ClosedLoop(
+        seconds=seconds,
+        failure="",
+        statuses=tuple(st for st in probe.status if first < st.stamp_ns <= t_end),
+        theta=theta,
+        t_s=t_s,
+        lost=lost,
+        recorded=recorded,
+        bag=str(out / "bag"),
+        mode=s.mode,
+    )
+
+
+def rotated(c: ClosedLoop) -> bool:
+    """The crank rotated continuously at some point of the loop (two dead centres in a row)."""
+    from slidercrank_analysis.analysis import dead_centre_passages, rotation_onset
+
+    if len(c.t_s) < 2:
+        return False
+    t = np.asarray(c.t_s) - c.t_s[0]
+    onset = rotation_onset(dead_centre_passages(t, np.asarray(c.theta)), float(t[-1]))
+    return bool(onset.reached)

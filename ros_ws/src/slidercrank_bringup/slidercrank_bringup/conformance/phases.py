@@ -1,0 +1,204 @@
+"""The suite's observing phases: each drives the driver through the :class:`~.session.Session`
+and returns a frozen observation (:mod:`.observations`) that the checks judge.
+
+- :func:`observe_window`: answering 0 N for ``--window`` s (and until it holds enough samples);
+- :func:`actuate`: force pulses from near rest and the free motion after them;
+- :func:`fault_hold`: valid commands again after the watchdog latched its fault.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from slidercrank_bringup.conformance import checks as chk
+from slidercrank_bringup.conformance.observations import FaultHold, Motion, Pulse, Window
+from slidercrank_bringup.conformance.probe import Mark, Policy
+from slidercrank_bringup.conformance.records import NS, JointRecord, RodRecord
+from slidercrank_bringup.conformance.session import Session
+from slidercrank_interface import interface as itf
+
+JOINTS = (itf.CRANK_JOINT, itf.PISTON_JOINT)
+GIVE_UP_WALL_S = 120.0
+"""Wall time past its awake give-up after which the observation window ends however starved the
+suite was (it then says so; the shortfall is judged by :func:`chk.shortfall_is_the_suites`)."""
+
+
+def _layout_ok(js: list[JointRecord]) -> bool:
+    return bool(js) and all(
+        set(JOINTS) <= set(m.names) and len(m.position) == len(m.velocity) == len(m.names)
+        for m in js
+    )
+
+
+def observe_window(s: Session, start: Mark) -> Window:
+    """Answer 0 N from ``start`` for ``--window`` s and until the window holds the samples its
+    clauses need; what it saw."""
+    a, ctx = s.args, s.ctx
+    end = time.monotonic() + a.window
+    min_samples = int(ctx.tol("DATA-LAYOUT", "min_samples"))
+    if ctx.mode == "lockstep" and not ctx.read_only:
+        # Plant time, not wall time, decides what the window holds: enough samples for the
+        # status clause's statuses however slowly a loaded machine runs the round trip.
+        per_status = float(ctx.param("rate_hz")) / float(ctx.param("status_rate_hz"))
+        min_samples = max(min_samples, round(4 * per_status))
+    # Silence and the give-up are counted in time the suite was awake (WindowWatch): a suite
+    # the machine starves for seconds is not a driver that stopped. The window ends after its
+    # wall-time length once it holds enough samples of both sensor topics.
+    probe = s.probe
+    rods0 = len(probe.rods)
+    js_watch = chk.WindowWatch(time.monotonic())
+    rod_watch = chk.WindowWatch(time.monotonic())
+    silence_s = 1.0 + (a.window if ctx.read_only else 0)
+    give_up_s = a.window + s.sample_timeout(min_samples)
+    wall_cap = time.monotonic() + give_up_s + GIVE_UP_WALL_S
+    silent = False
+    while True:
+        now = time.monotonic()
+        alive = probe.alive_s
+        n_js = len(probe.js) - start.js
+        n_rods = len(probe.rods) - rods0
+        js_watch.update(now, n_js, alive)
+        rod_watch.update(now, n_rods, alive)
+        rods_done = n_rods >= min_samples or rod_watch.silent_s > silence_s
+        if now >= end and n_js >= min_samples and rods_done:
+            break
+        if js_watch.silent_s > silence_s:
+            silent = True
+            s.notes.append(
+                f"samples stopped during the observation window ({js_watch.silent_s:.1f} s "
+                "without a JointState while the suite was running)"
+            )
+            break
+        if js_watch.awake_s > give_up_s or now > wall_cap:
+            s.notes.append(
+                f"observation window gave up with {n_js} JointState / {n_rods} WrenchStamped "
+                f"after {js_watch.awake_s:.1f} s awake, {js_watch.stalled_s:.1f} s stalled"
+            )
+            break
+        time.sleep(0.01)
+    if js_watch.max_stall_s > chk.AWAKE_GAP_S:
+        s.notes.append(
+            f"the suite itself was not running for up to {js_watch.max_stall_s:.1f} s "
+            f"({js_watch.stalled_s:.1f} s in all) during the observation window"
+        )
+    stop = s.mark()
+    js = probe.js[start.js : stop.js]
+    lo, hi = (js[0].stamp_ns, js[-1].stamp_ns) if js else (0, -1)
+    s.notes.append(
+        f"observation window: {len(js)} samples over {(stop.t_ns - start.t_ns) / NS:.2f} s"
+    )
+    return Window(
+        js=tuple(js),
+        rods=tuple(r for r in probe.rods if lo <= r.stamp_ns <= hi),
+        arrays=chk.joint_arrays(js, JOINTS) if _layout_ok(js) else None,
+        statuses=tuple(st for st in probe.status if lo <= st.stamp_ns <= hi),
+        diags=tuple(d for d in probe.diag if start.t_ns <= d.received_ns <= stop.t_ns),
+        all_statuses=tuple(probe.status),
+        clock_ns=None if ctx.read_only else tuple(probe.clock),
+        other_diag=probe.other_diag,
+        span_ns=(
+            js[0].stamp_ns if js else 0,
+            time.time_ns() if ctx.mode == "realtime" else s.latest_stamp(),
+        ),
+        driver_silent=silent,
+        max_stall_s=js_watch.max_stall_s,
+    )
+
+
+def _rod_columns(js: list[JointRecord], rods: list[RodRecord]) -> tuple[np.ndarray, np.ndarray]:
+    """Rod load x, y per JointState (by stamp; NaN where no WrenchStamped carries it)."""
+    by_stamp = {r.stamp_ns: r.force for r in rods}
+    nan = (np.nan, np.nan, np.nan)
+    cols = np.array([by_stamp.get(m.stamp_ns, nan)[:2] for m in js], dtype=float).reshape(-1, 2)
+    return cols[:, 0], cols[:, 1]
+
+
+def motion_of_window(w: Window) -> Motion | None:
+    """The window's own motion (a read-only source takes no pulses); None without arrays."""
+    if w.arrays is None:
+        return None
+    rx, ry = _rod_columns(list(w.js), list(w.rods))
+    return Motion(arrays=w.arrays, rod_x=rx, rod_y=ry)
+
+
+def actuate(s: Session, w: Window) -> Motion:
+    """Force pulses of ±``fraction_of_limit`` × force_limit for ``pulse_s`` each, from near rest,
+    each followed by ``free_s`` of free motion at 0 N; the window's samples come first, so that
+    the encoders and the load cell are judged over all the motion seen."""
+    ctx = s.ctx
+    cid = "ACT-DIRECTION"
+    rate = float(ctx.param("rate_hz"))
+    force = ctx.tol(cid, "fraction_of_limit") * float(ctx.param("force_limit"))
+    n_pulse = max(1, round(ctx.tol(cid, "pulse_s") * rate))
+    n_free = max(1, round(ctx.tol(cid, "free_s") * rate))
+    tol = ctx.tol("CMD-RESPONSE", "force_abs_n")
+    # Near rest first: wait (at 0 N) until |v_p| stays small, at most settle_s.
+    rest_v = ctx.tol(cid, "rest_v_p_m_s")
+    m0 = s.switch(Policy(answer=True, force=0.0))
+    n_settle = round(ctx.tol(cid, "settle_s") * rate)
+    deadline = time.monotonic() + s.sample_timeout(n_settle)
+    recent = 50
+
+    def still() -> bool:
+        recs = s.probe.js[-recent:]
+        return len(s.probe.js) - m0.js >= recent and max(_v_p(r) for r in recs) <= rest_v
+
+    while not still() and len(s.probe.js) - m0.js < n_settle and time.monotonic() < deadline:
+        time.sleep(0.01)
+    settle_v = max((_v_p(r) for r in s.probe.js[-recent:]), default=0.0)
+    start = s.mark()
+    marks: list[tuple[float, Mark]] = []
+    for f in (force, -force):
+        m = s.switch(Policy(answer=True, force=0.0, queue=[f] * n_pulse))
+        marks.append((f, m))
+        s.wait_samples(m, n_pulse + n_free)
+    end = s.mark()
+    js = list(w.js) + s.probe.js[start.js : end.js]
+    lo, hi = js[0].stamp_ns, js[-1].stamp_ns
+    rods = [r for r in s.probe.rods if lo <= r.stamp_ns <= hi]
+    arrays = chk.joint_arrays(js, JOINTS)
+    rx, ry = _rod_columns(js, rods)
+    offset = len(w.js) - start.js
+    pulses = []
+    for f, m in marks:
+        hits = [
+            i + offset
+            for i in range(m.js, end.js)
+            if abs(arrays.piston_effort[i + offset] - f) <= tol
+        ]
+        pulses.append(Pulse(f, hits[0] - 1, hits[-1]) if hits and hits[0] > 0 else Pulse(f, -1, -1))
+    return Motion(
+        arrays=arrays,
+        rod_x=rx,
+        rod_y=ry,
+        pulses=tuple(pulses),
+        settled=settle_v <= rest_v,
+        settle_v_p=settle_v,
+    )
+
+
+def _v_p(rec: JointRecord) -> float:
+    if itf.PISTON_JOINT not in rec.names:
+        return 0.0
+    return abs(rec.velocity[rec.names.index(itf.PISTON_JOINT)])
+
+
+def fault_hold(s: Session, latched: bool) -> FaultHold:
+    """Command ``s.force`` again after the watchdog phase and record what the driver does with
+    it over FAULT-LATCHED's ``samples`` (``latched``: the watchdog left COMMAND_TIMEOUT latched)."""
+    m = s.switch(Policy(answer=True, force=s.force))
+    n = int(s.tol("FAULT-LATCHED", "samples"))
+    s.wait_samples(m, n)
+    # The statuses and diagnostics the driver sent after its first sample past the switch.
+    first = s.probe.js[m.js].stamp_ns if len(s.probe.js) > m.js else s.latest_stamp()
+    s.fresh_status(s.latest_stamp(), timeout=3.0)
+    _, efforts = s.arrays(m)
+    return FaultHold(
+        latched=latched,
+        force=s.force,
+        efforts=tuple(float(e) for e in efforts),
+        statuses=tuple(st for st in s.probe.status if st.stamp_ns >= first),
+        diags=tuple(d for d in s.probe.diag if d.received_ns >= m.t_ns),
+    )

@@ -1,0 +1,490 @@
+"""The suite's handle on one driver (:class:`Session`): its two nodes and threads, the records,
+and the primitives the phases drive the driver with (wait, mark, switch the answering policy,
+hold a force, call a service, trip the watchdog).
+
+The procedure (:mod:`.suite`) owns the session and its :class:`~.observations.Context`; phases
+drive the driver through it and return frozen observations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lifecycle_msgs.srv import ChangeState
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+from slidercrank_bringup.conformance import checks as chk
+from slidercrank_bringup.conformance.checks import Answer, JointRecord, Verdict
+from slidercrank_bringup.conformance.contract import Contract
+from slidercrank_bringup.conformance.observations import Context, StatusRecord
+from slidercrank_bringup.conformance.probe import NODE_NAME, Mark, Policy, Probe
+from slidercrank_bringup.conformance.registry import BlockedError
+from slidercrank_interface import interface as itf
+from slidercrank_interface.qos import adapted_request
+from slidercrank_interface.raw_spin import spin_draining
+from slidercrank_model.params import PlantParams
+from slidercrank_msgs.msg import PlantStatus
+from slidercrank_msgs.srv import ClearFault
+
+CLIENT_NODE_NAME = "slidercrank_conformance_clients"
+NS = chk.NS
+POLL_S = 0.005
+FAULT_COMMAND_TIMEOUT = PlantStatus.FAULT_COMMAND_TIMEOUT
+
+
+class SuiteError(RuntimeError):
+    """The suite cannot go on (the driver vanished, discovery timed out ...)."""
+
+
+def join(namespace: str, name: str) -> str:
+    """Fully qualified name of ``name`` (relative names resolve in ``namespace``)."""
+    if name.startswith("/"):
+        return name
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def adapted(profile: QoSProfile, offers: list[QoSProfile]) -> QoSProfile:
+    """A subscription for ``profile``'s topic that matches every offer, never more durable than
+    ``profile`` (the sensor samples are read live)."""
+    return adapted_request(offers, profile.depth, profile.durability)
+
+
+def _send_instant(rec: JointRecord) -> int:
+    return rec.source_ns
+
+
+class Session:
+    """The suite's nodes, threads and records for one driver, and the primitives on them."""
+
+    def __init__(self, args: argparse.Namespace, contract: Contract) -> None:
+        self.args = args
+        self.contract = contract
+        self.read_only: bool = args.read_only
+        self.ns = args.namespace if args.namespace.startswith("/") else "/" + args.namespace
+        self.node_name = args.node_name
+        self.fqn = join(self.ns, self.node_name)
+        self.notes: list[str] = []
+        geometry = (
+            chk.Geometry(*args.geometry)
+            if args.geometry
+            else chk.Geometry(PlantParams().r, PlantParams().l)
+        )
+        self.ctx = Context(
+            contract, "realtime", self.read_only, {}, geometry, self.ns, self.node_name
+        )
+        """Replaced by the procedure as it learns the parameters and the clock mode."""
+        # Two nodes, two threads: the 1 kHz subscriptions are drained by spin_draining (a third
+        # of the SingleThreadedExecutor's CPU per message, measured in raw_spin), so the suite
+        # answers promptly on a loaded machine; services and clients need an executor.
+        self.probe = Probe(self.ns)
+        self.probe.driver_fqn = self.fqn
+        self.clients = Node(CLIENT_NODE_NAME, namespace=self.ns, start_parameter_services=False)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.clients)
+        self._stop = threading.Event()
+        self._threads = [
+            threading.Thread(
+                target=spin_draining,
+                args=(self.probe, self._stop.is_set, self.probe.on_tick),
+                name="suite-samples",
+            ),
+            threading.Thread(target=self._spin_clients, name="suite-clients"),
+        ]
+        for t in self._threads:
+            t.start()
+        self.force = 0.0
+        self.force_tol = 1e-6
+        self.theta_start = 0.0
+
+    def _spin_clients(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        """Stop answering, stop both threads and release the nodes."""
+        self.probe.set_policy(Policy(answer=False))
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=2.0)
+        self.clients.destroy_node()
+        self.probe.destroy_node()
+
+    # --- what the procedure decided -----------------------------------------------------------
+    @property
+    def mode(self) -> str:
+        """The driver's clock mode."""
+        return self.ctx.mode
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The driver's parameters (IF-PARAMETERS)."""
+        return dict(self.ctx.params)
+
+    @property
+    def geometry(self) -> chk.Geometry:
+        """Crank radius and rod length."""
+        return self.ctx.geometry
+
+    def tol(self, clause_id: str, key: str) -> float:
+        """A tolerance of the contract."""
+        return self.ctx.tol(clause_id, key)
+
+    def param(self, name: str) -> Any:
+        """A driver parameter, or the contract's default."""
+        return self.ctx.param(name)
+
+    @property
+    def period_ns(self) -> int:
+        """Sample period [ns]."""
+        return self.ctx.period_ns
+
+    def wait(self, pred: Callable[[], bool], timeout: float) -> bool:
+        """Poll ``pred`` until true (True) or ``timeout`` s pass (False)."""
+        deadline = time.monotonic() + timeout
+        while not pred():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(POLL_S)
+        return True
+
+    def sample_timeout(self, n: int) -> float:
+        """Wall time allowed for ``n`` samples (lockstep may run slower than real time)."""
+        return 10.0 + 5.0 * n / float(self.param("rate_hz"))
+
+    def mark(self) -> Mark:
+        """The current record counts."""
+        with self.probe.lock:
+            return Mark(len(self.probe.js), len(self.probe.answers), time.monotonic_ns())
+
+    def switch(self, policy: Policy) -> Mark:
+        """Change the answering policy; the mark of the switch."""
+        n_js, n_ans = self.probe.set_policy(policy)
+        return Mark(n_js, n_ans, time.monotonic_ns())
+
+    def mark_after(self, t_wall_ns: int) -> Mark:
+        """The mark once a sample the driver sent after ``t_wall_ns`` (wall clock; its DDS send
+        instant) has come: the samples still queued at the suite at that instant lie before it."""
+        self.wait(
+            lambda: bool(self.probe.js) and self.probe.js[-1].source_ns > t_wall_ns,
+            self.sample_timeout(100),
+        )
+        return self.mark()
+
+    def wait_samples(self, since: Mark, n: int) -> bool:
+        """Wait for ``n`` samples after ``since``."""
+        return self.wait(lambda: len(self.probe.js) >= since.js + n, self.sample_timeout(n))
+
+    def sample_time(self, rec: JointRecord) -> int:
+        """Time base of command timing for a sample: its stamp (lockstep, simulated time) or
+        its DDS send instant (realtime, wall clock: the suite's own lag is then not counted)."""
+        return rec.stamp_ns if self.mode == "lockstep" else rec.source_ns
+
+    def answer_time(self, answer: Answer) -> int:
+        """The same time base for a command: the answered stamp or the command's send instant."""
+        return answer.sample_stamp_ns if self.mode == "lockstep" else answer.sent_wall_ns
+
+    def effort(self, rec: JointRecord) -> float:
+        """The piston effort of a sample [N] (NaN when missing)."""
+        names = rec.names
+        i = names.index(itf.PISTON_JOINT) if itf.PISTON_JOINT in names else 1
+        return rec.effort[i] if len(rec.effort) > i else math.nan
+
+    def arrays(self, since: Mark, until: Mark | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(times, piston efforts) of the samples between two marks (see :meth:`sample_time`)."""
+        recs = self.probe.js[since.js : None if until is None else until.js]
+        times = np.array([self.sample_time(r) for r in recs], dtype=np.int64)
+        return times, np.array([self.effort(r) for r in recs], dtype=float)
+
+    def wait_effort(
+        self,
+        since: Mark,
+        after: int,
+        expected: float,
+        timeout: float,
+        key: Callable[[JointRecord], int] | None = None,
+    ) -> JointRecord | None:
+        """The first sample after ``since`` with ``key(sample) > after`` and effort ``expected``;
+        waits up to ``timeout`` s for it, scanning only what is new."""
+        key = key or self.sample_time
+        i = since.js
+        deadline = time.monotonic() + timeout
+        while True:
+            recs = self.probe.js
+            for rec in recs[i:]:
+                if key(rec) > after and abs(self.effort(rec) - expected) <= self.force_tol:
+                    return rec
+            i = len(recs)
+            if time.monotonic() > deadline:
+                return None
+            time.sleep(0.005)
+
+    def late(self, answers: list[Answer]) -> int:
+        """Answers the suite sent so late that a realtime driver must call them stale."""
+        if self.mode == "lockstep":
+            return 0
+        limit = 0.8 * float(self.param("command_timeout")) * NS
+        return sum(1 for a in answers if a.sent_wall_ns - a.sample_stamp_ns > limit)
+
+    def answers(self, since: Mark, until: Mark | None = None) -> list[Answer]:
+        """Answers sent between two marks."""
+        return self.probe.answers[since.answers : None if until is None else until.answers]
+
+    def fresh_status(self, after_stamp_ns: int, timeout: float = 5.0) -> StatusRecord | None:
+        """The first plant_status stamped after ``after_stamp_ns`` (waits for it)."""
+
+        def find() -> StatusRecord | None:
+            for s in reversed(self.probe.status):
+                if s.stamp_ns > after_stamp_ns:
+                    return s
+            return None
+
+        self.wait(lambda: find() is not None, timeout)
+        return find()
+
+    def last_status(self) -> StatusRecord | None:
+        """The newest plant_status received."""
+        return self.probe.status[-1] if self.probe.status else None
+
+    def latest_stamp(self) -> int:
+        """Stamp of the newest sample received."""
+        return self.probe.js[-1].stamp_ns if self.probe.js else 0
+
+    def latency_ns(self, clause_id: str = "CMD-RESPONSE") -> int:
+        """Command-to-effort latency allowed in this clock mode [ns]."""
+        if self.mode == "lockstep":
+            return int(self.tol(clause_id, "lockstep_latency_samples")) * self.period_ns
+        return round(self.tol(clause_id, "realtime_latency_s") * NS)
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 5.0) -> Any:
+        """Call a service; the response, or None after ``timeout`` s."""
+        client = self.clients.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return None
+            future = client.call_async(request)
+            self.wait(future.done, timeout)
+            return future.result() if future.done() else None
+        finally:
+            self.clients.destroy_client(client)
+
+    # --- graph -------------------------------------------------------------------------------
+    def endpoints(self, topic: str, publishers: bool) -> list[Any]:
+        """Publishers (or subscriptions) of a topic of the driver's namespace."""
+        full = join(self.ns, topic)
+        if publishers:
+            return list(self.probe.get_publishers_info_by_topic(full))
+        return list(self.probe.get_subscriptions_info_by_topic(full))
+
+    def own(self, infos: list[Any]) -> list[Any]:
+        """The endpoints that belong to the driver (any, for a read-only source)."""
+        if self.read_only and not self.args.node_name_given:
+            return [i for i in infos if not i.node_name.startswith(NODE_NAME)]
+        return [i for i in infos if i.node_name == self.node_name and i.node_namespace == self.ns]
+
+    # --- helpers of the phases -----------------------------------------------------------------
+    def lag_note(self) -> str:
+        """How promptly the suite answered (its own load, not the driver's)."""
+        src = {r.stamp_ns: r.source_ns for r in self.probe.js}
+        lags = [
+            (a.sent_wall_ns - src[a.sample_stamp_ns]) / NS
+            for a in self.probe.answers
+            if a.sample_stamp_ns in src
+        ]
+        if not lags:
+            return "no answers sent"
+        arr = np.asarray(lags)
+        text = (
+            f"suite answer lag (sample sent -> answer sent) p50 {np.percentile(arr, 50) * 1e3:.2f}"
+            f" ms, p99 {np.percentile(arr, 99) * 1e3:.2f} ms, max {arr.max() * 1e3:.1f} ms over "
+            f"{len(arr)} answers"
+        )
+        if self.mode == "realtime" and arr.max() > 0.5 * float(self.param("command_timeout")):
+            text += (
+                " - WARNING: beyond half the command timeout, so failures of the timing, "
+                "watchdog and status clauses may be this machine's load rather than the driver"
+            )
+        return text
+
+    def theta_now(self) -> float:
+        rec = self.probe.js[-1]
+        if itf.CRANK_JOINT not in rec.names:
+            return 0.0
+        return rec.position[rec.names.index(itf.CRANK_JOINT)]
+
+    def counters_between(
+        self, before: StatusRecord | None, last: Answer | None
+    ) -> dict[str, int] | None:
+        """Counter increments from ``before`` to a status published after ``last`` arrived."""
+        if before is None or last is None:
+            return None
+        after = self.fresh_status(self.answer_time(last) + 20 * self.period_ns)
+        if after is None:
+            return None
+        return {k: after.counters[k] - before.counters[k] for k in before.counters}
+
+    def hold(
+        self, force: float, samples: int, expected: float | None = None, **policy: Any
+    ) -> tuple[Verdict, Mark]:
+        """Answer ``force`` for ``samples`` samples; judge whether ``expected`` is applied."""
+        m = self.switch(Policy(answer=True, force=force, **policy))
+        latency = self.latency_ns()
+        n = samples + max(1, latency // self.period_ns)
+        if not self.wait_samples(m, n):
+            return Verdict(False, f"only {len(self.probe.js) - m.js} of {n} samples came"), m
+        end = self.mark()
+        times, efforts = self.arrays(m, end)
+        v = chk.applied_within(
+            times,
+            efforts,
+            [self.answer_time(a) for a in self.answers(m, end)],
+            force if expected is None else expected,
+            latency,
+            self.force_tol,
+        )
+        return v, m
+
+    def applied_since(self, m: Mark, what: str, samples: int = 30) -> Verdict:
+        """Whether the answers sent since ``m`` (``self.force``) are applied and held over
+        ``samples`` samples after the allowed latency."""
+        latency = self.latency_ns()
+        self.wait_samples(m, samples + max(1, latency // self.period_ns))
+        end = self.mark()
+        times, efforts = self.arrays(m, end)
+        return chk.applied_within(
+            times,
+            efforts,
+            [self.answer_time(a) for a in self.answers(m, end)],
+            self.force,
+            latency,
+            self.force_tol,
+            what=what,
+        )
+
+    def count_check(
+        self, problems: list[str], inc: dict[str, int] | None, key: str, sent: int, late: int
+    ) -> str:
+        """Judge one counter increment: ``sent`` counted, plus up to ``late`` of the suite's own
+        answers that a realtime driver rightly rejected as stale."""
+        if inc is None:
+            return f"{key} not checked (no plant_status)"
+        got = inc[key]
+        note = f"{key} +{got} for {sent} sent"
+        if late:
+            note += f" (+ up to {late} of the suite's own late answers)"
+        if not sent <= got <= sent + late:
+            problems.append(note)
+        return note
+
+    def hold_rejecting(
+        self,
+        clause_id: str,
+        rejected: int,
+        judge: Callable[[Verdict, Mark], list[str]],
+        **policy: Any,
+    ) -> tuple[list[str], str]:
+        """Hold ``self.force`` over the clause's ``samples`` while ``policy`` also sends commands
+        the driver must reject (CMD-NONFINITE, CMD-STALE).
+
+        :param rejected: how many of them ``commands_rejected`` must count.
+        :param judge: the problems of the hold, from its verdict and its mark (before the
+            counters are looked at, so they come first in the detail).
+        :return: the problems, the counter's among them, and the counter's note.
+        """
+        before = self.last_status()
+        v, m = self.hold(self.force, int(self.tol(clause_id, "samples")), **policy)
+        problems = judge(v, m)
+        ans = self.answers(m)
+        inc = self.counters_between(before, ans[-1] if ans else None)
+        # The answers once more: counters_between waited for a status, the suite answered on.
+        note = self.count_check(
+            problems, inc, "commands_rejected", rejected, self.late(self.answers(m))
+        )
+        return problems, note
+
+    def watchdog_trip(
+        self,
+        silence: Policy,
+        timeout: float,
+        early: float,
+        margin: float,
+        wait_s: float,
+        what: str,
+        *,
+        wall_clock: bool,
+    ) -> tuple[Verdict, JointRecord | None]:
+        """Command ``self.force``, then answer by ``silence`` (no valid command from then on) and
+        judge how long after the last valid command the force drops to 0 N (CMD-WATCHDOG,
+        CMD-WATCHDOG-FRESH; :func:`chk.watchdog_delay`).
+
+        :param timeout: the driver's timeout the drop must follow [s].
+        :param early: how much earlier than ``timeout`` the drop may come [s].
+        :param margin: how much later [s].
+        :param wait_s: how long to wait for the zero-force sample [s].
+        :param wall_clock: time the delay on the wall clock (the command's send instant, the
+            sample's) in either clock mode, instead of :meth:`answer_time`/:meth:`sample_time`.
+        :return: the verdict on the delay, and the first zero-force sample (None: none came).
+        """
+        self.switch(Policy(answer=True, force=self.force))
+        self.wait_samples(self.mark(), 10)
+        m = self.switch(silence)
+        last = [a for a in self.probe.answers[: m.answers] if math.isfinite(a.force)][-1]
+        if wall_clock:
+            ref, key = last.sent_wall_ns, _send_instant
+        else:
+            ref, key = self.answer_time(last), self.sample_time
+        zero = self.wait_effort(m, ref, 0.0, wait_s, key=key)
+        delay = None if zero is None else (key(zero) - ref) / NS
+        return chk.watchdog_delay(delay, timeout, early, margin, what), zero
+
+    def require_timeout_latched(self) -> None:
+        """The watchdog phase left a COMMAND_TIMEOUT latched.
+
+        :raises BlockedError: it did not (there is no fault to test the clause with).
+        """
+        st = self.fresh_status(self.latest_stamp(), timeout=3.0)
+        if st is None or st.fault != FAULT_COMMAND_TIMEOUT:
+            raise BlockedError("no COMMAND_TIMEOUT fault latched (CMD-WATCHDOG)")
+
+    def ensure_clear(self, before: str) -> None:
+        """Clear a fault an earlier phase left latched, so that ``before`` starts clean."""
+        st = self.fresh_status(self.latest_stamp(), timeout=3.0)
+        if st is not None and st.fault != PlantStatus.FAULT_NONE:
+            res, m = self.clear_fault()
+            self.wait_samples(m, 10)
+            ok = res is not None and res.success
+            self.notes.append(
+                f"cleared fault {st.fault} before {before} ({'ok' if ok else 'FAILED'})"
+            )
+
+    def clear_fault(self) -> tuple[Any, Mark]:
+        res = self.call(ClearFault, join(self.ns, itf.SERVICE_CLEAR_FAULT), ClearFault.Request())
+        return res, self.mark()
+
+    def transition(self, transition_id: int) -> Any:
+        req = ChangeState.Request()
+        req.transition.id = transition_id
+        return self.call(ChangeState, f"{self.fqn}/change_state", req)
+
+    def dump(self, path: Path) -> None:
+        """Every observation as JSON, for a closer look at a failed clause."""
+        p = self.probe
+        doc = {
+            "joint_states": [dataclasses.asdict(r) for r in p.js],
+            "rod_load": [dataclasses.asdict(r) for r in p.rods],
+            "answers": [dataclasses.asdict(a) for a in p.answers],
+            "plant_status": [dataclasses.asdict(s) for s in p.status],
+            "diagnostics": [dataclasses.asdict(d) for d in p.diag],
+        }
+        path.write_text(json.dumps(doc, default=str), encoding="utf-8")
