@@ -42,6 +42,8 @@ READ_ONLY_APPLICABLE = {
     "DATA-RANGE",
     "DATA-KINEMATICS-POSITION",
     "DATA-KINEMATICS-VELOCITY",
+    "ENC-CONSISTENCY",
+    "ROD-LOAD-SENSOR",
     "STAMP-PAIRED",
     "STAMP-MONOTONIC",
     "STAMP-PERIOD",
@@ -49,7 +51,8 @@ READ_ONLY_APPLICABLE = {
     "TIME-RATE",
     "TIME-JITTER",
 }
-LOCKSTEP_NOT_APPLICABLE = {"TIME-RATE", "TIME-JITTER", "CMD-HOLD"}
+LOCKSTEP_NOT_APPLICABLE = {"TIME-RATE", "TIME-JITTER", "CMD-HOLD", "LOOP-CLOSED"}
+"""In lockstep the closed loop is its own option (--closed-loop S), off by default."""
 # Lockstep: the plant's wait for an answer is still wall time, and the suite (a Python process)
 # was seen answering up to 2.3 s late (p50 1.5 s) at a load average of 35 on the two cores,
 # which latched spontaneous timeouts under the default 2 s. 8 s keeps CMD-WATCHDOG's check of
@@ -445,3 +448,50 @@ def test_controller_closes_the_loop_against_the_emulator_renamed_in_the_graph_fi
         watcher.close()
         codes = graph.stop(("plant", "controller"))
     assert codes == {"plant": 0, "controller": 0}, codes
+
+
+# One deliberately broken driver per mistake a first rig driver makes (tests/graph/broken_plant.py
+# --defects), each of which the suite must fail in both clock modes, naming the clause; and what
+# the message must say (the direction, the sign, the unit ...). Other clauses may fail beside it
+# (a backwards encoder also breaks v_p = (dx_p/dtheta) theta_dot): only the named one is asserted.
+DEFECTS = {
+    "force-sign": ("ACT-DIRECTION", ["pushes the wrong way", "towards BDC"]),
+    "rod-zero": ("ROD-LOAD-SENSOR", ["constant at 0 N", "dead or unconnected load cell"]),
+    "self-clearing": ("FAULT-LATCHED", ["cleared itself on valid commands"]),
+    "encoder-backwards": ("ENC-CONSISTENCY", ["theta runs against theta_dot", "counts backwards"]),
+    "units": ("DATA-RANGE", ["metres"]),
+    "missing-counter": ("CMD-NONFINITE", ["commands_rejected +0 for 3 sent"]),
+    "diag-key": ("STATUS-DIAGNOSTICS", ["keys missing: ['applied_force [N]']"]),
+    "no-watchdog": ("CMD-WATCHDOG", ["never dropped to 0 N"]),
+    "best-effort": ("QOS-JOINT-STATES", ["best_effort"]),
+}
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+@pytest.mark.parametrize("defect", sorted(DEFECTS))
+def test_each_broken_driver_fails_its_clause_with_the_mistake_named(tmp_path, defect, mode):
+    clause_id, words = DEFECTS[defect]
+    if mode == "lockstep":
+        # Without a watchdog the lockstep wait latches nothing: 2 s only sizes the suite's wait.
+        ros = (
+            LOCKSTEP
+            if defect != "no-watchdog"
+            else (*LOCKSTEP[:2], "-p", "lockstep_wait_timeout:=2.0")
+        )
+        extra: list[str] = []
+    else:
+        ros = REALTIME_SHARED_MACHINE
+        extra = [*STALL_ALLOWANCE, "--closed-loop", "0"]
+    p = Process(
+        [sys.executable, str(HERE / "broken_plant.py"), "--defects", defect, "--ros-args", *ros],
+        log=tmp_path / "broken.log",
+    )
+    try:
+        rc, report = run_suite(tmp_path, f"{defect}-{mode}", "--window", "2", *extra)
+    finally:
+        p.stop()
+    result = next(c for c in report["clauses"] if c["id"] == clause_id)
+    assert result["status"] == "fail", (clause_id, result, statuses(report))
+    for word in words:
+        assert word in result["detail"], (word, result["detail"])
+    assert rc == 1 and not report["conforms"]

@@ -35,8 +35,8 @@ def fault_latched(ctx: Context, o: FaultHold) -> Verdict:
     if cleared:
         problems.append(
             f"the COMMAND_TIMEOUT fault cleared itself on valid commands alone (plant_status "
-            f"fault {cleared[0].fault} after {len(o.statuses) - len(cleared)} statuses): only "
-            "clear_fault may clear a latched fault"
+            f"fault {cleared[0].fault} in {len(cleared)} of {len(o.statuses)} statuses after "
+            "them): only clear_fault may clear a latched fault"
         )
     elif not o.statuses or any(not st.fault_message for st in o.statuses):
         problems.append("plant_status did not keep reporting the fault with a message")

@@ -194,6 +194,7 @@ def fault_hold(s: Session, latched: bool) -> FaultHold:
     # The statuses and diagnostics the driver sent after its first sample past the switch.
     first = s.probe.js[m.js].stamp_ns if len(s.probe.js) > m.js else s.latest_stamp()
     s.fresh_status(s.latest_stamp(), timeout=3.0)
+    s.wait(lambda: bool(s.probe.diag) and s.probe.diag[-1].received_ns >= m.t_ns, 3.0)
     _, efforts = s.arrays(m)
     return FaultHold(
         latched=latched,
