@@ -26,7 +26,10 @@ def act_direction(ctx: Context, m: Motion) -> Verdict:
         motion.pulse_response(m.arrays, p.force, p.before, p.last, ctx.geometry) for p in m.pulses
     ]
     return motion.actuation_direction(
-        responses, ctx.tol("ACT-DIRECTION", "min_displacement_m"), ctx.geometry.r
+        responses,
+        ctx.tol("ACT-DIRECTION", "min_displacement_m"),
+        ctx.geometry.r,
+        max_duration_s=2.0 * ctx.tol("ACT-DIRECTION", "pulse_s"),
     )
 
 

@@ -47,13 +47,18 @@ def pulse_response(
 
 
 def actuation_direction(
-    responses: Sequence[dict[str, float]], min_displacement_m: float, r: float
+    responses: Sequence[dict[str, float]],
+    min_displacement_m: float,
+    r: float,
+    max_duration_s: float = float("inf"),
 ) -> Verdict:
     """ACT-DIRECTION: each pulse moved the piston along its force (+F towards TDC), and the crank
     speed changed the way the kinematics (v_p = (dx_p/dθ) θ̇) say that motion turns the crank.
 
     A pulse under which the piston moved less than ``min_displacement_m`` judges nothing (a
-    rig's friction may hold it); when no pulse moved it the clause is blocked, never passed.
+    rig's friction may hold it), nor one held longer than ``max_duration_s`` (a suite late with
+    its next answer: the spring may have turned the piston back); when no pulse is judged the
+    clause is blocked, never passed.
 
     :raises BlockedError: no pulse moved the piston enough to judge.
     """
@@ -61,7 +66,7 @@ def actuation_direction(
     judged = []
     for p in responses:
         f, dx, dv = p["force_n"], p["dx_m"], p["dv_m_s"]
-        if abs(dx) < min_displacement_m:
+        if abs(dx) < min_displacement_m or p["duration_s"] > max_duration_s:
             continue
         judged.append(p)
         ms = p["duration_s"] * 1e3
@@ -85,11 +90,15 @@ def actuation_direction(
                 )
     values: dict[str, object] = {"pulses": list(responses), "min_displacement": min_displacement_m}
     if not judged:
-        seen = ", ".join(f"{p['force_n']:+g} N: {p['dx_m'] * 1e3:+.3f} mm" for p in responses)
+        seen = ", ".join(
+            f"{p['force_n']:+g} N: {p['dx_m'] * 1e3:+.3f} mm in {p['duration_s'] * 1e3:.0f} ms"
+            for p in responses
+        )
         raise BlockedError(
             f"no pulse moved the piston by {min_displacement_m * 1e3:g} mm or more beyond its "
-            f"free drift ({seen or 'no pulse applied'}): too little motion to judge the "
-            "direction (friction? a longer ACT-DIRECTION.pulse_s)"
+            f"free drift within {max_duration_s * 1e3:.0f} ms ({seen or 'no pulse applied'}): "
+            "too little motion to judge the direction (friction? a longer "
+            "ACT-DIRECTION.pulse_s), or pulses held too long by a late suite"
         )
     if problems:
         return Verdict(False, "; ".join(problems), values)

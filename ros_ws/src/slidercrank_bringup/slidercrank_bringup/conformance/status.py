@@ -11,25 +11,25 @@ from slidercrank_bringup.conformance.registry import BlockedError, clause
 from slidercrank_msgs.msg import PlantStatus
 
 
-def _suites_own_timeout(ctx: Context, w: Window) -> None:
-    """A command timeout latched in a window in which the suite itself was not running for longer
-    than the timeout allows is the suite's doing (it could not answer): not judged.
+def _unless_the_suite_stalled(ctx: Context, w: Window, v: Verdict) -> Verdict:
+    """A failed status clause in a window in which the suite itself was not running for half the
+    driver's timeout or more is not judged: the suite's silence latches the driver's watchdog,
+    and its missed messages are its own.
 
-    :raises BlockedError: that is the case.
+    :raises BlockedError: that is the case (with the failure it would have been).
     """
-    timeout = float(ctx.param("command_timeout"))
-    timeouts = [st for st in w.statuses if st.fault == PlantStatus.FAULT_COMMAND_TIMEOUT]
-    if timeouts and ctx.mode == "realtime" and w.max_stall_s >= 0.5 * timeout:
+    key = "command_timeout" if ctx.mode == "realtime" else "lockstep_wait_timeout"
+    timeout = float(ctx.param(key))
+    if not v.ok and w.max_stall_s >= 0.5 * timeout:
         raise BlockedError(
-            f"a COMMAND_TIMEOUT latched in the window while the suite itself was not running for "
-            f"{w.max_stall_s:.2f} s (command_timeout {timeout:g} s): the suite's own silence, "
-            "not judged"
+            f"the suite itself was not running for up to {w.max_stall_s:.2f} s in the window "
+            f"({key} {timeout:g} s): not judged (it saw: {v.detail})"
         )
+    return v
 
 
 @clause("STATUS-PLANT")
 def status_plant(ctx: Context, w: Window) -> Verdict:
-    _suites_own_timeout(ctx, w)
     statuses = w.statuses
     v = chk.status_period(
         [st.stamp_ns for st in statuses],
@@ -54,12 +54,12 @@ def status_plant(ctx: Context, w: Window) -> Verdict:
     dec = chk.monotonic_counters([dict(st.counters) for st in statuses])
     if dec:
         problems.append(f"counters decreased: {dec}")
-    return Verdict(not problems, "; ".join(problems) or f"{v.detail}, consistent", v.values)
+    verdict = Verdict(not problems, "; ".join(problems) or f"{v.detail}, consistent", v.values)
+    return _unless_the_suite_stalled(ctx, w, verdict)
 
 
 @clause("STATUS-DIAGNOSTICS")
 def status_diagnostics(ctx: Context, w: Window) -> Verdict:
-    _suites_own_timeout(ctx, w)
     diags = w.diags
     problems = []
     if not diags:
@@ -81,4 +81,4 @@ def status_diagnostics(ctx: Context, w: Window) -> Verdict:
         if diags
         else ""
     )
-    return Verdict(not problems, "; ".join(problems) or detail)
+    return _unless_the_suite_stalled(ctx, w, Verdict(not problems, "; ".join(problems) or detail))

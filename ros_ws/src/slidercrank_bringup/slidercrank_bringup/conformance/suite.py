@@ -346,11 +346,11 @@ class Suite:
         self.on_session("CMD-WATCHDOG-FRESH")
         s.ensure_clear("LC-INACTIVE")
         self.on_session("LC-INACTIVE")
-        active = self.on_session("LC-ACTIVE")
-        if active.status not in (Status.PASS, Status.FAIL) and (
-            self.results["LC-INACTIVE"].status in (Status.FAIL, Status.BLOCKED)
-        ):
+        self.on_session("LC-ACTIVE")
+        state = s.call(GetState, f"{s.fqn}/get_state", GetState.Request())
+        if state is not None and state.current_state.id == LcState.PRIMARY_STATE_INACTIVE:
             s.transition(Transition.TRANSITION_ACTIVATE)  # not left inactive
+            s.notes.append("left inactive by the lifecycle phases: activated it")
         s.switch(Policy(answer=True, force=0.0))
         s.wait_samples(s.mark(), 20)
         self._reset_to_start()
