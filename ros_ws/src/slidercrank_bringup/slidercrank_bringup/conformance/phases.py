@@ -86,6 +86,12 @@ def observe_window(s: Session, start: Mark) -> Window:
     stop = s.mark()
     js = probe.js[start.js : stop.js]
     lo, hi = (js[0].stamp_ns, js[-1].stamp_ns) if js else (0, -1)
+    span_hi = time.time_ns() if ctx.mode == "realtime" else s.latest_stamp()
+    short = len(js) < min_samples or len(probe.rods) - rods0 < min_samples
+    if short and not ctx.read_only:
+        # Whose shortfall it is, the driver's counter says: wait for its statuses of the window
+        # (a suite behind the driver has not taken them yet).
+        s.fresh_status(span_hi, timeout=5.0)
     s.notes.append(
         f"observation window: {len(js)} samples over {(stop.t_ns - start.t_ns) / NS:.2f} s"
     )
@@ -98,10 +104,7 @@ def observe_window(s: Session, start: Mark) -> Window:
         all_statuses=tuple(probe.status),
         clock_ns=None if ctx.read_only else tuple(probe.clock),
         other_diag=probe.other_diag,
-        span_ns=(
-            js[0].stamp_ns if js else 0,
-            time.time_ns() if ctx.mode == "realtime" else s.latest_stamp(),
-        ),
+        span_ns=(js[0].stamp_ns if js else 0, span_hi),
         driver_silent=silent,
         max_stall_s=js_watch.max_stall_s,
     )
