@@ -59,17 +59,19 @@ def _specs(s: Session, out: Path) -> dict[str, Any]:
 
 
 def _lost(bag: Path, namespace: str) -> tuple[dict[str, int | None], dict[str, int]]:
+    """Messages lost in the recording: for the sensor topics the samples missing inside the
+    recorded run of stamps (the driver ran before the recorder joined, so its own counter
+    counts more than the bag can hold), for the commands the controller's ``commands_sent``
+    against the bag (the controller started after the recorder)."""
     from slidercrank_analysis.analysis import run_data_from_bag, topic_counts
 
-    run = run_data_from_bag(bag, namespace=namespace)
-    counts = topic_counts(run)
+    counts = topic_counts(run_data_from_bag(bag, namespace=namespace))
     ns = namespace.rstrip("/")
-    topics = [
-        f"{ns}/{t}"
-        for t in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD, itf.TOPIC_ACTUATOR_COMMAND)
-    ]
-    lost = {t: counts[t].lost if t in counts else None for t in topics}
-    return lost, {t: counts[t].recorded for t in topics if t in counts}
+    sensors = [f"{ns}/{t}" for t in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD)]
+    cmd = f"{ns}/{itf.TOPIC_ACTUATOR_COMMAND}"
+    lost: dict[str, int | None] = {t: counts[t].gaps if t in counts else None for t in sensors}
+    lost[cmd] = counts[cmd].lost if cmd in counts else None
+    return lost, {t: counts[t].recorded for t in [*sensors, cmd] if t in counts}
 
 
 def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:

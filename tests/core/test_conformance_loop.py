@@ -1,0 +1,84 @@
+"""Core tier: LOOP-CLOSED judged on closed-loop observations (no graph, no processes)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from slidercrank_bringup.conformance.closed_loop import ClosedLoop
+from slidercrank_bringup.conformance.contract import load_contract
+from slidercrank_bringup.conformance.loop import loop_closed
+from slidercrank_bringup.conformance.observations import Context, StatusRecord
+from slidercrank_bringup.conformance.records import NS, Geometry
+from slidercrank_bringup.conformance.registry import BlockedError
+
+CTX = Context(
+    load_contract(), "realtime", False, {"rate_hz": 1000.0}, Geometry(0.0221, 0.127), "/", "p"
+)
+COUNTERS = (
+    "samples_published",
+    "deadline_misses",
+    "commands_received",
+    "commands_rejected",
+    "commands_clamped",
+    "command_timeouts",
+)
+
+
+def _status(k: int, fault: int = 0, **inc: int) -> StatusRecord:
+    counters = {
+        key: inc.get(key, k if key in ("samples_published", "commands_received") else 0)
+        for key in COUNTERS
+    }
+    return StatusRecord(
+        0, k * NS // 1000, 3, "realtime", fault, "x" if fault else "", 5.0, 1000.0, counters
+    )
+
+
+def _loop(rotating: bool = True, **kw: object) -> ClosedLoop:
+    t = [k * 1e-3 for k in range(10_000)]
+    # Rotating: theta rises 2 pi per 0.2 s; else an oscillation of 0.3 rad about 1.5 rad.
+    theta = [
+        (k * 1e-3) * 10 * math.pi if rotating else 1.5 + 0.3 * math.sin(k * 0.03)
+        for k in range(10_000)
+    ]
+    base = ClosedLoop(
+        seconds=10.0,
+        failure="",
+        statuses=tuple(_status(k) for k in range(0, 10_001, 100)),
+        theta=tuple(theta),
+        t_s=tuple(t),
+        lost={"/joint_states": 0, "/rod_load": 0, "/actuator_command": 0},
+    )
+    return dataclasses.replace(base, **kw)  # type: ignore[arg-type]
+
+
+def test_a_loop_that_rotates_without_fault_or_loss_passes():
+    v = loop_closed(CTX, _loop())
+    assert v.ok, v.detail
+    assert "rotation reached" in v.detail and v.values["rotated"]
+
+
+def test_a_rig_that_does_not_rotate_passes_when_every_sample_was_answered():
+    v = loop_closed(CTX, _loop(rotating=False))
+    assert v.ok, v.detail
+    assert "no rotation" in v.detail
+
+
+def test_a_fault_a_trip_or_a_loss_fails_naming_it():
+    sts = _loop().statuses
+    faulted = (*sts[:-1], _status(10_000, fault=1, command_timeouts=1, samples_published=10_000))
+    v = loop_closed(CTX, _loop(statuses=faulted))
+    assert not v.ok and "fault(s) latched under the controller" in v.detail
+    assert "the watchdog tripped 1 time(s)" in v.detail
+    v = loop_closed(CTX, _loop(lost={"/joint_states": 3, "/rod_load": 0, "/actuator_command": 0}))
+    assert not v.ok and "lost in the recording: {'/joint_states': 3}" in v.detail
+
+
+def test_a_loop_that_could_not_run_fails_and_one_without_statuses_is_blocked():
+    v = loop_closed(CTX, _loop(failure="the controller never joined the driver's topics"))
+    assert not v.ok and "never joined" in v.detail
+    with pytest.raises(BlockedError, match="only 0 plant_status"):
+        loop_closed(CTX, _loop(statuses=()))
