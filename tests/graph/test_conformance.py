@@ -229,8 +229,9 @@ def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
     units = {"DATA-RANGE", "DATA-KINEMATICS-POSITION", "DATA-KINEMATICS-VELOCITY"}
     watchdog = {"CMD-WATCHDOG", "CMD-WATCHDOG-FRESH"}
     qos = {"QOS-JOINT-STATES", "QOS-ROD-LOAD"}
-    # Without a watchdog no fault can be provoked: what needs one is blocked, not passed.
-    blocked = {"FAULT-LATCHED", "SRV-CLEAR-FAULT"}
+    # Without a watchdog no fault can be provoked: what needs one is blocked, not passed; and a
+    # piston in millimetres gives the actuation pulses no scale to judge (needs DATA-RANGE).
+    blocked = {"FAULT-LATCHED", "SRV-CLEAR-FAULT", "ACT-DIRECTION"}
     assert report["header"]["clock mode"] == "lockstep"
     assert by_status(report, "fail") == units | watchdog | qos, statuses(report)
     assert by_status(report, "blocked") == blocked, statuses(report)
@@ -491,7 +492,16 @@ def test_each_broken_driver_fails_its_clause_with_the_mistake_named(tmp_path, de
     finally:
         p.stop()
     result = next(c for c in report["clauses"] if c["id"] == clause_id)
+    assert rc == 1 and not report["conforms"]
+    assert result["status"] != "pass", (clause_id, result)
+    lag = suite_answer_lag_max(report)
+    if mode == "realtime" and result["status"] == "blocked" and lag is not None and lag > STALL_S:
+        # A machine too loaded to judge realtime (the suite's own answers came later than the
+        # stall allowance): the clause must then be blocked with its reason, never passed.
+        print(
+            f"\n{clause_id} blocked, the suite answered up to {lag:.3f} s late: {result['detail']}"
+        )
+        return
     assert result["status"] == "fail", (clause_id, result, statuses(report))
     for word in words:
         assert word in result["detail"], (word, result["detail"])
-    assert rc == 1 and not report["conforms"]

@@ -197,7 +197,7 @@ clauses:
     section: "6"
     title: a force pulse moves the piston along the force (+x towards TDC) and the crank as the kinematics say
     read_only: not_applicable
-    needs: [IF-COMMAND-TOPIC, DATA-LAYOUT]
+    needs: [IF-COMMAND-TOPIC, DATA-RANGE]   # (a piston in mm moves 1000 x: no rest, no scale)
     # pulses of +-fraction_of_limit * force_limit for pulse_s each, free_s of free motion after
     # each, from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s)
     tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 1.0, settle_s: 2.0,

@@ -10,7 +10,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import GetState
 
 from slidercrank_bringup.conformance.checks import JointRecord, Verdict
-from slidercrank_bringup.conformance.observations import Context
+from slidercrank_bringup.conformance.observations import Context, DiagRecord
 from slidercrank_bringup.conformance.probe import Policy
 from slidercrank_bringup.conformance.registry import BlockedError, clause
 from slidercrank_bringup.conformance.session import Session
@@ -61,7 +61,14 @@ def lc_inactive(ctx: Context, s: Session) -> Verdict:
     st = s.fresh_status(s.latest_stamp(), timeout=3.0)
     if st is not None and st.lifecycle_state != LcState.PRIMARY_STATE_INACTIVE:
         problems.append(f"plant_status lifecycle_state {st.lifecycle_state}")
-    diags = [d for d in s.probe.diag if d.stamp_ns > (st.stamp_ns if st else 0) - 1]
+    # The /diagnostics sent with that status (or after it): it may come a little later.
+    since = st.stamp_ns if st else 0
+
+    def diags_since() -> list[DiagRecord]:
+        return [d for d in s.probe.diag if d.stamp_ns >= since and d.received_ns > m.t_ns]
+
+    s.wait(lambda: bool(diags_since()), 3.0)
+    diags = diags_since()
     if diags and diags[-1].level != 1:
         problems.append(f"/diagnostics level {diags[-1].level} while inactive (want WARN)")
     return Verdict(
