@@ -67,8 +67,15 @@ def test_too_few_samples_are_the_drivers_when_its_counter_shows_too_few():
     assert chk.shortfall_is_the_suites(45, 45, MIN, False, 99, 5.0) is None
 
 
-def test_too_few_samples_are_the_drivers_when_it_gives_no_counter():
-    assert chk.shortfall_is_the_suites(45, 45, MIN, False, None, 13.2) is None
+def test_too_few_samples_are_the_drivers_when_it_gives_no_counter_to_a_suite_awake():
+    assert chk.shortfall_is_the_suites(45, 45, MIN, False, None, 0.0) is None
+
+
+def test_too_few_samples_and_no_counter_seen_by_a_stalled_suite_are_the_suites():
+    why = chk.shortfall_is_the_suites(562, 0, MIN, False, None, 10.0)
+    assert why is not None
+    assert "562 JointState / 0 WrenchStamped" in why and "no two plant_status" in why
+    assert "10.0 s" in why
 
 
 def test_too_few_samples_are_the_suites_when_the_driver_counted_them_sent():

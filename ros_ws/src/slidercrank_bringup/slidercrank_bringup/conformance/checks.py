@@ -70,12 +70,21 @@ def shortfall_is_the_suites(
     judged), or ``None`` when they are the driver's (it fails).
 
     The driver's: it fell silent while the suite was awake to receive (``driver_silent``), or its
-    own ``samples_published`` counter does not show ``min_samples`` either (or it gave none). The
-    suite's: the driver's counter rose by at least ``min_samples`` while the suite, stalled by
-    the machine, took fewer.
+    own ``samples_published`` counter does not show ``min_samples`` either, or it gave none while
+    the suite was running throughout. The suite's: the driver's counter rose by at least
+    ``min_samples`` while the suite, stalled by the machine, took fewer; or the suite stalled
+    (longer than :data:`AWAKE_GAP_S`) so that it saw no counter of the window either.
     """
-    if driver_silent or published is None or published < min_samples:
+    if driver_silent or (published is not None and published < min_samples):
         return None
+    if published is None:
+        if max_stall_s <= AWAKE_GAP_S:
+            return None
+        return (
+            f"the suite took only {n_js} JointState / {n_rods} WrenchStamped (need "
+            f"{min_samples}) and no two plant_status of the window: the suite itself was not "
+            f"running for up to {max_stall_s:.1f} s (machine load), nothing to judge the driver by"
+        )
     return (
         f"the suite took only {n_js} JointState / {n_rods} WrenchStamped (need {min_samples}) "
         f"while the driver's samples_published rose by {published} in the window: the suite "

@@ -61,7 +61,10 @@ def observe_window(s: Session, start: Mark) -> Window:
         n_rods = len(probe.rods) - rods0
         js_watch.update(now, n_js, alive)
         rod_watch.update(now, n_rods, alive)
-        rods_done = n_rods >= min_samples or rod_watch.silent_s > silence_s
+        # The rod loads may come seconds after the joint states of the same samples (seen on a
+        # loaded machine: the suite behind, the first WrenchStamped taken 9.6 s after the first
+        # JointState): the window waits for them up to the give-up, not a silence of 1 s.
+        rods_done = n_rods >= min_samples or rod_watch.silent_s > give_up_s
         if now >= end and n_js >= min_samples and rods_done:
             break
         if js_watch.silent_s > silence_s:
