@@ -152,7 +152,7 @@ class Suite:
         )
         for cid in ("IF-SENSOR-TOPICS", "QOS-JOINT-STATES", "QOS-ROD-LOAD"):
             self.on_session(cid)
-        self.refuse_crowded(record=False)
+        self.refuse_crowded()
         if not s.read_only:
             self.on_session("IF-COMMAND-TOPIC")
             self.on_session("QOS-COMMAND")
@@ -204,14 +204,12 @@ class Suite:
             s.transition(Transition.TRANSITION_CONFIGURE)
             s.notes.append("found unconfigured: configured it")
 
-    def refuse_crowded(self, *, record: bool = True) -> None:
+    def refuse_crowded(self) -> None:
         """Stop when a sensor topic has more than one publisher (also one discovered late).
 
         A second plant (or a replay) in the namespace: every sample clause would judge two
-        interleaved streams, so nothing further is measured.
-
-        :param record: a crowding found now overrides a passed IF-SENSOR-TOPICS (it does not
-            hold); False right after that clause judged the same graph.
+        interleaved streams, so nothing further is measured; IF-SENSOR-TOPICS fails with what
+        was found (also when it passed a moment before, on a graph not yet complete).
         """
         s = self.s
         crowded = []
@@ -221,7 +219,7 @@ class Suite:
             if len(pubs) > 1:
                 who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in pubs]
                 crowded.append(f"{join(s.ns, name)}: {len(pubs)} publishers {who}")
-        if crowded and record:
+        if crowded:
             self.results["IF-SENSOR-TOPICS"] = Result(
                 self.contract.clause("IF-SENSOR-TOPICS"),
                 Status.FAIL,
