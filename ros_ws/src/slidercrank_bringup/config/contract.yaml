@@ -199,9 +199,9 @@ clauses:
     read_only: not_applicable
     needs: [IF-COMMAND-TOPIC, DATA-RANGE]   # (a piston in mm moves 1000 x: no rest, no scale)
     # pulses of +-fraction_of_limit * force_limit for pulse_s each, free_s of free motion after
-    # each, from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s)
-    tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 1.0, settle_s: 2.0,
-                 rest_v_p_m_s: 0.02, min_displacement_m: 5.0e-4}
+    # each, each from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s)
+    tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 1.0, settle_s: 3.0,
+                 rest_v_p_m_s: 0.03, min_displacement_m: 5.0e-4}
   - id: CMD-HOLD
     section: "6"
     title: zero-order hold, the force is held between commands (one command per 10 samples)

@@ -28,20 +28,32 @@ def _slope(y: np.ndarray, x: np.ndarray) -> float:
     return float(np.dot(x, y) / den) if den > 0 else float("nan")
 
 
+def _rate_before(t: np.ndarray, y: np.ndarray, i: int, n: int) -> float:
+    """Slope of a line fitted to y over the ``n`` samples up to index ``i`` (0: too few)."""
+    lo = max(0, i - n + 1)
+    if i - lo < 2:
+        return 0.0
+    return float(np.polyfit(t[lo : i + 1] - t[i], y[lo : i + 1], 1)[0])
+
+
 def pulse_response(
-    a: JointArrays, force: float, before: int, last: int, geometry: Geometry
+    a: JointArrays, force: float, before: int, last: int, geometry: Geometry, fit: int = 20
 ) -> dict[str, float]:
-    """What one pulse did: over the samples (before, last], the piston's displacement beyond the
-    drift its velocity at the start would have given, its velocity change, the crank speed's
-    change, and dx_p/dθ at the start (how the crank speed maps to the piston's)."""
-    t = (a.stamp_ns[last] - a.stamp_ns[before]) / NS
-    dx = float(a.x_p[last] - a.x_p[before] - a.v_p[before] * t)
+    """What one pulse did over the samples (before, last]: the piston's displacement and
+    velocity change and the crank speed's change *beyond the free motion*, i.e. beyond what the
+    velocity and acceleration at the start (a line fitted over the ``fit`` samples before it)
+    would have given; and dx_p/dθ at the start (how the crank speed maps to the piston's)."""
+    t_all = a.stamp_ns.astype(np.float64) / NS
+    t = float(t_all[last] - t_all[before])
+    acc = _rate_before(t_all, a.v_p, before, fit)
+    alpha = _rate_before(t_all, a.theta_dot, before, fit)
+    free_dx = a.v_p[before] * t + 0.5 * acc * t * t
     return {
         "force_n": force,
-        "duration_s": float(t),
-        "dx_m": dx,
-        "dv_m_s": float(a.v_p[last] - a.v_p[before]),
-        "dtheta_dot_rad_s": float(a.theta_dot[last] - a.theta_dot[before]),
+        "duration_s": t,
+        "dx_m": float(a.x_p[last] - a.x_p[before] - free_dx),
+        "dv_m_s": float(a.v_p[last] - a.v_p[before] - acc * t),
+        "dtheta_dot_rad_s": float(a.theta_dot[last] - a.theta_dot[before] - alpha * t),
         "dx_dtheta_m": float(kinematics.dx_p_dtheta(a.theta[before], geometry)),
     }
 

@@ -129,34 +129,43 @@ def motion_of_window(w: Window) -> Motion | None:
     return Motion(arrays=w.arrays, rod_x=rx, rod_y=ry)
 
 
-def actuate(s: Session, w: Window) -> Motion:
-    """Force pulses of ±``fraction_of_limit`` × force_limit for ``pulse_s`` each, from near rest,
-    each followed by ``free_s`` of free motion at 0 N; the window's samples come first, so that
-    the encoders and the load cell are judged over all the motion seen."""
-    ctx = s.ctx
-    cid = "ACT-DIRECTION"
-    rate = float(ctx.param("rate_hz"))
-    force = ctx.tol(cid, "fraction_of_limit") * float(ctx.param("force_limit"))
-    n_pulse = max(1, round(ctx.tol(cid, "pulse_s") * rate))
-    n_free = max(1, round(ctx.tol(cid, "free_s") * rate))
-    tol = ctx.tol("CMD-RESPONSE", "force_abs_n")
-    # Near rest first: wait (at 0 N) until |v_p| stays small, at most settle_s.
-    rest_v = ctx.tol(cid, "rest_v_p_m_s")
+def _settle(s: Session, rest_v: float, n_max: int) -> float:
+    """Answer 0 N until |v_p| stays within ``rest_v`` over 50 samples, at most ``n_max`` samples;
+    the largest |v_p| of the last 50."""
     m0 = s.switch(Policy(answer=True, force=0.0))
-    n_settle = round(ctx.tol(cid, "settle_s") * rate)
-    deadline = time.monotonic() + s.sample_timeout(n_settle)
+    deadline = time.monotonic() + s.sample_timeout(n_max)
     recent = 50
 
     def still() -> bool:
         recs = s.probe.js[-recent:]
         return len(s.probe.js) - m0.js >= recent and max(_v_p(r) for r in recs) <= rest_v
 
-    while not still() and len(s.probe.js) - m0.js < n_settle and time.monotonic() < deadline:
+    while not still() and len(s.probe.js) - m0.js < n_max and time.monotonic() < deadline:
         time.sleep(0.01)
-    settle_v = max((_v_p(r) for r in s.probe.js[-recent:]), default=0.0)
+    return max((_v_p(r) for r in s.probe.js[-recent:]), default=0.0)
+
+
+def actuate(s: Session, w: Window) -> Motion:
+    """Force pulses of ±``fraction_of_limit`` × force_limit for ``pulse_s`` each, each from near
+    rest and followed by ``free_s`` of free motion at 0 N; the window's samples come first, so
+    that the encoders and the load cell are judged over all the motion seen.
+
+    A pulse is judged over its first ``pulse_s`` of applied force: a suite late with its next
+    answer holds the force longer on a realtime driver, which then does not matter."""
+    ctx = s.ctx
+    cid = "ACT-DIRECTION"
+    rate = float(ctx.param("rate_hz"))
+    force = ctx.tol(cid, "fraction_of_limit") * float(ctx.param("force_limit"))
+    n_pulse = max(1, round(ctx.tol(cid, "pulse_s") * rate))
+    n_free = max(1, round(ctx.tol(cid, "free_s") * rate))
+    n_settle = round(ctx.tol(cid, "settle_s") * rate)
+    rest_v = ctx.tol(cid, "rest_v_p_m_s")
+    tol = ctx.tol("CMD-RESPONSE", "force_abs_n")
     start = s.mark()
     marks: list[tuple[float, Mark]] = []
+    settle_v = 0.0
     for f in (force, -force):
+        settle_v = max(settle_v, _settle(s, rest_v, n_settle))
         m = s.switch(Policy(answer=True, force=0.0, queue=[f] * n_pulse))
         marks.append((f, m))
         s.wait_samples(m, n_pulse + n_free)
@@ -167,14 +176,19 @@ def actuate(s: Session, w: Window) -> Motion:
     arrays = chk.joint_arrays(js, JOINTS)
     rx, ry = _rod_columns(js, rods)
     offset = len(w.js) - start.js
+    applied = np.abs(arrays.piston_effort[:, None] - np.array([force, -force])) <= tol
     pulses = []
-    for f, m in marks:
-        hits = [
-            i + offset
-            for i in range(m.js, end.js)
-            if abs(arrays.piston_effort[i + offset] - f) <= tol
-        ]
-        pulses.append(Pulse(f, hits[0] - 1, hits[-1]) if hits and hits[0] > 0 else Pulse(f, -1, -1))
+    for k, (f, m) in enumerate(marks):
+        lo_i, hi_i = m.js + offset, end.js + offset
+        hits = np.nonzero(applied[lo_i:hi_i, k])[0] + lo_i
+        if not len(hits) or hits[0] == 0:
+            pulses.append(Pulse(f, -1, -1))
+            continue
+        first = int(hits[0])
+        last = first
+        while last + 1 < min(len(applied), first + n_pulse) and applied[last + 1, k]:
+            last += 1
+        pulses.append(Pulse(f, first - 1, last))
     return Motion(
         arrays=arrays,
         rod_x=rx,

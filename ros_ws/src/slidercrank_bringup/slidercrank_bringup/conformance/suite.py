@@ -305,6 +305,8 @@ class Suite:
         def observe() -> Motion:
             if not motion:
                 pulses = not s.read_only and self.may_run("ACT-DIRECTION")
+                if pulses:
+                    self._clear_before("the actuation phase")
                 m = phases.actuate(s, window) if pulses else phases.motion_of_window(window)
                 if m is None:
                     raise BlockedError("the window's joint values could not be read")
@@ -322,14 +324,7 @@ class Suite:
         s.force_tol = s.tol("CMD-RESPONSE", "force_abs_n")
         s.theta_start = s.theta_now()
         s.probe.end_window()
-        st = s.fresh_status(s.latest_stamp(), timeout=3.0)
-        if st is not None and st.fault != PlantStatus.FAULT_NONE:
-            # Reported by STATUS-PLANT already; cleared so that it does not hide the rest.
-            res, _ = s.clear_fault()
-            s.notes.append(
-                f"fault {st.fault} ({st.fault_message!r}) latched before the command phases "
-                f"cleared ({'ok' if res and res.success else 'FAILED'})"
-            )
+        self._clear_before("the command phases")
         for cid in COMMAND_CLAUSES:
             self.on_session(cid)
         # Commanding again: the fault the watchdog latched must hold against it (as it stood
@@ -353,6 +348,19 @@ class Suite:
         s.wait_samples(s.mark(), 20)
         self._reset_to_start()
         s.notes.append(s.lag_note())
+
+    def _clear_before(self, what: str) -> None:
+        """A fault latched since the window (reported by STATUS-PLANT when it was in it) is
+        cleared so that it does not hide what comes next."""
+        s = self.s
+        st = s.fresh_status(s.latest_stamp(), timeout=3.0)
+        if st is not None and st.fault != PlantStatus.FAULT_NONE:
+            res, m = s.clear_fault()
+            s.wait_samples(m, 10)
+            s.notes.append(
+                f"fault {st.fault} ({st.fault_message!r}) latched before {what} cleared "
+                f"({'ok' if res and res.success else 'FAILED'})"
+            )
 
     def _reset_to_start(self) -> None:
         s = self.s
