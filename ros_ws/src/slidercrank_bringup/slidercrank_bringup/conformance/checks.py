@@ -28,6 +28,7 @@ from slidercrank_bringup.conformance.records import (
     WindowWatch,
     joint_arrays,
 )
+from slidercrank_bringup.conformance.registry import BlockedError
 from slidercrank_model import kinematics
 
 __all__ = [
@@ -435,6 +436,13 @@ def applied_within(
     a, b = int(answer_t[0]), int(answer_t[-1])
     sel = (sample_t > a) & (sample_t <= b)
     st, ef = sample_t[sel], efforts[sel]
+    if len(st) == 0:
+        # Nothing to judge: no sample came between the first and the last command (a suite so
+        # far behind that it answered only samples it had already left).
+        raise BlockedError(
+            f"no sample came between the first and the last of {len(answer_t)} commands: "
+            f"{what} could not be observed"
+        )
     hit = np.nonzero(np.abs(ef - expected) <= tol)[0]
     if len(hit) == 0:
         seen = sorted({round(float(v), 6) for v in ef})[:5]

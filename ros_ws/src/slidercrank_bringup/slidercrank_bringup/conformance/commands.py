@@ -12,7 +12,7 @@ import numpy as np
 from slidercrank_bringup.conformance.checks import NS, Verdict
 from slidercrank_bringup.conformance.observations import Context
 from slidercrank_bringup.conformance.probe import Mark, Policy
-from slidercrank_bringup.conformance.registry import clause
+from slidercrank_bringup.conformance.registry import BlockedError, clause
 from slidercrank_bringup.conformance.session import FAULT_COMMAND_TIMEOUT, Session, join
 from slidercrank_interface import interface as itf
 from slidercrank_msgs.msg import PlantStatus
@@ -119,6 +119,11 @@ def srv_reset(ctx: Context, s: Session) -> Verdict:
         s.wait(lambda: s.probe.js[-1].source_ns > horizon, s.sample_timeout(100))
         ic = s.probe.js[-1].names.index(itf.CRANK_JOINT)
         recs = [r for r in s.probe.js[m.js :] if t_call < r.source_ns <= horizon]
+        if not recs:
+            raise BlockedError(
+                f"no sample sent between the reset call and {int(s.tol('SRV-RESET', 'samples'))} "
+                "samples after its answer came: nothing to judge it by"
+            )
         dist = [abs(r.position[ic] - target) for r in recs]
         tol = s.tol("SRV-RESET", "theta_abs_rad")
         near = [r for r, d in zip(recs, dist, strict=True) if d <= tol]
@@ -134,7 +139,9 @@ def srv_reset(ctx: Context, s: Session) -> Verdict:
             if abs(w) > s.tol("SRV-RESET", "theta_dot_abs_rad_s"):
                 problems.append(f"theta_dot = {w:.3g} rad/s right after a reset to 0 rad/s")
     bad = s.call(ResetPlant, name, ResetPlant.Request(theta0=math.nan, theta_dot0=0.0))
-    if bad is None or bad.success:
+    if bad is None:
+        problems.append("a reset to theta0 = NaN was not answered")
+    elif bad.success:
         problems.append("a reset to theta0 = NaN was accepted")
     back = s.call(ResetPlant, name, ResetPlant.Request(theta0=s.theta_start, theta_dot0=0.0))
     if back is None or not back.success:
