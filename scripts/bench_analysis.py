@@ -18,6 +18,8 @@ from __future__ import annotations
 import argparse
 import time
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 from slidercrank_analysis import merit
 from slidercrank_analysis.analysis import analyse, events, losses, measures, run_data_from_samples
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline

@@ -16,6 +16,7 @@ and how many of 20 000 random states give bit-identical results against the refe
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -28,15 +29,20 @@ sys.path[:0] = [
     str(REPO / "ros_ws/src/slidercrank_interface"),
 ]
 
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-
-from slidercrank_model import integrator as ig  # noqa: E402
-from slidercrank_model.params import PlantParams  # noqa: E402
-
 
 def main() -> int:
     """Measure and print the table."""
+    # Not re-run under .venv (which has no numba): its own interpreter is the point; --help
+    # works with any python3.
+    argparse.ArgumentParser(
+        prog="bench_numba_alternative.py", description=__doc__.split("\n")[0]
+    ).parse_args()
+    import numba
+    import numpy as np
+
+    from slidercrank_model import integrator as ig
+    from slidercrank_model.params import PlantParams
+
     p = PlantParams()
     h = 1e-3
     split_py = ig._make_split(p, math.sin, math.cos, math.sqrt)

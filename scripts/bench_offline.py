@@ -34,6 +34,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import lockstep
 from slidercrank_analysis import study as st

@@ -14,6 +14,7 @@
   <exec_depend>slidercrank_controller</exec_depend>
   <exec_depend>slidercrank_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- Not in rosdep; pip, at the versions of requirements/jazzy.lock: dask + distributed,

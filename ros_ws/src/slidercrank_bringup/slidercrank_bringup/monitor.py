@@ -22,11 +22,13 @@ class RunMonitor:
         from rclpy.node import Node
 
         from slidercrank_interface import interface as itf
+        from slidercrank_interface.ros_env import apply_isolation_defaults
         from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 
         self._rclpy = rclpy
         from rclpy.signals import SignalHandlerOptions
 
+        apply_isolation_defaults()  # the runner's main set them already; a library user too
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("run_monitor", namespace=plant.namespace or "/")
         self.plant: PlantStatus | None = None
