@@ -282,7 +282,7 @@ def test_reset_limits():
 
 
 def test_cpu_affinity_and_lock_memory_parameters():
-    assert DriverParams().cpu_affinity == -1 and DriverParams().lock_memory is False
+    assert DriverParams().cpu_affinity == -1 and DriverParams().lock_memory is True
     with pytest.raises(ParameterError, match="cpu_affinity"):
         DriverParams(cpu_affinity=-2)
 

@@ -130,7 +130,7 @@ class DriverParams:
         ),
     )
     lock_memory: bool = field(
-        default=False,
+        default=True,
         metadata=field_meta(
             "lock the process's memory (mlockall, as ros2_control's lock_memory) so the sample "
             "loop takes no page fault; refused: a warning naming the memlock limit it needs"

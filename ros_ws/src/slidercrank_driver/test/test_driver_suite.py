@@ -13,7 +13,7 @@ from helpers import run_package_suite
 SUITE = (
     "tests/core/test_driver_kit.py",
     "tests/core/test_contract_docs.py",
-    "tests/nodes/test_driver_kit.py",
+    "tests/nodes/test_driver_node.py",
 )
 
 

@@ -30,6 +30,8 @@
     theta_dot0: 0.0               # initial crank speed [rad/s]
     max_speed: 500.0              # physical range of the crank speed [rad/s]
     thread_priority: 50           # SCHED_FIFO priority of the sample thread (0 = normal; README)
+    cpu_affinity: -1              # CPU of the sample thread (-1 = any)
+    lock_memory: true             # mlockall in realtime (refused: a warning naming the memlock limit)
     # --- imperfection model (slidercrank_model.imperfection.ImperfectionParams); all 0 = perfect
     seed: 0
     theta_resolution: 0.0         # [rad]
