@@ -60,16 +60,65 @@ class PulseHeights:
         return self.positive if side is Side.BDC else self.negative
 
 
+@dataclass(frozen=True, slots=True)
+class PulseLimits:
+    """Limits of each pulse magnitude in closed loop [N]: where they are checked and applied.
+
+    :raises ValueError: unless 0 <= minimum <= maximum < inf (the message names the
+        parameters ``pulse_min`` / ``pulse_max``).
+    """
+
+    minimum: float
+    """Lower limit of each pulse magnitude [N] (``pulse_min``)."""
+    maximum: float
+    """Upper limit of each pulse magnitude [N] (``pulse_max``)."""
+
+    def __post_init__(self) -> None:
+        if not (self.minimum >= 0.0 and math.isfinite(self.maximum)):
+            raise ValueError(
+                f"pulse limits must satisfy 0 <= pulse_min <= pulse_max < inf, got "
+                f"pulse_min = {self.minimum!r} N, pulse_max = {self.maximum!r} N"
+            )
+        if self.minimum > self.maximum:
+            raise ValueError(
+                f"parameter 'pulse_min' = {self.minimum!r} N is above the limit "
+                f"'pulse_max' = {self.maximum!r} N"
+            )
+
+    def contains(self, magnitude: float) -> bool:
+        """Whether a pulse magnitude lies within the limits."""
+        return self.minimum <= magnitude <= self.maximum
+
+    def clip_magnitude(self, magnitude: float) -> float:
+        """A pulse magnitude clipped to the limits [N]."""
+        return min(self.maximum, max(self.minimum, magnitude))
+
+    def clip(self, heights: PulseHeights) -> PulseHeights:
+        """Both heights with their magnitudes clipped to the limits."""
+        return PulseHeights(
+            positive=self.clip_magnitude(heights.positive),
+            negative=-self.clip_magnitude(-heights.negative),
+        )
+
+    def add(self, heights: PulseHeights, d_positive: float, d_negative: float) -> PulseHeights:
+        """Add magnitude changes to both pulses, each magnitude clipped to the limits."""
+        return PulseHeights(
+            positive=self.clip_magnitude(heights.positive + d_positive),
+            negative=-self.clip_magnitude(-heights.negative + d_negative),
+        )
+
+
 class ActAndWaitProfile:
     """Phase logic of the profile: which pulse (if any) is on at each sample.
 
     :param x_mid: mid-stroke piston position x_p(90°) where each launch ends [m].
     """
 
-    def __init__(self, x_mid: float) -> None:
+    def __init__(self, x_mid: float, *, exact_switch_off: bool = False) -> None:
         if not math.isfinite(x_mid):
             raise ValueError(f"x_mid = {x_mid!r} must be finite")
         self._x_mid = x_mid
+        self._exact = exact_switch_off
         self.reset()
 
     @property
@@ -85,12 +134,23 @@ class ActAndWaitProfile:
     def reset(self) -> None:
         """Back to waiting for the first turning point."""
         self._phase = Phase.WAIT
+        self._fraction = 1.0
 
-    def update(self, x_p: float, turning_point: Side | None) -> Phase:
+    @property
+    def fraction(self) -> float:
+        """Share of the pulse height to hold over the next step: 1, except on the last step of a
+        launch with ``exact_switch_off`` (the part of that step before x_mid)."""
+        return self._fraction
+
+    def update(
+        self, x_p: float, turning_point: Side | None, v_p: float = 0.0, dt: float = 0.0
+    ) -> Phase:
         """Advance the phase by one sample.
 
         :param x_p: piston position of the sample [m].
         :param turning_point: side of the turning point confirmed at this sample, if any.
+        :param v_p: piston velocity of the sample [m/s] (``exact_switch_off`` only).
+        :param dt: time to the next sample [s] (``exact_switch_off`` only; 0: unknown).
         :returns: the phase that holds over the step that follows this sample.
         """
         if turning_point is Side.BDC:
@@ -102,7 +162,27 @@ class ActAndWaitProfile:
         )
         if ended:
             self._phase = Phase.WAIT
+        if self._exact:
+            self._fraction = self._last_step_share(x_p, v_p, dt)
         return self._phase
+
+    def _last_step_share(self, x_p: float, v_p: float, dt: float) -> float:
+        """The part of the next step a launch still has before x_mid (1: all of it).
+
+        A launch ends at the first sample past x_mid, so it overshoots by up to one step
+        (v_p dt ≈ 0.7 mm at 1 kHz) and does up to F v_p dt (≈ 1 mJ) more work than the profile's,
+        different from cycle to cycle: that work is the cycle-to-cycle jitter of the dead-centre
+        speeds (≈ ±0.5 N of signed load). Holding F (x_mid − x_p) / (v_p dt) over the last step
+        does the profile's work F |x_mid − x_tp| to first order, as a switch-off between
+        samples would.
+        """
+        if self._phase is Phase.WAIT or dt <= 0.0:
+            return 1.0
+        ahead = v_p * dt
+        remaining = self._x_mid - x_p
+        if ahead * remaining > 0.0 and abs(ahead) > abs(remaining):
+            return remaining / ahead
+        return 1.0
 
     @staticmethod
     def force(phase: Phase, heights: PulseHeights) -> float:

@@ -48,5 +48,34 @@ class ControllerNodeParams:
         ),
     )
 
+    lock_memory: bool = field(
+        default=True,
+        metadata=field_meta(
+            "lock the process's memory into RAM (mlockall), as ros2_control's lock_memory: no "
+            "page fault on the hot loop (needs root, CAP_IPC_LOCK or ulimit -l unlimited; "
+            "refused: a warning naming the limit, unlocked); realtime only",
+            "",
+        ),
+    )
+    cpu_affinity: int = field(
+        default=-1,
+        metadata=field_meta(
+            "CPU the hot loop (the process's main thread) is pinned to, as ros2_control's "
+            "cpu_affinity; -1 = any CPU; realtime only",
+            "",
+            -1,
+            1023,
+        ),
+    )
+    idle_gc: bool = field(
+        default=True,
+        metadata=field_meta(
+            "run Python's cyclic garbage collector in the hot loop's slack (after an answer) "
+            "instead of at whichever allocation crosses its threshold; start-up objects are "
+            "frozen (never scanned again)",
+            "",
+        ),
+    )
+
     def __post_init__(self) -> None:
         check_fields(self)
