@@ -18,6 +18,7 @@ msgs_src="$repo/ros_ws/src/slidercrank_msgs"
 build_dir="$repo/ros_ws/build/slidercrank_msgs"
 python_pkgs=(slidercrank_interface slidercrank_model slidercrank_plant slidercrank_controller slidercrank_bag
   slidercrank_analysis slidercrank_bringup)
+python_pkgs+=(slidercrank_rig_example)  # the reference rig driver a lab copies (docs/rig-example.md)
 
 say() { printf '[setup] %s\n' "$*"; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }

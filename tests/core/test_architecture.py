@@ -26,6 +26,7 @@ PACKAGES = (
     "slidercrank_bag",
     "slidercrank_analysis",
     "slidercrank_bringup",
+    "slidercrank_rig_example",
 )
 LINT_IMPORTS = str(Path(sys.executable).with_name("lint-imports"))
 
@@ -75,7 +76,7 @@ def _lint(env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]
 def test_import_contracts_are_kept() -> None:
     res = _lint()
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "6 kept, 0 broken" in res.stdout
+    assert "8 kept, 0 broken" in res.stdout
 
 
 def test_a_broken_rule_fails(tmp_path: Path) -> None:
@@ -96,8 +97,9 @@ def test_a_broken_rule_fails(tmp_path: Path) -> None:
     assert "slidercrank_controller.controller -> slidercrank_plant.plant_node" in out
     assert "No physics module imports rclpy" in out
     assert "slidercrank_model.kinematics -> rclpy" in out
-    # the layers contract and the control core's rclpy rule break too (through kinematics)
-    assert "Contracts: 2 kept, 4 broken." in out
+    # the layers contract and the rclpy rules of the control core and of the rig example's
+    # device side break too (through kinematics)
+    assert "Contracts: 3 kept, 5 broken." in out
 
 
 def _imports(pkg: str) -> set[str]:

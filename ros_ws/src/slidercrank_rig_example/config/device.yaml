@@ -1,0 +1,14 @@
+# The example device (slidercrank-rig-device), ROS parameter-file format so the same table
+# machinery reads it (slidercrank_rig_example.device_core.DeviceParams). Physics keys of
+# slidercrank_model.params.PlantParams may be added; absent ones are Table 1.
+/**:
+  ros__parameters:
+    host: 127.0.0.1
+    port: 47402               # UDP port (0: any free one, printed on start)
+    clock_mode: realtime      # realtime: own 1 kHz clock; lockstep: one step per force frame
+    rate_hz: 1000.0           # [Hz]
+    watchdog_timeout: 0.5     # the drive's watchdog [s]: no force frame -> FAULT 0x8130, 0 N
+    force_limit: 10.0         # the drive's own clamp [N] (the driver clamps at its force_limit first)
+    max_speed: 500.0          # [rad/s] beyond it FAULT 0x8611
+    rest_offset: 0.05         # start at the resting angle + this [rad]
+    thread_priority: 50       # SCHED_FIFO priority of the device loop (0: normal)

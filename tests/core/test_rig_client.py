@@ -1,0 +1,234 @@
+"""The example rig's client against its device over real UDP on the loopback (no ROS): the CiA 402
+sequence of open / enable / disable / close, samples in order, forces applied, reset, fault
+query and fault reset, and each failure named: I/O timeout, connection closed or refused,
+corrupted frames dropped and counted."""
+
+from __future__ import annotations
+
+import itertools
+import threading
+from collections.abc import Iterator
+
+import pytest
+
+from helpers import GIVE_UP_S, wait_until
+from slidercrank_rig_example import protocol as p
+from slidercrank_rig_example.cia402 import Command, ErrorCode, State
+from slidercrank_rig_example.client import (
+    DeviceClient,
+    DeviceConnectionError,
+    DeviceFaultError,
+    DeviceRefusedError,
+    DeviceTimeoutError,
+)
+from slidercrank_rig_example.device import DeviceServer
+from slidercrank_rig_example.device_core import DeviceCore, DeviceParams
+
+IO_TIMEOUT_S = 5.0  # generous: a loaded machine is only slower; the timeout test sets its own
+
+
+class Running:
+    """A device server in a thread of this process."""
+
+    def __init__(self, **changes: object) -> None:
+        params = DeviceParams(port=0, thread_priority=0, **changes)  # type: ignore[arg-type]
+        self.server = DeviceServer(DeviceCore(params))
+        self.port = self.server.address[1]
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+
+    def client(self, io_timeout: float = IO_TIMEOUT_S) -> DeviceClient:
+        return DeviceClient("127.0.0.1", self.port, io_timeout)
+
+    def stop(self) -> None:
+        self.server.stop()
+        self.thread.join(timeout=10.0)
+        assert not self.thread.is_alive()
+
+
+@pytest.fixture
+def lockstep() -> Iterator[Running]:
+    dev = Running(clock_mode="lockstep")
+    yield dev
+    dev.stop()
+
+
+@pytest.fixture
+def realtime() -> Iterator[Running]:
+    dev = Running(clock_mode="realtime")
+    yield dev
+    dev.stop()
+
+
+def test_open_enable_disable_close_walk_the_cia402_states(lockstep):
+    c = lockstep.client()
+    hello = c.open()
+    assert (hello.period_ns, hello.lockstep) == (1_000_000, 1)
+    assert c.state is State.SWITCHED_ON
+    assert lockstep.server.core.machine.state is State.SWITCHED_ON
+    c.enable()
+    assert lockstep.server.core.machine.state is State.OPERATION_ENABLED
+    c.disable()
+    assert c.state is State.SWITCHED_ON
+    c.close()
+    assert lockstep.server.core.machine.state is State.SWITCH_ON_DISABLED
+    wait_until(lambda: lockstep.server.peer is None, GIVE_UP_S, what="the device to take CLOSE")
+
+
+def test_lockstep_steps_once_per_force_and_applies_it(lockstep):
+    c = lockstep.client()
+    c.open()
+    first = c.read_now()
+    assert first.k == 0
+    c.enable()
+    for k in range(1, 6):
+        c.write_force(1.5)
+        s = c.read()
+        assert (s.k, s.force) == (k, 1.5)
+    assert c.read_now().k == 5  # READ does not step
+    assert c.samples_skipped == 0
+    assert lockstep.server.received.lost == 0
+    c.close()
+
+
+def test_a_controlword_the_drive_refuses_is_named(lockstep):
+    c = lockstep.client()
+    c.open()
+    c._command(Command.DISABLE_VOLTAGE, State.SWITCH_ON_DISABLED)
+    with pytest.raises(
+        DeviceRefusedError,
+        match="refused 'enable operation': it is in 'switch on disabled', expected 'operation",
+    ):
+        c.enable()
+    assert lockstep.server.core.machine.refused == 1
+    c.close()
+
+
+def test_force_before_enable_is_not_applied(lockstep):
+    c = lockstep.client()
+    c.open()
+    c.write_force(2.0)
+    assert c.read().force == 0.0
+    assert lockstep.server.core.forces_ignored == 1
+    c.close()
+
+
+def test_realtime_streams_consecutive_samples_in_order(realtime):
+    c = realtime.client()
+    c.open()
+    c.enable()
+    ks = []
+    for _ in range(200):
+        c.write_force(0.5)
+        ks.append(c.read().k)
+    # In order, no duplicate; any gap is counted (a loaded machine may make the reader late).
+    steps = [b - a for a, b in itertools.pairwise(ks)]
+    assert min(steps) >= 1
+    assert c.samples_skipped == sum(steps) - len(steps)
+    assert c.read().force == 0.5
+    c.close()
+
+
+def test_reset_puts_the_mechanism_at_the_angle_and_a_fault_refuses_it(lockstep):
+    c = lockstep.client()
+    c.open()
+    c.reset(2.0, 0.5)
+    s = c.read_now()
+    assert (s.theta, s.theta_dot) == (2.0, 0.5)
+    c.inject(p.InjectKind.FAULT, ErrorCode.CURRENT)
+    with pytest.raises(DeviceRefusedError, match="refused the reset: the drive is in FAULT"):
+        c.reset(1.0, 0.0)
+    c.close()
+
+
+def test_a_device_fault_is_reported_and_cleared_by_a_fault_reset(lockstep):
+    c = lockstep.client()
+    c.open()
+    c.enable()
+    assert c.fault() is None
+    c.inject(p.InjectKind.FAULT, ErrorCode.TEMPERATURE)
+    c.write_force(1.0)
+    s = c.read()
+    assert s.force == 0.0
+    assert c.state is State.FAULT
+    where = f"127.0.0.1:{lockstep.port}"
+    assert c.fault() == f"device fault 0x4310 excess temperature of the drive (drive at {where})"
+    with pytest.raises(DeviceFaultError, match="0x4310"):
+        c.disable()  # a drive in FAULT leaves it by a fault reset only
+    c.fault_reset()
+    assert c.state is State.SWITCHED_ON
+    assert c.fault() is None
+    c.enable()
+    c.write_force(1.0)
+    assert c.read().force == 1.0
+    c.close()
+
+
+def test_open_refuses_a_faulted_drive_naming_its_fault(lockstep):
+    lockstep.server.core.fault(ErrorCode.SENSOR)
+    c = lockstep.client()
+    with pytest.raises(DeviceFaultError, match="0x7300 encoder or load cell fault") as info:
+        c.open()
+    assert info.value.error_code == 0x7300
+    c.fault_reset()
+    assert c.state is State.SWITCHED_ON
+    c.close()
+
+
+def test_a_silent_device_is_an_io_timeout(lockstep):
+    c = lockstep.client(io_timeout=0.2)
+    c.open()
+    c.inject(p.InjectKind.SILENT, duration_ms=0)
+    c.write_force(0.0)
+    with pytest.raises(
+        DeviceTimeoutError, match=r"no SAMPLE from the device .* I/O timeout 200 ms"
+    ):
+        c.read()
+
+
+def test_a_closing_device_is_a_closed_connection(lockstep):
+    c = lockstep.client()
+    c.open()
+    c.inject(p.InjectKind.CLOSE)
+    with pytest.raises(DeviceConnectionError, match="closed the connection"):
+        for _ in range(100):
+            c.read_now()
+    lockstep.thread.join(timeout=10.0)
+    assert not lockstep.thread.is_alive()
+
+
+def test_a_device_that_is_gone_is_a_refused_connection(lockstep):
+    c = lockstep.client()
+    c.open()
+    # As a killed process: its port closes and it sends no CLOSE.
+    lockstep.server._send = lambda *args, **kwargs: None  # type: ignore[method-assign]
+    lockstep.server.stop()
+    lockstep.thread.join(timeout=10.0)
+    c.write_force(0.0)  # answered by the kernel: port unreachable
+    with pytest.raises(DeviceConnectionError, match=r"connection to the device at .* lost"):
+        c.read()
+
+
+def test_corrupted_frames_are_dropped_and_counted(lockstep):
+    c = lockstep.client()
+    c.open()
+    # A datagram from the device that is not a valid frame (a CLOSE with a broken CRC):
+    # refused, counted, ignored.
+    assert c._sock is not None
+    broken = bytearray(p.encode(p.Close(), 999))
+    broken[-1] ^= 0xFF
+    lockstep.server.sock.sendto(bytes(broken), c._sock.getsockname())
+    s = c.read_now()
+    assert s.k == 0
+    assert c.bad_frames == 1
+    c.close()
+
+
+def test_the_device_counts_lost_frames_of_its_peer(lockstep):
+    c = lockstep.client()
+    c.open()
+    skipped = next(c._seq) + 1  # as if this frame and 49 more had been lost on the way
+    c._seq = itertools.count(skipped + 49)
+    c.read_now()
+    assert lockstep.server.received.lost == 50
+    c.close()
