@@ -232,3 +232,14 @@ def test_the_device_counts_lost_frames_of_its_peer(lockstep):
     c.read_now()
     assert lockstep.server.received.lost == 50
     c.close()
+
+
+def test_realtime_reads_after_a_reset_are_of_the_new_state(realtime):
+    c = realtime.client()
+    c.open()
+    for _ in range(20):
+        c.read()
+    c.reset(2.5, 0.0)
+    s = c.read()  # the samples queued before the reset's ACK are dropped
+    assert abs(s.theta - 2.5) < 1e-3, s
+    c.close()

@@ -306,4 +306,6 @@ class DeviceClient:
                 return
             if isinstance(msg, p.StatusWord):
                 self.status = msg
+            elif isinstance(msg, p.Ack) and msg.request == p.FrameType.RESET and msg.ok:
+                self._queue.clear()  # samples sent before the reset are of the old state
             self._replies.append(msg)
