@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import threading
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -242,4 +243,24 @@ def test_realtime_reads_after_a_reset_are_of_the_new_state(realtime):
     c.reset(2.5, 0.0)
     s = c.read()  # the samples queued before the reset's ACK are dropped
     assert abs(s.theta - 2.5) < 1e-3, s
+    c.close()
+
+
+def test_a_request_whose_answer_is_lost_is_sent_again(lockstep):
+    c = lockstep.client(io_timeout=2.0)
+    c.open()
+    c.inject(p.InjectKind.SILENT, duration_ms=200)  # the device drops what it gets meanwhile
+    c.enable()
+    assert c.state is State.OPERATION_ENABLED
+    assert lockstep.server.core.machine.state is State.OPERATION_ENABLED
+
+
+def test_a_request_after_the_receive_buffer_filled_is_answered(realtime):
+    # Nobody reads for a while (a driver between configure and activate): the streamed samples
+    # fill the socket's buffer, which then drops what comes next, the answer included.
+    c = realtime.client(io_timeout=2.0)
+    c.open()
+    time.sleep(1.0)
+    c.enable()
+    assert realtime.server.core.machine.state is State.OPERATION_ENABLED
     c.close()

@@ -32,6 +32,7 @@ from slidercrank_rig_example.device_core import RESET_REFUSAL_TEXT, ResetRefusal
 
 T = TypeVar("T")
 MAX_BACKLOG = 4  # samples waiting beyond which a read drops all but the newest
+RETRIES = 4  # an unanswered request is sent again every io_timeout / RETRIES
 
 
 class DeviceError(RuntimeError):
@@ -99,8 +100,7 @@ class DeviceClient:
         self._queue.clear()
         self._returned_k = -1
         self._closed = False
-        self._send(p.Connect())
-        hello = self._wait(p.Hello, "HELLO")
+        hello = self._request(p.Connect(), p.Hello, "HELLO")
         self.hello = hello
         self.status = p.StatusWord(hello.statusword, hello.error_code)
         self._check_fault()
@@ -185,16 +185,14 @@ class DeviceClient:
 
         :raises DeviceRefusedError: naming the device's reason.
         """
-        seq = self._send(p.Reset(theta0, theta_dot0))
-        ack = self._wait(p.Ack, "ACK of RESET", lambda a: a.request_seq == seq)
+        ack = self._request(p.Reset(theta0, theta_dot0), p.Ack, "ACK of RESET")
         if not ack.ok:
             reason = RESET_REFUSAL_TEXT[ResetRefusal(ack.reason)]
             raise DeviceRefusedError(f"the device at {self.where} refused the reset: {reason}")
 
     def inject(self, kind: p.InjectKind, code: int = 0, duration_ms: int = 0) -> None:
         """Ask the device to inject a fault (tests); returns once it acknowledged."""
-        seq = self._send(p.Inject(kind, code, duration_ms))
-        self._wait(p.Ack, "ACK of INJECT", lambda a: a.request_seq == seq)
+        self._request(p.Inject(kind, code, duration_ms), p.Ack, "ACK of INJECT")
 
     @property
     def state(self) -> State:
@@ -224,10 +222,7 @@ class DeviceClient:
 
     def _controlword(self, controlword: int) -> p.StatusWord:
         self._last_controlword = controlword
-        with self._lock:
-            self._replies.clear()  # a late answer to an earlier request is not this one's
-        self._send(p.ControlWord(controlword))
-        return self._wait(p.StatusWord, "STATUSWORD")
+        return self._request(p.ControlWord(controlword), p.StatusWord, "STATUSWORD")
 
     def _send(self, payload: p.Payload) -> int:
         if self._sock is None:
@@ -246,23 +241,45 @@ class DeviceClient:
             f"connection to the device at {self.where} lost: {exc.strerror or exc}"
         )
 
-    def _wait(self, kind: type[T], what: str, match: Callable[[T], bool] | None = None) -> T:
-        """The first reply of type ``kind`` (that ``match`` accepts), waiting the I/O timeout."""
+    def _request(self, payload: p.Payload, kind: type[T], what: str) -> T:
+        """Send ``payload``; its answer, the first frame of type ``kind`` after it.
+
+        A datagram may be lost (a receive buffer that filled while nobody read it): the request
+        goes again every ``io_timeout / RETRIES`` until answered or the I/O timeout is over. A
+        repeat is harmless: a controlword the drive already took names no transition (refused,
+        the statusword says where it is), a reset or a CONNECT does the same again.
+        """
+        sent: set[int] = set()
         found: list[T] = []
 
-        def got() -> bool:
+        def answered() -> bool:
             while self._replies and not found:
                 reply = self._replies.popleft()
-                if isinstance(reply, kind) and (match is None or match(reply)):
+                if isinstance(reply, kind) and (
+                    not isinstance(reply, p.Ack) or reply.request_seq in sent
+                ):
                     found.append(reply)
             return bool(found)
 
         with self._lock:
-            self._wait_locked(got, what)
-        return found[0]
+            self._pump(0.0)
+            self._replies.clear()  # what came before the request does not answer it
+            give_up = time.monotonic() + self.io_timeout
+            while True:
+                sent.add(self._send(payload))
+                retry = min(give_up, time.monotonic() + self.io_timeout / RETRIES)
+                try:
+                    self._wait_locked(answered, what, retry)
+                except DeviceTimeoutError:
+                    if time.monotonic() >= give_up:
+                        raise
+                    continue
+                return found[0]
 
-    def _wait_locked(self, done: Callable[[], bool], what: str) -> None:
-        deadline = time.monotonic() + self.io_timeout
+    def _wait_locked(self, done: Callable[[], bool], what: str, until: float | None = None) -> None:
+        """Take frames until ``done()`` (or the device's CLOSE, or ``until``: by default the
+        I/O timeout from now)."""
+        deadline = time.monotonic() + self.io_timeout if until is None else until
         while not done():
             if self._closed:
                 raise DeviceConnectionError(f"the device at {self.where} closed the connection")
