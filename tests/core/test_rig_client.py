@@ -264,3 +264,14 @@ def test_a_request_after_the_receive_buffer_filled_is_answered(realtime):
     c.enable()
     assert realtime.server.core.machine.state is State.OPERATION_ENABLED
     c.close()
+
+
+def test_a_reader_that_stalled_catches_up_on_every_sample_in_order(realtime):
+    c = realtime.client()
+    c.open()
+    first = c.read_now()
+    time.sleep(0.3)  # a driver not run for 0.3 s: ~300 samples arrive meanwhile
+    ks = [c.read().k for _ in range(400)]
+    assert ks == list(range(first.k + 1, first.k + 401))
+    assert c.samples_skipped == 0
+    c.close()

@@ -31,7 +31,11 @@ from slidercrank_rig_example.cia402 import Command, State
 from slidercrank_rig_example.device_core import RESET_REFUSAL_TEXT, ResetRefusal
 
 T = TypeVar("T")
-MAX_BACKLOG = 4  # samples waiting beyond which a read drops all but the newest
+# Samples waiting beyond which a read drops all but the newest [-]. A driver that stalled (its
+# process not run for a while) catches up on the samples that arrived meanwhile, in order, so its
+# stamps and the mechanism stay together; a backlog beyond this is a driver that stays behind.
+MAX_BACKLOG = 500
+RECEIVE_BUFFER_BYTES = 1 << 20  # holds the samples of such a stall (~1 kB of buffer each)
 RETRIES = 4  # an unanswered request is sent again every io_timeout / RETRIES
 
 
@@ -78,7 +82,7 @@ class DeviceClient:
         self.bad_frames = 0
         self.hello: p.Hello | None = None
         self.status = p.StatusWord(0, 0)
-        self._queue: deque[p.SampleFrame] = deque(maxlen=64)  # samples not returned yet
+        self._queue: deque[p.SampleFrame] = deque(maxlen=4 * MAX_BACKLOG)  # not returned yet
         self._returned_k = -1
         self.samples_skipped = 0  # device samples never returned (lost or dropped from backlog)
         self._last_controlword = 0
@@ -94,6 +98,7 @@ class DeviceClient:
         if self._sock is not None:
             self._sock.close()
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         self._sock.connect(self._addr)
         self._sock.setblocking(False)
         self.received.restart()
@@ -142,9 +147,9 @@ class DeviceClient:
     def read(self) -> p.SampleFrame:
         """The oldest sample not returned yet, waiting up to the I/O timeout for one.
 
-        In order, so consecutive reads are consecutive samples; when more than
-        :data:`MAX_BACKLOG` wait (after a stall of either side) all but the newest are dropped
-        and counted in ``samples_skipped``, so the latency stays below a few periods.
+        In order, so consecutive reads are consecutive samples and a reader that was late
+        catches up on what came meanwhile; when more than :data:`MAX_BACKLOG` wait, all but the
+        newest are dropped and counted in ``samples_skipped``.
         """
         with self._lock:
             self._pump(0.0)
