@@ -170,7 +170,9 @@ class DeviceClient:
             if self.hello is not None and self.hello.lockstep:
                 self._send(p.Read())
             self._wait_locked(self._has_sample, "SAMPLE")
-            return self._returned(self._queue.pop())
+            newest = self._queue.pop()
+            self._queue.clear()
+            return self._returned(newest)
 
     def _has_sample(self) -> bool:
         return bool(self._queue)
