@@ -6,6 +6,7 @@ corrupted frames dropped and counted."""
 from __future__ import annotations
 
 import itertools
+import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -275,3 +276,40 @@ def test_a_reader_that_stalled_catches_up_on_every_sample_in_order(realtime):
     assert ks == list(range(first.k + 1, first.k + 401))
     assert c.samples_skipped == 0
     c.close()
+
+
+def test_a_stall_of_the_device_itself_does_not_trip_its_watchdog():
+    # The device process not run for longer than its watchdog while the host kept sending:
+    # its late steps first take what arrived, so the watchdog judges the host, not the stall.
+    params = DeviceParams(port=0, thread_priority=0, watchdog_timeout=0.05)
+    server = DeviceServer(DeviceCore(params))
+    host = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    def taken() -> bool:
+        server._drain()
+        return server.received.last == seq
+
+    try:
+        host.connect(server.address)
+        for seq, msg in enumerate(
+            (p.Connect(), p.ControlWord(0x06), p.ControlWord(0x07), p.ControlWord(0x0F))
+        ):
+            host.send(p.encode(msg, seq))
+        wait_until(taken, GIVE_UP_S, what="the device to take the controlwords")
+        assert server.core.machine.state is State.OPERATION_ENABLED
+        seq += 1
+        host.send(p.encode(p.Force(1.0), seq))
+        wait_until(taken, GIVE_UP_S, what="the device to take the force")
+        forced = time.monotonic_ns()
+        for _ in range(10):  # the host goes on sending while the device is not run
+            time.sleep(0.01)
+            seq += 1
+            host.send(p.encode(p.Force(1.0), seq))
+        # A deadline of the stall, 80 ms after the last force the device took before it.
+        server.tick(forced + 80_000_000)
+        assert server.core.machine.state is State.OPERATION_ENABLED
+        assert server.deadline_misses == 1
+        assert server.received.last == seq
+    finally:
+        host.close()
+        server.sock.close()

@@ -178,21 +178,29 @@ class DeviceServer:
             self._drain()
 
     def _realtime_loop(self) -> None:
-        period = self.period_ns
-        deadline = time.monotonic_ns() + period
+        deadline = time.monotonic_ns() + self.period_ns
         while self.running:
-            now = time.monotonic_ns()
-            if now >= deadline:
-                if now - deadline > period:
-                    self.deadline_misses += 1
-                if now - deadline > RESYNC_S * 1e9:
-                    deadline = now  # a stall this long: a new grid, not a burst of catch-up
-                self._send(self.core.step(deadline))
-                deadline += period
-                continue
+            deadline = self.tick(deadline)
+
+    def tick(self, deadline: int) -> int:
+        """One pass of the realtime loop: step if ``deadline`` [ns, monotonic] has come, else
+        answer frames until it comes; the next deadline."""
+        period = self.period_ns
+        now = time.monotonic_ns()
+        if now < deadline:
             readable, _, _ = select.select([self.sock], [], [], (deadline - now) * 1e-9)
             if readable:
                 self._drain()
+            return deadline
+        if now - deadline > period:
+            self.deadline_misses += 1
+            # This process was not run for a while: what the host sent meanwhile is taken
+            # first, so the watchdog judges the host, not our own stall.
+            self._drain()
+        if now - deadline > RESYNC_S * 1e9:
+            deadline = now  # a stall this long: a new grid, not a burst of catch-up
+        self._send(self.core.step(deadline))
+        return deadline + period
 
 
 def load_params(path: Path, overrides: list[str]) -> tuple[DeviceParams, PlantParams]:
