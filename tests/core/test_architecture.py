@@ -21,6 +21,7 @@ SRC = REPO / "ros_ws" / "src"
 PACKAGES = (
     "slidercrank_interface",
     "slidercrank_model",
+    "slidercrank_driver",
     "slidercrank_plant",
     "slidercrank_controller",
     "slidercrank_bag",
@@ -76,7 +77,7 @@ def _lint(env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]
 def test_import_contracts_are_kept() -> None:
     res = _lint()
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "8 kept, 0 broken" in res.stdout
+    assert "9 kept, 0 broken" in res.stdout
 
 
 def test_a_broken_rule_fails(tmp_path: Path) -> None:
@@ -99,7 +100,7 @@ def test_a_broken_rule_fails(tmp_path: Path) -> None:
     assert "slidercrank_model.kinematics -> rclpy" in out
     # the layers contract and the rclpy rules of the control core and of the rig example's
     # device side break too (through kinematics)
-    assert "Contracts: 3 kept, 5 broken." in out
+    assert "Contracts: 4 kept, 5 broken." in out
 
 
 def _imports(pkg: str) -> set[str]:
@@ -137,8 +138,8 @@ def test_rig_install_runs_the_controller_without_the_emulator() -> None:
 import importlib, pkgutil, sys
 class Absent:
     def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] in {"slidercrank_plant", "slidercrank_bag", "slidercrank_analysis",
-                                  "slidercrank_bringup"}:
+        if name.split(".")[0] in {"slidercrank_driver", "slidercrank_plant", "slidercrank_bag",
+                                  "slidercrank_analysis", "slidercrank_bringup"}:
             raise ModuleNotFoundError(name)
         return None
 sys.meta_path.insert(0, Absent())

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>slidercrank_interface</exec_depend>
+  <exec_depend>slidercrank_driver</exec_depend>
   <exec_depend>slidercrank_model</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

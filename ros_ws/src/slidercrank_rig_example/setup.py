@@ -25,6 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "slidercrank-rig-device = slidercrank_rig_example.device:main",
+            "slidercrank-rig-driver = slidercrank_rig_example.driver:main",
         ],
     },
 )

@@ -1,0 +1,161 @@
+"""``slidercrank-rig-driver``: the example rig driver, the kit plus the device behind UDP.
+
+What a lab writes for its own rig is this module (the device glue) and, unless its drive's
+vendor gives one, a client of the drive's protocol (here :mod:`.client`). The kit
+(:mod:`slidercrank_driver`) does the contract; this maps its lifecycle onto the drive's
+CiA 402 states and the drive's failures onto the contract's latched faults:
+
+==================  ====================================================================
+kit                 drive (CiA 402)
+==================  ====================================================================
+configure: open()   connect; FAULT → fault reset; shutdown, switch on → SWITCHED_ON
+activate: enable()  enable operation → OPERATION_ENABLED (the drive's watchdog starts)
+deactivate          disable operation → SWITCHED_ON (0 N)
+cleanup / shutdown  disable voltage → SWITCH_ON_DISABLED, CLOSE
+each period         write(force): FORCE frame; read(): the next SAMPLE in order
+fault()             the drive's FAULT and its error code (0x603F), as text
+clear_fault         fault reset, then back to the state the kit is in
+==================  ====================================================================
+
+An I/O timeout or a lost connection is raised once as a :class:`DeviceError` naming it (the kit
+latches it, 0 N); after it every call fails at once with the same message, so a dead link does
+not block the loop a timeout per period, until a clear_fault or a new configure reconnects.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TypeVar
+
+from slidercrank_driver.device import Device, DeviceError
+from slidercrank_driver.main import run_driver
+from slidercrank_driver.params import DriverParams
+from slidercrank_interface.table import check_fields, field_meta
+from slidercrank_rig_example import client as cl
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True, slots=True)
+class RigParams:
+    """The example driver's own parameters (declared beside the kit's, no prefix)."""
+
+    device_host: str = field(default="127.0.0.1", metadata=field_meta("the drive's address"))
+    device_port: int = field(
+        default=47402, metadata=field_meta("the drive's UDP port", "", 1, 65535)
+    )
+    io_timeout: float = field(
+        default=0.1,
+        metadata=field_meta(
+            "longest wait for an answer or a sample of the drive before a device fault",
+            "s",
+            0.0,
+            10.0,
+            min_inclusive=False,
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+class RigDevice(Device):
+    """The example drive (``slidercrank-rig-device``) as the kit's device."""
+
+    supports_lockstep = True  # the example device can be paced (its clock_mode lockstep)
+    hardware_id = "slidercrank-rig-example CiA 402 drive on UDP"
+
+    def __init__(self, driver: DriverParams, rig: RigParams) -> None:
+        self.driver = driver
+        self.client = cl.DeviceClient(rig.device_host, rig.device_port, rig.io_timeout)
+        self._broken: str | None = None
+        self._enabled = False
+
+    def open(self) -> None:
+        self._broken = None
+        try:
+            hello = self._call(self.client.open)
+        except DeviceError:
+            if self.client.fault() is None:
+                raise
+            self._call(self.client.fault_reset)  # configure starts a drive from scratch
+            hello = self.client.hello
+            assert hello is not None
+        mode = "lockstep" if hello.lockstep else "realtime"
+        if mode != self.driver.clock_mode or hello.period_ns != self.driver.period_ns:
+            self.client.close()
+            raise DeviceError(
+                f"the drive at {self.client.where} runs {mode} with a period of "
+                f"{hello.period_ns} ns; the driver's clock_mode is {self.driver.clock_mode} "
+                f"with {self.driver.period_ns} ns"
+            )
+
+    def close(self) -> None:
+        self.client.close()
+
+    def enable(self) -> None:
+        self._call(self.client.enable)
+        self._enabled = True
+
+    def disable(self) -> None:
+        self._enabled = False
+        if self.client.fault() is None:
+            self._call(self.client.disable)
+
+    def write(self, force: float) -> None:
+        self._call(self.client.write_force, force)
+
+    def read(self, period_ns: int) -> tuple[float, ...]:
+        frame = self._call(self.client.read if period_ns else self.client.read_now)
+        return frame[1:8]  # theta ... force: the kit's READING_FIELDS order
+
+    def reset(self, theta0: float, theta_dot0: float) -> bool:
+        try:
+            self._call(self.client.reset, theta0, theta_dot0)
+        except DeviceError:
+            return False
+        return True
+
+    def fault(self) -> str | None:
+        return self.client.fault()
+
+    def clear_fault(self) -> str | None:
+        """Fault reset of the drive, or a reconnect after a lost link; back to the kit's state."""
+        try:
+            if self._broken is not None:
+                self.open()
+            elif self.client.fault() is not None:
+                self._call(self.client.fault_reset)
+            if self._enabled:
+                self._call(self.client.enable)
+        except DeviceError as exc:
+            return str(exc)
+        return None
+
+    def _call(self, method: Callable[..., T], *args: object) -> T:
+        if self._broken is not None:
+            raise DeviceError(self._broken)
+        try:
+            return method(*args)
+        except (cl.DeviceTimeoutError, cl.DeviceConnectionError) as exc:
+            self._broken = str(exc)
+            raise DeviceError(self._broken) from exc
+        except cl.DeviceError as exc:
+            raise DeviceError(str(exc)) from exc
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point ``slidercrank-rig-driver``."""
+    return run_driver(
+        RigDevice,
+        (DriverParams, RigParams),
+        "slidercrank-rig-driver",
+        "The example rig driver: the driver kit and a CiA 402 drive on UDP.",
+        args,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
