@@ -8,8 +8,8 @@
     clock_mode: realtime      # realtime: own 1 kHz clock; lockstep: one step per force frame
     rate_hz: 1000.0           # [Hz]
     # The drive's watchdog [s]: no force frame -> FAULT 0x8130, 0 N. A drive would keep ~0.1 s; on
-    # this shared 2-core machine the driver's process is sometimes not run for 0.1-0.4 s.
-    watchdog_timeout: 1.0
+    # this shared 2-core machine (load 20-26) the driver was seen not run for over a second.
+    watchdog_timeout: 2.0
     force_limit: 10.0         # the drive's own clamp [N] (the driver clamps at its force_limit first)
     max_speed: 500.0          # [rad/s] beyond it FAULT 0x8611
     rest_offset: 0.05         # start at the resting angle + this [rad]

@@ -1,25 +1,11 @@
-"""``slidercrank-rig-driver``: the example rig driver, the kit plus the device behind UDP.
+"""``slidercrank-rig-driver``: the example rig driver, the kit plus a CiA 402 drive on UDP.
 
-What a lab writes for its own rig is this module (the device glue) and, unless its drive's
-vendor gives one, a client of the drive's protocol (here :mod:`.client`). The kit
-(:mod:`slidercrank_driver`) does the contract; this maps its lifecycle onto the drive's
-CiA 402 states and the drive's failures onto the contract's latched faults:
-
-==================  ====================================================================
-kit                 drive (CiA 402)
-==================  ====================================================================
-configure: open()   connect; FAULT → fault reset; shutdown, switch on → SWITCHED_ON
-activate: enable()  enable operation → OPERATION_ENABLED (the drive's watchdog starts)
-deactivate          disable operation → SWITCHED_ON (0 N)
-cleanup / shutdown  disable voltage → SWITCH_ON_DISABLED, CLOSE
-each period         write(force): FORCE frame; read(): the next SAMPLE in order
-fault()             the drive's FAULT and its error code (0x603F), as text
-clear_fault         fault reset, then back to the state the kit is in
-==================  ====================================================================
-
-An I/O timeout or a lost connection is raised once as a :class:`DeviceError` naming it (the kit
-latches it, 0 N); after it every call fails at once with the same message, so a dead link does
-not block the loop a timeout per period, until a clear_fault or a new configure reconnects.
+This module is what a lab writes (with, unless the drive's vendor ships one, a client of the
+drive's protocol: :mod:`.client`). The kit (:mod:`slidercrank_driver`) does the contract; this
+maps its lifecycle onto the drive's states (configure: SWITCHED_ON, activate: OPERATION_ENABLED)
+and the drive's failures onto latched faults (docs/rig-example.md has the table). An I/O
+timeout or a lost link is raised once, naming it; then every call fails at once with the same
+message (a dead link must not cost the loop a timeout per period) until it is reconnected.
 """
 
 from __future__ import annotations
@@ -76,13 +62,13 @@ class RigDevice(Device):
     def open(self) -> None:
         self._broken = None
         try:
-            hello = self._call(self.client.open)
+            self._call(self.client.open)
         except DeviceError:
             if self.client.fault() is None:
                 raise
             self._call(self.client.fault_reset)  # configure starts a drive from scratch
-            hello = self.client.hello
-            assert hello is not None
+        hello = self.client.hello
+        assert hello is not None  # the answer to CONNECT, taken before any fault
         mode = "lockstep" if hello.lockstep else "realtime"
         if mode != self.driver.clock_mode or hello.period_ns != self.driver.period_ns:
             self.client.close()
@@ -112,10 +98,7 @@ class RigDevice(Device):
         return frame[1:8]  # theta ... force: the kit's READING_FIELDS order
 
     def reset(self, theta0: float, theta_dot0: float) -> bool:
-        try:
-            self._call(self.client.reset, theta0, theta_dot0)
-        except DeviceError:
-            return False
+        self._call(self.client.reset, theta0, theta_dot0)  # a refusal raises, naming the reason
         return True
 
     def fault(self) -> str | None:
