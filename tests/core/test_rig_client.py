@@ -211,6 +211,38 @@ def test_a_device_that_is_gone_is_a_refused_connection(lockstep):
         c.read()
 
 
+def test_a_device_gone_while_a_read_waits_is_a_refused_connection_not_a_timeout(lockstep):
+    c = lockstep.client(io_timeout=2.0)
+    c.open()
+    lockstep.server._send = lambda *args, **kwargs: None  # type: ignore[method-assign]
+    lockstep.server.stop()
+    lockstep.thread.join(timeout=10.0)
+    # Nothing is sent while the read waits but its probes, whose "port unreachable" tells.
+    with pytest.raises(DeviceConnectionError, match=r"connection to the device at .* lost"):
+        c.read()
+
+
+def test_the_fault_query_asks_the_drive(lockstep):
+    c = lockstep.client()
+    c.open()
+    lockstep.server.core.fault(ErrorCode.SENSOR)  # from the drive's side, no frame sent
+    assert c.fault() is None  # what the client last heard
+    status = c.query()
+    assert (status.error_code, c.state) == (ErrorCode.SENSOR, State.FAULT)
+    assert "0x7300" in (c.fault() or "")
+    c.close()
+
+
+def test_connect_leaves_the_drive_as_it_is(lockstep):
+    c = lockstep.client()
+    c.open()
+    c.enable()
+    other = lockstep.client()
+    hello = other.connect()
+    assert hello.statusword == lockstep.server.core.machine.statusword
+    assert lockstep.server.core.machine.state is State.OPERATION_ENABLED
+
+
 def test_corrupted_frames_are_dropped_and_counted(lockstep):
     c = lockstep.client()
     c.open()

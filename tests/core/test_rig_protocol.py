@@ -24,6 +24,7 @@ EVERY_PAYLOAD = [
     p.Inject(p.InjectKind.SILENT, 0, 250),
     p.Ack(p.FrameType.RESET, 17, 0, 2),
     p.Close(),
+    p.Query(),
 ]
 
 

@@ -31,8 +31,8 @@ from helpers import GIVE_UP_S, Process, console_script, wait_until
 from slidercrank_interface import interface as itf
 from slidercrank_msgs.msg import PlantStatus
 from slidercrank_rig_example import protocol as p
-from slidercrank_rig_example.cia402 import ErrorCode, State
-from slidercrank_rig_example.client import DeviceClient, DeviceFaultError
+from slidercrank_rig_example.cia402 import ErrorCode, State, state_of
+from slidercrank_rig_example.client import DeviceClient
 
 pytestmark = pytest.mark.graph
 
@@ -194,13 +194,9 @@ def test_driver_killed_trips_the_drive_watchdog(rig):
     rig.drv.stop(sig=9)
     client = DeviceClient("127.0.0.1", rig.port, 5.0)
 
-    def faulted() -> bool:
-        try:
-            client.open()
-        except DeviceFaultError as exc:
-            return exc.error_code == ErrorCode.COMMUNICATION
-        client.close()
-        return False
+    def faulted() -> bool:  # CONNECT / HELLO only: asking does not change the drive's state
+        hello = client.connect()
+        return state_of(hello.statusword) is State.FAULT and hello.error_code == 0x8130
 
     wait_until(faulted, GIVE_UP_S, what="the drive's watchdog fault 0x8130")
     assert client.state is State.FAULT

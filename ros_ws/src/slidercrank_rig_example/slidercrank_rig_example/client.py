@@ -90,11 +90,8 @@ class DeviceClient:
         self._replies: deque[p.Payload] = deque(maxlen=16)  # answers not yet waited for
 
     # --- CiA 402 sequence ----------------------------------------------------------------------
-    def open(self) -> p.Hello:
-        """Connect and bring the drive to SWITCHED_ON (shutdown, switch on).
-
-        :raises DeviceFaultError: the drive is in FAULT (:meth:`fault_reset` first).
-        """
+    def connect(self) -> p.Hello:
+        """Connect (CONNECT / HELLO) without changing the drive's state."""
         if self._sock is not None:
             self._sock.close()
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -108,6 +105,14 @@ class DeviceClient:
         hello = self._request(p.Connect(), p.Hello, "HELLO")
         self.hello = hello
         self.status = p.StatusWord(hello.statusword, hello.error_code)
+        return hello
+
+    def open(self) -> p.Hello:
+        """Connect and bring the drive to SWITCHED_ON (shutdown, switch on).
+
+        :raises DeviceFaultError: the drive is in FAULT (:meth:`fault_reset` first).
+        """
+        hello = self.connect()
         self._check_fault()
         if self.state is not State.SWITCH_ON_DISABLED:
             self._command(Command.DISABLE_VOLTAGE, State.SWITCH_ON_DISABLED)
@@ -154,7 +159,7 @@ class DeviceClient:
         with self._lock:
             self._pump(0.0)
             if not self._queue:
-                self._wait_locked(self._has_sample, "SAMPLE")
+                self._wait_locked(self._has_sample, "SAMPLE", probe=True)
             if len(self._queue) > MAX_BACKLOG:
                 newest = self._queue.pop()
                 self._queue.clear()
@@ -169,7 +174,7 @@ class DeviceClient:
             self._queue.clear()
             if self.hello is not None and self.hello.lockstep:
                 self._send(p.Read())
-            self._wait_locked(self._has_sample, "SAMPLE")
+            self._wait_locked(self._has_sample, "SAMPLE", probe=True)
             newest = self._queue.pop()
             self._queue.clear()
             return self._returned(newest)
@@ -200,6 +205,10 @@ class DeviceClient:
     def inject(self, kind: p.InjectKind, code: int = 0, duration_ms: int = 0) -> None:
         """Ask the device to inject a fault (tests); returns once it acknowledged."""
         self._request(p.Inject(kind, code, duration_ms), p.Ack, "ACK of INJECT")
+
+    def query(self) -> p.StatusWord:
+        """The drive's statusword and error code, asked now (the fault query)."""
+        return self._request(p.Query(), p.StatusWord, "STATUSWORD")
 
     @property
     def state(self) -> State:
@@ -283,11 +292,23 @@ class DeviceClient:
                     continue
                 return found[0]
 
-    def _wait_locked(self, done: Callable[[], bool], what: str, until: float | None = None) -> None:
+    def _wait_locked(
+        self, done: Callable[[], bool], what: str, until: float | None = None, probe: bool = False
+    ) -> None:
         """Take frames until ``done()`` (or the device's CLOSE, or ``until``: by default the
-        I/O timeout from now)."""
-        deadline = time.monotonic() + self.io_timeout if until is None else until
+        I/O timeout from now).
+
+        :param probe: send a QUERY every ``io_timeout / RETRIES`` while waiting: a sample wait
+            sends nothing otherwise, and only a datagram sent to a closed port brings back the
+            kernel's "port unreachable" that tells a dead device from a slow one.
+        """
+        now = time.monotonic()
+        deadline = now + self.io_timeout if until is None else until
+        next_probe = now + self.io_timeout / RETRIES
         while not done():
+            if probe and time.monotonic() >= next_probe:
+                self._send(p.Query())
+                next_probe += self.io_timeout / RETRIES
             if self._closed:
                 raise DeviceConnectionError(f"the device at {self.where} closed the connection")
             left = deadline - time.monotonic()
@@ -296,7 +317,7 @@ class DeviceClient:
                     f"no {what} from the device at {self.where} within the I/O timeout "
                     f"{self.io_timeout * 1e3:g} ms"
                 )
-            self._pump(left)
+            self._pump(min(left, max(0.0, next_probe - time.monotonic())) if probe else left)
 
     def _pump(self, timeout: float) -> None:
         """Take every datagram waiting (after waiting up to ``timeout`` [s] for the first)."""

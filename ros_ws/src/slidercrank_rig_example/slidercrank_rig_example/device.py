@@ -136,6 +136,8 @@ class DeviceServer:
             self._send(core.controlword(msg.controlword, self._now_ns()))
         elif isinstance(msg, p.Read):
             self._send(core.sample())
+        elif isinstance(msg, p.Query):
+            self._send(core.status())
         elif isinstance(msg, p.Reset):
             refusal = core.reset(msg.theta0, msg.theta_dot0)
             ok = int(refusal is ResetRefusal.NONE)

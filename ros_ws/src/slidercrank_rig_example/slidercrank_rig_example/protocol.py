@@ -42,6 +42,7 @@ class FrameType(IntEnum):
     INJECT = 9  # test -> device: inject a fault; answered by ACK (before it takes effect)
     ACK = 10  # device -> host: a RESET or INJECT done (ok) or refused
     CLOSE = 11  # either way: the sender closes the connection
+    QUERY = 12  # host -> device: the drive's state and fault; answered by STATUSWORD
 
 
 class Connect(NamedTuple):
@@ -136,6 +137,10 @@ class Close(NamedTuple):
     """CLOSE: no fields."""
 
 
+class Query(NamedTuple):
+    """QUERY: no fields."""
+
+
 Payload = (
     Connect
     | Hello
@@ -148,6 +153,7 @@ Payload = (
     | Inject
     | Ack
     | Close
+    | Query
 )
 
 _LAYOUT: dict[FrameType, tuple[type[tuple[object, ...]], struct.Struct]] = {
@@ -162,6 +168,7 @@ _LAYOUT: dict[FrameType, tuple[type[tuple[object, ...]], struct.Struct]] = {
     FrameType.INJECT: (Inject, struct.Struct("<BHI")),
     FrameType.ACK: (Ack, struct.Struct("<BIBB")),
     FrameType.CLOSE: (Close, struct.Struct("<")),
+    FrameType.QUERY: (Query, struct.Struct("<")),
 }
 _TYPE_OF: dict[type, FrameType] = {cls: t for t, (cls, _) in _LAYOUT.items()}
 
