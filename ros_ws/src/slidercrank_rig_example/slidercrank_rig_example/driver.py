@@ -29,19 +29,14 @@ class RigParams:
     """The example driver's own parameters (declared beside the kit's, no prefix)."""
 
     device_host: str = field(default="127.0.0.1", metadata=field_meta("the drive's address"))
-    device_port: int = field(
-        default=47402, metadata=field_meta("the drive's UDP port", "", 1, 65535)
-    )
+    device_port: int = field(default=47402, metadata=field_meta("its UDP port", "", 1, 65535))
     io_timeout: float = field(
         default=0.1,
-        metadata=field_meta(
-            "longest wait for an answer or a sample of the drive before a device fault",
-            "s",
-            0.0,
-            10.0,
-            min_inclusive=False,
-        ),
+        metadata=field_meta("longest wait for the drive's answer or sample", "s", 1e-3, 10.0),
     )
+    # The rig's geometry, for those who check the encoders against it (the conformance suite).
+    r: float = field(default=0.0221, metadata=field_meta("crank radius", "m", 1e-3, 1.0))
+    l: float = field(default=0.127, metadata=field_meta("connecting rod length", "m", 1e-3, 1.0))
 
     def __post_init__(self) -> None:
         check_fields(self)
