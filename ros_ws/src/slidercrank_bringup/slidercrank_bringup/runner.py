@@ -4,8 +4,11 @@
   graph file, the paper's closed-loop start-up from rest for ``duration`` seconds of mechanism
   time, live progress, clean shutdown (Ctrl-C or any node failing stops them all), then the
   report: ``runs/<timestamp>/`` holds ``bag/``, ``report.md``, ``summary.json``, figures and logs.
-* ``slidercrank-run graph [--lockstep]``: the same graph without the time limit or the report,
-  until Ctrl-C.
+* ``slidercrank-run graph [--lockstep]``: the same graph, started the same way
+  (:mod:`slidercrank_bringup.launch`), without the time limit or the report, until Ctrl-C.
+* ``--plant EXECUTABLE [--plant-params FILE]`` (both): another plant (a rig driver) in the graph
+  file's plant entry. The whole graph file is checked before anything starts
+  (:mod:`slidercrank_bringup.graph_check`).
 * ``--live [--live-port 8765] [--live-host 127.0.0.1]`` (both): the recorder also serves every
   topic to Foxglove (``ws://localhost:8765``, :mod:`slidercrank_bag.live`).
 
@@ -16,7 +19,6 @@ random domain id (printed), so two runs on one machine never mix.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import os
@@ -24,7 +26,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from datetime import datetime
 from pathlib import Path
 
@@ -36,6 +38,23 @@ from slidercrank_bringup.graph import (
     NodeSpec,
     load_graph,
 )
+from slidercrank_bringup.graph_check import check_graph
+from slidercrank_bringup.launch import (
+    LAYOUT,
+    WAIT_WORD_S,
+    LiveAddress,
+    add_live,
+    configure_clock,
+    live_layout,
+    recorder_losses,
+    report_kwargs,
+    run_places,
+    start_graph,
+    stop_graph,
+    swap_plant,
+)
+from slidercrank_bringup.launch import STOP_ORDER as STOP_ORDER  # imported from here by others
+from slidercrank_bringup.monitor import RunMonitor
 from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,
@@ -46,12 +65,6 @@ from slidercrank_interface.cli_args import (
     output_dir,
 )
 from slidercrank_interface.ros_env import apply_isolation_defaults, random_domain_id
-
-LAYOUT = DEFAULT_GRAPH.parent / "foxglove_layout.json"
-
-# How long the main job looks for a foreign plant before starting its own [s] (discovery).
-FOREIGN_PLANT_WINDOW_S = 3.5
-STOP_ORDER = ("plant", "controller", "recorder")  # sensors stop first; the recorder finishes last
 
 
 def graph_env(domain_id: int | None) -> dict[str, str]:
@@ -70,106 +83,8 @@ def graph_env(domain_id: int | None) -> dict[str, str]:
     return env
 
 
-class _Monitor:
-    """An rclpy node in the runner's process that follows the statuses for progress and stop."""
-
-    def __init__(self, namespace: str) -> None:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-
-        from slidercrank_interface import interface as itf
-        from slidercrank_msgs.msg import ControllerStatus, PlantStatus
-
-        self._rclpy = rclpy
-        from rclpy.signals import SignalHandlerOptions
-
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("run_monitor", namespace=namespace)
-        self.plant: PlantStatus | None = None
-        self.controller: ControllerStatus | None = None
-        self.node.create_subscription(
-            PlantStatus, itf.TOPIC_PLANT_STATUS, self._on_plant, itf.STATUS_QOS
-        )
-        self.node.create_subscription(
-            ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, self._on_ctrl, itf.STATUS_QOS
-        )
-        self.ns = namespace.rstrip("/")
-        self.itf = itf
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        # Shutting the executor down while it spins ends the monitor; nothing to report.
-        with contextlib.suppress(Exception):
-            self.executor.spin()
-
-    def _on_plant(self, msg: object) -> None:
-        self.plant = msg
-
-    def _on_ctrl(self, msg: object) -> None:
-        self.controller = msg
-
-    def subscribers(self, topic: str) -> int:
-        """Subscribers of a topic of the graph's namespace."""
-        return self.node.count_subscribers(f"{self.ns}/{topic}")
-
-    def publishers(self, topic: str) -> int:
-        """Publishers of a topic of the graph's namespace."""
-        return self.node.count_publishers(f"{self.ns}/{topic}")
-
-    def second_plant(self) -> str | None:
-        """What the controller says about a second plant in the namespace, if anything."""
-        c = self.controller
-        if c is not None and c.sensor_publishers > 1:
-            return f"the controller reports: {c.warning}"
-        return None
-
-    def mechanism_time(self) -> float:
-        """Seconds of mechanism time published by the plant so far."""
-        p = self.plant
-        return 0.0 if p is None or p.nominal_rate <= 0 else p.samples_published / p.nominal_rate
-
-    def progress(self) -> str:
-        """One line of live progress."""
-        p, c = self.plant, self.controller
-        parts = [f"[{self.mechanism_time():7.2f} s]"]
-        if c is not None:
-            parts.append("rotating   " if c.rotating else "oscillating")
-            parts.append(f"f={c.frequency:5.2f} Hz")
-            parts.append(f"pulses {c.pulse_height_positive:+.3f}/{c.pulse_height_negative:+.3f} N")
-            parts.append(f"rod load BDC {c.rod_load_bdc:5.2f} N TDC {c.rod_load_tdc:5.2f} N")
-        if p is not None:
-            parts.append(f"plant {p.achieved_rate:6.0f} Hz")
-            if p.fault:
-                parts.append(f"FAULT {p.fault_message}")
-        if c is not None and c.warning:
-            parts.append(f"WARNING {c.warning}")
-        return "  ".join(parts)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        # The spin thread must be gone before the process can end (an rclpy wait set still
-        # held by a daemon thread at exit aborts the interpreter).
-        self._thread.join(timeout=5.0)
-        self.node.destroy_node()
-        self._rclpy.try_shutdown()
-
-
-def _wait(cond: object, timeout: float, graph: Graph, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():  # type: ignore[operator]
-        dead = graph.failed()
-        if dead is not None:
-            raise RuntimeError(
-                f"{dead.spec.key} exited with {dead.returncode} while waiting for {what}:\n"
-                f"{dead.tail()}"
-            )
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(0.05)
+def _print(line: str) -> None:
+    print(line, flush=True)
 
 
 def record_run(
@@ -184,17 +99,19 @@ def record_run(
     configs: tuple[Path, ...] = (),
     custom_data: dict[str, str] | None = None,
     on_tick: Callable[[Graph], None] | None = None,
+    live: bool = False,
 ) -> str | None:
     """Record recorder + controller + plant for ``duration`` s of mechanism time into run_dir/bag.
 
-    Start order: recorder, controller, then (once the recorder holds the controller's topics)
-    the plant, which waits for two subscribers per sensor topic, so the bag starts at sample 0.
-    Stop order: plant, controller, recorder (which then finishes the bag).
+    Start order (:func:`start_graph`): recorder, controller, then (once the recorder holds the
+    controller's topics) the plant, which waits for two subscribers per sensor topic, so the bag
+    starts at sample 0. Stop order: plant, controller, recorder (which then finishes the bag).
 
     :param configs: further configuration files to store in the bag (the graph file ...).
     :param custom_data: further key/values for the bag's metadata.
     :param on_tick: called about once per wall second while the plant runs, with the graph (its
         processes' pids, e.g. for a soak's CPU and memory samples).
+    :param live: print the live view's address once the recorder serves it.
     :returns: None on success, else what failed.
     """
     missing = [k for k in ("plant", "controller", "recorder") if k not in specs]
@@ -211,45 +128,20 @@ def record_run(
         "--custom-data",
         f"clock_mode={clock}",
         f"duration_s={duration:g}",
+        *(f"{k}={v}" for k, v in run_places(specs).items()),
     ]
-    plant.parameters.update(clock_mode=clock, wait_for_subscribers=2)
-    if lockstep:
-        rec.args.append("--use-sim-time")
-        ctrl.parameters["use_sim_time"] = True
-        # The recorder and the controller read /clock: a recorder that matched the sensor
-        # topics first missed the first /clock messages (86 of a lockstep soak's).
-        plant.parameters["wait_for_clock_subscribers"] = 2
+    configure_clock(specs, lockstep=lockstep)
     stop = stop or threading.Event()
     graph = Graph(env, run_dir / "logs")
-    monitor = _Monitor(plant.namespace or "/")
+    monitor = RunMonitor(plant, ctrl)
     failure: str | None = None
     codes: dict[str, int] = {}
+    say = (lambda _line: None) if quiet else _print
     try:
-        graph.start(rec)
-        graph.start(ctrl)
-        # The recorder must hold the controller's topics before the first sample exists.
-        _wait(
-            lambda: monitor.subscribers(monitor.itf.TOPIC_ACTUATOR_COMMAND) >= 1,
-            30.0,
-            graph,
-            "the recorder to subscribe to the controller's commands",
-        )
-        # A plant of someone else's on this domain and namespace would mix its samples with
-        # ours. Fast DDS matches most participants in 0.05-0.2 s, but about one in ten only at
-        # the next announcement (~3 s): look for one over that window, not at one instant.
-        window_end = time.monotonic() + FOREIGN_PLANT_WINDOW_S
-        foreign = monitor.publishers(monitor.itf.TOPIC_JOINT_STATES)
-        while not foreign and time.monotonic() < window_end:
-            time.sleep(0.05)
-            foreign = monitor.publishers(monitor.itf.TOPIC_JOINT_STATES)
-        if foreign:
-            raise RuntimeError(
-                f"{foreign} publisher(s) of {monitor.ns}/{monitor.itf.TOPIC_JOINT_STATES} before "
-                "the plant was started: another plant runs on this domain and namespace "
-                f"(ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID')}); stop it or choose another domain"
-            )
-        graph.start(plant)
+        layout = live_layout(specs, run_dir) if live else LAYOUT
+        start_graph(graph, specs, monitor, env, _print, LiveAddress(graph, live, layout))
         next_print = next_tick = 0.0
+        next_word = time.monotonic() + WAIT_WORD_S
         while not stop.is_set() and monitor.mechanism_time() < duration:
             dead = graph.failed()
             if dead is not None:
@@ -259,8 +151,12 @@ def record_run(
             if failure is not None:
                 break
             now = time.monotonic()
-            if now >= next_print and not quiet:
-                print(monitor.progress(), flush=True)
+            if monitor.plant is None and now >= next_word:
+                # The plant waits for its readers, or has not been discovered yet: say so.
+                _print(f"waiting for the plant's first status on {monitor.plant_status_topic}")
+                next_word = now + WAIT_WORD_S
+            if now >= next_print:
+                say(monitor.progress())
                 next_print = now + 1.0
             if on_tick is not None and now >= next_tick:
                 on_tick(graph)
@@ -268,15 +164,13 @@ def record_run(
             time.sleep(0.02)
         if stop.is_set():
             failure = "interrupted"
-        if not quiet:
-            print(monitor.progress(), flush=True)
+        say(monitor.progress())
     except RuntimeError as exc:
         failure = str(exc)
     finally:
-        codes = graph.stop(STOP_ORDER)
+        codes = stop_graph(graph)
         monitor.close()
-    if not quiet:
-        print(f"stopped: {', '.join(f'{k} exit {v}' for k, v in codes.items())}", flush=True)
+    say(f"stopped: {', '.join(f'{k} exit {v}' for k, v in codes.items())}")
     if failure is None and codes.get("recorder") != 0:
         failure = f"the recorder exited with {codes.get('recorder')}"
     return failure
@@ -295,56 +189,40 @@ def make_run_dir(parent: Path, pattern: str) -> Path:
     return run_dir
 
 
-def add_live(specs: dict[str, NodeSpec], host: str, port: int) -> str:
-    """Let the graph's recorder serve the live view; return its address."""
-    if "recorder" not in specs:
-        raise GraphConfigError("--live needs the graph file's recorder (it serves the view)")
-    specs["recorder"].args += ["--live", "--live-host", host, "--live-port", str(port)]
-    return f"ws://{'localhost' if host == '127.0.0.1' else host}:{port}"
+def _report(
+    args: argparse.Namespace,
+    specs: Mapping[str, NodeSpec],
+    run_dir: Path,
+    stop: threading.Event,
+) -> int:
+    """The main job's report phase; Ctrl-C stops it, keeps the bag and says so."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C now ends the report
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    bag = run_dir / "bag"
+    redo = f"scripts/report.py {bag} --out {run_dir / 'report'}"
+    try:
+        if stop.is_set():  # Ctrl-C after the recording ended, before this handler was in place
+            raise KeyboardInterrupt
+        from slidercrank_analysis.report import write_report
 
-
-def _live_option(specs: dict[str, NodeSpec], args: argparse.Namespace) -> None:
-    if args.live:
-        url = add_live(specs, args.live_host, args.live_port)
-        print(f"live view: {url} (Foxglove: open connection; layout: {LAYOUT})", flush=True)
-
-
-def run_main(args: argparse.Namespace) -> int:
-    """The main job: a recorded closed-loop start-up and its report."""
-    specs = args.specs
-    _live_option(specs, args)
-    run_dir = make_run_dir(Path(args.out), "%Y%m%d-%H%M%S")
-    env = graph_env(args.domain_id)
-    clock = "lockstep" if args.lockstep else "realtime"
-    print(
-        f"slidercrank main job: {clock}, {args.duration:g} s of mechanism time, "
-        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, output {run_dir}",
-        flush=True,
-    )
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    failure = record_run(
-        specs,
-        run_dir,
-        lockstep=args.lockstep,
-        duration=args.duration,
-        env=env,
-        quiet=args.quiet,
-        stop=stop,
-    )
-    if failure is not None:
-        print(f"slidercrank main job FAILED: {failure}", file=sys.stderr, flush=True)
-        print(f"logs: {run_dir / 'logs'}", file=sys.stderr)
+        kwargs = report_kwargs(run_places(specs))
+        if args.quiet:
+            kwargs["progress"] = None
+        summary = write_report(bag, run_dir, **kwargs)
+    except KeyboardInterrupt:
+        note = f"the report was interrupted: the bag is kept in {bag}; to make it: {redo}"
+        (run_dir / "REPORT_UNFINISHED.txt").write_text(note + "\n", encoding="utf-8")
+        print(f"slidercrank main job: {note}", file=sys.stderr, flush=True)
         return 1
-
-    from slidercrank_analysis.report import write_report
-
-    summary = write_report(run_dir / "bag", run_dir)
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:
+        note = f"the report failed ({exc}); the bag is kept in {bag}"
+        (run_dir / "REPORT_UNFINISHED.txt").write_text(note + "\n", encoding="utf-8")
+        print(f"slidercrank main job: {note}", file=sys.stderr, flush=True)
+        return 1
     (run_dir / "run.json").write_text(
         json.dumps(
             {
-                "clock_mode": clock,
+                "clock_mode": "lockstep" if args.lockstep else "realtime",
                 "duration_s": args.duration,
                 "graph": [dataclasses.asdict(s) for s in specs.values()],
             },
@@ -360,31 +238,79 @@ def run_main(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_graph(args: argparse.Namespace) -> int:
-    """Start the graph file's nodes and keep them running until Ctrl-C or a node fails."""
+def _stop_on_signals() -> threading.Event:
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    return stop
+
+
+def run_main(args: argparse.Namespace) -> int:
+    """The main job: a recorded closed-loop start-up and its report."""
     specs = args.specs
-    _live_option(specs, args)
-    if args.lockstep:
-        for s in specs.values():
-            if s.key == "plant":
-                s.parameters["clock_mode"] = "lockstep"
+    if args.live:
+        add_live(specs, args.live_host, args.live_port)
+    run_dir = make_run_dir(Path(args.out), "%Y%m%d-%H%M%S")
+    env = graph_env(args.domain_id)
+    clock = "lockstep" if args.lockstep else "realtime"
+    print(
+        f"slidercrank main job: {clock}, {args.duration:g} s of mechanism time, "
+        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, output {run_dir}",
+        flush=True,
+    )
+    stop = _stop_on_signals()
+    failure = record_run(
+        specs,
+        run_dir,
+        lockstep=args.lockstep,
+        duration=args.duration,
+        env=env,
+        quiet=args.quiet,
+        stop=stop,
+        live=args.live,
+    )
+    if failure is not None:
+        print(f"slidercrank main job FAILED: {failure}", file=sys.stderr, flush=True)
+        print(f"logs: {run_dir / 'logs'}", file=sys.stderr)
+        return 1
+    return _report(args, specs, run_dir, stop)
+
+
+def run_graph(args: argparse.Namespace) -> int:
+    """Start the graph file's nodes as ``main`` does and keep them running until Ctrl-C or a
+    node fails."""
+    specs = args.specs
+    if args.live:
+        add_live(specs, args.live_host, args.live_port)
+    configure_clock(specs, lockstep=args.lockstep)
     run_dir = make_run_dir(Path(args.out), "graph-%Y%m%d-%H%M%S")
     if "recorder" in specs:  # the bag of the run, beside its logs (not the current directory)
         specs["recorder"].args += ["-o", str(run_dir / "bag")]
     env = graph_env(args.domain_id)
     graph = Graph(env, run_dir / "logs")
-    ns = next((s.namespace for s in specs.values() if s.key == "plant"), None) or "/"
-    monitor = _Monitor(ns)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    first = next(iter(specs.values()))
+    plant = specs.get("plant") or NodeSpec("plant", "", namespace=first.namespace)
+    monitor = RunMonitor(plant, specs.get("controller"))
+    stop = _stop_on_signals()
     print(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; logs and bag in {run_dir}", flush=True)
-    for spec in specs.values():
-        graph.start(spec)
     rc = 0
     warned = None
+    live = LiveAddress(graph, args.live, live_layout(specs, run_dir) if args.live else LAYOUT)
     try:
+        start_graph(graph, specs, monitor, env, _print, live)
+        print(f"running: {', '.join(graph.procs)} (Ctrl-C stops them)", flush=True)
+        next_word = time.monotonic() + WAIT_WORD_S
+        heard = "plant" not in specs  # nothing to wait for without a plant
         while not stop.is_set():
+            live()
+            now = time.monotonic()
+            if not heard and monitor.plant is not None:
+                heard = True
+                print(f"the plant publishes: {monitor.progress()}", flush=True)
+            elif not heard and now >= next_word:
+                # The plant waits for its readers, or has not been discovered yet: say so.
+                print(f"waiting for the plant's first status on {monitor.plant_status_topic}")
+                next_word = now + WAIT_WORD_S
             dead = graph.failed()
             if dead is not None:
                 print(
@@ -398,9 +324,15 @@ def run_graph(args: argparse.Namespace) -> int:
                 print(f"slidercrank-run graph: WARNING {second}", file=sys.stderr, flush=True)
             warned = second
             time.sleep(0.1)
+    except RuntimeError as exc:
+        print(f"slidercrank-run graph: {exc}", file=sys.stderr, flush=True)
+        rc = 1
     finally:
-        graph.stop(STOP_ORDER)
+        stop_graph(graph)
         monitor.close()
+    lost = recorder_losses(graph)
+    if lost is not None:
+        print(f"slidercrank-run graph: WARNING {lost}", file=sys.stderr, flush=True)
     return rc
 
 
@@ -441,13 +373,24 @@ def main(argv: list[str] | None = None) -> int:
             help="ROS domain id, 0..232 (default: $ROS_DOMAIN_ID or a random private one)",
         )
         p.add_argument(
+            "--plant",
+            metavar="EXECUTABLE",
+            help="run this plant (a rig driver) instead of the graph file's (name or path)",
+        )
+        p.add_argument(
+            "--plant-params",
+            type=Path,
+            metavar="FILE",
+            help="the --plant's parameter file (replaces the graph file's for the plant)",
+        )
+        p.add_argument(
             "--live", action="store_true", help="serve every topic to Foxglove (WebSocket)"
         )
         p.add_argument(
             "--live-port",
             type=number(0, 65535, integer=True),
             default=DEFAULT_PORT,
-            help="(default 8765)",
+            help="(default 8765; 0: a free port, printed once served)",
         )
         p.add_argument(
             "--live-host",
@@ -469,6 +412,11 @@ def main(argv: list[str] | None = None) -> int:
             check_domain_env()
         output_dir(args.out, "--out")
         args.specs = load_graph(args.graph)
+        if args.plant is not None:
+            swap_plant(args.specs, args.plant, args.plant_params)
+        elif args.plant_params is not None:
+            raise UsageError("--plant-params needs --plant EXECUTABLE")
+        check_graph(args.specs)  # the whole file, before any directory or process exists
         return run_main(args) if args.command == "main" else run_graph(args)
     except (GraphConfigError, UsageError) as exc:
         return fail("slidercrank-run", exc)
