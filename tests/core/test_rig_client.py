@@ -115,19 +115,21 @@ def test_force_before_enable_is_not_applied(lockstep):
     c.close()
 
 
-def test_realtime_streams_consecutive_samples_in_order(realtime):
+def test_realtime_reads_the_newest_sample_never_an_older_one(realtime):
     c = realtime.client()
     c.open()
     c.enable()
     ks = []
-    for _ in range(200):
+    for _ in range(300):
         c.write_force(0.5)
-        ks.append(c.read().k)
-    # In order, no duplicate; any gap is counted (a loaded machine may make the reader late).
+        ks.append(c.read(wait=5e-4).k)
+        time.sleep(1e-3)
     steps = [b - a for a, b in itertools.pairwise(ks)]
-    assert min(steps) >= 1
-    assert c.samples_skipped == sum(steps) - len(steps)
-    assert c.read().force == 0.5
+    assert min(steps) >= 0  # never back in time; 0: the last one again (no new one yet)
+    assert c.samples_repeated == steps.count(0)
+    assert c.samples_skipped == sum(s - 1 for s in steps if s > 1)
+    assert ks[-1] > ks[0]
+    assert c.read(wait=5e-4).force == 0.5
     c.close()
 
 
@@ -275,7 +277,7 @@ def test_realtime_reads_after_a_reset_are_of_the_new_state(realtime):
         c.read()
     c.reset(2.5, 0.0)
     s = c.read()  # the samples queued before the reset's ACK are dropped
-    assert abs(s.theta - 2.5) < 1e-3, s
+    assert abs(s.theta - 2.5) < 0.02, s  # at most a few ms after it (it was at ~1.5 rad)
     c.close()
 
 
@@ -299,15 +301,32 @@ def test_a_request_after_the_receive_buffer_filled_is_answered(realtime):
     c.close()
 
 
-def test_a_reader_that_stalled_catches_up_on_every_sample_in_order(realtime):
+def test_a_reader_that_stalled_gets_the_newest_sample_at_once(realtime):
     c = realtime.client()
     c.open()
     first = c.read_now()
     time.sleep(0.3)  # a driver not run for 0.3 s: ~300 samples arrive meanwhile
-    ks = [c.read().k for _ in range(400)]
-    assert ks == list(range(first.k + 1, first.k + 401))
-    assert c.samples_skipped == 0
+    started = time.monotonic()
+    s = c.read(wait=5e-4)
+    assert time.monotonic() - started < 0.1  # it did not wait for the drive
+    assert s.k - first.k >= 200  # the newest, not the oldest of what came meanwhile
+    assert c.samples_skipped == s.k - first.k - 1
     c.close()
+
+
+def test_realtime_reads_repeat_the_last_sample_until_the_io_timeout(realtime):
+    c = realtime.client(io_timeout=0.3)
+    c.open()
+    last = c.read_now()
+    c.inject(p.InjectKind.SILENT, duration_ms=0)
+    c.read(wait=0.0)  # may be one that came with the ACK
+    repeated = c.read(wait=0.0)
+    assert repeated.k >= last.k
+    assert c.read(wait=0.0) == repeated
+    assert c.samples_repeated >= 2
+    time.sleep(0.35)
+    with pytest.raises(DeviceTimeoutError, match=r"no SAMPLE .* I/O timeout 300 ms"):
+        c.read(wait=0.0)
 
 
 def test_a_stall_of_the_device_itself_does_not_trip_its_watchdog():

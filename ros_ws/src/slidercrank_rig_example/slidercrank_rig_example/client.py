@@ -16,6 +16,7 @@ frames skipped are counted by the sequence counter.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import select
 import socket
@@ -31,11 +32,8 @@ from slidercrank_rig_example.cia402 import Command, State
 from slidercrank_rig_example.device_core import RESET_REFUSAL_TEXT, ResetRefusal
 
 T = TypeVar("T")
-# Samples waiting beyond which a read drops all but the newest [-]. A driver that stalled (its
-# process not run for a while) catches up on the samples that arrived meanwhile, in order, so its
-# stamps and the mechanism stay together; a backlog beyond this is a driver that stays behind.
-MAX_BACKLOG = 500
-RECEIVE_BUFFER_BYTES = 1 << 20  # holds the samples of such a stall (~1 kB of buffer each)
+MAX_BACKLOG = 500  # lockstep: answers kept unread at most (one per FORCE, so a few at most)
+RECEIVE_BUFFER_BYTES = 1 << 20  # the samples of a reader's stall of ~0.5 s (~1 kB of buffer each)
 RETRIES = 4  # an unanswered request is sent again every io_timeout / RETRIES
 
 
@@ -84,7 +82,11 @@ class DeviceClient:
         self.status = p.StatusWord(0, 0)
         self._queue: deque[p.SampleFrame] = deque(maxlen=4 * MAX_BACKLOG)  # not returned yet
         self._returned_k = -1
-        self.samples_skipped = 0  # device samples never returned (lost or dropped from backlog)
+        self.samples_skipped = 0  # device samples never returned (lost or overtaken)
+        self.samples_repeated = 0  # realtime reads that gave the last sample again
+        self._last: p.SampleFrame | None = None
+        self._last_arrival = 0.0  # monotonic time of the last SAMPLE received [s]
+        self._next_probe = 0.0  # realtime: no QUERY before this while the drive is silent
         self._last_controlword = 0
         self._closed = False  # the device sent CLOSE
         self._replies: deque[p.Payload] = deque(maxlen=16)  # answers not yet waited for
@@ -149,22 +151,48 @@ class DeviceClient:
         self._sock = None
 
     # --- the cycle -----------------------------------------------------------------------------
-    def read(self) -> p.SampleFrame:
-        """The oldest sample not returned yet, waiting up to the I/O timeout for one.
+    def read(self, wait: float | None = None) -> p.SampleFrame:
+        """The next sample.
 
-        In order, so consecutive reads are consecutive samples and a reader that was late
-        catches up on what came meanwhile; when more than :data:`MAX_BACKLOG` wait, all but the
-        newest are dropped and counted in ``samples_skipped``.
+        Lockstep: the answer to the last FORCE, in order, waiting up to the I/O timeout.
+        Realtime: the newest sample the drive streamed, as a drive's encoders are sampled on the
+        host's own clock; if none came since the last read it waits up to ``wait`` [s] for one,
+        then gives the last one again (counted in ``samples_repeated``; the ones overtaken are
+        counted in ``samples_skipped``). It never waits longer: a reader held up by the other
+        clock would stay behind for good (every later sample a deadline miss). Only when no
+        sample came for the I/O timeout is it an error.
         """
         with self._lock:
             self._pump(0.0)
+            if self.hello is not None and self.hello.lockstep:
+                if not self._queue:
+                    self._wait_locked(self._has_sample, "SAMPLE", probe=True)
+                if len(self._queue) > MAX_BACKLOG:
+                    del self._queue[0]
+                return self._returned(self._queue.popleft())
             if not self._queue:
-                self._wait_locked(self._has_sample, "SAMPLE", probe=True)
-            if len(self._queue) > MAX_BACKLOG:
-                newest = self._queue.pop()
-                self._queue.clear()
-                self._queue.append(newest)
-            return self._returned(self._queue.popleft())
+                now = time.monotonic()
+                silent = now - self._last_arrival
+                if self._last is None:
+                    self._wait_locked(self._has_sample, "SAMPLE", probe=True)
+                elif silent > self.io_timeout:
+                    raise DeviceTimeoutError(
+                        f"no SAMPLE from the device at {self.where} within the I/O timeout "
+                        f"{self.io_timeout * 1e3:g} ms"
+                    )
+                else:
+                    if silent > self.io_timeout / RETRIES and now > self._next_probe:
+                        self._send(p.Query())  # a closed port answers "unreachable"
+                        self._next_probe = now + self.io_timeout / RETRIES
+                    with contextlib.suppress(DeviceTimeoutError):
+                        self._wait_locked(self._has_sample, "SAMPLE", now + (wait or 0.0))
+            if not self._queue:
+                self.samples_repeated += 1
+                assert self._last is not None
+                return self._last
+            newest = self._queue.pop()
+            self._queue.clear()
+            return self._returned(newest)
 
     def read_now(self) -> p.SampleFrame:
         """The device's current sample: the next one it sends after this call (lockstep: it is
@@ -183,6 +211,7 @@ class DeviceClient:
         return bool(self._queue)
 
     def _returned(self, sample: p.SampleFrame) -> p.SampleFrame:
+        self._last = sample
         if self._returned_k >= 0:
             self.samples_skipped += max(0, sample.k - self._returned_k - 1)
         self._returned_k = sample.k
@@ -344,6 +373,7 @@ class DeviceClient:
                 continue
             if isinstance(msg, p.SampleFrame):
                 self._queue.append(msg)
+                self._last_arrival = time.monotonic()
                 self.status = p.StatusWord(msg.statusword, msg.error_code)
                 continue
             if isinstance(msg, p.Close):
@@ -353,4 +383,5 @@ class DeviceClient:
                 self.status = msg
             elif isinstance(msg, p.Ack) and msg.request == p.FrameType.RESET and msg.ok:
                 self._queue.clear()  # samples sent before the reset are of the old state
+                self._last = None  # so the next read waits for one of the new state
             self._replies.append(msg)

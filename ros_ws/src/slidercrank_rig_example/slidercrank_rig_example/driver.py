@@ -89,7 +89,10 @@ class RigDevice(Device):
         self._call(self.client.write_force, force)
 
     def read(self, period_ns: int) -> tuple[float, ...]:
-        frame = self._call(self.client.read if period_ns else self.client.read_now)
+        if period_ns:  # realtime: wait for the drive's sample up to half a period, no longer
+            frame = self._call(self.client.read, period_ns * 0.5e-9)
+        else:
+            frame = self._call(self.client.read_now)
         return frame[1:8]  # theta ... force: the kit's READING_FIELDS order
 
     def reset(self, theta0: float, theta_dot0: float) -> bool:
