@@ -188,15 +188,19 @@ def test_the_drive_watchdog_faults_with_0x8130_and_0_n():
     assert s.error_code == ErrorCode.COMMUNICATION
 
 
-def test_the_watchdog_starts_at_enable_and_is_off_at_zero():
+def test_the_watchdog_arms_with_the_first_force_after_enable_and_is_off_at_zero():
     core = DeviceCore(DeviceParams(watchdog_timeout=0.01))
-    for c in (Command.SHUTDOWN, Command.SWITCH_ON):
+    for c in (Command.SHUTDOWN, Command.SWITCH_ON, Command.ENABLE_OPERATION):
         core.controlword(CW[c], 0)
-    core.controlword(CW[Command.ENABLE_OPERATION], 100 * MS)  # long after the last force
+    core.step(500 * MS)  # enabled long ago, no force yet: not armed
     assert core.machine.state is State.OPERATION_ENABLED
-    core.step(105 * MS)
+    core.force(1.0, 500 * MS)
+    core.step(505 * MS)
     assert core.machine.state is State.OPERATION_ENABLED
+    core.step(511 * MS)
+    assert core.machine.error_code == ErrorCode.COMMUNICATION
     off = enabled_core(watchdog_timeout=0.0)
+    off.force(1.0, 0)
     off.step(10_000 * MS)
     assert off.machine.state is State.OPERATION_ENABLED
 

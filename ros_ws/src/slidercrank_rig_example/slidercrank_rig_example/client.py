@@ -207,6 +207,15 @@ class DeviceClient:
             self._queue.clear()
             return self._returned(newest)
 
+    @staticmethod
+    def _close_queued(sock: socket.socket) -> bool:
+        while True:
+            try:
+                if isinstance(p.decode(sock.recv(p.MAX_FRAME))[1], p.Close):
+                    return True
+            except (OSError, p.FrameError):
+                return False
+
     def _has_sample(self) -> bool:
         return bool(self._queue)
 
@@ -363,6 +372,10 @@ class DeviceClient:
             except (BlockingIOError, InterruptedError):
                 return
             except OSError as exc:
+                if self._close_queued(sock):  # the kernel reports its error before the CLOSE
+                    raise DeviceConnectionError(
+                        f"the device at {self.where} closed the connection"
+                    ) from exc
                 raise self._lost(exc) from exc
             try:
                 seq, msg = p.decode(data)

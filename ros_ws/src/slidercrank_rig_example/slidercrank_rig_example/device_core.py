@@ -3,8 +3,11 @@
 The mechanism is the model's plant core (Eq. 2 integrated at 1 ms, :mod:`slidercrank_model.plant`);
 around it the drive of a lab: the CiA 402 state machine (:mod:`.cia402`), a force applied only in
 OPERATION_ENABLED and clamped at the drive's own limit, and the drive's watchdog: no force frame
-for ``watchdog_timeout`` while enabled → FAULT 0x8130 and 0 N. Times are integer nanoseconds
-on the device's clock (monotonic wall time in realtime, k·period in lockstep).
+for ``watchdog_timeout`` while enabled → FAULT 0x8130 and 0 N. It arms with the first force
+frame after enable, as a fieldbus drive's process-data watchdog does (a host may enable the
+drive some time before it streams set-points: the kit waits for its readers in between).
+Times are integer nanoseconds on the device's clock (monotonic wall time in realtime, k·period
+in lockstep).
 """
 
 from __future__ import annotations
@@ -114,7 +117,7 @@ class DeviceCore:
         )
         self.k = 0  # samples since the device started (not reset by RESET)
         self._held = 0.0
-        self._last_force_ns = 0
+        self._last_force_ns: int | None = None  # the last force frame while enabled [ns]
         self._watchdog_ns = round(params.watchdog_timeout * 1e9)
         self.forces_ignored = 0  # force frames outside OPERATION_ENABLED (or non-finite)
 
@@ -127,7 +130,7 @@ class DeviceCore:
         was_enabled = self.machine.enabled
         self.machine.apply(controlword)
         if self.machine.enabled and not was_enabled:
-            self._last_force_ns = now_ns
+            self._last_force_ns = None  # armed by the first force frame
         if not self.machine.enabled:
             self._held = 0.0
         return self.status()
@@ -149,7 +152,13 @@ class DeviceCore:
     def step(self, now_ns: int) -> SampleFrame:
         """Run the watchdog at ``now_ns``, then one period with the held force; the new sample."""
         m = self.machine
-        if m.enabled and self._watchdog_ns and now_ns - self._last_force_ns > self._watchdog_ns:
+        last = self._last_force_ns
+        if (
+            m.enabled
+            and self._watchdog_ns
+            and last is not None
+            and now_ns - last > self._watchdog_ns
+        ):
             self.fault(ErrorCode.COMMUNICATION)
         try:
             s = self.plant.step(self._held if m.enabled else 0.0)

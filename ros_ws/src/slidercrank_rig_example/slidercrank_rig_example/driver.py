@@ -5,7 +5,7 @@ drive's protocol: :mod:`.client`). The kit (:mod:`slidercrank_driver`) does the 
 maps its lifecycle onto the drive's states (configure: SWITCHED_ON, activate: OPERATION_ENABLED)
 and the drive's failures onto latched faults (docs/rig-example.md has the table). An I/O
 timeout or a lost link is raised once, naming it; then every call fails at once with the same
-message (a dead link must not cost the loop a timeout per period) until it is reconnected.
+message (a dead link must not cost the loop a timeout per period) until a new configure.
 """
 
 from __future__ import annotations
@@ -52,7 +52,6 @@ class RigDevice(Device):
         self.driver = driver
         self.client = cl.DeviceClient(rig.device_host, rig.device_port, rig.io_timeout)
         self._broken: str | None = None
-        self._enabled = False
 
     def open(self) -> None:
         self._broken = None
@@ -78,10 +77,8 @@ class RigDevice(Device):
 
     def enable(self) -> None:
         self._call(self.client.enable)
-        self._enabled = True
 
     def disable(self) -> None:
-        self._enabled = False
         if self.client.fault() is None:
             self._call(self.client.disable)
 
@@ -101,19 +98,6 @@ class RigDevice(Device):
 
     def fault(self) -> str | None:
         return self.client.fault()
-
-    def clear_fault(self) -> str | None:
-        """Fault reset of the drive, or a reconnect after a lost link; back to the kit's state."""
-        try:
-            if self._broken is not None:
-                self.open()
-            elif self.client.fault() is not None:
-                self._call(self.client.fault_reset)
-            if self._enabled:
-                self._call(self.client.enable)
-        except DeviceError as exc:
-            return str(exc)
-        return None
 
     def _call(self, method: Callable[..., T], *args: object) -> T:
         if self._broken is not None:
