@@ -20,7 +20,8 @@ and the load average. Afterwards the bag is read and compared with the publisher
 
 - published vs recorded per topic: ``plant_status.samples_published`` (joint_states, rod_load,
   /clock), ``controller_status.commands_sent`` (actuator_command, by sequence number),
-  ``controller_status.turning_points``, the plant's status schedule; the recorder's own drop and
+  ``controller_status.turning_points``, the plant's status schedule (the report's count,
+  ``slidercrank_analysis.analysis.topic_counts``); the recorder's own drop and
   sequence-gap counts as a second opinion, and the largest backlog it had per topic (messages
   and seconds: how much of its margin ``interface.RECORDER_MARGIN_S`` was in use);
 - plant: achieved rate, deadline misses, faults; lateness of each sample behind its schedule;
@@ -54,6 +55,7 @@ import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 import numpy as np
 import yaml
 
+from slidercrank_analysis.analysis import run_data_from_arrays, topic_counts
 from slidercrank_bag.metadata import read_metadata_yaml
 from slidercrank_bag.reader import TopicArrays, read_bag
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, GraphConfigError, load_graph
@@ -84,8 +86,9 @@ WARMUP_S = 30.0  # memory slopes are fitted after this much wall time (imports, 
 
 
 # --- sampling ------------------------------------------------------------------------------------
-def proc_sample(pid: int) -> tuple[float, int] | None:
-    """CPU seconds (user + system) and resident memory [bytes] of a process, None if gone."""
+def proc_sample(pid: int) -> tuple[float, int, int] | None:
+    """CPU seconds (user + system), resident memory [bytes] and page faults (minor + major) of
+    a process, None if gone."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         status = Path(f"/proc/{pid}/status").read_text()
@@ -96,7 +99,8 @@ def proc_sample(pid: int) -> tuple[float, int] | None:
     rss = next(
         (int(ln.split()[1]) * 1024 for ln in status.splitlines() if ln.startswith("VmRSS")), 0
     )
-    return cpu, rss
+    faults = int(fields[7]) + int(fields[9])  # minflt, majflt (fields 10, 12)
+    return cpu, rss, faults
 
 
 LIVE_CLIENT = Path(__file__).resolve().parents[1] / "tests" / "live_client" / "client.mjs"
@@ -141,7 +145,7 @@ class Sampler:
         self.live = live
         self.t0 = time.monotonic()
         self.wall0 = time.time()  # (the bag's send times are on the system clock)
-        self.procs: dict[str, list[tuple[float, float, int]]] = {}  # key: (t, cpu s, rss B)
+        self.procs: dict[str, list[tuple[float, float, int, int]]] = {}  # (t, cpu s, rss B, faults)
         self.bag: list[tuple[float, int]] = []
         self.load: list[tuple[float, float]] = []
 
@@ -164,17 +168,63 @@ class Sampler:
 
 # --- statistics ----------------------------------------------------------------------------------
 def pct(x: np.ndarray, scale: float = 1.0) -> dict[str, float]:
-    """p50 / p99 / max (and the count) of ``x`` times ``scale``."""
+    """p50 / p99 / p99.9 / max (and the count) of ``x`` times ``scale``."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     if x.size == 0:
-        return {"n": 0, "p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+        nan = float("nan")
+        return {"n": 0, "p50": nan, "p99": nan, "p99_9": nan, "max": nan}
     return {
         "n": int(x.size),
         "p50": float(np.percentile(x, 50) * scale),
         "p99": float(np.percentile(x, 99) * scale),
+        "p99_9": float(np.percentile(x, 99.9) * scale),
         "max": float(x.max() * scale),
     }
+
+
+WINDOW_SAMPLES = 100  # a window of the per-window figures: 0.1 s at 1 kHz, as the plant's status
+
+
+def window_p99(k: np.ndarray, values: np.ndarray, per: int = WINDOW_SAMPLES) -> np.ndarray:
+    """p99 of ``values`` per window of ``per`` consecutive sample indices ``k`` (finite only;
+    windows without a value are left out), in the windows' order."""
+    k, values = np.asarray(k), np.asarray(values, dtype=float)
+    ok = np.isfinite(values)
+    w, v = k[ok] // per, values[ok]
+    order = np.argsort(w, kind="stable")
+    w, v = w[order], v[order]
+    starts = np.flatnonzero(np.r_[True, w[1:] != w[:-1]]) if len(w) else np.zeros(0, int)
+    return np.array([np.percentile(part, 99) for part in np.split(v, starts[1:])] if len(w) else [])
+
+
+def window_summary(p99_ms: np.ndarray) -> dict[str, float]:
+    """The per-window p99s [ms]: their median and max, and how many windows exceed 2 and 5 ms."""
+    p = np.asarray(p99_ms, dtype=float)
+    if p.size == 0:
+        return {"windows": 0, "median": float("nan"), "max": float("nan"), "over_2ms": 0,
+                "over_5ms": 0}  # fmt: skip
+    return {
+        "windows": int(p.size),
+        "median": float(np.median(p)),
+        "max": float(p.max()),
+        "over_2ms": int((p > 2.0).sum()),
+        "over_5ms": int((p > 5.0).sum()),
+    }
+
+
+def sample_to_next_command(
+    js_sent: np.ndarray, cmd_sent: np.ndarray, k_answered: np.ndarray
+) -> np.ndarray:
+    """Per sample k: from its send time to the first command sent that answers k or a later
+    sample [s] (inf: none did). A sample the controller skipped (it answered a newer one of the
+    same wake-up) counts until that answer, so skipping hides no latency."""
+    n = len(js_sent)
+    base = js_sent[0] if n else 0
+    first = np.full(n, np.inf)
+    np.minimum.at(first, k_answered, (np.asarray(cmd_sent) - base).astype(float))
+    cover = np.minimum.accumulate(first[::-1])[::-1]
+    return (cover - (np.asarray(js_sent) - base).astype(float)) * 1e-9
 
 
 def slope_per_min(t: np.ndarray, y: np.ndarray) -> float:
@@ -190,74 +240,24 @@ def jitter(times_ns: np.ndarray, period_s: float) -> dict[str, float]:
 
 
 # --- one run -------------------------------------------------------------------------------------
-def count_published_vs_recorded(a: dict[str, TopicArrays], meta: dict, every: int) -> dict:
-    """Per topic: what the publisher says it sent, what the bag holds, what is missing."""
+def count_published_vs_recorded(a: dict[str, TopicArrays], meta: dict) -> dict:
+    """Per topic: what the publisher says it sent, what the bag holds, what is missing (the
+    report's count, :func:`slidercrank_analysis.analysis.topic_counts`)."""
     counts = {
         t["topic_metadata"]["name"]: int(t["message_count"])
         for t in meta["topics_with_message_count"]
     }
     out: dict[str, dict[str, Any]] = {}
-    ps = a[PLANT_STATUS]
-    n_pub = int(ps["samples_published"][-1])  # at the last status, stamped with sample n_pub-1
-    last_stamp = int(ps.stamp_ns[-1])
-    for topic in (JS, ROD):
-        arr = a[topic]
-        upto = int(np.count_nonzero(arr.stamp_ns <= last_stamp))
-        holes = int(np.count_nonzero(np.diff(arr.stamp_ns) != np.median(np.diff(arr.stamp_ns))))
+    for topic, c in topic_counts(run_data_from_arrays(a, recorded_counts=counts)).items():
         out[topic] = {
-            "published": n_pub,
-            "recorded": upto,
-            "lost": n_pub - upto,
-            "recorded_total": counts[topic],
-            "stamp_holes": holes,
-            "source": "plant_status.samples_published (last status)",
+            "published": c.published,
+            "recorded": c.recorded_until,
+            "lost": c.lost,
+            "recorded_total": c.recorded,
+            "gaps": c.gaps,
+            "not_recorded_at_start": c.not_recorded_at_start,
+            "source": c.counter or "recorder only",
         }
-    if CLOCK in counts:
-        out[CLOCK] = {
-            "published": n_pub,
-            "recorded": min(counts[CLOCK], n_pub),
-            "lost": max(0, n_pub - counts[CLOCK]),
-            "recorded_total": counts[CLOCK],
-            "source": "one tick per sample (plant_status.samples_published)",
-        }
-    # One status per `every` samples, right after sample k % every == 0: the samples in the bag
-    # say how many there were at least, also when the status stream itself stopped arriving
-    # (then the last status recorded understates what was published).
-    n_samples = max(n_pub, len(a[JS]))
-    n_status = (n_samples - 1) // every + 1
-    got = len(ps)
-    out[PLANT_STATUS] = {
-        "published": n_status,
-        "recorded": got,
-        "lost": max(0, n_status - got),
-        "recorded_total": counts[PLANT_STATUS],
-        "source": f"one status per {every} samples (of those in the bag)",
-    }
-    cs = a[CTRL_STATUS]
-    sent = int(cs["commands_sent"][-1])
-    seq = a[CMD]["sequence"].astype(np.int64)
-    got = int(np.count_nonzero(seq < sent))
-    out[CMD] = {
-        "published": sent,
-        "recorded": got,
-        "lost": sent - got,
-        "recorded_total": counts[CMD],
-        "sequence_holes": int(np.count_nonzero(np.diff(seq) != 1)),
-        "source": "controller_status.commands_sent (last status), sequence numbers",
-    }
-    if TP in a:
-        n_tp = int(cs["turning_points"][-1])
-        idx = a[TP]["index"].astype(np.int64)
-        got = int(np.count_nonzero(idx < n_tp))
-        out[TP] = {
-            "published": n_tp,
-            "recorded": got,
-            "lost": n_tp - got,
-            "recorded_total": counts[TP],
-            "source": "controller_status.turning_points (last status), index",
-        }
-    for topic, n in counts.items():
-        out.setdefault(topic, {"published": None, "recorded_total": n, "source": "recorder only"})
     return out
 
 
@@ -272,10 +272,9 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
     print(f"  read the bag in {time.monotonic() - t_read:.0f} s", flush=True)
     js, cmd, ps = a[JS], a[CMD], a[PLANT_STATUS]
     period = 1.0 / float(ps["nominal_rate"][-1])
-    every = max(1, round(float(ps["nominal_rate"][-1]) / 10.0))
     recorder = json.loads(meta["custom_data"].get("slidercrank.recorder_summary", "{}"))
     rec_topics = {t["topic"]: t for t in recorder.get("topics", [])}
-    topics = count_published_vs_recorded(a, meta, every)
+    topics = count_published_vs_recorded(a, meta)
     for topic, row in topics.items():
         r = rec_topics.get(topic, {})
         row["recorder_dropped"] = r.get("dropped")
@@ -317,10 +316,12 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
         },
     }
     timing: dict[str, Any] = {
+        # The interval between two samples sent (ros2_control's "periodicity" is its inverse).
+        "period_ms": pct(np.diff(js.publish_time.astype(np.int64)) * 1e-9, 1e3),
         "period_jitter_ms": {
             "stamps": jitter(js.stamp_ns, period),
             "send_times": jitter(js.publish_time, period),
-        }
+        },
     }
     if not lockstep:  # in lockstep the recorder logs in simulated time (--use-sim-time)
         timing["period_jitter_ms"]["receive_times"] = jitter(js.log_time, period)
@@ -337,6 +338,12 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
             (cmd.publish_time[ok] - js.publish_time[k[ok]]) * 1e-9, 1e3
         ),
     }
+    # Every sample, answered or skipped, to the first command at least as fresh; per 0.1 s.
+    cover = sample_to_next_command(js.publish_time, cmd.publish_time[ok], k[ok])
+    latency["sample_sent_to_next_command_sent_ms"] = pct(cover, 1e3)
+    windows = window_p99(np.arange(len(js)), cover * 1e3)
+    timing["sample_to_command_window_p99_ms"] = window_summary(windows)
+    timing["sample_to_command_window_p99_series_ms"] = windows.round(3).tolist()
     if not lockstep:
         latency["command_stamp_minus_sample_stamp_ms"] = pct(
             cmd.stamp_ns - ans_ns, 1e-6
@@ -352,7 +359,7 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
     sampling = (js.publish_time[[0, -1]] * 1e-9 - sampler.wall0) if len(js) else np.zeros(2)
     for key, rows in sampler.procs.items():
         arr = np.asarray(rows, dtype=float)
-        t, cpu, rss = arr[:, 0], arr[:, 1], arr[:, 2]
+        t, cpu, rss, faults = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3]
         cpu_pct = np.diff(cpu) / np.diff(t) * 100.0 if len(t) > 1 else np.zeros(1)
         inside = np.flatnonzero((t >= sampling[0]) & (t <= sampling[1]))
         a, b = (inside[0], inside[-1]) if len(inside) > 1 else (0, 0)
@@ -366,6 +373,10 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
             if b > a
             else float("nan"),
             "cpu_percent_p95": float(np.percentile(cpu_pct, 95)),
+            # Page faults per second while the plant sampled (a locked process takes none).
+            "page_faults_per_s_while_sampling": float((faults[b] - faults[a]) / (t[b] - t[a]))
+            if b > a
+            else float("nan"),
             "rss_mb_after_warmup": float(rss[late][0] / 2**20),
             "rss_mb_last": float(rss[-1] / 2**20),
             "rss_mb_max": float(rss.max() / 2**20),

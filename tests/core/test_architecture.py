@@ -77,7 +77,7 @@ def _lint(env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]
 def test_import_contracts_are_kept() -> None:
     res = _lint()
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "9 kept, 0 broken" in res.stdout
+    assert "12 kept, 0 broken" in res.stdout
 
 
 def test_a_broken_rule_fails(tmp_path: Path) -> None:
@@ -98,9 +98,9 @@ def test_a_broken_rule_fails(tmp_path: Path) -> None:
     assert "slidercrank_controller.controller -> slidercrank_plant.plant_node" in out
     assert "No physics module imports rclpy" in out
     assert "slidercrank_model.kinematics -> rclpy" in out
-    # the layers contract and the rclpy rules of the control core and of the rig example's
-    # device side break too (through kinematics)
-    assert "Contracts: 4 kept, 5 broken." in out
+    # the layers contract and the rclpy rules of the control core, the analysis and the rig
+    # example's device side break too (through kinematics)
+    assert "Contracts: 6 kept, 6 broken." in out
 
 
 def _imports(pkg: str) -> set[str]:

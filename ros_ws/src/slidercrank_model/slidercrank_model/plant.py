@@ -1,6 +1,8 @@
 """The plant core: the mechanism stepped at a fixed rate with a zero-order-hold force.
 
-Plain Python; the ROS node, the offline loops and the tests all drive this one object::
+The ROS node, the offline loops and the tests all drive this one object; its step is the
+compiled RK6 step with the pin state (:func:`~slidercrank_model.integrator.make_compiled_stepper`,
+bit-for-bit equal to the readable Python reference)::
 
     plant = PlantCore(PlantParams(), theta0=math.radians(10.0))
     sample = plant.sample()            # t = 0
@@ -18,9 +20,8 @@ import math
 from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics
 from slidercrank_model.imperfection import Imperfection, ImperfectionParams
-from slidercrank_model.integrator import make_acceleration, make_stepper
+from slidercrank_model.integrator import make_compiled_stepper
 from slidercrank_model.params import PlantParams
-from slidercrank_model.rod_load import make_pin_state
 
 
 class PlantCore:
@@ -32,6 +33,9 @@ class PlantCore:
     :param dt: step [s]; 1 ms is the rate the accuracy requirements are stated for.
     :param imperfection: optional sensor/actuator imperfection model (``None``: perfect
         sensors and actuator).
+    :param step_ns: if given, sample k is stamped k·``step_ns``/1e9 [s] (integer nanoseconds,
+        the time a graph message carries, as a lockstep controller sees it) instead of k·dt;
+        the step itself is still ``dt``.
     """
 
     def __init__(
@@ -41,18 +45,26 @@ class PlantCore:
         theta_dot0: float = 0.0,
         dt: float = 1e-3,
         imperfection: ImperfectionParams | None = None,
+        step_ns: int | None = None,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt = {dt!r} s must be a positive finite number")
+        if step_ns is not None and not (isinstance(step_ns, int) and step_ns > 0):
+            raise ValueError(f"step_ns = {step_ns!r} must be a positive integer")
         self.params = params
         self.dt = float(dt)
-        self._stepper = make_stepper(params, self.dt)
-        self._acceleration = make_acceleration(params)
-        self._pin_state = make_pin_state(params)
+        # t_k = (k · scale) / div: k·dt / 1.0 (exact), or k·step_ns / 1e9 as a stamp converts.
+        self._t_scale: float | int = self.dt if step_ns is None else step_ns
+        self._t_div = 1.0 if step_ns is None else 1e9
+        core = make_compiled_stepper(params, self.dt)
+        self._advance = core.advance_sample  # step + pin state + Sample in one compiled call
+        self._split = core.split
+        self._pin_state = core.pin_state
+        self._new_sample = core.sample
         self._imperfection = (
             None
             if imperfection is None or imperfection.is_perfect
-            else Imperfection(imperfection, self.dt)
+            else Imperfection(imperfection, self.dt, make_sample=core.sample)
         )
         self.reset(theta0, theta_dot0)
 
@@ -68,8 +80,10 @@ class PlantCore:
         self._theta_dot = float(theta_dot0)
         if self._imperfection is not None:
             self._imperfection.reset()
-        theta_ddot = self._acceleration(self._theta, self._theta_dot, 0.0)
-        self._sample = self._make_sample(theta_ddot, 0.0)
+        alpha, gamma = self._split(self._theta, self._theta_dot)
+        th, w, f = self._theta, self._theta_dot, 0.0
+        true = self._new_sample(0.0, th, w, *self._pin_state(th, w, alpha + f * gamma, f), f)
+        self._sample = true if self._imperfection is None else self._imperfection.measure(true)
         return self._sample
 
     def sample(self) -> Sample:
@@ -88,35 +102,22 @@ class PlantCore:
         """
         if not math.isfinite(force):
             raise ValueError(f"force = {force!r} N is not finite; not applied")
-        applied = (
-            float(force) if self._imperfection is None else self._imperfection.actuate(float(force))
-        )
-        theta, theta_dot, theta_ddot = self._stepper(self._theta, self._theta_dot, applied)
+        imperfection = self._imperfection
+        applied = float(force) if imperfection is None else imperfection.actuate(float(force))
+        # The new state's sample at t = (k+1)·dt; its rod load with the applied force still acting
+        # (the end of the held interval).
+        t = ((self._k + 1) * self._t_scale) / self._t_div
+        true = self._advance(self._theta, self._theta_dot, applied, t)
         self._k += 1
-        self._theta = theta
-        self._theta_dot = theta_dot
-        self._sample = self._make_sample(theta_ddot, applied)
+        self._theta = true.theta
+        self._theta_dot = true.theta_dot
+        self._sample = true if imperfection is None else imperfection.measure(true)
         return self._sample
-
-    def _make_sample(self, theta_ddot: float, force: float) -> Sample:
-        th, w = self._theta, self._theta_dot
-        x_p, v_p, r_x, r_y = self._pin_state(th, w, theta_ddot, force)
-        true = Sample(
-            t=self._k * self.dt,
-            theta=th,
-            theta_dot=w,
-            x_p=x_p,
-            v_p=v_p,
-            rod_load_x=r_x,
-            rod_load_y=r_y,
-            force=force,
-        )
-        return true if self._imperfection is None else self._imperfection.measure(true)
 
     @property
     def t(self) -> float:
-        """Time since the last reset [s], k·dt."""
-        return self._k * self.dt
+        """Time since the last reset [s], k·dt (k·step_ns/1e9 if ``step_ns`` was given)."""
+        return (self._k * self._t_scale) / self._t_div
 
     @property
     def steps(self) -> int:
