@@ -27,6 +27,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import soak
 
@@ -48,8 +50,10 @@ class Statuses:
         from rclpy.signals import SignalHandlerOptions
 
         from slidercrank_interface import interface as itf
+        from slidercrank_interface.ros_env import apply_isolation_defaults
         from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 
+        apply_isolation_defaults()
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self._rclpy = rclpy
         self.node = Node("bench_rig_example")

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import argparse
 import ast
 import sys
 from pathlib import Path
@@ -32,9 +33,14 @@ def count(path: Path) -> tuple[int, int]:
 
 
 def main(argv: list[str]) -> int:
+    """Print the table for the files named in ``argv``."""
+    parser = argparse.ArgumentParser(prog="count_lines.py", description=__doc__.split("\n")[0])
+    parser.add_argument("files", nargs="+", type=Path, help="Python files")
+    args = parser.parse_args(argv)
     print(f"{'file':<44} {'lines':>6} {'code':>6}")
-    for name in argv:
-        total, code = count(Path(name))
+    for path in args.files:
+        name = str(path)
+        total, code = count(path)
         print(f"{name:<44} {total:>6} {code:>6}")
     return 0
 

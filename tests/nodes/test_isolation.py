@@ -65,6 +65,8 @@ ARGS: dict[str, list[str] | None] = {
     "slidercrank-selfcheck": ["--listen"],  # the talker forces a private isolated_env()
     "slidercrank-bag-recover": None,  # a file tool: no ROS at all
     "slidercrank-study": None,  # offline studies: no ROS at all
+    "slidercrank-rig-driver": [],  # the kit's main, as the plant
+    "slidercrank-rig-device": None,  # the example drive: UDP only, no ROS
 }
 
 

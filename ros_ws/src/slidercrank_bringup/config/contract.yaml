@@ -132,7 +132,7 @@ clauses:
   - id: ROD-LOAD-SENSOR
     section: "2"
     title: the rod load varies with the motion and opposes the piston's acceleration at its oscillation ends
-    needs: [DATA-LAYOUT]
+    needs: [DATA-LAYOUT, DATA-RANGE]  # a piston in mm has no acceleration scale
     tolerances: {min_variation_n: 0.02, min_excursion_m: 5.0e-4, min_accel_m_s2: 0.5,
                  min_turning_points: 3, agree_fraction: 0.8}
 
