@@ -295,3 +295,21 @@ def test_scripts_run_as_written_under_the_system_python(script, tmp_path):
     )
     assert res.returncode == 0, res.stderr
     assert res.stdout.startswith(f"usage: {script}"), res.stdout[:200]
+
+
+def test_conformance_without_a_plant_says_so_in_one_line_and_what_it_waits_for():
+    """Issue 25.8: no plant → a "waiting for" line every 5 s, then one line naming the missing
+    node and what was found, exit 1, no report of 40 "not run" clauses."""
+    res = run_to_end(
+        _argv(["slidercrank-conformance", "--discovery-timeout", "6", "--namespace", "/nobody"]),
+        what="slidercrank-conformance without a plant",
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert res.stdout == "", res.stdout  # no report
+    lines = [line for line in res.stderr.splitlines() if line.startswith("slidercrank-conformance")]
+    assert lines[-1].startswith("slidercrank-conformance: no plant at /nobody/plant within 6 s")
+    assert "not among" in lines[-1]
+    assert any("waiting for the plant node /nobody/plant" in line for line in lines[:-1])

@@ -18,6 +18,7 @@ from slidercrank_bringup.conformance.contract import (
     load_contract,
     report_json,
 )
+from slidercrank_bringup.conformance.session import NoPlantError
 from slidercrank_bringup.conformance.suite import Suite
 from slidercrank_interface import interface as itf
 from slidercrank_interface.cli_args import (
@@ -130,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         suite = Suite(args, contract)
         results = suite.run()
+    except NoPlantError as exc:
+        return fail(prog, exc)
+    else:
         header = suite.header()
         if args.dump is not None:
             suite.dump(args.dump)

@@ -63,6 +63,7 @@ def if_node(ctx: Context, s: Session) -> Verdict:
     found = s.wait(
         lambda: (s.node_name, s.ns) in s.probe.get_node_names_and_namespaces(),
         s.args.discovery_timeout,
+        what=f"the plant node {s.fqn}",
     )
     seen = sorted(
         f"{ns.rstrip('/')}/{n}"

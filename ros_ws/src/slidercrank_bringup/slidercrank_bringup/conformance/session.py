@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -40,7 +41,13 @@ from slidercrank_msgs.srv import ClearFault
 CLIENT_NODE_NAME = "slidercrank_conformance_clients"
 NS = chk.NS
 POLL_S = 0.005
+#: Period of the "waiting for" line of a wait that names what it waits for [s].
+SAY_WAITING_S = 5.0
 FAULT_COMMAND_TIMEOUT = PlantStatus.FAULT_COMMAND_TIMEOUT
+
+
+class NoPlantError(RuntimeError):
+    """The driver node never appeared: nothing to judge (one line, exit 1, no report)."""
 
 
 class SuiteError(RuntimeError):
@@ -150,12 +157,26 @@ class Session:
         """Sample period [ns]."""
         return self.ctx.period_ns
 
-    def wait(self, pred: Callable[[], bool], timeout: float) -> bool:
-        """Poll ``pred`` until true (True) or ``timeout`` s pass (False)."""
-        deadline = time.monotonic() + timeout
+    def wait(self, pred: Callable[[], bool], timeout: float, what: str | None = None) -> bool:
+        """Poll ``pred`` until true (True) or ``timeout`` s pass (False).
+
+        :param what: what is awaited; when given, a line on stderr says so every
+            :data:`SAY_WAITING_S` s of the wait (a user at the terminal knows what it waits for).
+        """
+        start = time.monotonic()
+        deadline, say = start + timeout, start + SAY_WAITING_S
         while not pred():
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if now > deadline:
                 return False
+            if what is not None and now >= say:
+                print(
+                    f"slidercrank-conformance: waiting for {what} "
+                    f"({now - start:.0f} s of {timeout:g} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                say += SAY_WAITING_S
             time.sleep(POLL_S)
         return True
 

@@ -38,6 +38,7 @@ from slidercrank_bringup.conformance.session import (
     FAULT_COMMAND_TIMEOUT,
     NS,
     Session,
+    NoPlantError,
     SuiteError,
     adapted,
     join,
@@ -126,8 +127,12 @@ class Suite:
 
     def _discover(self) -> None:
         a, s = self.args, self.s
-        if self.on_session("IF-NODE").status is Status.FAIL:
-            raise SuiteError(f"no node {s.fqn} within {a.discovery_timeout:g} s")
+        node = self.on_session("IF-NODE")
+        if node.status is Status.FAIL:
+            raise NoPlantError(
+                f"no plant at {s.fqn} within {a.discovery_timeout:g} s ({node.detail}); "
+                "start the driver, or give its --namespace / --node-name"
+            )
         if not s.read_only:
             c = self.contract
             names = list(c.parameters_required) + list(c.parameters_optional)
