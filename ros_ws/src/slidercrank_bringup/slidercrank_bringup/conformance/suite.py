@@ -37,8 +37,8 @@ from slidercrank_bringup.conformance.registry import BlockedError, family_ids, g
 from slidercrank_bringup.conformance.session import (
     FAULT_COMMAND_TIMEOUT,
     NS,
-    Session,
     NoPlantError,
+    Session,
     SuiteError,
     adapted,
     join,
