@@ -27,6 +27,7 @@ from slidercrank_interface import interface as itf
 from slidercrank_interface.hardware import Fault
 from slidercrank_interface.table import ParameterError
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
+from slidercrank_msgs.srv import ClearFault
 
 NEVER_S = 120.0  # lockstep_wait_timeout: every sample is answered, the wait never runs out
 
@@ -282,3 +283,32 @@ def test_the_guide_s_minimal_driver_runs_on_the_kit(kit, tmp_path):
     assert all(js.position[0] == math.pi for js in peer.joint_states)  # 1024 of 2048 counts
     spin_until(lambda: peer.joint_states[-1].effort[1] == 1.0, "the peer's 1 N applied")
     assert node.guard.fault is Fault.NONE
+
+
+class DriveFaultDevice(FakeDevice):
+    """A drive that faults at step 50 and whose fault reset works only once ``fixed``."""
+
+    fixed = False
+
+    def fault(self) -> str | None:
+        return "drive fault 0x2310 over-current" if self.k >= 50 and not self.fixed else None
+
+    def clear_fault(self) -> str | None:
+        return None if self.fixed else "over-current persists (fault reset refused)"
+
+
+def test_clear_fault_clears_the_device_s_own_fault_first_and_keeps_it_when_refused(kit):
+    start, spin_until, _ = kit
+    node, (peer,) = start(device_class=DriveFaultDevice)
+    spin_until(lambda: faulted(peer, Fault.DEVICE) is not None, "the drive fault latched")
+    # Refused by the drive: the kit keeps its fault latched and says why.
+    res = node._on_clear_fault(ClearFault.Request(), ClearFault.Response())
+    assert not res.success and "over-current persists" in res.message, res.message
+    assert node.guard.fault is Fault.DEVICE
+    # The drive resets: the kit clears, and the fault is not latched again at the next sample.
+    node.device.fixed = True  # type: ignore[attr-defined]
+    res = node._on_clear_fault(ClearFault.Request(), ClearFault.Response())
+    assert res.success and res.cleared_fault == int(Fault.DEVICE), res.message
+    n = len(peer.status)
+    spin_until(lambda: len(peer.status) > n + 3, "statuses after the clear")
+    assert all(s.fault == Fault.NONE for s in peer.status[n + 1 :])

@@ -125,6 +125,16 @@ class Device(ABC):
         """
         return None
 
+    def clear_fault(self) -> str | None:
+        """Clear the device's own fault; called by the ``clear_fault`` service while the kit holds a
+        latched fault, before the kit clears it (a CiA 402 drive: fault reset, then enabled again
+        if it was). Never called with two device calls at once.
+
+        :returns: None when the device is ready to drive again (the kit then clears its fault);
+            else why not — the kit keeps the fault latched and answers with this reason.
+        """
+        return None
+
 
 def check_reading(reading: object) -> Sample | str:
     """The reading as a :class:`Sample` (``t`` = 0), or why it is not one (for the fault).

@@ -253,6 +253,18 @@ class DriverNode(LifecycleNode):
     ) -> ClearFault.Response:
         with self.lock:
             message = self.guard.fault_message
+            refusal = None
+            if self.guard.fault is not Fault.NONE:
+                # The device's own fault first (a drive in FAULT would be latched again at once).
+                try:
+                    refusal = self.device.clear_fault()
+                except Exception as exc:  # a device's bug keeps the fault, with its cause
+                    refusal = f"device clear_fault() raised {type(exc).__name__}: {exc}"
+            if refusal is not None:
+                res.success = False
+                res.cleared_fault = int(Fault.NONE)
+                res.message = f"not cleared ({message}): the device says {refusal}"
+                return res
             cleared = self.guard.clear_fault(self.path.plant_now())
         self.loop.wake()
         res.success = True

@@ -52,6 +52,7 @@ class RigDevice(Device):
         self.driver = driver
         self.client = cl.DeviceClient(rig.device_host, rig.device_port, rig.io_timeout)
         self._broken: str | None = None
+        self._enabled = False
 
     def open(self) -> None:
         self._broken = None
@@ -77,8 +78,10 @@ class RigDevice(Device):
 
     def enable(self) -> None:
         self._call(self.client.enable)
+        self._enabled = True
 
     def disable(self) -> None:
+        self._enabled = False
         if self.client.fault() is None:
             self._call(self.client.disable)
 
@@ -98,6 +101,14 @@ class RigDevice(Device):
 
     def fault(self) -> str | None:
         return self.client.fault()
+
+    def clear_fault(self) -> str | None:
+        # CiA 402 fault reset (FAULT -> SWITCHED_ON), enabled again if it was; a lost link stays.
+        if self.client.fault() is not None:
+            self._call(self.client.fault_reset)
+            if self._enabled:
+                self._call(self.client.enable)
+        return None
 
     def _call(self, method: Callable[..., T], *args: object) -> T:
         if self._broken is not None:
