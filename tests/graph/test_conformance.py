@@ -230,8 +230,8 @@ def test_broken_plant_fails_exactly_on_its_defects(tmp_path):
     watchdog = {"CMD-WATCHDOG", "CMD-WATCHDOG-FRESH"}
     qos = {"QOS-JOINT-STATES", "QOS-ROD-LOAD"}
     # Without a watchdog no fault can be provoked: what needs one is blocked, not passed; and a
-    # piston in millimetres gives the actuation pulses no scale to judge (needs DATA-RANGE).
-    blocked = {"FAULT-LATCHED", "SRV-CLEAR-FAULT", "ACT-DIRECTION"}
+    # piston in millimetres gives the pulses and the rod-load sign no scale (they need DATA-RANGE).
+    blocked = {"FAULT-LATCHED", "SRV-CLEAR-FAULT", "ACT-DIRECTION", "ROD-LOAD-SENSOR"}
     assert report["header"]["clock mode"] == "lockstep"
     assert by_status(report, "fail") == units | watchdog | qos, statuses(report)
     assert by_status(report, "blocked") == blocked, statuses(report)
