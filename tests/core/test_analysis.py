@@ -562,3 +562,22 @@ def test_a_report_folder_with_an_earlier_report_is_refused(tmp_path):
     with pytest.raises(Exception) as exc:
         write_report(tmp_path / "no-bag", out, replace=True, progress=None)
     assert not isinstance(exc.value, ReportExistsError)
+
+
+def test_a_second_commander_is_named_in_the_timing_figures_and_the_fault_by_name():
+    """Issue 25.3: the report shows how many nodes published commands at once, and the kit's
+    SECOND_COMMANDER / DEVICE faults by name (the names come from the one Fault definition)."""
+    base = {"achieved_rate": np.full(3, 1000.0), "nominal_rate": np.full(3, 1000.0)}
+    fields = {**base, "command_publishers": np.array([2.0, 1.0, 1.0]), "fault": np.array([0, 5, 5])}
+    tm = ana.timing_figures(ana.StatusArrays(np.array([0.1, 0.2, 0.3]), fields), None)
+    assert tm.command_publishers_max == 2  # the start-up window counts too
+    assert tm.first_fault == tm.fault_at_end == "SECOND_COMMANDER"
+    assert (
+        ana.timing_figures(
+            ana.StatusArrays(np.array([0.1]), {**base, "fault": np.array([4])}), None
+        ).first_fault
+        == "DEVICE"
+    )
+    # A bag of a plant without the field: unknown, not 0.
+    older = ana.timing_figures(ana.StatusArrays(np.array([0.1, 0.2]), {"fault": np.zeros(2)}), None)
+    assert older.command_publishers_max == -1

@@ -306,6 +306,8 @@ def markdown(summary: Mapping[str, Any], bag_dir: Path) -> str:
         ["samples dropped by the controller", _f(t["samples_dropped_by_controller"])],
         ["samples skipped by the controller (a newer one answered)",
          _f(t.get("samples_skipped_by_controller", -1))],
+        ["command publishers, most at once (1: one commander)",
+         _f(t.get("command_publishers_max", -1))],
     ]  # fmt: skip
     lines += _table(["", "value"], rows)
     lines += ["", "## Figures", ""]
@@ -332,6 +334,11 @@ def _warnings(s: Mapping[str, Any]) -> list[str]:
             f"> **Warning:** the plant latched a fault ({t['first_fault']}) at "
             f"{_f(t['first_fault_s'], '.3f', ' s')}; actuation stays at 0 N while it is latched"
             + (f" (still latched at the end: {t['fault_at_end']})." if t["fault_at_end"] else ".")
+        )
+    if t.get("command_publishers_max", -1) > 1:
+        out.append(
+            f"> **Warning:** {t['command_publishers_max']} nodes published on the command topic at "
+            "once (a second commander?): see the plant's faults and docs/contract.md."
         )
     if s.get("recovered"):
         out.append(

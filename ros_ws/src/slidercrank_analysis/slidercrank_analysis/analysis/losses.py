@@ -20,6 +20,7 @@ from slidercrank_analysis.analysis.data import (
     max_or_nan,
     mean_or_nan,
 )
+from slidercrank_interface.hardware import Fault
 from slidercrank_interface.names import (
     TOPIC_ACTUATOR_COMMAND,
     TOPIC_CLOCK,
@@ -30,7 +31,8 @@ from slidercrank_interface.names import (
 )
 
 #: ``slidercrank_msgs/PlantStatus.FAULT_*`` by value.
-FAULT_NAMES = {1: "COMMAND_TIMEOUT", 2: "STATE_OUT_OF_RANGE", 3: "NON_FINITE_STATE"}
+#: The latched faults by value, from the one definition (``PlantStatus.FAULT_*`` = ``Fault``).
+FAULT_NAMES = {int(f): f.name for f in Fault if f is not Fault.NONE}
 
 EMPTY_STAMPS = np.zeros(0, np.int64)
 
@@ -236,6 +238,9 @@ class TimingFigures:
     samples_skipped_by_controller: int = -1
     """Realtime: paired samples the controller stepped through but answered a newer one of the
     same wake-up instead (``controller_status.samples_skipped``); -1 unknown (or an older bag)."""
+    command_publishers_max: int = -1
+    """Most publishers of the command topic the plant saw in one status window (more than 1: a
+    second commander, docs/contract.md); -1 unknown (a bag of a plant without the field)."""
 
 
 def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None) -> TimingFigures:
@@ -267,6 +272,8 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
         return int(v) if math.isfinite(v) else 0
 
     rate = col("achieved_rate")
+    # Every window (the first too): a second commander at start-up counts.
+    publishers = f.get("command_publishers", EMPTY)
     fault = f.get("fault")
     faulted = np.flatnonzero(fault > 0) if fault is not None else np.zeros(0, np.int64)
     return TimingFigures(
@@ -298,4 +305,5 @@ def timing_figures(plant_status: StatusArrays | None, ctrl: StatusArrays | None)
         else "",
         samples_dropped_by_controller=dropped,
         samples_skipped_by_controller=skipped,
+        command_publishers_max=int(publishers.max()) if publishers.size else -1,
     )
