@@ -37,6 +37,22 @@ def _env() -> dict[str, str]:
     return env
 
 
+def _run(ws: Path, argv: list[str], what: str) -> subprocess.CompletedProcess:
+    """``argv`` in the workspace ``ws`` with the venv's tools, its output kept; must succeed."""
+    res = run_to_end(
+        argv,
+        what=what,
+        give_up=COLCON_GIVE_UP_S,
+        cwd=ws,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]
+    return res
+
+
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A copy of the sources, built with ``colcon build`` (the packages' sources, nothing built)."""
@@ -46,17 +62,7 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> Path:
         ws / "src",
         ignore=shutil.ignore_patterns("build", "install", "log", "__pycache__", "*.egg-info"),
     )
-    res = run_to_end(
-        [str(COLCON), "build", "--event-handlers", "console_direct-"],
-        what="colcon build",
-        give_up=COLCON_GIVE_UP_S,
-        cwd=ws,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]
+    _run(ws, [str(COLCON), "build", "--event-handlers", "console_direct-"], "colcon build")
     return ws
 
 
@@ -73,33 +79,22 @@ def test_installed_workspace_runs_from_its_setup_script(workspace: Path) -> None
         "import slidercrank_msgs.msg as m, slidercrank_plant; "
         "print(m.ActuatorCommand.__name__, slidercrank_plant.__file__)"
     )
-    res = run_to_end(
+    res = _run(
+        workspace,
         ["bash", "-c", f'source install/setup.bash && "{sys.executable}" -c "{probe}"'],
-        what="the installed workspace's import",
-        cwd=workspace,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        check=False,
+        "the installed workspace's import",
     )
-    assert res.returncode == 0, res.stderr[-2000:]
     name, path = res.stdout.split()
     assert name == "ActuatorCommand"
     assert Path(path).is_relative_to(workspace / "install")
 
 
 def test_colcon_test_runs_a_packages_own_tests(workspace: Path) -> None:
-    res = run_to_end(
+    _run(
+        workspace,
         [str(COLCON), "test", "--packages-select", *TESTED, "--event-handlers", "console_direct-"],
-        what="colcon test",
-        give_up=COLCON_GIVE_UP_S,
-        cwd=workspace,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        check=False,
+        "colcon test",
     )
-    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]
     result = subprocess.run(
         [str(COLCON), "test-result", "--all"],
         cwd=workspace,
