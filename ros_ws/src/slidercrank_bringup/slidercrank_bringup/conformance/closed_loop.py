@@ -25,6 +25,9 @@ from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
 from slidercrank_bringup.runner import STOP_ORDER
 from slidercrank_interface import interface as itf
 
+#: How long the controller commands alone before a hand-over fault is cleared [s].
+HANDOVER_S = 0.2
+
 
 @dataclass(frozen=True)
 class ClosedLoop:
@@ -102,7 +105,14 @@ def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
         if dead is not None:
             failure = f"{dead.spec.key} exited with {dead.returncode}: {dead.tail()}"
         if not failure:
-            m = s.switch(Policy(answer=False))
+            s.switch(Policy(answer=False))
+            # The hand-over: while the suite and the controller both answered, the driver may
+            # rightly have latched SECOND_COMMANDER (docs/contract.md). That fault is the suite's
+            # own doing: the controller commands alone for a moment, what the hand-over latched
+            # is cleared, and the loop is judged from then on.
+            s.wait_samples(s.mark(), max(1, round(HANDOVER_S * rate)))
+            s.ensure_clear("LOOP-CLOSED (the hand-over from the suite to the controller)")
+            m = s.mark()
             first = probe.js[m.js - 1].stamp_ns if m.js else 0
             n = round(seconds * rate)
             deadline = time.monotonic() + s.sample_timeout(n) + seconds
