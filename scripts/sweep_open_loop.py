@@ -262,6 +262,13 @@ def main(argv: list[str] | None = None) -> int:
         "--rig-noise", action="store_true", help='--optimise: the "1x" sensor noise of the studies'
     )
     ap.add_argument(
+        "--noise-seeds",
+        type=number(1, 1000, integer=True),
+        default=1,
+        help="--optimise --rig-noise: a pair's value is its mean over this many noise seeds "
+        "(default 1)",
+    )
+    ap.add_argument(
         "--start",
         default=None,
         metavar="F+,F-",
@@ -404,12 +411,14 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
             start,
             max_evaluations=args.evaluations,
             imperfection=imperfection,
+            seeds=args.noise_seeds,
             exact_switch_off=exact,
             progress=_recorder(objective, points, t0),
         )
     doc = {
         "plant": changes,
         "rig_noise": bool(args.rig_noise),
+        "noise_seeds": args.noise_seeds if args.rig_noise else 0,
         "exact_switch_off": exact,
         "optima": {k: asdict(v) for k, v in optima.items()},
         "grid": grid,

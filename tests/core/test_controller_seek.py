@@ -1,7 +1,9 @@
-"""Law 'seek', the exact switch-off of the profile and the pulse limits (issue 27), no ROS."""
+"""Law 'seek', the dither search it shares with 'extremum', the exact switch-off of the
+profile and the pulse limits (issue 27), no ROS."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -9,10 +11,13 @@ import pytest
 from slidercrank_analysis import offline
 from slidercrank_analysis.optimum import STEADY_CYCLES, TABLE1, distance
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights, PulseLimits
+from slidercrank_controller.dither import CycleCost, HalfPeriod, gradient_step
+from slidercrank_controller.extremum import ExtremumConfig
 from slidercrank_controller.laws import ResonanceConfig, ResonanceLaw
 from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.seek import SeekConfig, SeekLaw
 from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import replaced
 from slidercrank_model.params import PlantParams
 
@@ -95,6 +100,57 @@ def test_seek_finds_the_minimum_of_a_measured_cost_and_holds():
     assert [p.amplitude for p in law.history] == [0.5, 0.25, 0.125]
     assert law.reference == law.estimate  # no dither once held
     assert amplitudes[-1] == 0.0 and max(amplitudes) == config.dither
+
+
+def _sample(load: float) -> Sample:
+    return Sample(0.0, 0.0, 30.0, 0.0, 0.0, load, 0.0, 0.0)
+
+
+def test_cycle_cost_is_the_peak_plus_the_weighted_larger_turning_point_load():
+    cost = CycleCost(0.5)
+    assert cost.at(_tp(Side.BDC, 0.0, 1.0, 0.0)) is None  # the first cycle starts here
+    cost.observe(_sample(2.5))
+    assert cost.at(_tp(Side.TDC, 0.1, 1.5, 0.0)) is None
+    cost.observe(_sample(2.0))
+    # peak 2.5 over the cycle, larger turning-point load 1.5 (TDC; the closing BDC has 0.8)
+    assert cost.at(_tp(Side.BDC, 0.2, 0.8, 0.0)) == pytest.approx(2.5 + 0.5 * 1.5)
+    # the next cycle starts from the closing turning point's load, not from the old peak
+    assert cost.at(_tp(Side.TDC, 0.3, 0.7, 0.0)) is None
+    assert cost.at(_tp(Side.BDC, 0.4, 0.9, 0.0)) == pytest.approx(0.9 + 0.5 * 0.9)
+    per_tp = CycleCost(per_turning_point=True)
+    per_tp.observe(_sample(9.0))
+    assert per_tp.at(_tp(Side.TDC, 0.0, 1.25, 0.0)) == 1.25
+
+
+def test_half_period_leaves_the_settling_cycles_out():
+    config = SeekConfig(half_period=3, settle=1)
+    step = HalfPeriod(config)
+    done = [step.add(c) for c in (100.0, None, 2.0, None, 4.0, None)]
+    assert done == [False] * 5 + [True]
+    assert step.mean() == pytest.approx(3.0)  # the first cycle (100) settles
+    step.reset()
+    assert step.mean() is None and step.turning_points == 0
+
+
+def test_gradient_step_is_a_newton_step_clipped_by_the_amplitude():
+    config = SeekConfig(gain=1.5, max_step=0.5, dither=0.5)
+    g, change = gradient_step(config, 0.5, 2.2, 2.0)
+    assert g == pytest.approx(0.2) and change == pytest.approx(-0.3)
+    # a steep gradient: the step is limited to max_step x a / a0 = 0.25 N at half the amplitude
+    assert gradient_step(config, 0.25, 2.0, 3.0)[1] == pytest.approx(0.25)
+
+
+def test_both_laws_declare_the_shared_parameters_alike():
+    def meta(cls: type, name: str) -> dict[str, object]:
+        (f,) = [f for f in dataclasses.fields(cls) if f.name == name]
+        return dict(f.metadata)
+
+    for name in ("gain", "max_step", "half_period", "reference_min"):
+        e, s = meta(ExtremumConfig, name), meta(SeekConfig, name)
+        assert e["description"] == str(s["description"]).replace("'seek'", "'extremum'")
+        assert (e["unit"], e["min"], e["max"]) == (s["unit"], s["min"], s["max"])
+    assert meta(SeekConfig, "half_period")["read_only"] is True
+    assert meta(ExtremumConfig, "half_period")["read_only"] is False
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -118,6 +118,43 @@ def steady_figures(
     return result.figures
 
 
+def seed_mean_figures(
+    plant: PlantParams,
+    positive: float,
+    negative: float,
+    imperfection: ImperfectionParams,
+    seeds: int,
+    *,
+    duration: float = 30.0,
+    exact_switch_off: bool = False,
+) -> dict[str, Any]:
+    """:func:`steady_figures` under noise: each numeric figure's mean over ``seeds`` noise seeds.
+
+    The optimum of a noisy mechanism is the pair with the lowest *expected* steady figure of the
+    measured rod load; the same seeds (``imperfection.seed`` + 0 … ``seeds`` − 1) at every pair
+    (common random numbers) keep the search's comparisons free of seed-to-seed scatter.
+    ``rotating_at_end`` is true only if every seed rotates.
+    """
+    runs = [
+        steady_figures(
+            plant,
+            positive,
+            negative,
+            duration=duration,
+            imperfection=replace(imperfection, seed=imperfection.seed + i),
+            exact_switch_off=exact_switch_off,
+        )
+        for i in range(seeds)
+    ]
+    out: dict[str, Any] = dict(runs[0])
+    for key, value in runs[0].items():
+        if isinstance(value, float) and all(isinstance(r.get(key), float) for r in runs):
+            out[key] = sum(float(r[key]) for r in runs) / seeds
+    out["rotating_at_end"] = all(bool(r["rotating_at_end"]) for r in runs)
+    out["seeds"] = seeds
+    return out
+
+
 def _optimum(objective: str, p: float, n: float, f: dict[str, Any], evals: int) -> Optimum:
     return Optimum(
         objective=objective,
@@ -142,6 +179,7 @@ def find_optimum(
     tolerance: float = 0.002,
     max_evaluations: int = 40,
     imperfection: ImperfectionParams | None = None,
+    seeds: int = 1,
     duration: float = 30.0,
     exact_switch_off: bool = False,
     progress: Callable[[float, float, float], None] | None = None,
@@ -151,7 +189,9 @@ def find_optimum(
     :param sum_step: initial simplex step along F+ + |F−| [N] (the narrow direction).
     :param difference_step: initial simplex step along F+ − |F−| [N].
     :param tolerance: stop when the simplex is this small in both coordinates [N].
-    :param progress: called with (F+, F−, value) after every run.
+    :param seeds: with ``imperfection``, the value of a pair is its mean over this many noise
+        seeds (:func:`seed_mean_figures`).
+    :param progress: called with (F+, F−, value) after every pair.
     """
     from scipy.optimize import minimize
 
@@ -167,14 +207,25 @@ def find_optimum(
         if p < 0.0 or n > 0.0:
             return math.inf
         if (p, n) not in cache:
-            f = steady_figures(
-                plant,
-                p,
-                n,
-                duration=duration,
-                imperfection=imperfection,
-                exact_switch_off=exact_switch_off,
-            )
+            if imperfection is not None and seeds > 1:
+                f = seed_mean_figures(
+                    plant,
+                    p,
+                    n,
+                    imperfection,
+                    seeds,
+                    duration=duration,
+                    exact_switch_off=exact_switch_off,
+                )
+            else:
+                f = steady_figures(
+                    plant,
+                    p,
+                    n,
+                    duration=duration,
+                    imperfection=imperfection,
+                    exact_switch_off=exact_switch_off,
+                )
             cache[(p, n)] = f
             value = float(f[key]) if f["rotating_at_end"] else math.inf
             if progress is not None:

@@ -39,11 +39,18 @@ kept and the period restarts (with a warm-up half) once rotation is back.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Protocol
 
 from slidercrank_controller.act_and_wait import PulseHeights
+from slidercrank_controller.dither import (
+    CycleCost,
+    HalfPeriod,
+    check_search,
+    clip_reference,
+    gradient_step,
+    search_field,
+)
 from slidercrank_controller.laws import LawStep, ResonanceLaw
-from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_controller.turning_points import TurningPoint
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import ParameterError, check_fields, field_meta
 
@@ -67,28 +74,8 @@ class ExtremumConfig:
             choices=EXTREMUM_COSTS,
         ),
     )
-    initial_reference: float = field(
-        default=0.0,
-        metadata=field_meta(
-            "law 'extremum': initial estimate of the best signed dead-centre load reference of "
-            "the inner 'resonance' loop (> 0: slower, < 0: faster than resonance)",
-            "N",
-            -100.0,
-            100.0,
-        ),
-    )
-    dither: float = field(
-        default=1.0,
-        metadata=field_meta(
-            "law 'extremum': largest square-wave dither amplitude on the reference (while "
-            "travelling towards the optimum)",
-            "N",
-            0.0,
-            100.0,
-            min_inclusive=False,
-            read_only=False,
-        ),
-    )
+    initial_reference: float = search_field("extremum", "initial_reference", 0.0, read_only=True)
+    dither: float = search_field("extremum", "dither", 1.0)
     dither_min: float = field(
         default=0.25,
         metadata=field_meta(
@@ -100,61 +87,12 @@ class ExtremumConfig:
             read_only=False,
         ),
     )
-    half_period: int = field(
-        default=12,
-        metadata=field_meta(
-            "law 'extremum': cycles per half period of the dither",
-            "cycles",
-            2,
-            1000,
-            read_only=False,
-        ),
-    )
-    settle: int = field(
-        default=5,
-        metadata=field_meta(
-            "law 'extremum': cycles after each dither switch left out of the cost average",
-            "cycles",
-            0,
-            999,
-            read_only=False,
-        ),
-    )
-    gain: float = field(
-        default=1.5,
-        metadata=field_meta(
-            "law 'extremum': reference change per unit of measured cost gradient, per dither "
-            "period",
-            "N",
-            0.0,
-            100.0,
-            read_only=False,
-        ),
-    )
-    max_step: float = field(
-        default=0.75,
-        metadata=field_meta(
-            "law 'extremum': largest change of the reference per dither period (scaled by "
-            "the dither amplitude over its largest value)",
-            "N",
-            0.0,
-            100.0,
-            min_inclusive=False,
-            read_only=False,
-        ),
-    )
-    reference_min: float = field(
-        default=-8.0,
-        metadata=field_meta(
-            "law 'extremum': lowest reference (fastest)", "N", -100.0, 100.0, read_only=False
-        ),
-    )
-    reference_max: float = field(
-        default=8.0,
-        metadata=field_meta(
-            "law 'extremum': highest reference (slowest)", "N", -100.0, 100.0, read_only=False
-        ),
-    )
+    half_period: int = search_field("extremum", "half_period", 12)
+    settle: int = search_field("extremum", "settle", 5)
+    gain: float = search_field("extremum", "gain", 1.5)
+    max_step: float = search_field("extremum", "max_step", 0.75)
+    reference_min: float = search_field("extremum", "reference_min", -8.0)
+    reference_max: float = search_field("extremum", "reference_max", 8.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -164,45 +102,6 @@ class ExtremumConfig:
                 f"'dither' = {self.dither!r} N"
             )
         check_search(self)
-
-
-class SearchConfig(Protocol):
-    """What :func:`check_search` reads of a search law's configuration."""
-
-    @property
-    def reference_min(self) -> float: ...
-    @property
-    def reference_max(self) -> float: ...
-    @property
-    def initial_reference(self) -> float: ...
-    @property
-    def settle(self) -> int: ...
-    @property
-    def half_period(self) -> int: ...
-
-
-def check_search(config: SearchConfig) -> None:
-    """The checks across fields of a dither search's configuration (laws 'extremum', 'seek').
-
-    :raises ParameterError: an empty reference range, no cycle left to measure after the
-        settling ones, or an initial reference outside the range.
-    """
-    if config.reference_min > config.reference_max:
-        raise ParameterError(
-            f"parameter 'reference_min' = {config.reference_min!r} N is above the limit "
-            f"'reference_max' = {config.reference_max!r} N"
-        )
-    if config.settle >= config.half_period:
-        raise ParameterError(
-            f"parameter 'settle' = {config.settle!r} cycles must be below "
-            f"'half_period' = {config.half_period!r} cycles (nothing left to measure)"
-        )
-    if not config.reference_min <= config.initial_reference <= config.reference_max:
-        raise ParameterError(
-            f"parameter 'initial_reference' = {config.initial_reference!r} N lies outside "
-            f"[reference_min, reference_max] = [{config.reference_min!r}, "
-            f"{config.reference_max!r}] N"
-        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -237,15 +136,13 @@ class ExtremumSeekingLaw:
     # state of the dither period in progress (set by _restart_period)
     _warm: bool
     _sign: float
-    _tps: int
-    _sum: float
-    _n: int
     _costs: dict[float, float]
-    _cycle_peak: float
 
     def __init__(self, inner: ResonanceLaw, config: ExtremumConfig) -> None:
         self.inner = inner
         self.config = config
+        self._cost = CycleCost(per_turning_point=config.cost == COST_TURNING_POINTS)
+        self._step_cost = HalfPeriod(config)
         self.reset()
 
     def reset(self) -> None:
@@ -259,25 +156,22 @@ class ExtremumSeekingLaw:
 
     def take_state_from(self, other: ExtremumSeekingLaw) -> None:
         """Continue where ``other`` was (new gains, same estimate and period in progress)."""
-        self._estimate = self._clip(other._estimate)
+        self._estimate = clip_reference(self.config, other._estimate)
         self._amplitude = min(self.config.dither, max(self.config.dither_min, other._amplitude))
         self._last_change = other._last_change
         self._warm = other._warm
         self.history = other.history
         self._sign = other._sign
-        self._tps = other._tps
-        self._sum, self._n = other._sum, other._n
+        self._step_cost.copy_from(other._step_cost)
         self._costs = dict(other._costs)
-        self._cycle_peak = other._cycle_peak
+        self._cost.copy_from(other._cost)
 
     def _restart_period(self) -> None:
         self._warm = True  # the first half period after (re)start is not measured
         self._sign = 1.0
-        self._tps = 0  # turning points in the current half period
-        self._sum = 0.0
-        self._n = 0
+        self._step_cost.reset()
         self._costs = {}
-        self._cycle_peak = -1.0  # < 0: no cycle started yet
+        self._cost.reset()
 
     @property
     def estimate(self) -> float:
@@ -294,19 +188,15 @@ class ExtremumSeekingLaw:
         """Reference the inner law uses now: ŝ ± a while rotating, ŝ while warming up [N]."""
         if self._warm:
             return self._estimate
-        return self._clip(self._estimate + self._sign * self._amplitude)
+        return clip_reference(self.config, self._estimate + self._sign * self._amplitude)
 
     def _inner_at(self, reference: float) -> ResonanceLaw:
         """The inner law with ``reference`` as its reference load."""
         return replace(self.inner, config=replace(self.inner.config, reference_load=reference))
 
-    def _clip(self, value: float) -> float:
-        return min(self.config.reference_max, max(self.config.reference_min, value))
-
     def observe(self, sample: Sample) -> None:
         """Feed every sample (the cycle peak needs the load between the turning points)."""
-        if self._cycle_peak >= 0.0:
-            self._cycle_peak = max(self._cycle_peak, sample.rod_load)
+        self._cost.observe(sample)
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """Dither bookkeeping, then the inner law with the current reference."""
@@ -314,37 +204,25 @@ class ExtremumSeekingLaw:
             self._restart_period()
             law = self._inner_at(self._estimate)
             return law.update(heights, tp, rotating)
-        cost: float | None = None
-        if self.config.cost == COST_TURNING_POINTS:
-            cost = tp.rod_load
-        elif tp.side is Side.BDC:
-            if self._cycle_peak >= 0.0:
-                cost = max(self._cycle_peak, tp.rod_load)
-            self._cycle_peak = tp.rod_load
-        self._tps += 1
-        if cost is not None and self._tps > 2 * self.config.settle:
-            self._sum += cost
-            self._n += 1
-        if self._tps >= 2 * self.config.half_period:
+        if self._step_cost.add(self._cost.at(tp)):
             if self._warm:
                 self._warm = False
             else:
-                if self._n:
-                    self._costs[self._sign] = self._sum / self._n
+                mean = self._step_cost.mean()
+                if mean is not None:
+                    self._costs[self._sign] = mean
                 if self._sign < 0.0 and len(self._costs) == 2:
                     self._step(tp.t)
                 self._sign = -self._sign
-            self._tps, self._sum, self._n = 0, 0.0, 0
+            self._step_cost.reset()
         law = self._inner_at(self.reference)
         return law.update(heights, tp, rotating)
 
     def _step(self, t: float) -> None:
         a = self._amplitude
         j_plus, j_minus = self._costs[1.0], self._costs[-1.0]
-        gradient = (j_plus - j_minus) / (2.0 * a)
-        limit = self.config.max_step * a / self.config.dither
-        change = min(limit, max(-limit, -self.config.gain * gradient))
-        new = self._clip(self._estimate + change)
+        gradient, change = gradient_step(self.config, a, j_plus, j_minus)
+        new = clip_reference(self.config, self._estimate + change)
         self.history.append(DitherPeriod(t, self._estimate, a, j_plus, j_minus, gradient, new))
         self._estimate = new
         self._costs = {}

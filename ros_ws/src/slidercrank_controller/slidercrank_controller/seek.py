@@ -32,9 +32,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from slidercrank_controller.act_and_wait import PulseHeights
-from slidercrank_controller.extremum import check_search
+from slidercrank_controller.dither import (
+    CycleCost,
+    HalfPeriod,
+    check_search,
+    clip_reference,
+    gradient_step,
+    search_field,
+)
 from slidercrank_controller.laws import LawStep, ResonanceLaw, signed_axial_load
-from slidercrank_controller.turning_points import Side, TurningPoint
+from slidercrank_controller.turning_points import TurningPoint
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import check_fields, field_meta
 
@@ -48,16 +55,7 @@ class SeekConfig:
     """Configuration of law ``seek`` (parameters ``seek.<name>``), validated at construction;
     its inner loop is law ``resonance`` with the ``resonance.*`` gains."""
 
-    initial_reference: float = field(
-        default=-0.5,
-        metadata=field_meta(
-            "law 'seek': initial estimate of the signed dead-centre load reference with the "
-            "lowest cycle peak (> 0: slower, < 0: faster than resonance)",
-            "N",
-            -100.0,
-            100.0,
-        ),
-    )
+    initial_reference: float = search_field("seek", "initial_reference", -0.5, read_only=True)
     turning_point_weight: float = field(
         default=0.6,
         metadata=field_meta(
@@ -69,16 +67,7 @@ class SeekConfig:
             read_only=False,
         ),
     )
-    dither: float = field(
-        default=0.5,
-        metadata=field_meta(
-            "law 'seek': first square-wave dither amplitude on the reference",
-            "N",
-            0.0,
-            100.0,
-            min_inclusive=False,
-        ),
-    )
+    dither: float = search_field("seek", "dither", 0.5, read_only=True)
     decay: float = field(
         default=0.5,
         metadata=field_meta(
@@ -110,55 +99,12 @@ class SeekConfig:
             read_only=False,
         ),
     )
-    half_period: int = field(
-        default=6,
-        metadata=field_meta(
-            "law 'seek': cycles per dither step (four steps per period: + − − +)", "cycles", 2, 1000
-        ),
-    )
-    settle: int = field(
-        default=3,
-        metadata=field_meta(
-            "law 'seek': cycles after each dither switch left out of the cost average",
-            "cycles",
-            0,
-            999,
-        ),
-    )
-    gain: float = field(
-        default=1.5,
-        metadata=field_meta(
-            "law 'seek': reference change per unit of measured cost gradient (1/κ: a Newton step)",
-            "N",
-            0.0,
-            100.0,
-            read_only=False,
-        ),
-    )
-    max_step: float = field(
-        default=0.5,
-        metadata=field_meta(
-            "law 'seek': largest reference change per dither period at the first amplitude "
-            "(scaled by the amplitude over the first one)",
-            "N",
-            0.0,
-            100.0,
-            min_inclusive=False,
-            read_only=False,
-        ),
-    )
-    reference_min: float = field(
-        default=-5.0,
-        metadata=field_meta(
-            "law 'seek': lowest reference (fastest)", "N", -100.0, 100.0, read_only=False
-        ),
-    )
-    reference_max: float = field(
-        default=5.0,
-        metadata=field_meta(
-            "law 'seek': highest reference (slowest)", "N", -100.0, 100.0, read_only=False
-        ),
-    )
+    half_period: int = search_field("seek", "half_period", 6, read_only=True)
+    settle: int = search_field("seek", "settle", 3, read_only=True)
+    gain: float = search_field("seek", "gain", 1.5)
+    max_step: float = search_field("seek", "max_step", 0.5)
+    reference_min: float = search_field("seek", "reference_min", -5.0)
+    reference_max: float = search_field("seek", "reference_max", 5.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -196,17 +142,14 @@ class SeekLaw:
     _warm: bool
     _error: float
     _sign: float
-    _tps: int
-    _sum: float
-    _n: int
     _quarter: int
     _costs: dict[float, list[float]]
-    _cycle_peak: float
-    _cycle_tp: float
 
     def __init__(self, inner: ResonanceLaw, config: SeekConfig) -> None:
         self.inner = inner
         self.config = config
+        self._cost = CycleCost(config.turning_point_weight)
+        self._step_cost = HalfPeriod(config)
         self.reset()
 
     def reset(self) -> None:
@@ -219,28 +162,23 @@ class SeekLaw:
 
     def take_state_from(self, other: SeekLaw) -> None:
         """Continue where ``other`` was (new gains, same estimate, amplitude and period)."""
-        self._estimate = self._clip(other._estimate)
+        self._estimate = clip_reference(self.config, other._estimate)
         self._amplitude = other._amplitude
         self.history = other.history
-        self._warm, self._sign, self._tps = other._warm, other._sign, other._tps
-        self._error = other._error
-        self._sum, self._n = other._sum, other._n
+        self._warm, self._sign, self._error = other._warm, other._sign, other._error
+        self._step_cost.copy_from(other._step_cost)
         self._quarter = other._quarter
         self._costs = {k: list(v) for k, v in other._costs.items()}
-        self._cycle_peak = other._cycle_peak
-        self._cycle_tp = other._cycle_tp
+        self._cost.copy_from(other._cost)
 
     def _restart_period(self) -> None:
         self._warm = True  # not measured until the inner loop has settled
         self._error = 0.0
         self._quarter = 0
         self._sign = DITHER_SEQUENCE[0]
-        self._tps = 0
-        self._sum = 0.0
-        self._n = 0
+        self._step_cost.reset()
         self._costs = {1.0: [], -1.0: []}
-        self._cycle_peak = -1.0  # < 0: no cycle started yet
-        self._cycle_tp = 0.0
+        self._cost.reset()
 
     @property
     def estimate(self) -> float:
@@ -262,15 +200,11 @@ class SeekLaw:
         """Reference the inner law uses now: ŝ ± a while searching, ŝ warming up or holding."""
         if self._warm or self.holding:
             return self._estimate
-        return self._clip(self._estimate + self._sign * self._amplitude)
-
-    def _clip(self, value: float) -> float:
-        return min(self.config.reference_max, max(self.config.reference_min, value))
+        return clip_reference(self.config, self._estimate + self._sign * self._amplitude)
 
     def observe(self, sample: Sample) -> None:
         """Feed every sample (the cycle peak needs the load between the turning points)."""
-        if self._cycle_peak >= 0.0:
-            self._cycle_peak = max(self._cycle_peak, sample.rod_load)
+        self._cost.observe(sample)
 
     def update(self, heights: PulseHeights, tp: TurningPoint, rotating: bool) -> LawStep:
         """Dither bookkeeping, then the inner law with the current reference."""
@@ -283,32 +217,20 @@ class SeekLaw:
         return law.update(heights, tp, rotating)
 
     def _measure(self, tp: TurningPoint) -> None:
-        cost: float | None = None
-        if tp.side is Side.BDC:  # a cycle runs from one BDC-side turning point to the next
-            if self._cycle_peak >= 0.0:
-                tp_load = max(self._cycle_tp, tp.rod_load)
-                peak = max(self._cycle_peak, tp.rod_load)
-                cost = peak + self.config.turning_point_weight * tp_load
-            self._cycle_peak = tp.rod_load
-            self._cycle_tp = tp.rod_load
-        else:
-            self._cycle_tp = max(self._cycle_tp, tp.rod_load)
-        self._tps += 1
+        cost = self._cost.at(tp)
         if self._warm:
             self._error += abs(signed_axial_load(tp) - self._estimate)
-        if cost is not None and self._tps > 2 * self.config.settle:
-            self._sum += cost
-            self._n += 1
-        if self._tps < 2 * self.config.half_period:
+        if not self._step_cost.add(cost):
             return
         if self._warm:
             # Searching starts once the inner loop has settled at the estimate: a cost measured
             # during the start-up transient says nothing about the reference.
-            self._warm = self._error / self._tps >= self.config.settled_load
+            self._warm = self._error / self._step_cost.turning_points >= self.config.settled_load
             self._error = 0.0
         else:
-            if self._n:
-                self._costs[self._sign].append(self._sum / self._n)
+            mean = self._step_cost.mean()
+            if mean is not None:
+                self._costs[self._sign].append(mean)
             self._quarter += 1
             if self._quarter == len(DITHER_SEQUENCE):
                 self._quarter = 0
@@ -316,16 +238,13 @@ class SeekLaw:
                     self._step(tp.t)
                 self._costs = {1.0: [], -1.0: []}
             self._sign = DITHER_SEQUENCE[self._quarter]
-        self._tps, self._sum, self._n = 0, 0.0, 0
+        self._step_cost.reset()
 
     def _step(self, t: float) -> None:
         cfg, a = self.config, self._amplitude
         j_plus = sum(self._costs[1.0]) / len(self._costs[1.0])
         j_minus = sum(self._costs[-1.0]) / len(self._costs[-1.0])
-        gradient = (j_plus - j_minus) / (2.0 * a)
-        limit = cfg.max_step * a / cfg.dither
-        change = min(limit, max(-limit, -cfg.gain * gradient))
-        new = self._clip(self._estimate + change)
+        new = clip_reference(cfg, self._estimate + gradient_step(cfg, a, j_plus, j_minus)[1])
         self.history.append(SeekPeriod(t, self._estimate, a, j_plus, j_minus, new))
         self._estimate = new
         a *= cfg.decay
