@@ -91,6 +91,20 @@ TABLE1_SAMPLED: dict[str, Optimum] = {
 }
 
 
+#: The cycle-peak optima (exact switch-off) of the mechanisms of the robustness studies
+#: (``config/studies/seek_robustness*.yaml``): (k factor, m_p factor) -> {noise level: cycle-peak
+#: max [N]}; "0": noise-free, "1x": the studies' 1x sensor noise, the best constant heights'
+#: mean over three noise seeds (:func:`seed_mean_figures`). Each the best pair a Nelder–Mead
+#: search evaluated (an upper bound of the optimum); heights, frequencies, commands and date in
+#: docs/controller.md.
+PERTURBED: dict[tuple[float, float], dict[str, float]] = {
+    (0.95, 0.95): {"0": 2.5556, "1x": 3.0802},
+    (0.95, 1.05): {"0": 2.5736, "1x": 3.0918},
+    (1.05, 0.95): {"0": 2.7880, "1x": 3.1332},
+    (1.05, 1.05): {"0": 2.7115, "1x": 3.2784},
+}
+
+
 def steady_figures(
     plant: PlantParams,
     positive: float,

@@ -262,7 +262,10 @@ class ActAndWaitController:
         phase = self._profile.update(
             sample.x_p, tp.side if tp is not None else None, sample.v_p, dt
         )
-        self._force = ActAndWaitProfile.force(phase, self._heights) * self._profile.fraction
+        # The exact switch-off once rotating only: the sampled one's late switch-offs add work
+        # that loop 1 counts on, so the start-up keeps the default's time to rotation.
+        share = self._profile.fraction if self._rotation.rotating else 1.0
+        self._force = ActAndWaitProfile.force(phase, self._heights) * share
         return self._force
 
     def _startup_step(self, sample: Sample, tp: TurningPoint | None) -> bool:

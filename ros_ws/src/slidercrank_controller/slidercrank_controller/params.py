@@ -223,9 +223,10 @@ class ControllerParams:
     exact_switch_off: bool = field(
         default=False,
         metadata=_m(
-            "end each launch at x_mid between samples: the last step of a launch holds the "
-            "share of the pulse height that does the profile's work up to x_mid (false: the "
-            "launch ends at the first sample past x_mid, up to one step late)",
+            "end each launch at x_mid between samples once the crank rotates: the last step "
+            "of a launch holds the share of the pulse height that does the profile's work up "
+            "to x_mid (false, and before rotation: the launch ends at the first sample past "
+            "x_mid, up to one step late)",
             read_only=True,
         ),
     )
