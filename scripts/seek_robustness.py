@@ -63,9 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     missed = 0
     print(
         "| k, m_p factor | start-up | optimum noise 0 [N] | seek noise 0 [N] (ratio) | "
-        "optimum 1x [N] | seek 1x, 3 seeds mean / worst [N] (ratio of the mean) | rotating |"
+        "optimum 1x [N] | seek 1x, 3 seeds mean / worst [N] (ratio of the mean) | rotating | "
+        "target |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for (kf, mf), optima in sorted(PERTURBED.items()):
         for strategy in STRATEGIES:
             clean = [
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"| {kf:g}, {mf:g} | {strategy} | {optima['0']:.3f} | {c:.3f} ({r0:.3f}) | "
                 f"{optima['1x']:.3f} | {mean:.3f} / {max(peaks):.3f} ({r1:.3f}) | "
                 f"{sum(bool(r['rotating_at_end']) for r in [*clean, *noisy])}/"
-                f"{len(clean) + len(noisy)} | {'pass' if ok else 'MISS'}"
+                f"{len(clean) + len(noisy)} | {'pass' if ok else 'MISS'} |"
             )
     print(
         f"\n{'all pass' if not missed else f'{missed} MISS'} (bound {args.bound:g} x the optimum)"

@@ -192,3 +192,14 @@ def test_seek_converges_on_a_stiffer_heavier_mechanism(seek_base):
     ).figures
     assert f["rod_load_cycle_peak_max_n"] < default["rod_load_cycle_peak_max_n"]
     assert f["rod_load_cycle_peak_max_n"] - f["rod_load_cycle_peak_n"] < 0.1
+
+
+def test_exact_switch_off_waits_for_rotation_so_the_start_up_is_the_defaults():
+    # Before rotation the launches end at the first sample past x_mid (loop 1 counts on that
+    # work): from rest, law 'seek' with the exact switch-off rotates when the default law does.
+    base = ControllerParams.from_ros_yaml(DEFAULT_YAML)
+    seek = replaced(base, {"law": "seek", "exact_switch_off": True})
+    t_default = offline.run(PlantParams(), base, 8.0, cycles=5).figures["time_to_rotation_s"]
+    t_seek = offline.run(PlantParams(), seek, 8.0, cycles=5).figures["time_to_rotation_s"]
+    assert t_default is not None and 6.0 < t_default < 8.0
+    assert t_seek == t_default

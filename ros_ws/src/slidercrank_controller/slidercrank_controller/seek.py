@@ -31,15 +31,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from slidercrank_controller import dither as search
 from slidercrank_controller.act_and_wait import PulseHeights
-from slidercrank_controller.dither import (
-    CycleCost,
-    HalfPeriod,
-    check_search,
-    clip_reference,
-    gradient_step,
-    search_field,
-)
 from slidercrank_controller.laws import LawStep, ResonanceLaw, signed_axial_load
 from slidercrank_controller.turning_points import TurningPoint
 from slidercrank_interface.sample import Sample
@@ -55,7 +48,9 @@ class SeekConfig:
     """Configuration of law ``seek`` (parameters ``seek.<name>``), validated at construction;
     its inner loop is law ``resonance`` with the ``resonance.*`` gains."""
 
-    initial_reference: float = search_field("seek", "initial_reference", -0.5, read_only=True)
+    initial_reference: float = search.search_field(
+        "seek", "initial_reference", -0.5, read_only=True
+    )
     turning_point_weight: float = field(
         default=0.6,
         metadata=field_meta(
@@ -67,7 +62,7 @@ class SeekConfig:
             read_only=False,
         ),
     )
-    dither: float = search_field("seek", "dither", 0.5, read_only=True)
+    dither: float = search.search_field("seek", "dither", 0.5, read_only=True)
     decay: float = field(
         default=0.5,
         metadata=field_meta(
@@ -99,16 +94,16 @@ class SeekConfig:
             read_only=False,
         ),
     )
-    half_period: int = search_field("seek", "half_period", 6, read_only=True)
-    settle: int = search_field("seek", "settle", 3, read_only=True)
-    gain: float = search_field("seek", "gain", 1.5)
-    max_step: float = search_field("seek", "max_step", 0.5)
-    reference_min: float = search_field("seek", "reference_min", -5.0)
-    reference_max: float = search_field("seek", "reference_max", 5.0)
+    half_period: int = search.search_field("seek", "half_period", 6, read_only=True)
+    settle: int = search.search_field("seek", "settle", 3, read_only=True)
+    gain: float = search.search_field("seek", "gain", 1.5)
+    max_step: float = search.search_field("seek", "max_step", 0.5)
+    reference_min: float = search.search_field("seek", "reference_min", -5.0)
+    reference_max: float = search.search_field("seek", "reference_max", 5.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
-        check_search(self)
+        search.check_search(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,8 +143,8 @@ class SeekLaw:
     def __init__(self, inner: ResonanceLaw, config: SeekConfig) -> None:
         self.inner = inner
         self.config = config
-        self._cost = CycleCost(config.turning_point_weight)
-        self._step_cost = HalfPeriod(config)
+        self._cost = search.CycleCost(config.turning_point_weight)
+        self._step_cost = search.HalfPeriod(config)
         self.reset()
 
     def reset(self) -> None:
@@ -162,7 +157,7 @@ class SeekLaw:
 
     def take_state_from(self, other: SeekLaw) -> None:
         """Continue where ``other`` was (new gains, same estimate, amplitude and period)."""
-        self._estimate = clip_reference(self.config, other._estimate)
+        self._estimate = search.clip_reference(self.config, other._estimate)
         self._amplitude = other._amplitude
         self.history = other.history
         self._warm, self._sign, self._error = other._warm, other._sign, other._error
@@ -200,7 +195,7 @@ class SeekLaw:
         """Reference the inner law uses now: ŝ ± a while searching, ŝ warming up or holding."""
         if self._warm or self.holding:
             return self._estimate
-        return clip_reference(self.config, self._estimate + self._sign * self._amplitude)
+        return search.clip_reference(self.config, self._estimate + self._sign * self._amplitude)
 
     def observe(self, sample: Sample) -> None:
         """Feed every sample (the cycle peak needs the load between the turning points)."""
@@ -244,7 +239,9 @@ class SeekLaw:
         cfg, a = self.config, self._amplitude
         j_plus = sum(self._costs[1.0]) / len(self._costs[1.0])
         j_minus = sum(self._costs[-1.0]) / len(self._costs[-1.0])
-        new = clip_reference(cfg, self._estimate + gradient_step(cfg, a, j_plus, j_minus)[1])
+        new = search.clip_reference(
+            cfg, self._estimate + search.gradient_step(cfg, a, j_plus, j_minus)[1]
+        )
         self.history.append(SeekPeriod(t, self._estimate, a, j_plus, j_minus, new))
         self._estimate = new
         a *= cfg.decay
