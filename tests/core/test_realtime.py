@@ -9,6 +9,7 @@ import sys
 from helpers import run_to_end
 from slidercrank_interface.realtime import (
     PRIORITY_MAX,
+    enter_realtime,
     raise_dds_threads,
     refusal_warning,
     set_thread_priority,
@@ -113,3 +114,95 @@ def test_fast_dds_threads_follow_the_hot_loop_and_only_they() -> None:
         assert result["policy"]["dds.shm.7411"] == [os.SCHED_FIFO, 23]
     else:
         assert result["policy"]["dds.shm.7411"] == [os.SCHED_OTHER, 0]
+
+
+_ENTER_CHILD = """
+import json, os, resource, sys
+from slidercrank_interface.realtime import enter_realtime
+priority, drop = int(sys.argv[1]), sys.argv[2] == "drop"
+if drop:  # as in _CHILD: no real-time priority and no locked memory for this process
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+    resource.setrlimit(resource.RLIMIT_MEMLOCK, (0, 0))
+    if os.geteuid() == 0:
+        os.setgid(65534)
+        os.setuid(65534)
+cpu = min(os.sched_getaffinity(0))
+rt = enter_realtime(priority, cpu=cpu, memory=True)
+print(json.dumps({"priority": rt.priority, "warnings": list(rt.warnings), "cpu": cpu,
+                  "affinity": sorted(os.sched_getaffinity(0)),
+                  "policy": os.sched_getscheduler(0),
+                  "param": os.sched_getparam(0).sched_priority}))
+"""
+
+
+def _enter_child(priority: int, drop: bool) -> dict:
+    out = run_to_end(
+        [sys.executable, "-c", _ENTER_CHILD, str(priority), "drop" if drop else "keep"],
+        capture_output=True,
+        text=True,
+        what="the enter_realtime child to end",
+        check=True,
+    )
+    return json.loads(out.stdout)
+
+
+def test_enter_realtime_refused_names_each_refusal_and_keeps_normal_scheduling() -> None:
+    result = _enter_child(50, drop=True)
+    assert result["priority"] == 0
+    assert (result["policy"], result["param"]) == (os.SCHED_OTHER, 0)
+    warnings = result["warnings"]
+    assert any(w.startswith("SCHED_FIFO priority 50 refused: ") for w in warnings), warnings
+    assert any(
+        w.startswith("lock_memory refused: ") and "memlock limit 0 KiB" in w for w in warnings
+    )
+    assert all("\n" not in w for w in warnings)
+    assert result["affinity"] == [result["cpu"]]  # (one's own CPU needs no privilege)
+
+
+def test_enter_realtime_granted_runs_fifo_pinned_without_warnings() -> None:
+    result = _enter_child(37, drop=False)
+    assert result["affinity"] == [result["cpu"]]
+    if not result["warnings"]:  # root, CAP_SYS_NICE + CAP_IPC_LOCK or generous limits
+        assert result["priority"] == 37
+        assert (result["policy"], result["param"]) == (os.SCHED_FIFO, 37)
+    else:  # an unprivileged runner: the documented fallback for what was refused
+        assert result["priority"] in (0, 37)
+
+
+def test_enter_realtime_zero_changes_nothing() -> None:
+    before = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
+    rt = enter_realtime(0)
+    assert (rt.priority, rt.warnings) == (0, ())
+    assert (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0))) == before
+
+
+_OTHER_THREAD_CHILD = """
+import json, os, threading
+from slidercrank_interface.realtime import set_thread_priority
+started, done = threading.Event(), threading.Event()
+worker = threading.Thread(target=lambda: (started.set(), done.wait()), daemon=True)
+worker.start()
+started.wait(30)
+refused = set_thread_priority(23, worker.native_id)
+out = {"refused": refused, "worker": [os.sched_getscheduler(worker.native_id),
+                                      os.sched_getparam(worker.native_id).sched_priority],
+       "main": os.sched_getscheduler(0)}
+done.set()
+print(json.dumps(out))
+"""
+
+
+def test_a_priority_for_another_thread_changes_that_thread_only() -> None:
+    out = run_to_end(
+        [sys.executable, "-c", _OTHER_THREAD_CHILD],
+        capture_output=True,
+        text=True,
+        what="the other-thread child to end",
+        check=True,
+    )
+    result = json.loads(out.stdout)
+    assert result["main"] == os.SCHED_OTHER
+    if result["refused"] is None:
+        assert result["worker"] == [os.SCHED_FIFO, 23]
+    else:
+        assert result["worker"] == [os.SCHED_OTHER, 0]

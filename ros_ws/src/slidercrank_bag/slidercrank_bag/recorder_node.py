@@ -46,7 +46,7 @@ Behaviour, and where it follows rosbag2 Jazzy:
   (default :data:`THREAD_PRIORITY`, below the plant's and the controller's 50, so it never
   delays them but no longer waits behind every normal process of a busy machine); refused: a
   warning and normal priority, as the plant (:mod:`slidercrank_interface.realtime`). The writer
-  thread keeps normal scheduling (it has the queue of ``queue_limit`` messages to catch up).
+  thread runs at ``writer_thread_priority`` (default one below), refused the same way.
 """
 
 from __future__ import annotations
@@ -90,6 +90,7 @@ from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.realtime import (
     DEFAULT_THREAD_PRIORITY,
     PRIORITY_MAX,
+    enter_realtime,
     raise_dds_threads,
     refusal_warning,
     set_thread_priority,
@@ -107,6 +108,10 @@ from slidercrank_interface.table import (
 
 NODE_NAME = "slidercrank_recorder"
 THREAD_PRIORITY = DEFAULT_THREAD_PRIORITY - 10  # below the plant's and the controller's
+# The writer thread shares the interpreter with the spinning thread: at normal priority it was
+# preempted holding the GIL (as the plant's executor thread was, docs/realtime.md), and the
+# spinning thread waited with it. One below that thread, so it never delays it.
+WRITER_PRIORITY = THREAD_PRIORITY - 1
 
 # In realtime, messages gather this long after a wake-up before they are taken: the ~2.5
 # wake-ups per ms (about one per message at 3 topics x 1 kHz), each with the wait's fixed cost,
@@ -216,6 +221,17 @@ class RecorderParams(GraphTopicsParams):
         metadata=field_meta(
             "SCHED_FIFO priority of the spinning thread in a realtime run (not with "
             "use_sim_time); refused: a warning, normal priority; 0 = normal scheduling",
+            "",
+            0,
+            PRIORITY_MAX,
+        ),
+    )
+    writer_thread_priority: int = field(
+        default=WRITER_PRIORITY,
+        metadata=field_meta(
+            "SCHED_FIFO priority of the bag writer thread in a realtime run (not with "
+            "use_sim_time), below the spinning thread's; refused: a warning, normal priority; "
+            "0 = normal scheduling",
             "",
             0,
             PRIORITY_MAX,
@@ -355,6 +371,9 @@ class RecorderNode(Node):
         self._depth = int(p["subscription_depth"])
         self._thread_priority = int(p["thread_priority"])
         self._priority = 0  # taken by record()
+        self._writer_priority = int(p["writer_thread_priority"])
+        self.writer_priority = 0
+        """SCHED_FIFO priority the bag writer thread got (0: normal scheduling)."""
         custom = run_info()
         custom["slidercrank.recorder_parameters"] = repr(p)
         custom["slidercrank.use_sim_time"] = str(self._use_sim_time).lower()
@@ -517,13 +536,16 @@ class RecorderNode(Node):
 
     def _take_priority(self) -> None:
         # Lockstep (simulated time) has no deadline and the plant runs at normal priority there.
-        priority = 0 if self._use_sim_time else self._thread_priority
-        refused = set_thread_priority(priority)
+        realtime = not self._use_sim_time
+        rt = enter_realtime(self._thread_priority if realtime else 0)
+        writer = self._writer_priority if realtime else 0
+        refused = set_thread_priority(writer, self.sink.writer_tid or 0) if writer else None
+        for warning in rt.warnings:
+            self.get_logger().warn(warning)
         if refused is not None:
-            self.get_logger().warn(refusal_warning(priority, refused))
-            priority = 0
-        self._priority = priority
-        raise_dds_threads(priority)
+            self.get_logger().warn(f"bag writer thread: {refusal_warning(writer, refused)}")
+            writer = 0
+        self._priority, self.writer_priority = rt.priority, writer
 
     # -- run -------------------------------------------------------------------------------
     def record(self, stop: threading.Event) -> int:

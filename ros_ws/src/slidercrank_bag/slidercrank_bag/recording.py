@@ -150,6 +150,11 @@ class RecordingSink:
         self.metadata: dict[str, Any] | None = None
 
     # -- control (any thread) ----------------------------------------------------------------
+    @property
+    def writer_tid(self) -> int | None:
+        """The writer thread's native id once started (its scheduling is the owner's choice)."""
+        return self._thread.native_id
+
     def start(self) -> RecordingSink:
         """Open the bag and start the writer thread.
 

@@ -52,15 +52,7 @@ from slidercrank_interface.convert import (
 )
 from slidercrank_interface.hot_loop import IdleCollector
 from slidercrank_interface.raw_spin import DrainedOnly
-from slidercrank_interface.realtime import (
-    affinity_warning,
-    lock_memory,
-    memory_warning,
-    raise_dds_threads,
-    refusal_warning,
-    set_cpu_affinity,
-    set_thread_priority,
-)
+from slidercrank_interface.realtime import enter_realtime, raise_dds_threads
 from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_table_node, serve_draining, wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
@@ -455,19 +447,15 @@ def _serve(node: ControllerNode, stop: threading.Event) -> int:
     # neither locked memory nor a pinned CPU.
     realtime = not node.get_parameter("use_sim_time").value
     cfg = node.cfg
-    log = node.get_logger()
-    if realtime and cfg.lock_memory and (refused := lock_memory()) is not None:
-        log.warn(memory_warning(refused))
-    # This thread only (the hot loop); Fast DDS's threads exist already and keep any CPU.
-    if realtime and (refused := set_cpu_affinity(cfg.cpu_affinity)) is not None:
-        log.warn(affinity_warning(cfg.cpu_affinity, refused))
-    priority = cfg.thread_priority if realtime else 0
-    refused = set_thread_priority(priority)
-    if refused is not None:
-        log.warn(refusal_warning(priority, refused))
-    else:
-        node.dds_priority = priority
-        raise_dds_threads(priority)
+    # The affinity is this thread's only (the hot loop); Fast DDS's threads keep any CPU.
+    rt = (
+        enter_realtime(cfg.thread_priority, cfg.cpu_affinity, cfg.lock_memory)
+        if realtime
+        else enter_realtime(0)
+    )
+    for warning in rt.warnings:
+        node.get_logger().warn(warning)
+    node.dds_priority = rt.priority
     collector = IdleCollector() if cfg.idle_gc else None
     after_wake = node.after_wake
     if collector is not None:

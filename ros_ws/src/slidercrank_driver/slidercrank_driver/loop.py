@@ -43,15 +43,7 @@ from slidercrank_interface.cdr import (
 from slidercrank_interface.convert import ns_from_time
 from slidercrank_interface.hardware import Fault
 from slidercrank_interface.hot_loop import IdleCollector
-from slidercrank_interface.realtime import (
-    affinity_warning,
-    lock_memory,
-    memory_warning,
-    raise_dds_threads,
-    refusal_warning,
-    set_cpu_affinity,
-    set_thread_priority,
-)
+from slidercrank_interface.realtime import enter_realtime, raise_dds_threads
 from slidercrank_interface.sample import Sample
 from slidercrank_msgs.msg import ActuatorCommand
 
@@ -120,16 +112,14 @@ class SampleLoop:
         # Lockstep has no deadline and runs flat out: at SCHED_FIFO it outran a recorder at
         # normal priority on a loaded machine (messages lost), so it keeps normal scheduling.
         realtime = self.own_process and not cfg.lockstep
-        self.priority = cfg.thread_priority if realtime else 0
-        refused = set_thread_priority(self.priority)
-        if refused is not None:
-            log.warn(refusal_warning(cfg.thread_priority, refused))
-            self.priority = 0
-        if realtime and (refused := set_cpu_affinity(cfg.cpu_affinity)) is not None:
-            log.warn(affinity_warning(cfg.cpu_affinity, refused))
-        if realtime and cfg.lock_memory and (refused := lock_memory()) is not None:
-            log.warn(memory_warning(refused))
-        raise_dds_threads(self.priority)
+        rt = (
+            enter_realtime(cfg.thread_priority, cfg.cpu_affinity, cfg.lock_memory)
+            if realtime
+            else enter_realtime(0)
+        )
+        for warning in rt.warnings:
+            log.warn(warning)
+        self.priority = rt.priority
         try:
             self._loop()
         except Exception:  # a dead loop must take the process down, not leave a silent node

@@ -12,14 +12,16 @@ from __future__ import annotations
 
 import ctypes
 import os
+from dataclasses import dataclass
 
 PRIORITY_MAX = 99  # SCHED_FIFO priorities on Linux: 1 (lowest) .. 99
 DEFAULT_THREAD_PRIORITY = 50  # ros2_control's default for its control thread
 
 
-def set_thread_priority(priority: int) -> str | None:
-    """Run the calling thread under ``SCHED_FIFO`` at ``priority`` (0: leave it as it is).
+def set_thread_priority(priority: int, tid: int = 0) -> str | None:
+    """Run a thread under ``SCHED_FIFO`` at ``priority`` (0: leave it as it is).
 
+    :param tid: the thread's native id (``threading.Thread.native_id``); 0: the calling thread.
     :returns: ``None`` when done (or when ``priority`` is 0), else why it was refused; the
         thread then keeps its normal scheduling.
     """
@@ -28,8 +30,8 @@ def set_thread_priority(priority: int) -> str | None:
     if not 1 <= priority <= PRIORITY_MAX:
         return f"thread_priority {priority} is outside 1..{PRIORITY_MAX}"
     try:
-        # pid 0 is the calling thread (Linux schedules threads, not processes).
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        # Linux schedules threads, not processes: a thread id names one thread.
+        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
     except OSError as exc:
         return (
             f"{exc.strerror or exc} (rtprio limit {_rtprio_limit()}; needs root, CAP_SYS_NICE "
@@ -117,6 +119,42 @@ def affinity_warning(cpu: int, reason: str) -> str:
 def memory_warning(reason: str) -> str:
     """The one-line warning of a refused ``lock_memory``."""
     return f"lock_memory refused: {reason}; memory not locked (page faults possible)"
+
+
+@dataclass(frozen=True, slots=True)
+class Realtime:
+    """What :func:`enter_realtime` got for the calling thread."""
+
+    priority: int
+    """The SCHED_FIFO priority it runs at (0: normal scheduling, asked for or refused)."""
+    warnings: tuple[str, ...]
+    """One line per refused request, to log as warnings."""
+
+
+def enter_realtime(priority: int, cpu: int = -1, memory: bool = False) -> Realtime:
+    """Make the calling thread a realtime hot loop, as ros2_control sets up its control thread.
+
+    In this order: ``lock_memory`` (``mlockall``, before the priority: locking a large process
+    takes a while and must not run ahead of everything else), ``cpu_affinity``,
+    ``thread_priority`` (``SCHED_FIFO``), then this process's Fast DDS threads at the same
+    priority (:func:`raise_dds_threads`; call it again once the graph is matched). Each refusal
+    leaves that part as it was and adds its warning; nothing raises.
+
+    :param priority: SCHED_FIFO priority (0: normal scheduling, and nothing else is changed
+        for the Fast DDS threads).
+    :param cpu: the CPU to pin the thread to (-1: any).
+    :param memory: lock the process's memory.
+    """
+    warnings = []
+    if memory and (refused := lock_memory()) is not None:
+        warnings.append(memory_warning(refused))
+    if (refused := set_cpu_affinity(cpu)) is not None:
+        warnings.append(affinity_warning(cpu, refused))
+    if (refused := set_thread_priority(priority)) is not None:
+        warnings.append(refusal_warning(priority, refused))
+        priority = 0
+    raise_dds_threads(priority)
+    return Realtime(priority, tuple(warnings))
 
 
 def _memlock_limit() -> tuple[str, str]:
