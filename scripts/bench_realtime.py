@@ -16,8 +16,11 @@ faults per second; per run p50 / p99 / p99.9 / max of the period and of sample -
 p99 of sample -> command per 0.1 s window (how many windows above 2 and 5 ms); deadline misses
 per 10 s and the ratio graph / floor; losses, how far the recorder fell behind, the load
 average; optionally the lockstep rate. Targets (issues 11, 28): CPU <= 1.2 x floor, p50 <=
-floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms, misses <= 2 x floor's, no window above 5 ms.
-The machine may be shared: only the ratios of one run mean anything.
+floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms, misses <= 2 x floor's over the same duration, no
+window above 5 ms while the floor's stay below 2 ms (else that target is NOT JUDGED: too noisy a
+machine); one PASS / MISSED line each. The machine may be shared: only the ratios of one run
+mean anything. ``--transport-like-floor`` runs the graph on the floor's middleware set-up
+(shared memory, synchronous writers): the difference is what the graph's own transport costs.
 
 ``--thread-priority 0`` runs the graph's plant and controller at normal priority, as the floor
 runs by default; ``--floor-priority 50`` runs the floor's plant and controller (and their Fast DDS
@@ -48,10 +51,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import soak
 
 from slidercrank_bringup.runner import graph_env
+from slidercrank_interface.ros_env import FASTDDS_PROFILES, PROFILES_ENV
 
 FLOOR_ROLES = ("recorder", "controller", "plant")
 QUANTILES = ("p50", "p99", "p99_9", "max")
 WINDOW_KEYS = ("windows", "median", "max", "over_2ms", "over_5ms")
+FLOOR_QUIET_WINDOW_MS = 2.0  # issue 28 item 6: the graph's windows are judged while the floor's
+# stay below this [ms]
 
 
 # --- the floor (one role per process) -----------------------------------------------------------
@@ -274,6 +280,10 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
     floor_rate = [10_000 * f["deadline_misses"] / f["samples"] for f in floors]
     graph_rate = 10_000 * graph["plant"]["deadline_misses"] / graph["plant"]["samples_published"]
     windows = graph["timing"]["sample_to_command_window_p99_ms"]
+    # Issue 28 item 6 compares like with like: a window of the graph above 5 ms counts only on a
+    # machine where the floor's windows stay below 2 ms (both floor runs, each side of the graph).
+    floor_window_max = max(f["window_p99_ms"].get("max", float("nan")) for f in floors)
+    floor_quiet = floor_window_max < FLOOR_QUIET_WINDOW_MS
     return {
         "cpu_percent": {"floor": floor_cpu, "graph": graph_cpu},
         "cpu_total": {"floor": floor_total, "graph": graph_total},
@@ -295,11 +305,24 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
             "plant_own_p99_median": own["p99_median"],
         },
         "targets": {
-            "cpu <= 1.2 x floor": graph_total <= 1.2 * floor_total,
+            "cpu <= 1.2 x floor (issue 23 item 2)": graph_total <= 1.2 * floor_total,
             "p50 <= floor p50 + 1 ms": lat["p50"] <= f50 + 1.0,
             "p99 <= 2 x floor p99 + 2 ms": lat["p99"] <= 2 * f99 + 2.0,
-            "deadline misses <= 2 x floor (per 10 s)": graph_rate <= 2 * mean(floor_rate),
-            "no 0.1 s window with p99 > 5 ms": windows["over_5ms"] == 0,
+            "deadline misses <= 2 x floor over the same duration (issue 28 item 6)": (
+                graph_rate <= 2 * mean(floor_rate)
+            ),
+            # None: not judged (the floor's own windows reached 2 ms: too noisy a machine).
+            "no 0.1 s window with p99 > 5 ms while the floor's stay < 2 ms (issue 28 item 6)": (
+                windows["over_5ms"] == 0 if floor_quiet else None
+            ),
+        },
+        "windows_like_for_like": {
+            "floor_window_max_ms": floor_window_max,
+            "floor_quiet": floor_quiet,
+            "graph_over_5ms": windows["over_5ms"],
+            "floor_over_5ms": [f["window_p99_ms"].get("over_5ms") for f in floors],
+            "graph_over_2ms": windows["over_2ms"],
+            "floor_over_2ms": [f["window_p99_ms"].get("over_2ms") for f in floors],
         },
         "deadline_misses": {
             "floor": [f["deadline_misses"] for f in floors],
@@ -410,8 +433,23 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
     prio = cmp.get("floor_priority") or 0
     how = f"SCHED_FIFO {prio} (recorder {max(1, prio - 10)})" if prio else "normal"
     print(f"floor scheduling: {how} (rclpy_floor.py: normal)")
+    if cmp.get("transport_like_floor"):
+        print("graph transport: the floor's (--transport-like-floor: shared memory, synchronous)")
+    ll = cmp["windows_like_for_like"]
+    print(
+        f"windows like for like: floor's worst window {ll['floor_window_max_ms']:.2f} ms "
+        f"({'below' if ll['floor_quiet'] else 'NOT below'} {FLOOR_QUIET_WINDOW_MS:g} ms); windows "
+        f"> 5 ms: graph {ll['graph_over_5ms']}, floor {ll['floor_over_5ms']}; > 2 ms: graph "
+        f"{ll['graph_over_2ms']}, floor {ll['floor_over_2ms']}"
+    )
     for name, ok in cmp["targets"].items():
-        print(f"target {name}: {'holds' if ok else 'MISSED'}")
+        verdict = "PASS" if ok else "MISSED"
+        if ok is None:
+            verdict = (
+                f"NOT JUDGED (the floor's windows reached {ll['floor_window_max_ms']:.2f} ms: "
+                "the machine was too noisy for this target; re-run on a quieter one)"
+            )
+        print(f"{verdict}: {name}")
     if lockstep is not None:
         print(f"lockstep: {lockstep:.2f} simulated s per wall s")
 
@@ -442,6 +480,13 @@ def main(argv: list[str] | None = None) -> int:
         help="SCHED_FIFO priority of the floor's plant and controller (recorder 10 below), as "
         "the graph's; 0 = normal scheduling, as rclpy_floor.py runs (0)",
     )
+    ap.add_argument(
+        "--transport-like-floor",
+        action="store_true",
+        help="run the graph with the floor's middleware set-up (every process on the project's "
+        "default profile: shared memory, synchronous writers) instead of its own (recorder and "
+        "controller on UDP, the plant's asynchronous writers): what the transport costs",
+    )
     ap.add_argument("--floor-role", choices=FLOOR_ROLES, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.floor_role:
@@ -451,6 +496,13 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / datetime.now().strftime("bench-realtime-%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
     env = graph_env(None)
+    graph_env_ = dict(env)
+    if args.transport_like_floor:
+        # A copy of the project's profile under another name: no process then swaps it for its
+        # own (ros_env.use_recorder_profiles / use_plant_profiles leave a user's file alone).
+        copy = out / "fastdds_profiles_like_floor.xml"
+        copy.write_bytes(FASTDDS_PROFILES.read_bytes())
+        graph_env_[PROFILES_ENV] = str(copy.resolve())
     graph_file = args.graph or soak.DEFAULT_GRAPH
     if args.floor_seconds is None:
         args.floor_seconds = args.seconds
@@ -473,7 +525,7 @@ def main(argv: list[str] | None = None) -> int:
     floors = []
     print(f"bench: floor {args.floor_seconds:g} s", flush=True)
     floors.append(run_floor(args.floor_seconds, env, args.floor_priority))
-    graph = soak.run_one(soak_args, out, False, args.seconds, env)
+    graph = soak.run_one(soak_args, out, False, args.seconds, graph_env_)
     print(f"bench: floor {args.floor_seconds:g} s", flush=True)
     floors.append(run_floor(args.floor_seconds, env, args.floor_priority))
     lockstep = None
@@ -485,6 +537,7 @@ def main(argv: list[str] | None = None) -> int:
     cmp["load_average_1min"] = graph["load_average_1min"]
     cmp["thread_priority"] = args.thread_priority
     cmp["floor_priority"] = args.floor_priority
+    cmp["transport_like_floor"] = args.transport_like_floor
     print_report(cmp, floors, lockstep)
     (out / "bench.json").write_text(
         json.dumps({"floors": floors, "graph": graph, "comparison": cmp}, indent=1),
