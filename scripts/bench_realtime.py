@@ -51,7 +51,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import soak
 
 from slidercrank_bringup.runner import graph_env
-from slidercrank_interface.ros_env import FASTDDS_PROFILES, PROFILES_ENV
+from slidercrank_interface.ros_env import FASTDDS_PROFILES, PROFILES_ENV, PUBLICATION_MODE_ENV
 
 FLOOR_ROLES = ("recorder", "controller", "plant")
 QUANTILES = ("p50", "p99", "p99_9", "max")
@@ -241,6 +241,7 @@ def run_floor(seconds: float, env: dict[str, str], priority: int = 0) -> dict[st
         out[r] = json.loads(lines[-1]) if lines else {"role": r, "error": f"exit {p.returncode}"}
     pl = out["plant"]
     return {
+        "errors": {r: out[r]["error"] for r in FLOOR_ROLES if "error" in out[r]},
         "cpu_percent": {r: out[r].get("cpu_percent", float("nan")) for r in FLOOR_ROLES},
         "cpu_percent_total": sum(out[r].get("cpu_percent", float("nan")) for r in FLOOR_ROLES),
         "latency_ms": pl.get("latency_ms", {}),
@@ -262,7 +263,11 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
     def mean(values: list[float]) -> float:
         return sum(values) / len(values)
 
-    floor_cpu = {r: mean([f["cpu_percent"][r] for f in floors]) for r in FLOOR_ROLES}
+    def finite_mean(values: list[float]) -> float:  # a floor role that failed gives no figure
+        ok = [v for v in values if v == v]
+        return mean(ok) if ok else float("nan")
+
+    floor_cpu = {r: finite_mean([f["cpu_percent"][r] for f in floors]) for r in FLOOR_ROLES}
     floor_total = sum(floor_cpu.values())
     # While the plant samples, as the floor's roles count from their first message: the whole
     # run also holds the plant's start-up (imports, configuration: ~1-1.5 s of CPU here).
@@ -356,6 +361,9 @@ def _row(*cells: object) -> str:
 
 
 def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: Any) -> None:
+    for i, f in enumerate(floors):
+        for role, error in (f.get("errors") or {}).items():
+            print(f"floor run {i + 1}: the {role} role failed ({error}): its figures left out")
     c = cmp["cpu_percent"]
     print("\n| process | floor CPU [% of a core] | graph CPU | graph / floor |")
     print("|---|---|---|---|")
@@ -435,6 +443,8 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
     print(f"floor scheduling: {how} (rclpy_floor.py: normal)")
     if cmp.get("transport_like_floor"):
         print("graph transport: the floor's (--transport-like-floor: shared memory, synchronous)")
+    if cmp.get("plant_synchronous"):
+        print("graph transport: the plant's writers synchronous (--plant-synchronous)")
     ll = cmp["windows_like_for_like"]
     print(
         f"windows like for like: floor's worst window {ll['floor_window_max_ms']:.2f} ms "
@@ -487,6 +497,12 @@ def main(argv: list[str] | None = None) -> int:
         "default profile: shared memory, synchronous writers) instead of its own (recorder and "
         "controller on UDP, the plant's asynchronous writers): what the transport costs",
     )
+    ap.add_argument(
+        "--plant-synchronous",
+        action="store_true",
+        help="run the graph's plant with synchronous writers (RMW_FASTRTPS_PUBLICATION_MODE="
+        "SYNCHRONOUS: no asynchronous sender thread), the rest of its transport as its own",
+    )
     ap.add_argument("--floor-role", choices=FLOOR_ROLES, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.floor_role:
@@ -503,6 +519,8 @@ def main(argv: list[str] | None = None) -> int:
         copy = out / "fastdds_profiles_like_floor.xml"
         copy.write_bytes(FASTDDS_PROFILES.read_bytes())
         graph_env_[PROFILES_ENV] = str(copy.resolve())
+    if args.plant_synchronous:  # (ros_env.use_plant_profiles leaves a mode set by the user)
+        graph_env_[PUBLICATION_MODE_ENV] = "SYNCHRONOUS"
     graph_file = args.graph or soak.DEFAULT_GRAPH
     if args.floor_seconds is None:
         args.floor_seconds = args.seconds
@@ -538,6 +556,7 @@ def main(argv: list[str] | None = None) -> int:
     cmp["thread_priority"] = args.thread_priority
     cmp["floor_priority"] = args.floor_priority
     cmp["transport_like_floor"] = args.transport_like_floor
+    cmp["plant_synchronous"] = args.plant_synchronous
     print_report(cmp, floors, lockstep)
     (out / "bench.json").write_text(
         json.dumps({"floors": floors, "graph": graph, "comparison": cmp}, indent=1),

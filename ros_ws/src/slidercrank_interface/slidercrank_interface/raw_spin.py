@@ -11,7 +11,7 @@ WrenchStamped from another process, raw subscriptions with empty callbacks, 5 s)
 A recorder needs the message info (the send time is its ``source_timestamp``), which rclpy
 7.1.6's EventsExecutor cannot deliver; the SingleThreadedExecutor costs a third of a core per
 2 kHz because it returns to the wait set for every single message. This loop waits on all
-subscriptions of the node, then drains each ready one (``take_message`` until empty) and calls
+subscriptions of the node, then drains every one (``take_message`` until empty) and calls
 its callback with the message info when the callback takes two arguments - what
 ``rclpy.wait_for_message`` does for one message, done for all. Only subscriptions are served:
 the node must not have timers or services that need spinning (create it with
@@ -114,13 +114,12 @@ def spin_draining(
         timeout_ns = max(0, int((next_tick - time.monotonic()) * 1e9))
         wait_set.wait(timeout_ns)
         ready: Container[int] = wait_set.get_ready_entities("subscription")
-        take_all = False
         if ready and gather_s:
             time.sleep(gather_s)
-            take_all = True  # meanwhile the others have messages too
-        for handle, pointer, msg_type, raw, callback, with_info in entries if ready else ():
-            if not take_all and pointer not in ready:
-                continue
+        # Every subscription, not only the ready ones, as the floor does: the other half of a
+        # sample (the plant publishes its two topics back to back) has often arrived since the
+        # wait returned, and a take that finds nothing costs far less than another wake-up.
+        for handle, _pointer, msg_type, raw, callback, with_info in entries if ready else ():
             with handle:
                 for _ in range(MAX_TAKE_PER_WAKE):
                     taken = handle.take_message(msg_type, raw)
