@@ -33,15 +33,20 @@ print(json.dumps({"refused": refused, "policy": os.sched_getscheduler(0),
 """
 
 
-def _child(priority: int, drop: bool) -> dict:
+def _json_of(script: str, *args: str) -> dict:
+    """What a child process running ``script`` printed, as JSON."""
     out = run_to_end(
-        [sys.executable, "-c", _CHILD, str(priority), "drop" if drop else "keep"],
+        [sys.executable, "-c", script, *args],
         capture_output=True,
         text=True,
-        what="the priority child to end",
+        what="the child to end",
         check=True,
     )
     return json.loads(out.stdout)
+
+
+def _child(priority: int, drop: bool, script: str = _CHILD) -> dict:
+    return _json_of(script, str(priority), "drop" if drop else "keep")
 
 
 def test_zero_leaves_the_scheduling_alone() -> None:
@@ -100,14 +105,7 @@ print(json.dumps({"raised": raised, "policy": policy, "main": os.sched_getschedu
 
 def test_fast_dds_threads_follow_the_hot_loop_and_only_they() -> None:
     assert raise_dds_threads(0) == []
-    out = run_to_end(
-        [sys.executable, "-c", _DDS_CHILD],
-        capture_output=True,
-        text=True,
-        what="the DDS-threads child to end",
-        check=True,
-    )
-    result = json.loads(out.stdout)
+    result = _json_of(_DDS_CHILD)
     assert result["policy"]["worker"] == [os.SCHED_OTHER, 0] and result["main"] == os.SCHED_OTHER
     if result["raised"]:  # granted (root, CAP_SYS_NICE or rtprio >= 23)
         assert result["raised"] == ["dds.shm.7411"]
@@ -135,19 +133,8 @@ print(json.dumps({"priority": rt.priority, "warnings": list(rt.warnings), "cpu":
 """
 
 
-def _enter_child(priority: int, drop: bool) -> dict:
-    out = run_to_end(
-        [sys.executable, "-c", _ENTER_CHILD, str(priority), "drop" if drop else "keep"],
-        capture_output=True,
-        text=True,
-        what="the enter_realtime child to end",
-        check=True,
-    )
-    return json.loads(out.stdout)
-
-
 def test_enter_realtime_refused_names_each_refusal_and_keeps_normal_scheduling() -> None:
-    result = _enter_child(50, drop=True)
+    result = _child(50, drop=True, script=_ENTER_CHILD)
     assert result["priority"] == 0
     assert (result["policy"], result["param"]) == (os.SCHED_OTHER, 0)
     warnings = result["warnings"]
@@ -160,7 +147,7 @@ def test_enter_realtime_refused_names_each_refusal_and_keeps_normal_scheduling()
 
 
 def test_enter_realtime_granted_runs_fifo_pinned_without_warnings() -> None:
-    result = _enter_child(37, drop=False)
+    result = _child(37, drop=False, script=_ENTER_CHILD)
     assert result["affinity"] == [result["cpu"]]
     if not result["warnings"]:  # root, CAP_SYS_NICE + CAP_IPC_LOCK or generous limits
         assert result["priority"] == 37
@@ -193,14 +180,7 @@ print(json.dumps(out))
 
 
 def test_a_priority_for_another_thread_changes_that_thread_only() -> None:
-    out = run_to_end(
-        [sys.executable, "-c", _OTHER_THREAD_CHILD],
-        capture_output=True,
-        text=True,
-        what="the other-thread child to end",
-        check=True,
-    )
-    result = json.loads(out.stdout)
+    result = _json_of(_OTHER_THREAD_CHILD)
     assert result["main"] == os.SCHED_OTHER
     if result["refused"] is None:
         assert result["worker"] == [os.SCHED_FIFO, 23]
