@@ -129,7 +129,9 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
         last_ns = (n - 1) * 1_000_000
         try:
             wait_until(
-                lambda: bool(got) and _ns(got[-1].sample_stamp) == last_ns,
+                # (>=: the bag may hold samples after the last command, when the plant ran on
+                # at the nominal rate while the recording controller was stopped first)
+                lambda: bool(got) and _ns(got[-1].sample_stamp) >= last_ns,
                 120.0,
                 spin,
                 f"the answer to the last of {n} replayed samples",
@@ -148,10 +150,11 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
         node.destroy_node()
     answered = [_ns(c.sample_stamp) for c in got]
     assert answered == sorted(set(answered))  # in order, each sample answered at most once
-    assert all(a % 1_000_000 == 0 for a in answered) and answered[-1] == last_ns
-    k = np.asarray(answered) // 1_000_000
-    assert np.array_equal(np.asarray([c.force for c in got]), np.asarray(recorded_cmd["force"])[k])
+    assert all(a % 1_000_000 == 0 for a in answered) and answered[-1] >= last_ns
     assert [c.sequence for c in got] == list(range(len(got)))
+    got = [c for c, a in zip(got, answered, strict=True) if a <= last_ns]  # recorded ones only
+    k = np.asarray(answered[: len(got)]) // 1_000_000
+    assert np.array_equal(np.asarray([c.force for c in got]), np.asarray(recorded_cmd["force"])[k])
     assert len(got) >= n // 20  # the comparison covered many samples, not just the last
 
 
