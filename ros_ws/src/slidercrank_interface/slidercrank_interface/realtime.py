@@ -40,20 +40,30 @@ def set_thread_priority(priority: int, tid: int = 0) -> str | None:
     return None
 
 
+DDS_BELOW_LOOP = 1
+"""How far below the hot loop's priority this process's Fast DDS threads run."""
+
+
 def raise_dds_threads(priority: int) -> list[str]:
-    """Put this process's Fast DDS threads (named ``dds.*``) under ``SCHED_FIFO`` too.
+    """Put this process's Fast DDS threads (named ``dds.*``) under ``SCHED_FIFO`` too, just
+    below the hot loop (``priority - DDS_BELOW_LOOP``, at least 1).
 
     A sample or a command reaches the hot loop through Fast DDS's receive threads (``dds.shm.*``,
     ``dds.udp.*``), which wake its wait set; at normal priority on a busy machine they waited
     behind every other process (0.5 s once, a command timeout), so a real-time hot loop alone
-    did not help. Call it after the node exists and again once the graph is matched (Fast DDS
-    may add threads). Silently leaves a thread alone when refused (the caller has warned).
+    did not help. Below the loop, not beside it: at the same priority a FIFO thread is never
+    preempted by another, and on two cores the plant's loop woke at its deadline behind its own
+    asynchronous sender (``dds.asyn.*``, ~14 % of a core here, docs/realtime.md) and
+    the controller's threads. Call it after the node exists and again once the graph is matched
+    (Fast DDS may add threads). Silently leaves a thread alone when refused (the caller has
+    warned).
 
-    :returns: the names of the threads now at ``priority``.
+    :param priority: the hot loop's priority (0: nothing is changed).
+    :returns: the names of the threads now under ``SCHED_FIFO``.
     """
     if priority == 0:
         return []
-    param = os.sched_param(priority)
+    param = os.sched_param(max(1, priority - DDS_BELOW_LOOP))
     raised = []
     for tid in os.listdir("/proc/self/task"):
         try:
