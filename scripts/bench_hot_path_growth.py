@@ -5,9 +5,10 @@ One process, no middleware: the plant's per-sample path (the emulated device thr
 :class:`~slidercrank_driver.supervisor.DeviceSupervisor`, the command path, the timing window,
 the CDR encoding) and the controller node's (decode, pairing, core, encode; its publish
 replaced by a list), closed in lockstep, with the
-:class:`~slidercrank_interface.hot_loop.IdleCollector` run after each sample as the loop runs it. Printed per block of simulated seconds: CPU per
-sample (controller, plant step, all), the unfrozen objects the collector tracks, and each
-generation's collections (count, longest). Figures only; docs/realtime.md has the runs.
+:class:`~slidercrank_interface.hot_loop.IdleCollector` run after each sample as the loop runs
+it. Printed per block of simulated seconds: CPU per sample (controller, plant step, all), the
+unfrozen objects the collector tracks, and each generation's collections (count, longest).
+Figures only; docs/realtime.md has the runs.
 
     .venv/bin/python scripts/bench_hot_path_growth.py [--seconds 60] [--block 5]
 """
