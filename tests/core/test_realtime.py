@@ -104,13 +104,13 @@ print(json.dumps({"raised": raised, "policy": policy, "main": os.sched_getschedu
 """
 
 
-def test_fast_dds_threads_follow_the_hot_loop_just_below_it_and_only_they() -> None:
+def test_fast_dds_threads_follow_the_hot_loop_and_only_they() -> None:
     assert raise_dds_threads(0) == []
     result = _json_of(_DDS_CHILD)
     assert result["policy"]["worker"] == [os.SCHED_OTHER, 0] and result["main"] == os.SCHED_OTHER
     if result["raised"]:  # granted (root, CAP_SYS_NICE or rtprio >= 23)
         assert result["raised"] == ["dds.shm.7411"]
-        # just below the hot loop's 23: never beside it
+        # at the hot loop's 23 less DDS_BELOW_LOOP
         assert result["policy"]["dds.shm.7411"] == [os.SCHED_FIFO, 23 - DDS_BELOW_LOOP]
     else:
         assert result["policy"]["dds.shm.7411"] == [os.SCHED_OTHER, 0]

@@ -40,22 +40,24 @@ def set_thread_priority(priority: int, tid: int = 0) -> str | None:
     return None
 
 
-DDS_BELOW_LOOP = 1
-"""How far below the hot loop's priority this process's Fast DDS threads run."""
+DDS_BELOW_LOOP = 0
+"""How far below the hot loop's priority this process's Fast DDS threads run: 0, beside it.
+1 was tried (session 7, docs/realtime.md): one run on the busy machine, sample -> command p99
+94 ms against 3.3-3.6 ms before; kept at 0 until the quiet machine's figures decide."""
 
 
 def raise_dds_threads(priority: int) -> list[str]:
-    """Put this process's Fast DDS threads (named ``dds.*``) under ``SCHED_FIFO`` too, just
-    below the hot loop (``priority - DDS_BELOW_LOOP``, at least 1).
+    """Put this process's Fast DDS threads (named ``dds.*``) under ``SCHED_FIFO`` too, at the
+    hot loop's priority less :data:`DDS_BELOW_LOOP` (at least 1).
 
     A sample or a command reaches the hot loop through Fast DDS's receive threads (``dds.shm.*``,
     ``dds.udp.*``), which wake its wait set; at normal priority on a busy machine they waited
     behind every other process (0.5 s once, a command timeout), so a real-time hot loop alone
-    did not help. Below the loop, not beside it: at the same priority a FIFO thread is never
-    preempted by another, and on two cores the plant's loop woke at its deadline behind its own
-    asynchronous sender (``dds.asyn.*``, ~14 % of a core here, docs/realtime.md) and
-    the controller's threads. Call it after the node exists and again once the graph is matched
-    (Fast DDS may add threads). Silently leaves a thread alone when refused (the caller has
+    did not help. (Why below the loop might be better: at the same priority a FIFO thread is
+    never preempted by another, so on two cores the plant's loop can wake at its deadline behind
+    its own asynchronous sender, ``dds.asyn.*``, ~14 % of a core here, and the controller's
+    threads.) Call it after the node exists and again once the graph is matched (Fast DDS may
+    add threads). Silently leaves a thread alone when refused (the caller has
     warned).
 
     :param priority: the hot loop's priority (0: nothing is changed).
