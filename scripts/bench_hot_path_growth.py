@@ -39,12 +39,16 @@ from slidercrank_plant.emulated import EmulatedDevice
 PLANT_YAML = Path(__file__).resolve().parents[1] / "ros_ws/src/slidercrank_plant/config/plant.yaml"
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the closed loop in one process and print the figures per block."""
+def _options(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds (60)")
     ap.add_argument("--block", type=float, default=5.0, help="seconds per printed line (5)")
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the closed loop in one process and print the figures per block."""
+    args = _options(argv)
     plant, imperfection, node_params = plant_setup(PLANT_YAML)
     device = EmulatedDevice(plant, imperfection, node_params)
     device.open()
