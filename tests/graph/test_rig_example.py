@@ -80,18 +80,14 @@ def test_rig_driver_realtime_conforms(tmp_path):
     dev, port = start_device(tmp_path)
     drv = start_driver(tmp_path, port, *REALTIME_SHARED_MACHINE, *IO_TIMEOUT)
     try:
-        # The closed-loop phase is off here: against the example it is not yet reliable (a 0.5 s
-        # command gap under the controller, seen in 1 of 3 runs; docs/rig-example.md); the main
-        # job with the example is its closed-loop check for now.
-        rc, report = run_suite(
-            tmp_path, "realtime", "--window", "2", "--closed-loop", "0", *STALL_ALLOWANCE
-        )
+        # With the suite's closed-loop phase (its default: 10 s under the project's controller
+        # and recorder), which a read that waited for the drive's clock failed (docs/rig-example.md).
+        rc, report = run_suite(tmp_path, "realtime", "--window", "2", *STALL_ALLOWANCE)
     finally:
         assert drv.stop() == 0, drv.output()
         assert dev.stop() == 0, dev.output()
     assert report["header"]["clock mode"] == "realtime"
-    assert by_status(report, "n/a") >= {"LOOP-CLOSED"}, statuses(report)
-    judged = ALL - {"LOOP-CLOSED"}
+    judged = ALL
     lag = suite_answer_lag_max(report)
     if lag is not None and lag > STALL_S:
         assert by_status(report, "pass") >= UNTIMED, (statuses(report), f"answer lag {lag} s")

@@ -151,16 +151,17 @@ class DeviceClient:
         self._sock = None
 
     # --- the cycle -----------------------------------------------------------------------------
-    def read(self, wait: float | None = None) -> p.SampleFrame:
+    def read(self, wait: float = 0.0) -> p.SampleFrame:
         """The next sample.
 
         Lockstep: the answer to the last FORCE, in order, waiting up to the I/O timeout.
         Realtime: the newest sample the drive streamed, as a drive's encoders are sampled on the
-        host's own clock; if none came since the last read it waits up to ``wait`` [s] for one,
-        then gives the last one again (counted in ``samples_repeated``; the ones overtaken are
-        counted in ``samples_skipped``). It never waits longer: a reader held up by the other
-        clock would stay behind for good (every later sample a deadline miss). Only when no
-        sample came for the I/O timeout is it an error.
+        host's own clock; if none came since the last read it waits up to ``wait`` [s] for one
+        (default: not at all), then gives the last one again (counted in ``samples_repeated``;
+        the ones overtaken are counted in ``samples_skipped``). A loop on its own deadlines
+        passes no wait: one that waits for the drive's next sample is paced by the drive's clock
+        once it is late, and never catches up (docs/rig-example.md). Only when no sample came
+        for the I/O timeout is it an error (and before the first sample it waits for one).
         """
         with self._lock:
             self._pump(0.0)
@@ -184,8 +185,9 @@ class DeviceClient:
                     if silent > self.io_timeout / RETRIES and now > self._next_probe:
                         self._send(p.Query())  # a closed port answers "unreachable"
                         self._next_probe = now + self.io_timeout / RETRIES
-                    with contextlib.suppress(DeviceTimeoutError):
-                        self._wait_locked(self._has_sample, "SAMPLE", now + (wait or 0.0))
+                    if wait > 0.0:
+                        with contextlib.suppress(DeviceTimeoutError):
+                            self._wait_locked(self._has_sample, "SAMPLE", now + wait)
             if not self._queue:
                 self.samples_repeated += 1
                 assert self._last is not None

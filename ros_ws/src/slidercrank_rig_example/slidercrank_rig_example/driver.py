@@ -89,8 +89,8 @@ class RigDevice(Device):
         self._call(self.client.write_force, force)
 
     def read(self, period_ns: int) -> tuple[float, ...]:
-        if period_ns:  # realtime: wait for the drive's sample up to half a period, no longer
-            frame = self._call(self.client.read, period_ns * 0.5e-9)
+        if period_ns:  # realtime: the newest sample, no wait (a wait ties the loop to the drive)
+            frame = self._call(self.client.read)
         else:
             frame = self._call(self.client.read_now)
         return frame[1:8]  # theta ... force: the kit's READING_FIELDS order
