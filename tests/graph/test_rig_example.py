@@ -81,7 +81,7 @@ def test_rig_driver_realtime_conforms(tmp_path):
     drv = start_driver(tmp_path, port, *REALTIME_SHARED_MACHINE, *IO_TIMEOUT)
     try:
         # With the suite's closed-loop phase (its default: 10 s under the project's controller
-        # and recorder), which a read that waited for the drive's clock failed (docs/rig-example.md).
+        # and recorder), which a read waiting for the drive's clock failed (docs/rig-example.md).
         rc, report = run_suite(tmp_path, "realtime", "--window", "2", *STALL_ALLOWANCE)
     finally:
         assert drv.stop() == 0, drv.output()

@@ -89,10 +89,9 @@ class RigDevice(Device):
         self._call(self.client.write_force, force)
 
     def read(self, period_ns: int) -> tuple[float, ...]:
-        if period_ns:  # realtime: the newest sample, no wait (a wait ties the loop to the drive)
-            frame = self._call(self.client.read)
-        else:
-            frame = self._call(self.client.read_now)
+        # Realtime: the newest sample, no wait (a wait would tie the kit's loop to the drive's
+        # clock); read(0): the next one the drive sends.
+        frame = self._call(self.client.read if period_ns else self.client.read_now)
         return frame[1:8]  # theta ... force: the kit's READING_FIELDS order
 
     def reset(self, theta0: float, theta_dot0: float) -> bool:
