@@ -9,8 +9,14 @@ import math
 import pytest
 
 from slidercrank_rig_example import cia402
+from slidercrank_rig_example import protocol as p
 from slidercrank_rig_example.cia402 import CONTROLWORD, Command, ErrorCode, State, StateMachine
-from slidercrank_rig_example.device_core import DeviceCore, DeviceParams, ResetRefusal
+from slidercrank_rig_example.device_core import (
+    WATCHDOG_MAX_S,
+    DeviceCore,
+    DeviceParams,
+    ResetRefusal,
+)
 
 CW = CONTROLWORD
 MS = 1_000_000  # ns
@@ -234,3 +240,11 @@ def test_the_sample_counter_runs_on_through_a_reset():
     core.reset(2.0, 0.0)
     assert core.sample().k == 3
     assert core.step(4 * MS).k == 4
+
+
+def test_a_watchdog_beyond_what_hello_can_carry_is_refused_naming_it():
+    # HELLO carries the watchdog in ns as a u32 (<= 4.29 s): 5 s crashed the device at CONNECT.
+    with pytest.raises(ValueError, match="watchdog_timeout"):
+        DeviceParams(watchdog_timeout=5.0)
+    hello = p.Hello(1_000_000, round(WATCHDOG_MAX_S * 1e9), 0, 0, 0)
+    assert p.decode(p.encode(hello, 0))[1] == hello

@@ -43,6 +43,9 @@ RESET_REFUSAL_TEXT = {
 }
 
 
+WATCHDOG_MAX_S = 4.0  # HELLO carries the watchdog in ns as a u32: at most 4.29 s
+
+
 @dataclass(frozen=True, slots=True)
 class DeviceParams:
     """Parameters of the example device process, SI units."""
@@ -70,7 +73,7 @@ class DeviceParams:
             "(0: off)",
             "s",
             0.0,
-            60.0,
+            WATCHDOG_MAX_S,
         ),
     )
     force_limit: float = field(
