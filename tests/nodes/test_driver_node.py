@@ -198,6 +198,26 @@ def test_a_device_that_blocks_longer_than_a_period_is_counted_as_a_stall(kit):
     assert faulted(peer, Fault.DEVICE) is None  # slow is not broken
 
 
+def test_a_loop_behind_its_deadlines_still_takes_the_commands(kit):
+    # Every pass takes 1.5 periods: the realtime loop never finds a deadline ahead (nor a
+    # stall to excuse). It must still take the answers that arrive, or it holds a stale force
+    # and its watchdog trips after command_timeout (the rig example's closed-loop gap).
+    start, spin_until, _ = kit
+    node, (peer,) = start(clock_mode="realtime", command_timeout=0.1)
+    node.device.pause_s = 0.0015  # type: ignore[attr-defined]
+    spin_until(
+        lambda: bool(peer.status) and peer.status[-1].deadline_misses >= 600,
+        "600 deadline misses in the status",
+    )
+    last = peer.status[-1]
+    assert faulted(peer, Fault.COMMAND_TIMEOUT) is None, faulted(peer, Fault.COMMAND_TIMEOUT)
+    assert last.fault == Fault.NONE, last.fault_message
+    assert last.commands_received >= last.samples_published // 2, (
+        last.commands_received,
+        last.samples_published,
+    )
+
+
 def test_a_second_commander_latches_a_fault_naming_both(kit):
     start, spin_until, add_peer = kit
     node, (first,) = start()

@@ -228,8 +228,14 @@ class SampleLoop:
                     break
             else:
                 deadline = t0_wall + (path.k + 1) * dt
-                while (delay := deadline - time.monotonic()) > 0 and not self._stop.is_set():
+                if (delay := deadline - time.monotonic()) <= 0:
+                    # Behind its deadlines the loop does not wait, but what arrived meanwhile
+                    # still counts: a catch-up that took no command would hold a stale force
+                    # and, longer than command_timeout, trip the watchdog (found on the rig).
+                    self._take_commands(wait_set, 0.0)
+                while delay > 0 and not self._stop.is_set():
                     self._take_commands(wait_set, delay)
+                    delay = deadline - time.monotonic()
                 if -delay > dt:
                     self.counters.deadline_misses += 1
                 now = time.monotonic()
