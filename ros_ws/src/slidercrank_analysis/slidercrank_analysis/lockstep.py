@@ -81,18 +81,21 @@ def run_lockstep_offline(
     samples: list[Sample] = []
     commands: list[float] = []
     events: list[TurningPointEvent] = []
+    # The loop runs 10^4-10^5 times per study task: its bound methods are looked up once.
+    keep_sample, keep_command = samples.append, commands.append
+    answer, command, advance = ctrl.step, guard.command, supervisor.step
     sample = supervisor.first()
     for k in range(steps + 1):
         t_ns = k * period_ns
         t = t_ns / NS_PER_S  # the controller's time: the stamp, as it decodes it
         seen = sample if sample.t == t else dataclasses.replace(sample, t=t)
-        samples.append(seen)
-        force = ctrl.step(seen)
-        commands.append(force)
-        events.extend(ctrl.last_events)
+        keep_sample(seen)
+        force = answer(seen)
+        keep_command(force)
+        if ctrl.last_events:
+            events.extend(ctrl.last_events)
         if k == steps:
             break
-        now = t_ns / 1e9
-        guard.command(force, now, 0.0)
-        sample = supervisor.step(now, k + 1)
+        command(force, t, 0.0)
+        sample = advance(t, k + 1)
     return LockstepRun(samples=samples, commands=commands, events=events, controller=ctrl)

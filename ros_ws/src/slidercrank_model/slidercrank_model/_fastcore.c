@@ -15,6 +15,9 @@
  *   pin_state(th, w, wd, F) -> (x_p, v_p, R_x, R_y)                 rod_load.make_pin_state
  *   advance_sample(th, w, F, t) -> Sample(t, th_new, w_new, x_p, v_p, R_x, R_y, F)
  *   sample(t, th, w, x_p, v_p, R_x, R_y, F) -> Sample(...)
+ * and one module function, for the analysis of a run:
+ *   sample_columns(samples, sample_type) -> bytes of len(samples) x 8 doubles (row = one
+ *       sample, SAMPLE_FIELDS order), or None if an item is not exactly sample_type
  * The Sample (a frozen slotted dataclass without __post_init__) is built directly in its slots:
  * its generated __init__ (one object.__setattr__ per field) costs more than the physics. The
  * object is the same as Sample(...)'s (same type, same slot values; equality and hash read them).
@@ -432,10 +435,59 @@ static PyTypeObject StepperType = {
     .tp_methods = Stepper_methods,
 };
 
+/* sample_columns(samples, sample_type): the fields of a list of Samples as one row-major block
+ * of doubles, read from the slots (the analysis takes 40 000 samples of a study task into
+ * arrays; 8 attribute look-ups per sample from Python cost a sixth of the task). A value that
+ * is not a float is converted as float() would; an item of another type gives None (the caller
+ * falls back to attribute access). */
+static PyObject *sample_columns(PyObject *mod, PyObject *const *args, Py_ssize_t nargs) {
+    (void)mod;
+    if (nargs != 2 || !PyList_Check(args[0]) || !PyType_Check(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "sample_columns(samples: list, sample_type: type)");
+        return NULL;
+    }
+    PyObject *list = args[0];
+    PyTypeObject *type = (PyTypeObject *)args[1];
+    Py_ssize_t offsets[8];
+    if (find_slots(type, offsets) < 0) return NULL;
+    Py_ssize_t n = PyList_GET_SIZE(list);
+    PyObject *out = PyBytes_FromStringAndSize(NULL, n * 8 * (Py_ssize_t)sizeof(double));
+    if (out == NULL) return NULL;
+    double *v = (double *)PyBytes_AS_STRING(out);
+    for (Py_ssize_t j = 0; j < n; j++) {
+        PyObject *item = PyList_GET_ITEM(list, j); /* borrowed */
+        if (Py_TYPE(item) != type) {
+            Py_DECREF(out);
+            Py_RETURN_NONE;
+        }
+        for (int i = 0; i < 8; i++) {
+            PyObject *f = *(PyObject **)((char *)item + offsets[i]);
+            if (f == NULL) {
+                Py_DECREF(out);
+                PyErr_Format(PyExc_AttributeError, "sample %zd has no %s", j, SAMPLE_FIELDS[i]);
+                return NULL;
+            }
+            double x = PyFloat_CheckExact(f) ? PyFloat_AS_DOUBLE(f) : PyFloat_AsDouble(f);
+            if (x == -1.0 && PyErr_Occurred()) {
+                Py_DECREF(out);
+                return NULL;
+            }
+            v[j * 8 + i] = x;
+        }
+    }
+    return out;
+}
+
+static PyMethodDef module_methods[] = {
+    {"sample_columns", (PyCFunction)(void (*)(void))sample_columns, METH_FASTCALL,
+     "sample_columns(samples, sample_type) -> bytes of len(samples) x 8 doubles, or None"},
+    {NULL, NULL, 0, NULL},
+};
+
 static struct PyModuleDef fastcore_module = {
     PyModuleDef_HEAD_INIT, "_fastcore",
     "Compiled RK6 plant step, bit-for-bit equal to the Python reference in integrator.py.", -1,
-    NULL,
+    module_methods,
 };
 
 PyMODINIT_FUNC PyInit__fastcore(void) {

@@ -52,6 +52,9 @@ class EmulatedDevice(Device):
             node.theta_dot0,
             dt=node.dt,
             imperfection=self.imperfection,
+            # Sample k at k·period_ns/1e9 s, its stamp's time: the offline loop then hands the
+            # controller the device's sample as it is (no re-stamped copy).
+            step_ns=node.period_ns,
         )
         self._force = 0.0
 

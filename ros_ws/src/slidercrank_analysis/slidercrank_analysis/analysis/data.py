@@ -19,6 +19,8 @@ import numpy.typing as npt
 
 from slidercrank_controller.turning_points import Side
 from slidercrank_interface.names import DEFAULT_NAMESPACE
+from slidercrank_interface.sample import Sample
+from slidercrank_model._fastcore import sample_columns
 from slidercrank_model.params import PlantParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -80,6 +82,8 @@ class SampleArrays:
 
 
 _SAMPLE_FIELDS = ("t", "theta", "theta_dot", "x_p", "v_p", "force", "rod_load_x", "rod_load_y")
+#: The field order of the compiled ``sample_columns`` rows (the Sample's own).
+_ROW_FIELDS = ("t", "theta", "theta_dot", "x_p", "v_p", "rod_load_x", "rod_load_y", "force")
 
 
 @dataclass(frozen=True)
@@ -226,12 +230,7 @@ def run_data_from_samples(
     :param events: the controller's turning-point events (None: not known).
     :param params: the mechanism parameters.
     """
-    # One column at a time (np.fromiter): a third less CPU than rows of tuples (scripts/
-    # bench_analysis.py), the same floats.
-    n_s = len(samples)
-    arrays = SampleArrays(
-        *(np.fromiter(map(attrgetter(f), samples), float, n_s) for f in _SAMPLE_FIELDS)
-    )
+    arrays = _sample_arrays(samples)
     cmd = None
     if commands is not None:
         n = min(len(commands), len(arrays))
@@ -243,6 +242,22 @@ def run_data_from_samples(
         )
     tps = _tp_from_events(list(events)) if events is not None else None
     return RunData(samples=arrays, params=params, turning_points=tps, commands=cmd)
+
+
+def _sample_arrays(samples: Sequence[Any]) -> SampleArrays:
+    # A list of Samples: their slots read in C (a sixth of a study task's CPU by attribute
+    # access, docs/benchmarks-offline.md), the same floats.
+    rows = sample_columns(samples, Sample) if isinstance(samples, list) else None
+    if rows is not None:
+        block = np.frombuffer(rows, float).reshape(len(samples), len(_ROW_FIELDS))
+        column = dict(zip(_ROW_FIELDS, block.T, strict=True))
+        return SampleArrays(*(np.ascontiguousarray(column[f]) for f in _SAMPLE_FIELDS))
+    # Any other sequence of sample-like objects: one column at a time (np.fromiter), a third
+    # less CPU than rows of tuples (scripts/bench_analysis.py), the same floats.
+    n_s = len(samples)
+    return SampleArrays(
+        *(np.fromiter(map(attrgetter(f), samples), float, n_s) for f in _SAMPLE_FIELDS)
+    )
 
 
 def _tp_from_events(events: list[Any]) -> TurningPointArrays:
