@@ -24,7 +24,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import resource
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -33,6 +35,8 @@ from pathlib import Path
 
 import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 import numpy as np
+import pyarrow.parquet as pq
+import yaml
 
 from slidercrank_analysis import study as st
 from slidercrank_analysis.lockstep import run_lockstep_offline
@@ -112,6 +116,184 @@ def step_costs(steps: int = 5000) -> dict[str, float]:
     return out
 
 
+# ---- the robustness study, whole, as its command runs it (issue 28, item 3) --------------------
+
+ROBUSTNESS = st.STUDIES_DIR / "robustness_model_error.yaml"
+TARGET_WALL_S = 60.0  # the issue's goal: the study in <= 60 s on 2 workers
+AIM_CPU_S = 90.0  # this session's aim: <= 45 CPU s per worker, everything included
+
+
+def _tree(cmd: list[str], cwd: Path) -> tuple[float, float, int]:
+    """Wall s, CPU s (user + system of the process and every child it waited for) and the
+    return code of ``cmd``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.monotonic()
+    # No bytecode written into the trees run (the baseline may be another's checkout).
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    rc = subprocess.run(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, check=False).returncode
+    wall = time.monotonic() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, rc
+
+
+def _study_file(tmp: Path, grid: int) -> Path:
+    """The robustness study, its k and m_p grids at ``grid`` points (9: the study as shipped)."""
+    if grid == 9:
+        return ROBUSTNESS
+    doc = yaml.safe_load(ROBUSTNESS.read_text(encoding="utf-8"))
+    for axis in doc["axes"]:
+        if "grid" in axis:
+            axis["grid"]["num"] = grid
+    path = tmp / f"robustness_{grid}x{grid}.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def _study_run(tree: Path, study: Path, out: Path) -> dict[str, float]:
+    """One run of ``slidercrank-study`` of ``tree`` (its own venv) on 2 workers."""
+    python = str(tree / ".venv" / "bin" / "python")
+    cmd = [python, "-m", "slidercrank_analysis.study", str(study), "--out", str(out)]
+    cmd += ["--figures", str(out / "fig"), "--workers", "2", "--no-progress"]
+    wall, cpu, rc = _tree(cmd, tree)
+    table = pq.read_table(out / "results.parquet")
+    task_cpu = table.column("cpu_s").to_numpy()
+    return {"wall": wall, "cpu": cpu, "rc": rc, "tasks": table.num_rows, "sum": task_cpu.sum()}
+
+
+def _same_results(a: Path, b: Path) -> bool:
+    """Every column but the tasks' CPU seconds equal (the figures, to the bit)."""
+    ta, tb = (pq.read_table(p / "results.parquet") for p in (a, b))
+    keep = [c for c in ta.column_names if c != "cpu_s"]
+    return bool(ta.select(keep).equals(tb.select(keep)))
+
+
+def _split(tmp: Path, study_path: Path) -> dict[str, float]:
+    """Where a task's CPU goes, in this process: one task of each strategy (CPU s per task), and
+    the fixed costs of a run (imports, cluster start-up, figures; CPU s per run)."""
+    from slidercrank_analysis.analysis import analyse, run_data_from_samples
+    from slidercrank_analysis.study.spec import build_table, figures_of_merit
+
+    study = st.load_study(study_path)
+    firsts: dict[str, st.Task] = {}
+    for task in study.tasks:
+        firsts.setdefault(str(task.labels["strategy"]), task)
+    store = st.Store(tmp / "split")
+    store.create(study)
+    parts = {"tables": 0.0, "simulation": 0.0, "merit": 0.0, "store": 0.0}
+    clock = time.process_time
+    for task in firsts.values():
+        spec = task.spec
+        t0 = clock()
+        tables = {s: build_table(s, spec["params"][s]) for s in st.SECTIONS}
+        t1 = clock()
+        run = run_lockstep_offline(
+            tables["plant"], tables["imperfection"], tables["node"], tables["controller"],
+            int(spec["steps"]),
+        )  # fmt: skip
+        t2 = clock()
+        data = run_data_from_samples(run.samples, run.commands, run.events, tables["plant"])
+        result = figures_of_merit(analyse(data, cycles=int(spec["cycles"])), spec["outputs"])
+        t3 = clock()
+        store.write(task, {**result, "cpu_s": t3 - t0})
+        t4 = clock()
+        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+            parts[key] += dt / len(firsts)
+    py = sys.executable
+    here = Path(__file__).resolve().parents[1]
+    imports = "import slidercrank_analysis.study.cli, dask.distributed"
+    parts["imports"] = _tree([py, "-c", imports], here)[1]
+    cluster = (
+        "import logging; from dask.distributed import Client, LocalCluster; "
+        "from slidercrank_analysis.study.run import _warm_up; "
+        "c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, "
+        "dashboard_address=None, silence_logs=logging.ERROR); cl = Client(c); "
+        "cl.run(_warm_up); cl.close(); c.close()"
+    )
+    parts["cluster"] = _tree([py, "-c", cluster], here)[1] - parts["imports"]
+    table = store.collect(study)
+    t0 = clock()
+    st.plot_study(study, table, tmp / "split-fig")
+    parts["figures"] = clock() - t0
+    return parts
+
+
+def robustness(baseline: Path | None, grid: int, repeats: int) -> int:
+    """The robustness study on 2 workers, this tree beside ``baseline`` (today's path)."""
+    tmp = Path(tempfile.mkdtemp(prefix="bench_study_robustness_"))
+    here = Path(__file__).resolve().parents[1]
+    trees = {"new": here, **({"today": baseline.resolve()} if baseline else {})}
+    full = len(st.load_study(ROBUSTNESS).tasks)
+    runs: dict[str, list[dict[str, float]]] = {k: [] for k in trees}
+    try:
+        study_path = _study_file(tmp, grid)
+        n = len(st.load_study(study_path).tasks)
+        print(f"# robustness study: {n} of its {full} tasks of 40 s, 2 workers; load {_load()}")
+        for rep in range(repeats):
+            for name, tree in trees.items():
+                r = _study_run(tree, study_path, tmp / f"{name}-{rep}")
+                runs[name].append(r)
+                print(
+                    f"  {name} ({tree}), run {rep + 1}: wall {r['wall']:.1f} s, CPU "
+                    f"{r['cpu']:.1f} s (tasks {r['sum']:.1f}), rc {r['rc']:.0f}, "
+                    f"load {_load()}",
+                    flush=True,
+                )
+        same = (
+            all(_same_results(tmp / f"new-{i}", tmp / f"today-{i}") for i in range(repeats))
+            if baseline
+            else None
+        )
+        parts = _split(tmp, study_path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    def row(name: str) -> tuple[float, float, float, float]:
+        wall = float(np.median([r["wall"] for r in runs[name]]))
+        cpu = float(np.median([r["cpu"] for r in runs[name]]))
+        per_task = float(np.median([r["sum"] / r["tasks"] for r in runs[name]]))
+        fixed = cpu - float(np.median([r["sum"] for r in runs[name]]))
+        return wall, cpu, per_task, fixed + per_task * full
+
+    print()
+    print("| robustness study, 2 workers | " + " | ".join(trees) + " |")
+    print("|---|" + "---|" * len(trees))
+    rows = {name: row(name) for name in trees}
+    for i, what in enumerate(
+        ("wall s", "CPU s, whole process tree", "task CPU s (mean)", f"CPU s for {full} tasks")
+    ):
+        print(f"| {what} | " + " | ".join(f"{rows[k][i]:.3f}" for k in trees) + " |")
+    if baseline:
+        print(f"| results equal to today's (every figure, bit for bit) | {same} | |")
+    print()
+    print("Where the CPU goes (this tree, in-process; the first task of each strategy):")
+    for key, what in (
+        ("imports", "start-up and imports of the study command [s per run]"),
+        ("cluster", "2 workers spawned, imports, closed [s per run]"),
+        ("tables", "parameter tables [s per task]"),
+        ("simulation", "lockstep: plant + guard + imperfection + controller [s per task]"),
+        ("merit", "run data + analysis + figures of merit [s per task]"),
+        ("store", "the task's Parquet part [s per task]"),
+        ("figures", "the five heatmaps [s per run]"),
+    ):
+        print(f"  {what}: {parts[key]:.3f}")
+    wall, _, _, total = rows["new"]
+    print()
+    extrapolated = "" if n == full else f" (extrapolated from {n} tasks)"
+    print(f"Verdict{extrapolated}:")
+    if n == full:
+        print(f"  wall {wall:.1f} s <= {TARGET_WALL_S:g} s: {'PASS' if wall <= 60 else 'FAIL'}")
+    print(
+        f"  CPU {total:.1f} s / 2 = {total / 2:.1f} s <= {TARGET_WALL_S:g} s (load-independent):"
+        f" {'PASS' if total / 2 <= TARGET_WALL_S else 'FAIL'}"
+    )
+    print(f"  CPU {total:.1f} s <= {AIM_CPU_S:g} s (the aim, margin): "
+          f"{'PASS' if total <= AIM_CPU_S else 'FAIL'}")  # fmt: skip
+    print(f"# load average after {_load()}")
+    ok = all(r["rc"] == 0 for rs in runs.values() for r in rs) and same is not False
+    return 0 if ok else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its table."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -119,7 +301,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=10.0, help="mechanism s per run (10)")
     ap.add_argument("--repeats", type=int, default=2, help="alternations 1 / 2 workers (2)")
     ap.add_argument("--serial-tasks", type=int, default=4, help="runs timed serially (4)")
+    ap.add_argument(
+        "--robustness", action="store_true", help="time the robustness study instead (below)"
+    )
+    ap.add_argument(
+        "--baseline", type=Path, default=None, help="--robustness: a checkout of today's path "
+        "with its own .venv (scripts/setup.sh), e.g. /work/main; run beside this tree",
+    )  # fmt: skip
+    ap.add_argument("--grid", type=int, default=9, help="--robustness: k, m_p points (9)")
     args = ap.parse_args(argv)
+    if args.robustness:
+        return robustness(args.baseline, args.grid, args.repeats)
     print(f"# bench_study: {os.cpu_count()} cores, load average before {_load()}")
     tmp = Path(tempfile.mkdtemp(prefix="bench_study_"))
     try:

@@ -1,5 +1,7 @@
 """Types of the compiled plant step (``_fastcore.c``, see ``integrator.make_compiled_stepper``)."""
 
+from typing import Any
+
 from slidercrank_interface.sample import Sample
 
 class Stepper:
@@ -38,3 +40,5 @@ class Stepper:
     def pin_state(
         self, theta: float, theta_dot: float, theta_ddot: float, force: float, /
     ) -> tuple[float, float, float, float]: ...
+
+def sample_columns(samples: list[Any], sample_type: type[Sample], /) -> bytes | None: ...
