@@ -39,6 +39,7 @@ import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import lockstep
 from slidercrank_analysis import study as st
+from slidercrank_analysis.study.spec import build_table
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits
 from slidercrank_interface.sample import Sample
@@ -161,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
 
     spec = best_task("robustness_model_error.yaml", args.task)
     spec["steps"] = round(args.duration * float(spec["params"]["node"]["rate_hz"]))
-    tables = {s: st._build(s, spec["params"][s]) for s in st.SECTIONS}
+    tables = {s: build_table(s, spec["params"][s]) for s in st.SECTIONS}
     plant, node, ctrl = tables["plant"], tables["node"], tables["controller"]
     # The rig of rig_imperfections.yaml: noise 1x, lag 5 ms, delay 2, 12-bit / 10 µm encoders.
     rig_noise = ImperfectionParams(
@@ -253,20 +254,6 @@ def main(argv: list[str] | None = None) -> int:
 
         measure(f"lockstep step, whole loop ({what})", loop, old_path(loop))
         loops.append(rows[-1])
-
-    class StampedPlantCore(PlantCore):
-        """PlantCore stamping its samples as the graph does, so the loop need not re-stamp."""
-
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs, step_ns=node.period_ns)
-
-    def stamped_loop() -> lockstep.LockstepRun:
-        with plant_class(StampedPlantCore):
-            return lockstep.run_lockstep_offline(plant, perfect, node, ctrl, n)
-
-    a_run, b_run = stamped_loop(), lockstep.run_lockstep_offline(plant, perfect, node, ctrl, n)
-    assert (a_run.samples, a_run.commands) == (b_run.samples, b_run.commands), "stamping changed it"
-    measure("lockstep step, whole loop (perfect), PlantCore(step_ns=period)", stamped_loop, None)
 
     # One study task (lockstep run + report figures), and the report figures alone.
     run = lockstep.run_lockstep_offline(plant, tables["imperfection"], node, ctrl, spec["steps"])
