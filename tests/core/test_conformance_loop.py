@@ -7,10 +7,9 @@ import math
 
 import pytest
 
-from slidercrank_bringup.conformance.closed_loop import ClosedLoop
 from slidercrank_bringup.conformance.contract import load_contract
 from slidercrank_bringup.conformance.loop import loop_closed
-from slidercrank_bringup.conformance.observations import Context, StatusRecord
+from slidercrank_bringup.conformance.observations import ClosedLoop, Context, StatusRecord
 from slidercrank_bringup.conformance.records import NS, Geometry
 from slidercrank_bringup.conformance.registry import BlockedError
 

@@ -199,8 +199,10 @@ clauses:
     read_only: not_applicable
     needs: [IF-COMMAND-TOPIC, DATA-RANGE]   # (a piston in mm moves 1000 x: no rest, no scale)
     # pulses of +-fraction_of_limit * force_limit for pulse_s each, free_s of free motion after
-    # each, each from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s)
-    tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 1.0, settle_s: 3.0,
+    # each, each from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s, after a
+    # reset to rest where the driver accepts one); free_s 0.5: the emulator swings through ~5
+    # turning points in it, and a rig damped faster gains nothing from a longer one
+    tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 0.5, settle_s: 3.0,
                  rest_v_p_m_s: 0.03, min_displacement_m: 5.0e-4}
   - id: CMD-HOLD
     section: "6"

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from slidercrank_bringup.conformance.observations import Applied, Counted
 from slidercrank_bringup.conformance.records import (
     AWAKE_GAP_S,
     NS,
@@ -473,6 +474,33 @@ def applied_within(
         f"held over {values['samples']} samples",
         values,
     )
+
+
+def judge_applied(a: Applied, what: str = "the force") -> Verdict:
+    """:func:`applied_within` on an :class:`~.observations.Applied` (failed when fewer samples
+    came than the phase waited for)."""
+    if a.came < a.wanted:
+        return Verdict(False, f"only {a.came} of {a.wanted} samples came")
+    return applied_within(
+        np.asarray(a.sample_t, dtype=np.int64),
+        np.asarray(a.efforts, dtype=float),
+        a.answer_t,
+        a.expected,
+        a.latency_ns,
+        a.tol,
+        what=what,
+    )
+
+
+def judge_count(c: Counted) -> tuple[str, bool]:
+    """One counter increment of a :class:`~.observations.Counted`: its note, and whether it is
+    within [sent, sent + late] (True when there was no plant_status to check it by)."""
+    if c.increment is None:
+        return f"{c.key} not checked (no plant_status)", True
+    note = f"{c.key} +{c.increment} for {c.sent} sent"
+    if c.late:
+        note += f" (+ up to {c.late} of the suite's own late answers)"
+    return note, c.sent <= c.increment <= c.sent + c.late
 
 
 def stays(

@@ -12,13 +12,10 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from slidercrank_bringup.conformance.observations import StatusRecord
+from slidercrank_bringup.conformance.observations import ClosedLoop
 from slidercrank_bringup.conformance.probe import Policy
 from slidercrank_bringup.conformance.session import Session
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
@@ -27,26 +24,6 @@ from slidercrank_interface import interface as itf
 
 #: How long the controller commands alone before a hand-over fault is cleared [s].
 HANDOVER_S = 0.2
-
-
-@dataclass(frozen=True)
-class ClosedLoop:
-    """What the closed-loop phase saw."""
-
-    seconds: float
-    """Mechanism time asked for [s]."""
-    failure: str
-    """Why the loop could not be run ('' when it ran)."""
-    statuses: tuple[StatusRecord, ...] = ()
-    """plant_status over the loop (from the controller's first command on)."""
-    theta: tuple[float, ...] = ()
-    t_s: tuple[float, ...] = ()
-    """The crank angle over the loop and its stamps [s]."""
-    lost: dict[str, int | None] = field(default_factory=dict)
-    """Messages lost in the recording per sensor / command topic (None: not countable)."""
-    recorded: dict[str, int] = field(default_factory=dict)
-    bag: str = ""
-    mode: str = "realtime"
 
 
 def _specs(s: Session, out: Path) -> dict[str, Any]:
@@ -147,14 +124,3 @@ def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
         bag=str(out / "bag"),
         mode=s.mode,
     )
-
-
-def rotated(c: ClosedLoop) -> bool:
-    """The crank rotated continuously at some point of the loop (two dead centres in a row)."""
-    from slidercrank_analysis.analysis import dead_centre_passages, rotation_onset
-
-    if len(c.t_s) < 2:
-        return False
-    t = np.asarray(c.t_s) - c.t_s[0]
-    onset = rotation_onset(dead_centre_passages(t, np.asarray(c.theta)), float(t[-1]))
-    return bool(onset.reached)

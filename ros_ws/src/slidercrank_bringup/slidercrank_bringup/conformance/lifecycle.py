@@ -1,97 +1,72 @@
 """Checks of the lifecycle (contract §8): the state while commands are applied, and a deactivate /
-activate round trip judged on the piston effort."""
+activate round trip judged on the piston effort (what :mod:`.command_phases` observed)."""
 
 from __future__ import annotations
 
-import time
-
 from lifecycle_msgs.msg import State as LcState
-from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import GetState
 
-from slidercrank_bringup.conformance.checks import JointRecord, Verdict
-from slidercrank_bringup.conformance.observations import Context, DiagRecord
-from slidercrank_bringup.conformance.probe import Policy
+from slidercrank_bringup.conformance.checks import Verdict, judge_applied
+from slidercrank_bringup.conformance.observations import (
+    Activated,
+    Context,
+    Deactivated,
+    LifecycleState,
+)
 from slidercrank_bringup.conformance.registry import BlockedError, clause
-from slidercrank_bringup.conformance.session import Session
+
+
+def _state_text(st: LifecycleState) -> str:
+    return f"state {st.id} {st.label!r}" if st.answered else "get_state not answered"
 
 
 @clause("LC-STATE")
-def lc_state(ctx: Context, s: Session) -> Verdict:
-    res = s.call(GetState, f"{s.fqn}/get_state", GetState.Request())
-    if res is None:
+def lc_state(ctx: Context, o: LifecycleState) -> Verdict:
+    if not o.answered:
         return Verdict(False, "get_state not answered")
-    state = res.current_state
-    ok = state.id == LcState.PRIMARY_STATE_ACTIVE and state.label == "active"
-    return Verdict(ok, f"state {state.id} {state.label!r} while commands are applied")
+    ok = o.id == LcState.PRIMARY_STATE_ACTIVE and o.label == "active"
+    return Verdict(ok, f"{_state_text(o)} while commands are applied")
 
 
 @clause("LC-INACTIVE")
-def lc_inactive(ctx: Context, s: Session) -> Verdict:
-    s.wait_samples(s.switch(Policy(answer=True, force=s.force)), 10)
-    res = s.transition(Transition.TRANSITION_DEACTIVATE)
-    t_resp = time.time_ns()
-    m = s.mark()
+def lc_inactive(ctx: Context, o: Deactivated) -> Verdict:
+    """Judged on the samples the driver sent after it answered the deactivate; none of them
+    when samples did come is the suite behind the driver (blocked), no sample at all a driver
+    that stopped publishing (fail)."""
     problems = []
-    if res is None or not res.success:
+    if not o.transition_ok:
         problems.append("deactivate refused or unanswered")
-    state = s.call(GetState, f"{s.fqn}/get_state", GetState.Request())
-    if state is None or state.current_state.id != LcState.PRIMARY_STATE_INACTIVE:
-        problems.append(f"get_state: {getattr(state, 'current_state', None)}")
-    n = int(s.tol("LC-INACTIVE", "samples"))
-
-    def sent_after() -> list[JointRecord]:
-        return [r for r in s.probe.js[m.js :] if r.source_ns > t_resp]
-
-    # Judged on samples the driver sent after it answered; a suite behind the driver first
-    # takes the ones still queued from before (the window extends until n such have come).
-    s.wait(lambda: len(sent_after()) >= n, s.sample_timeout(n))
-    after = sent_after()
-    came = len(s.probe.js) - m.js
-    if not after and came == 0:
+    if not o.state.answered or o.state.id != LcState.PRIMARY_STATE_INACTIVE:
+        problems.append(f"get_state: {_state_text(o.state)}")
+    if not o.efforts_after and o.came == 0:
         problems.append("samples stopped while inactive")
-    elif not after:
+    elif not o.efforts_after:
         raise BlockedError(
-            f"{came} samples received after the deactivate answer, none sent after it within "
-            f"{s.sample_timeout(n):.0f} s: the suite is behind the driver, nothing to judge"
+            f"{o.came} samples received after the deactivate answer, none sent after it within "
+            f"{o.waited_s:.0f} s: the suite is behind the driver, nothing to judge"
         )
-    wrong = sum(1 for r in after if abs(s.effort(r)) > s.force_tol)
+    wrong = sum(1 for e in o.efforts_after if abs(e) > o.tol)
     if wrong:
-        problems.append(f"{wrong} of {len(after)} samples applied a force while inactive")
-    st = s.fresh_status(s.latest_stamp(), timeout=3.0)
-    if st is not None and st.lifecycle_state != LcState.PRIMARY_STATE_INACTIVE:
-        problems.append(f"plant_status lifecycle_state {st.lifecycle_state}")
-    # The /diagnostics sent with that status (or after it): it may come a little later.
-    since = st.stamp_ns if st else 0
-
-    def diags_since() -> list[DiagRecord]:
-        return [d for d in s.probe.diag if d.stamp_ns >= since and d.received_ns > m.t_ns]
-
-    s.wait(lambda: bool(diags_since()), 3.0)
-    diags = diags_since()
-    if diags and diags[-1].level != 1:
-        problems.append(f"/diagnostics level {diags[-1].level} while inactive (want WARN)")
+        problems.append(f"{wrong} of {len(o.efforts_after)} samples applied a force while inactive")
+    if o.status_lifecycle is not None and o.status_lifecycle != LcState.PRIMARY_STATE_INACTIVE:
+        problems.append(f"plant_status lifecycle_state {o.status_lifecycle}")
+    if o.diag_level is not None and o.diag_level != 1:
+        problems.append(f"/diagnostics level {o.diag_level} while inactive (want WARN)")
     return Verdict(
         not problems,
         "; ".join(problems)
-        or f"inactive: {len(after)} samples published, all 0 N despite {s.force:g} N commands",
+        or f"inactive: {len(o.efforts_after)} samples published, all 0 N despite {o.force:g} N "
+        "commands",
     )
 
 
 @clause("LC-ACTIVE")
-def lc_active(ctx: Context, s: Session) -> Verdict:
-    res = s.transition(Transition.TRANSITION_ACTIVATE)
-    t_resp = time.time_ns()
-    # From the first sample sent after the answer: an inactive driver does not wait for
-    # answers, so what is still queued at the suite is of the inactive state (SRV-CLEAR-FAULT).
-    m = s.mark_after(t_resp)
+def lc_active(ctx: Context, o: Activated) -> Verdict:
     problems = []
-    if res is None or not res.success:
+    if not o.transition_ok:
         problems.append("activate refused or unanswered")
-    state = s.call(GetState, f"{s.fqn}/get_state", GetState.Request())
-    if state is None or state.current_state.id != LcState.PRIMARY_STATE_ACTIVE:
-        problems.append(f"get_state: {getattr(state, 'current_state', None)}")
-    v = s.applied_since(m, "once active, the force")
+    if not o.state.answered or o.state.id != LcState.PRIMARY_STATE_ACTIVE:
+        problems.append(f"get_state: {_state_text(o.state)}")
+    v = judge_applied(o.applied, "once active, the force")
     if not v.ok:
         problems.append(v.detail)
     return Verdict(not problems, "; ".join(problems) or v.detail)

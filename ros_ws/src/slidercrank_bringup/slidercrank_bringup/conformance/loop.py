@@ -3,8 +3,9 @@ against the driver as in the main job (:mod:`.closed_loop`)."""
 
 from __future__ import annotations
 
-from slidercrank_bringup.conformance.closed_loop import ClosedLoop, rotated
-from slidercrank_bringup.conformance.observations import Context
+import numpy as np
+
+from slidercrank_bringup.conformance.observations import ClosedLoop, Context
 from slidercrank_bringup.conformance.records import Verdict
 from slidercrank_bringup.conformance.registry import BlockedError, clause
 from slidercrank_msgs.msg import PlantStatus
@@ -71,3 +72,14 @@ def loop_closed(ctx: Context, c: ClosedLoop) -> Verdict:
         f"deadline misses, 0 lost in the recording{note}",
         values,
     )
+
+
+def rotated(c: ClosedLoop) -> bool:
+    """The crank rotated continuously at some point of the loop (two dead centres in a row)."""
+    from slidercrank_analysis.analysis import dead_centre_passages, rotation_onset
+
+    if len(c.t_s) < 2:
+        return False
+    t = np.asarray(c.t_s) - c.t_s[0]
+    onset = rotation_onset(dead_centre_passages(t, np.asarray(c.theta)), float(t[-1]))
+    return bool(onset.reached)

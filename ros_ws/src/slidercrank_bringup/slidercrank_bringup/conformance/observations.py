@@ -154,3 +154,219 @@ class FaultHold:
     statuses: tuple[StatusRecord, ...]
     diags: tuple[DiagRecord, ...]
     answers: tuple[Answer, ...] = field(default=())
+
+
+@dataclass(frozen=True)
+class Applied:
+    """Commands the suite sent and the piston efforts that followed (CMD-RESPONSE and the other
+    effort clauses; judged by :func:`.checks.judge_applied`)."""
+
+    sample_t: tuple[int, ...]
+    """The samples' times [ns] (stamps; in one time base with :attr:`answer_t`)."""
+    efforts: tuple[float, ...]
+    """Their piston efforts [N]."""
+    answer_t: tuple[int, ...]
+    """When each command of the phase was answered [ns]."""
+    expected: float
+    """The force the commands must show as [N]."""
+    latency_ns: int
+    """The command-to-effort latency the contract allows in this clock mode [ns]."""
+    tol: float
+    """|effort - expected| allowed [N]."""
+    came: int
+    """Samples received in the phase."""
+    wanted: int
+    """Samples the phase waited for."""
+
+
+@dataclass(frozen=True)
+class Counted:
+    """A counter of plant_status over a phase: its increment and what it must count."""
+
+    key: str
+    increment: int | None
+    """None: no plant_status before and after the phase."""
+    sent: int
+    """Commands the counter must count."""
+    late: int
+    """The suite's own answers a realtime driver rightly rejected as stale (also counted)."""
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """CMD-CLAMP: twice the limit either way, and commands_clamped over both."""
+
+    limit: float
+    high: Applied
+    low: Applied
+    counted: Counted
+
+
+@dataclass(frozen=True)
+class Rejecting:
+    """CMD-NONFINITE, CMD-STALE: a held force while commands the driver must reject are sent."""
+
+    hold: Applied
+    held_after_first: tuple[float, ...]
+    """Efforts of the samples after the first answer of the phase [N]."""
+    counted: Counted
+    fault: int
+    """plant_status fault after the phase (FAULT_NONE when none came)."""
+    fault_message: str
+
+
+@dataclass(frozen=True)
+class Reset:
+    """SRV-RESET: a reset one or more turns away, then a NaN one, then back."""
+
+    target: float
+    """theta0 asked [rad]."""
+    answered: bool
+    success: bool
+    message: str
+    after_theta: tuple[float, ...]
+    """θ of the samples sent between the call and ``samples`` samples after its answer [rad]."""
+    after_theta_dot: tuple[float, ...]
+    nan_answered: bool
+    nan_success: bool
+    nan_message: str
+    back_success: bool
+    """The reset back to the start angle succeeded."""
+
+
+@dataclass(frozen=True)
+class Trip:
+    """CMD-WATCHDOG, CMD-WATCHDOG-FRESH: valid commands stop, the force must drop to 0 N."""
+
+    what: str
+    delay_s: float | None
+    """From the last valid command to the first 0 N sample (None: it never came)."""
+    timeout_s: float
+    early_s: float
+    margin_s: float
+    fault: int | None
+    """plant_status fault after the drop (None: no status)."""
+    cleared_after: bool | None = None
+    """The suite's clear_fault afterwards succeeded (None: not tried)."""
+
+
+@dataclass(frozen=True)
+class ServiceAnswer:
+    """A response of clear_fault (answered False: none within the timeout)."""
+
+    answered: bool
+    success: bool = False
+    cleared_fault: int = 0
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class FaultCleared:
+    """SRV-CLEAR-FAULT: clear_fault on the latched fault, the force after it, a second call."""
+
+    latched: bool
+    first: ServiceAnswer
+    applied: Applied
+    second: ServiceAnswer
+    fault_after: int | None
+    """plant_status fault after both calls (None: no status)."""
+
+
+@dataclass(frozen=True)
+class LifecycleState:
+    """A get_state answer (answered False: none)."""
+
+    answered: bool
+    id: int = 0
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class Deactivated:
+    """LC-INACTIVE: deactivate while a force is commanded."""
+
+    force: float
+    tol: float
+    transition_ok: bool
+    state: LifecycleState
+    efforts_after: tuple[float, ...]
+    """Efforts of the samples the driver sent after it answered the transition [N]."""
+    came: int
+    """Samples received after the answer (also those sent before it)."""
+    waited_s: float
+    status_lifecycle: int | None
+    """plant_status lifecycle_state after (None: no status)."""
+    diag_level: int | None
+    """The level of the driver's /diagnostics sent with or after that status (None: none)."""
+
+
+@dataclass(frozen=True)
+class Activated:
+    """LC-ACTIVE: activate, and the force applied again."""
+
+    transition_ok: bool
+    state: LifecycleState
+    applied: Applied
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """One publisher or subscription of a contract topic in the driver's namespace."""
+
+    node: str
+    """The endpoint's node, fully qualified."""
+    own: bool
+    """It is the driver's (for a read-only source: any node but the suite's)."""
+    topic_type: str
+    reliability: str
+    """The offered QoS reliability by name ("RELIABLE", "BEST_EFFORT")."""
+    durability: str
+
+
+@dataclass(frozen=True)
+class GraphView:
+    """The graph as the suite saw it at one instant (IF-*, QOS-* clauses)."""
+
+    full_names: Mapping[str, str]
+    """The full name of each contract topic (by its key: "joint_states" ...) in the namespace."""
+    publishers: Mapping[str, tuple[Endpoint, ...]]
+    """By contract topic key."""
+    subscribers: Mapping[str, tuple[Endpoint, ...]]
+
+
+@dataclass(frozen=True)
+class NodeSeen:
+    """IF-NODE: the driver's node discovered within the discovery timeout, and the others seen."""
+
+    found: bool
+    others: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Served:
+    """IF-SERVICES: the full name of each contract service and the types the driver's node
+    serves under each name (once they were all there, or at the discovery timeout)."""
+
+    names: Mapping[str, str]
+    """Contract service key -> full name."""
+    served: Mapping[str, tuple[str, ...]]
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """What the closed-loop phase saw."""
+
+    seconds: float
+    """Mechanism time asked for [s]."""
+    failure: str
+    """Why the loop could not be run ('' when it ran)."""
+    statuses: tuple[StatusRecord, ...] = ()
+    """plant_status over the loop (from the controller's first command on)."""
+    theta: tuple[float, ...] = ()
+    t_s: tuple[float, ...] = ()
+    """The crank angle over the loop and its stamps [s]."""
+    lost: dict[str, int | None] = field(default_factory=dict)
+    """Messages lost in the recording per sensor / command topic (None: not countable)."""
+    recorded: dict[str, int] = field(default_factory=dict)
+    bag: str = ""
+    mode: str = "realtime"

@@ -3,7 +3,10 @@ and returns a frozen observation (:mod:`.observations`) that the checks judge.
 
 - :func:`observe_window`: answering 0 N for ``--window`` s (and until it holds enough samples);
 - :func:`actuate`: force pulses from near rest and the free motion after them;
-- :func:`fault_hold`: valid commands again after the watchdog latched its fault.
+- :func:`fault_hold`: valid commands again after the watchdog latched its fault;
+- :func:`node_seen`, :func:`graph_view`, :func:`served`: the graph (the interface clauses).
+
+The command, fault and lifecycle phases are :mod:`.command_phases`.
 """
 
 from __future__ import annotations
@@ -13,11 +16,23 @@ import time
 import numpy as np
 
 from slidercrank_bringup.conformance import checks as chk
-from slidercrank_bringup.conformance.observations import FaultHold, Motion, Pulse, Window
-from slidercrank_bringup.conformance.probe import Mark, Policy
+from slidercrank_bringup.conformance.contract import resolve
+from slidercrank_bringup.conformance.interface import missing_services
+from slidercrank_bringup.conformance.observations import (
+    Endpoint,
+    FaultHold,
+    GraphView,
+    Motion,
+    NodeSeen,
+    Pulse,
+    Served,
+    Window,
+)
+from slidercrank_bringup.conformance.probe import NODE_NAME, Mark, Policy
 from slidercrank_bringup.conformance.records import NS, JointRecord, RodRecord
-from slidercrank_bringup.conformance.session import Session
+from slidercrank_bringup.conformance.session import Session, join
 from slidercrank_interface import interface as itf
+from slidercrank_msgs.srv import ResetPlant
 
 JOINTS = (itf.CRANK_JOINT, itf.PISTON_JOINT)
 GIVE_UP_WALL_S = 120.0
@@ -145,10 +160,23 @@ def _settle(s: Session, rest_v: float, n_max: int) -> float:
     return max((_v_p(r) for r in s.probe.js[-recent:]), default=0.0)
 
 
+def _reset_to_rest(s: Session, theta: float) -> bool:
+    """Ask the driver to reset to ``theta`` at rest (a lightly damped mechanism otherwise swings
+    for seconds before it settles: most of the lockstep suite's time went into that wait); a
+    driver that refuses (the contract allows it) is waited for instead (:func:`_settle`)."""
+    m = s.switch(Policy(answer=True, force=0.0))
+    res = s.call(
+        ResetPlant, join(s.ns, itf.SERVICE_RESET), ResetPlant.Request(theta0=theta, theta_dot0=0.0)
+    )
+    s.wait_samples(m, 5)
+    return bool(res is not None and res.success)
+
+
 def actuate(s: Session, w: Window) -> Motion:
     """Force pulses of ±``fraction_of_limit`` × force_limit for ``pulse_s`` each, each from near
     rest and followed by ``free_s`` of free motion at 0 N; the window's samples come first, so
-    that the encoders and the load cell are judged over all the motion seen.
+    that the encoders and the load cell are judged over all the motion seen. Before each pulse
+    the driver is asked to reset to the centre of the window's swing at rest.
 
     A pulse is judged over its first ``pulse_s`` of applied force: a suite late with its next
     answer holds the force longer on a realtime driver, which then does not matter."""
@@ -164,7 +192,13 @@ def actuate(s: Session, w: Window) -> Motion:
     start = s.mark()
     marks: list[tuple[float, Mark]] = []
     settle_v = 0.0
+    # The centre of the window's swing: near the mechanism's rest angle.
+    rest_theta = None
+    if w.arrays is not None and len(w.arrays.theta):
+        rest_theta = 0.5 * float(np.min(w.arrays.theta) + np.max(w.arrays.theta))
     for f in (force, -force):
+        if rest_theta is not None:
+            _reset_to_rest(s, rest_theta)
         settle_v = max(settle_v, _settle(s, rest_v, n_settle))
         m = s.switch(Policy(answer=True, force=0.0, queue=[f] * n_pulse))
         marks.append((f, m))
@@ -223,3 +257,61 @@ def fault_hold(s: Session, latched: bool) -> FaultHold:
         statuses=tuple(st for st in s.probe.status if st.stamp_ns >= first),
         diags=tuple(d for d in s.probe.diag if d.received_ns >= m.t_ns),
     )
+
+
+def node_seen(s: Session) -> NodeSeen:
+    """Wait up to the discovery timeout for the driver's node; the other nodes seen."""
+    found = s.wait(
+        lambda: (s.node_name, s.ns) in s.probe.get_node_names_and_namespaces(),
+        s.args.discovery_timeout,
+        what=f"the plant node {s.fqn}",
+    )
+    others = sorted(
+        f"{ns.rstrip('/')}/{n}"
+        for n, ns in s.probe.get_node_names_and_namespaces()
+        if not n.startswith(NODE_NAME)
+    )
+    return NodeSeen(found, tuple(others))
+
+
+def graph_view(s: Session) -> GraphView:
+    """The endpoints of every contract topic in the driver's namespace, now."""
+    names: dict[str, str] = {}
+    pubs: dict[str, tuple[Endpoint, ...]] = {}
+    subs: dict[str, tuple[Endpoint, ...]] = {}
+    for key, spec in s.contract.topics.items():
+        name = resolve(spec["name"])
+        names[key] = join(s.ns, name)
+        for publishers, into in ((True, pubs), (False, subs)):
+            infos = s.endpoints(name, publishers)
+            own = {id(i) for i in s.own(infos)}
+            into[key] = tuple(
+                Endpoint(
+                    node=f"{i.node_namespace.rstrip('/')}/{i.node_name}",
+                    own=id(i) in own,
+                    topic_type=i.topic_type,
+                    reliability=i.qos_profile.reliability.name,
+                    durability=i.qos_profile.durability.name,
+                )
+                for i in infos
+            )
+    return GraphView(full_names=names, publishers=pubs, subscribers=subs)
+
+
+def served(s: Session) -> Served:
+    """The services of the driver's node; waits up to the discovery timeout for the contract's
+    (a driver just configured creates them after its topics, and their discovery may come
+    later: seen at load ~10)."""
+    names = {
+        key: join(s.ns, resolve(spec["name"]))
+        if "name" in spec
+        else join(s.fqn, spec["node_relative"])
+        for key, spec in s.contract.services.items()
+    }
+
+    def now() -> Served:
+        by_node = s.probe.get_service_names_and_types_by_node(s.node_name, s.ns)
+        return Served(names, {n: tuple(types) for n, types in by_node})
+
+    s.wait(lambda: not missing_services(s.ctx, now()), s.args.discovery_timeout)
+    return now()

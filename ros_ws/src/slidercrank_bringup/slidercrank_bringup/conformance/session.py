@@ -26,11 +26,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from slidercrank_bringup.conformance import checks as chk
-from slidercrank_bringup.conformance.checks import Answer, JointRecord, Verdict
+from slidercrank_bringup.conformance.checks import Answer, JointRecord
 from slidercrank_bringup.conformance.contract import Contract
-from slidercrank_bringup.conformance.observations import Context, StatusRecord
+from slidercrank_bringup.conformance.observations import Applied, Context, Counted, StatusRecord
 from slidercrank_bringup.conformance.probe import NODE_NAME, Mark, Policy, Probe
-from slidercrank_bringup.conformance.registry import BlockedError
 from slidercrank_interface import interface as itf
 from slidercrank_interface.qos import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
@@ -357,105 +356,55 @@ class Session:
 
     def hold(
         self, force: float, samples: int, expected: float | None = None, **policy: Any
-    ) -> tuple[Verdict, Mark]:
-        """Answer ``force`` for ``samples`` samples; judge whether ``expected`` is applied."""
+    ) -> tuple[Applied, Mark]:
+        """Answer ``force`` for ``samples`` samples (and the allowed latency); what was applied
+        (judged against ``expected``, default ``force``)."""
         m = self.switch(Policy(answer=True, force=force, **policy))
-        latency = self.latency_ns()
-        n = samples + max(1, latency // self.period_ns)
-        if not self.wait_samples(m, n):
-            return Verdict(False, f"only {len(self.probe.js) - m.js} of {n} samples came"), m
-        end = self.mark()
-        times, efforts = self.arrays(m, end)
-        v = chk.applied_within(
-            times,
-            efforts,
-            [self.answer_time(a) for a in self.answers(m, end)],
-            force if expected is None else expected,
-            latency,
-            self.force_tol,
-        )
-        return v, m
+        n = samples + max(1, self.latency_ns() // self.period_ns)
+        self.wait_samples(m, n)
+        return self.applied(m, self.mark(), force if expected is None else expected, n), m
 
-    def applied_since(self, m: Mark, what: str, samples: int = 30) -> Verdict:
-        """Whether the answers sent since ``m`` (``self.force``) are applied and held over
-        ``samples`` samples after the allowed latency."""
-        latency = self.latency_ns()
-        self.wait_samples(m, samples + max(1, latency // self.period_ns))
-        end = self.mark()
+    def applied_since(self, m: Mark, samples: int = 30) -> Applied:
+        """What was applied of the answers sent since ``m`` (``self.force``) over ``samples``
+        samples after the allowed latency."""
+        n = samples + max(1, self.latency_ns() // self.period_ns)
+        self.wait_samples(m, n)
+        return self.applied(m, self.mark(), self.force, n)
+
+    def applied(self, m: Mark, end: Mark, expected: float, wanted: int) -> Applied:
+        """The efforts and answers between two marks, frozen for :func:`.checks.judge_applied`."""
         times, efforts = self.arrays(m, end)
-        return chk.applied_within(
-            times,
-            efforts,
-            [self.answer_time(a) for a in self.answers(m, end)],
-            self.force,
-            latency,
-            self.force_tol,
-            what=what,
+        return Applied(
+            sample_t=tuple(int(x) for x in times),
+            efforts=tuple(float(e) for e in efforts),
+            answer_t=tuple(self.answer_time(a) for a in self.answers(m, end)),
+            expected=expected,
+            latency_ns=self.latency_ns(),
+            tol=self.force_tol,
+            came=end.js - m.js,
+            wanted=wanted,
         )
 
-    def count_check(
-        self, problems: list[str], inc: dict[str, int] | None, key: str, sent: int, late: int
-    ) -> str:
-        """Judge one counter increment: ``sent`` counted, plus up to ``late`` of the suite's own
-        answers that a realtime driver rightly rejected as stale."""
-        if inc is None:
-            return f"{key} not checked (no plant_status)"
-        got = inc[key]
-        note = f"{key} +{got} for {sent} sent"
-        if late:
-            note += f" (+ up to {late} of the suite's own late answers)"
-        if not sent <= got <= sent + late:
-            problems.append(note)
-        return note
-
-    def hold_rejecting(
-        self,
-        clause_id: str,
-        rejected: int,
-        judge: Callable[[Verdict, Mark], list[str]],
-        **policy: Any,
-    ) -> tuple[list[str], str]:
-        """Hold ``self.force`` over the clause's ``samples`` while ``policy`` also sends commands
-        the driver must reject (CMD-NONFINITE, CMD-STALE).
-
-        :param rejected: how many of them ``commands_rejected`` must count.
-        :param judge: the problems of the hold, from its verdict and its mark (before the
-            counters are looked at, so they come first in the detail).
-        :return: the problems, the counter's among them, and the counter's note.
-        """
-        before = self.last_status()
-        v, m = self.hold(self.force, int(self.tol(clause_id, "samples")), **policy)
-        problems = judge(v, m)
-        ans = self.answers(m)
+    def counted(
+        self, key: str, before: StatusRecord | None, m: Mark, until: Mark | None, sent: int
+    ) -> Counted:
+        """The increment of counter ``key`` from ``before`` to a status after the last answer
+        between the marks; ``sent`` it must count, plus the suite's own late answers (read
+        again after the wait for the status, while which the suite answered on)."""
+        ans = self.answers(m, until)
         inc = self.counters_between(before, ans[-1] if ans else None)
-        # The answers once more: counters_between waited for a status, the suite answered on.
-        note = self.count_check(
-            problems, inc, "commands_rejected", rejected, self.late(self.answers(m))
-        )
-        return problems, note
+        late = self.late(self.answers(m, until))
+        return Counted(key, None if inc is None else inc[key], sent, late)
 
     def watchdog_trip(
-        self,
-        silence: Policy,
-        timeout: float,
-        early: float,
-        margin: float,
-        wait_s: float,
-        what: str,
-        *,
-        wall_clock: bool,
-    ) -> tuple[Verdict, JointRecord | None]:
-        """Command ``self.force``, then answer by ``silence`` (no valid command from then on) and
-        judge how long after the last valid command the force drops to 0 N (CMD-WATCHDOG,
-        CMD-WATCHDOG-FRESH; :func:`chk.watchdog_delay`).
+        self, silence: Policy, wait_s: float, *, wall_clock: bool
+    ) -> tuple[float | None, JointRecord | None]:
+        """Command ``self.force``, then answer by ``silence`` (no valid command from then on):
+        how long after the last valid command the force dropped to 0 N [s] (None: it did not
+        within ``wait_s``), and the first zero-force sample (CMD-WATCHDOG, CMD-WATCHDOG-FRESH).
 
-        :param timeout: the driver's timeout the drop must follow [s].
-        :param early: how much earlier than ``timeout`` the drop may come [s].
-        :param margin: how much later [s].
-        :param wait_s: how long to wait for the zero-force sample [s].
         :param wall_clock: time the delay on the wall clock (the command's send instant, the
             sample's) in either clock mode, instead of :meth:`answer_time`/:meth:`sample_time`.
-        :return: the verdict on the delay, and the first zero-force sample (None: none came).
         """
         self.switch(Policy(answer=True, force=self.force))
         self.wait_samples(self.mark(), 10)
@@ -467,16 +416,12 @@ class Session:
             ref, key = self.answer_time(last), self.sample_time
         zero = self.wait_effort(m, ref, 0.0, wait_s, key=key)
         delay = None if zero is None else (key(zero) - ref) / NS
-        return chk.watchdog_delay(delay, timeout, early, margin, what), zero
+        return delay, zero
 
-    def require_timeout_latched(self) -> None:
-        """The watchdog phase left a COMMAND_TIMEOUT latched.
-
-        :raises BlockedError: it did not (there is no fault to test the clause with).
-        """
+    def timeout_latched(self) -> bool:
+        """The watchdog phase left a COMMAND_TIMEOUT latched (as the next plant_status says)."""
         st = self.fresh_status(self.latest_stamp(), timeout=3.0)
-        if st is None or st.fault != FAULT_COMMAND_TIMEOUT:
-            raise BlockedError("no COMMAND_TIMEOUT fault latched (CMD-WATCHDOG)")
+        return st is not None and st.fault == FAULT_COMMAND_TIMEOUT
 
     def ensure_clear(self, before: str) -> None:
         """Clear a fault an earlier phase left latched, so that ``before`` starts clean."""

@@ -11,8 +11,11 @@ parameters, the clock mode); no check writes into it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
-from collections.abc import Callable
+import os
+import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from lifecycle_msgs.msg import State as LcState
@@ -20,7 +23,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import GetState
 from rcl_interfaces.srv import GetParameters
 
-from slidercrank_bringup.conformance import phases
+from slidercrank_bringup.conformance import command_phases, phases
 from slidercrank_bringup.conformance.checks import Geometry
 from slidercrank_bringup.conformance.closed_loop import run_closed_loop
 from slidercrank_bringup.conformance.contract import (
@@ -35,7 +38,6 @@ from slidercrank_bringup.conformance.observations import Motion
 from slidercrank_bringup.conformance.probe import NODE_NAME, Policy
 from slidercrank_bringup.conformance.registry import BlockedError, family_ids, gate, run_check
 from slidercrank_bringup.conformance.session import (
-    FAULT_COMMAND_TIMEOUT,
     NS,
     NoPlantError,
     Session,
@@ -47,8 +49,8 @@ from slidercrank_interface import interface as itf
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ResetPlant
 
-# The command phases that judge on the session itself, in an order where each finds the driver
-# as the one before left it.
+# The command clauses (their phases: :data:`.command_phases.PHASES`), in an order where each
+# finds the driver as the one before left it.
 COMMAND_CLAUSES = (
     "CMD-RESPONSE",
     "LC-STATE",
@@ -61,6 +63,18 @@ COMMAND_CLAUSES = (
 )
 
 
+def process_age_s() -> float:
+    """Seconds since this process started (Linux ``/proc``; 0 where it cannot be read)."""
+    try:
+        with open("/proc/self/stat", encoding="ascii") as f:
+            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime", encoding="ascii") as f:
+            uptime = float(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+
+
 class Suite:
     """One conformance run against one driver (see the module docstring)."""
 
@@ -70,6 +84,24 @@ class Suite:
         self.s = Session(args, contract)
         self.results: dict[str, Result] = {}
         self.initial_state = ""
+        self.step_s: dict[str, float] = {}
+        """Wall time of each step of the procedure [s], in order (the report's timing)."""
+        self.clause_s: dict[str, float] = {}
+        """Wall time of each clause's phase and check [s]."""
+        self.baseline_s: float | None = None
+        """Wall time from the process's start to the driver's node discovered [s]: the floor
+        the run time is a ratio of on a loaded machine."""
+        self._t0 = time.monotonic() - process_age_s()
+
+    @contextlib.contextmanager
+    def timed(self, name: str, into: dict[str, float] | None = None) -> Iterator[None]:
+        """Add the wall time of the block to ``into`` (:attr:`step_s`) under ``name``."""
+        into = self.step_s if into is None else into
+        t = time.monotonic()
+        try:
+            yield
+        finally:
+            into[name] = into.get(name, 0.0) + time.monotonic() - t
 
     def close(self) -> None:
         """Stop answering and release the session."""
@@ -79,20 +111,26 @@ class Suite:
         """Gate ``clause_id`` on the contract and the results so far; if it may run, run the
         phase ``observe`` and the clause's check on what it returns; record the result."""
         s = self.s
-        result = run_check(
-            self.contract.clause(clause_id),
-            s.ctx,
-            observe,
-            self.results,
-            read_only=s.read_only,
-            mode=s.mode,
-        )
+        with self.timed(clause_id, self.clause_s):
+            result = run_check(
+                self.contract.clause(clause_id),
+                s.ctx,
+                observe,
+                self.results,
+                read_only=s.read_only,
+                mode=s.mode,
+            )
         self.results[clause_id] = result
         return result
 
-    def on_session(self, clause_id: str) -> Result:
-        """A clause whose check drives the driver itself through the session."""
-        return self.check(clause_id, lambda: self.s)
+    def on_graph(self, clause_id: str) -> Result:
+        """A clause judged on the graph as it is now (:func:`.phases.graph_view`)."""
+        return self.check(clause_id, lambda: phases.graph_view(self.s))
+
+    def in_phase(self, clause_id: str) -> Result:
+        """A command clause: its phase (:data:`.command_phases.PHASES`), then its check."""
+        phase = command_phases.PHASES[clause_id]
+        return self.check(clause_id, lambda: phase(self.s))
 
     def may_run(self, clause_id: str) -> bool:
         """The clause is neither n/a nor blocked now."""
@@ -105,13 +143,18 @@ class Suite:
         """Every clause, in the order the driver can be probed."""
         s = self.s
         try:
-            self._discover()
-            window = self._observe()
+            with self.timed("discovery"):
+                self._discover()
+            with self.timed("window"):
+                window = self._observe()
             self.refuse_crowded()
-            self._motion(window)
+            with self.timed("actuation"):
+                self._motion(window)
             if not s.read_only:
-                self._commands()
-                self._closed_loop()
+                with self.timed("commands"):
+                    self._commands()
+                with self.timed("closed loop"):
+                    self._closed_loop()
         except SuiteError as exc:
             s.notes.append(f"stopped early: {exc}")
         for clause in self.contract.clauses:
@@ -127,7 +170,8 @@ class Suite:
 
     def _discover(self) -> None:
         a, s = self.args, self.s
-        node = self.on_session("IF-NODE")
+        node = self.check("IF-NODE", lambda: phases.node_seen(s))
+        self.baseline_s = time.monotonic() - self._t0
         if node.status is Status.FAIL:
             raise NoPlantError(
                 f"no plant at {s.fqn} within {a.discovery_timeout:g} s ({node.detail}); "
@@ -156,14 +200,15 @@ class Suite:
             a.discovery_timeout,
         )
         for cid in ("IF-SENSOR-TOPICS", "QOS-JOINT-STATES", "QOS-ROD-LOAD"):
-            self.on_session(cid)
+            self.on_graph(cid)
         self.refuse_crowded()
         if not s.read_only:
-            self.on_session("IF-COMMAND-TOPIC")
-            self.on_session("QOS-COMMAND")
+            self.on_graph("IF-COMMAND-TOPIC")
+            self.on_graph("QOS-COMMAND")
             self._refuse_other_commanders()
-            for cid in ("IF-STATUS-TOPICS", "QOS-STATUS", "IF-SERVICES"):
-                self.on_session(cid)
+            for cid in ("IF-STATUS-TOPICS", "QOS-STATUS"):
+                self.on_graph(cid)
+            self.check("IF-SERVICES", lambda: phases.served(s))
         js_offers = [i.qos_profile for i in s.own(s.endpoints(itf.TOPIC_JOINT_STATES, True))]
         rod_offers = [i.qos_profile for i in s.own(s.endpoints(itf.TOPIC_ROD_LOAD, True))]
         if not s.read_only:
@@ -196,7 +241,7 @@ class Suite:
             raise SuiteError(f"no sample on {join(s.ns, itf.TOPIC_JOINT_STATES)}")
         self._decide_mode()
         if not s.read_only:
-            self.on_session("IF-CLOCK")
+            self.on_graph("IF-CLOCK")
 
     def _lifecycle_prepare(self) -> None:
         """Bring the driver to active if it is not (noted in the report)."""
@@ -331,20 +376,19 @@ class Suite:
         s.probe.end_window()
         self._clear_before("the command phases")
         for cid in COMMAND_CLAUSES:
-            self.on_session(cid)
+            self.in_phase(cid)
         # Commanding again: the fault the watchdog latched must hold against it (as it stood
         # before the first valid command).
-        st = s.fresh_status(s.latest_stamp(), timeout=3.0)
-        latched = st is not None and st.fault == FAULT_COMMAND_TIMEOUT
+        latched = s.timeout_latched()
         held = self.check("FAULT-LATCHED", lambda: phases.fault_hold(s, latched))
         if held.status in (Status.BLOCKED, Status.NOT_APPLICABLE):
             s.switch(Policy(answer=True, force=s.force))
-        self.on_session("SRV-CLEAR-FAULT")
+        self.in_phase("SRV-CLEAR-FAULT")
         s.ensure_clear("CMD-WATCHDOG-FRESH")
-        self.on_session("CMD-WATCHDOG-FRESH")
+        self.in_phase("CMD-WATCHDOG-FRESH")
         s.ensure_clear("LC-INACTIVE")
-        self.on_session("LC-INACTIVE")
-        self.on_session("LC-ACTIVE")
+        self.in_phase("LC-INACTIVE")
+        self.in_phase("LC-ACTIVE")
         state = s.call(GetState, f"{s.fqn}/get_state", GetState.Request())
         if state is not None and state.current_state.id == LcState.PRIMARY_STATE_INACTIVE:
             s.transition(Transition.TRANSITION_ACTIVATE)  # not left inactive
@@ -404,7 +448,24 @@ class Suite:
             "geometry": f"r = {s.geometry.r} m, l = {s.geometry.l} m",
             "parameters": dict(s.params),
             "notes": "; ".join(s.notes),
+            "timing": self.timing(),
         }
+
+    def timing(self) -> str:
+        """The run's wall time by step and its slowest clauses, and the ratio to the floor (the
+        time to discover the driver's node in the same run), which a loaded machine keeps."""
+        total = time.monotonic() - self._t0
+        steps = ", ".join(f"{k} {v:.1f}" for k, v in self.step_s.items())
+        slow = sorted(self.clause_s.items(), key=lambda kv: -kv[1])[:6]
+        clauses = ", ".join(f"{k} {v:.1f}" for k, v in slow if v >= 0.05)
+        floor = self.baseline_s
+        ratio = f" = {total / floor:.1f} x the floor" if floor else ""
+        base = (
+            f"; floor (process start to the driver's node discovered) {floor:.2f} s{ratio}"
+            if floor is not None
+            else ""
+        )
+        return f"{total:.1f} s wall{base}; steps [s]: {steps}; slowest clauses [s]: {clauses}"
 
     def dump(self, path: Any) -> None:
         """Every observation as JSON (:meth:`.session.Session.dump`)."""
