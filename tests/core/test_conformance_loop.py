@@ -81,3 +81,14 @@ def test_a_loop_that_could_not_run_fails_and_one_without_statuses_is_blocked():
     assert not v.ok and "never joined" in v.detail
     with pytest.raises(BlockedError, match="only 0 plant_status"):
         loop_closed(CTX, _loop(statuses=()))
+
+
+@pytest.mark.parametrize(("every", "ok"), [(20, True), (4, False)])
+def test_deadline_misses_are_bounded_at_the_contracts_fraction(every, ok):
+    """One sample in 20 late passes (the emulator missed 1.5-8.1 % in the main job on a quiet
+    machine), one in 4 fails with the count."""
+    sts = tuple(_status(k, deadline_misses=k // every) for k in range(0, 10_001, 100))
+    v = loop_closed(CTX, _loop(statuses=sts))
+    assert v.ok is ok, v.detail
+    if not ok:
+        assert "2500 deadline misses in 10000 samples (allowed 1000)" in v.detail
