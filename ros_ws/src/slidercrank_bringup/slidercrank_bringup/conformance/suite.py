@@ -180,8 +180,13 @@ class Suite:
         if not s.read_only:
             c = self.contract
             names = list(c.parameters_required) + list(c.parameters_optional)
+            # Up to the discovery timeout for the service: at load ~30-70 the driver's services
+            # were discovered more than the former 5 s after its node (IF-PARAMETERS failed).
             response = s.call(
-                GetParameters, f"{s.fqn}/get_parameters", GetParameters.Request(names=names)
+                GetParameters,
+                f"{s.fqn}/get_parameters",
+                GetParameters.Request(names=names),
+                timeout=a.discovery_timeout,
             )
             self.check("IF-PARAMETERS", lambda: response)
             if response is not None:
@@ -203,6 +208,19 @@ class Suite:
             self.on_graph(cid)
         self.refuse_crowded()
         if not s.read_only:
+            # The driver's other endpoints may be discovered later than its sensor publishers
+            # (seen at load ~70: none within the moment between): up to the discovery timeout.
+            def endpoints_seen() -> bool:
+                return all(
+                    bool(s.own(s.endpoints(topic, pub)))
+                    for topic, pub in (
+                        (itf.TOPIC_ACTUATOR_COMMAND, False),
+                        (itf.TOPIC_PLANT_STATUS, True),
+                        (itf.TOPIC_DIAGNOSTICS, True),
+                    )
+                )
+
+            s.wait(endpoints_seen, a.discovery_timeout)
             self.on_graph("IF-COMMAND-TOPIC")
             self.on_graph("QOS-COMMAND")
             self._refuse_other_commanders()
