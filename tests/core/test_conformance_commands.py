@@ -103,15 +103,11 @@ def test_nonfinite_commands_must_be_rejected_counted_and_not_latch_a_fault():
 def reset(theta: list[float], theta_dot: list[float] | None = None, **kw: object) -> Reset:
     base = Reset(
         target=7.0,
-        answered=True,
-        success=True,
-        message="",
+        call=ServiceAnswer(True, True),
         after_theta=tuple(theta),
         after_theta_dot=tuple(theta_dot or [0.0] * len(theta)),
-        nan_answered=True,
-        nan_success=False,
-        nan_message="theta0 must be finite",
-        back_success=True,
+        nan=ServiceAnswer(True, False, 0, "theta0 must be finite"),
+        back=ServiceAnswer(True, True),
     )
     return dataclasses.replace(base, **kw)  # type: ignore[arg-type]
 
@@ -122,11 +118,11 @@ def test_reset_must_jump_to_theta0_at_rest_and_refuse_nan():
     assert not v.ok and "no sample within" in v.detail and "closest 6.28" in v.detail
     v = srv(reset([0.7, 7.0], [0.0, 3.0]))
     assert not v.ok and "theta_dot = 3" in v.detail
-    v = srv(reset([7.0], nan_success=True))
+    v = srv(reset([7.0], nan=ServiceAnswer(True, True)))
     assert not v.ok and "NaN was accepted" in v.detail
     with pytest.raises(BlockedError, match="nothing to judge"):
         srv(reset([]))
-    v = srv(reset([], success=False, message="refused"))
+    v = srv(reset([], call=ServiceAnswer(True, False, 0, "refused")))
     assert not v.ok and "reset refused" in v.detail
 
 

@@ -124,15 +124,11 @@ def reset(s: Session) -> Reset:
     back = s.call(ResetPlant, name, ResetPlant.Request(theta0=s.theta_start, theta_dot0=0.0))
     return Reset(
         target=target,
-        answered=res is not None,
-        success=bool(res is not None and res.success),
-        message=res.message if res is not None else "",
+        call=_answer(res),
         after_theta=tuple(r.position[i] for r, i in zip(recs, ic, strict=True)),
         after_theta_dot=tuple(r.velocity[i] for r, i in zip(recs, ic, strict=True)),
-        nan_answered=bad is not None,
-        nan_success=bool(bad is not None and bad.success),
-        nan_message=bad.message if bad is not None else "",
-        back_success=bool(back is not None and back.success),
+        nan=_answer(bad),
+        back=_answer(back),
     )
 
 

@@ -97,8 +97,8 @@ def cmd_stale(ctx: Context, o: Rejecting) -> Verdict:
 def srv_reset(ctx: Context, o: Reset) -> Verdict:
     problems = []
     n = int(ctx.tol("SRV-RESET", "samples"))
-    if not o.answered or not o.success:
-        shown = o.message if o.answered else None
+    if not o.call.answered or not o.call.success:
+        shown = o.call.message if o.call.answered else None
         problems.append(f"reset refused or unanswered: {shown!r}")
     elif not o.after_theta:
         raise BlockedError(
@@ -119,16 +119,16 @@ def srv_reset(ctx: Context, o: Reset) -> Verdict:
             w = o.after_theta_dot[near[0]]
             if abs(w) > ctx.tol("SRV-RESET", "theta_dot_abs_rad_s"):
                 problems.append(f"theta_dot = {w:.3g} rad/s right after a reset to 0 rad/s")
-    if not o.nan_answered:
+    if not o.nan.answered:
         problems.append("a reset to theta0 = NaN was not answered")
-    elif o.nan_success:
+    elif o.nan.success:
         problems.append("a reset to theta0 = NaN was accepted")
-    if not o.back_success:
+    if not o.back.success:
         problems.append("the reset back to the start angle failed")
     return Verdict(
         not problems,
         "; ".join(problems)
-        or f"jumped to theta0 = {o.target:.4f} rad at rest; NaN refused: {o.nan_message!r}",
+        or f"jumped to theta0 = {o.target:.4f} rad at rest; NaN refused: {o.nan.message!r}",
     )
 
 

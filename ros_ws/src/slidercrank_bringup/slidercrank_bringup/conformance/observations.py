@@ -216,25 +216,6 @@ class Rejecting:
 
 
 @dataclass(frozen=True)
-class Reset:
-    """SRV-RESET: a reset one or more turns away, then a NaN one, then back."""
-
-    target: float
-    """theta0 asked [rad]."""
-    answered: bool
-    success: bool
-    message: str
-    after_theta: tuple[float, ...]
-    """θ of the samples sent between the call and ``samples`` samples after its answer [rad]."""
-    after_theta_dot: tuple[float, ...]
-    nan_answered: bool
-    nan_success: bool
-    nan_message: str
-    back_success: bool
-    """The reset back to the start angle succeeded."""
-
-
-@dataclass(frozen=True)
 class Trip:
     """CMD-WATCHDOG, CMD-WATCHDOG-FRESH: valid commands stop, the force must drop to 0 N."""
 
@@ -252,12 +233,28 @@ class Trip:
 
 @dataclass(frozen=True)
 class ServiceAnswer:
-    """A response of clear_fault (answered False: none within the timeout)."""
+    """A response of clear_fault or reset (answered False: none within the timeout)."""
 
     answered: bool
     success: bool = False
     cleared_fault: int = 0
     message: str = ""
+
+
+@dataclass(frozen=True)
+class Reset:
+    """SRV-RESET: a reset one or more turns away, then a NaN one, then back."""
+
+    target: float
+    """theta0 asked [rad]."""
+    call: ServiceAnswer
+    after_theta: tuple[float, ...]
+    """θ of the samples sent between the call and ``samples`` samples after its answer [rad]."""
+    after_theta_dot: tuple[float, ...]
+    nan: ServiceAnswer
+    """The answer to a reset to theta0 = NaN."""
+    back: ServiceAnswer
+    """The answer to the reset back to the start angle."""
 
 
 @dataclass(frozen=True)
