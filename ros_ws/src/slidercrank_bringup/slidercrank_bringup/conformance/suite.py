@@ -257,6 +257,14 @@ class Suite:
         )
         if not s.wait(lambda: len(s.probe.js) > 0, a.discovery_timeout):
             raise SuiteError(f"no sample on {join(s.ns, itf.TOPIC_JOINT_STATES)}")
+        # The rod loads' subscription may match seconds after the joint states' (a starved
+        # suite took JointStates but no WrenchStamped for 10+ s, and the window then held none):
+        # the window starts once both flow.
+        if not s.wait(lambda: len(s.probe.rods) > 0, a.discovery_timeout):
+            s.notes.append(
+                f"no sample on {join(s.ns, itf.TOPIC_ROD_LOAD)} within {a.discovery_timeout:g} s "
+                "of the first JointState"
+            )
         self._decide_mode()
         if not s.read_only:
             self.on_graph("IF-CLOCK")
