@@ -69,6 +69,8 @@ def observe_window(s: Session, start: Mark) -> Window:
     give_up_s = a.window + s.sample_timeout(min_samples)
     wall_cap = time.monotonic() + give_up_s + GIVE_UP_WALL_S
     silent = False
+    lo_stamp: int | None = None
+    i_rod, rods_in_span = rods0, 0
     while True:
         now = time.monotonic()
         alive = probe.alive_s
@@ -77,9 +79,16 @@ def observe_window(s: Session, start: Mark) -> Window:
         js_watch.update(now, n_js, alive)
         rod_watch.update(now, n_rods, alive)
         # The rod loads may come seconds after the joint states of the same samples (seen on a
-        # loaded machine: the suite behind, the first WrenchStamped taken 9.6 s after the first
-        # JointState): the window waits for them up to the give-up, not a silence of 1 s.
-        rods_done = n_rods >= min_samples or rod_watch.silent_s > give_up_s
+        # loaded machine: the suite behind, the first WrenchStamped taken 9.6-11 s after the
+        # first JointState of its stamp): the window waits, up to the give-up, for rod loads of
+        # its own stamps (those of older samples, still coming in, are not the window's).
+        if lo_stamp is None and n_js > 0:
+            lo_stamp = probe.js[start.js].stamp_ns
+        if lo_stamp is not None:
+            rods_now = probe.rods[i_rod:]
+            rods_in_span += sum(1 for r in rods_now if r.stamp_ns >= lo_stamp)
+            i_rod += len(rods_now)
+        rods_done = rods_in_span >= min_samples or rod_watch.silent_s > give_up_s
         if now >= end and n_js >= min_samples and rods_done:
             break
         if js_watch.silent_s > silence_s:
