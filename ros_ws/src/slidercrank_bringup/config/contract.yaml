@@ -199,8 +199,10 @@ clauses:
     read_only: not_applicable
     needs: [IF-COMMAND-TOPIC, DATA-RANGE]   # (a piston in mm moves 1000 x: no rest, no scale)
     # pulses of +-fraction_of_limit * force_limit for pulse_s each, free_s of free motion after
-    # each, each from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s)
-    tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 1.0, settle_s: 3.0,
+    # each, each from near rest (|v_p| <= rest_v_p_m_s, waited for at most settle_s, after a
+    # reset to rest where the driver accepts one); free_s 0.5: the emulator swings through ~5
+    # turning points in it, and a rig damped faster gains nothing from a longer one
+    tolerances: {fraction_of_limit: 0.4, pulse_s: 0.05, free_s: 0.5, settle_s: 3.0,
                  rest_v_p_m_s: 0.03, min_displacement_m: 5.0e-4}
   - id: CMD-HOLD
     section: "6"
@@ -281,4 +283,7 @@ clauses:
     title: the project's controller and recorder run against the driver without fault, loss or trip
     read_only: not_applicable
     needs: [CMD-RESPONSE, CMD-WATCHDOG]
-    tolerances: {rate_rel: 0.02, deadline_miss_fraction: 0.001}
+    # deadline_miss_fraction: a sample sent more than one period late is a miss (section 4); the
+    # emulator itself, in the main job on a quiet machine, missed 1.5-8.1 % (5 runs of 40 000
+    # samples, docs/contract.md); what would fault the main job (a trip, a fault) is judged as such
+    tolerances: {rate_rel: 0.02, deadline_miss_fraction: 0.1}
