@@ -24,7 +24,7 @@ from slidercrank_analysis import merit
 from slidercrank_analysis.analysis import analyse, events, losses, measures, run_data_from_samples
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_analysis.offline import PLANT_YAML
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
 
 BUDGET_S = 0.1  # issue 28: the report's figures of a 40 s run beyond the loop [CPU s]
 

@@ -41,7 +41,7 @@ def main() -> int:
     import numpy as np
 
     from slidercrank_model import integrator as ig
-    from slidercrank_model.params import PlantParams
+    from slidercrank_model.physical_params import PlantParams
 
     p = PlantParams()
     h = 1e-3

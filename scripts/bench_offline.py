@@ -45,7 +45,7 @@ from slidercrank_interface.sample import Sample
 from slidercrank_model import plant as plant_module
 from slidercrank_model.imperfection import Imperfection, ImperfectionParams, _quantise
 from slidercrank_model.integrator import make_reference_stepper, make_split_acceleration
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_model.rod_load import make_pin_state
 

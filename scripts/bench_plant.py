@@ -50,7 +50,7 @@ from slidercrank_model.integrator import (
     make_reference_stepper,
     make_stepper,
 )
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 
@@ -580,7 +580,7 @@ def graph_run(clock: str, seconds: float) -> dict[str, float]:
     from rclpy.node import Node
 
     from slidercrank_bringup.graph import Graph, load_graph
-    from slidercrank_interface import interface as itf
+    from slidercrank_interface import contract_qos as itf
     from slidercrank_interface.ros_env import isolated_env
     from slidercrank_msgs.msg import PlantStatus
 

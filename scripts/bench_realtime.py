@@ -62,7 +62,7 @@ def _floor_role(role: str, seconds: float, priority: int = 0) -> dict[str, Any]:
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from slidercrank_interface.interface import JOINT_NAMES, ROD_LOAD_FRAME, SENSOR_QOS
+    from slidercrank_interface.contract_qos import JOINT_NAMES, ROD_LOAD_FRAME, SENSOR_QOS
     from slidercrank_interface.realtime import raise_dds_threads, set_thread_priority
     from slidercrank_interface.ros_env import apply_isolation_defaults
 

@@ -86,7 +86,7 @@ def publisher_role(rate: float, duration: float, out: Path, priority: int, clock
     from rclpy.duration import Duration
     from rclpy.serialization import serialize_message
 
-    from slidercrank_interface import interface as itf
+    from slidercrank_interface import contract_qos as itf
     from slidercrank_interface.realtime import raise_dds_threads, set_thread_priority
     from slidercrank_interface.ros_env import use_plant_profiles
 

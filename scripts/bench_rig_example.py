@@ -49,7 +49,7 @@ class Statuses:
         from rclpy.node import Node
         from rclpy.signals import SignalHandlerOptions
 
-        from slidercrank_interface import interface as itf
+        from slidercrank_interface import contract_qos as itf
         from slidercrank_interface.ros_env import apply_isolation_defaults
         from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 

@@ -36,12 +36,12 @@ import numpy as np
 
 from slidercrank_analysis import study as st
 from slidercrank_analysis.lockstep import run_lockstep_offline
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.integrator import make_batch_stepper
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
 

@@ -31,8 +31,8 @@ import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 from slidercrank_analysis import merit
 from slidercrank_analysis.lockstep import plant_setup
 from slidercrank_analysis.offline import PLANT_YAML, OfflineRun, run
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.laws import LAW_NAMES
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.turning_points import Side
 from slidercrank_interface.cli_args import (
     ArgumentParser,

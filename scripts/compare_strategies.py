@@ -41,7 +41,7 @@ from typing import Any
 import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 
 from slidercrank_analysis import offline
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, EnergyStartup
 from slidercrank_interface.cli_args import (
     ArgumentParser,
@@ -55,7 +55,7 @@ from slidercrank_interface.table import ParameterError, replaced
 from slidercrank_model import dynamics as dyn
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.kinematics import x_p as piston_position
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.rod_load import rod_load
 
 #: name -> (column title, parameter changes on top of the YAML).

@@ -29,7 +29,7 @@ from slidercrank_interface.cli_args import (
     output_dir,
 )
 from slidercrank_interface.table import ParameterError
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 
 def main(argv: list[str] | None = None) -> int:

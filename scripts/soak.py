@@ -69,8 +69,8 @@ from slidercrank_interface.cli_args import (
     number,
     output_dir,
 )
+from slidercrank_interface.contract_qos import RECORDER_MARGIN_S
 from slidercrank_interface.hardware import Fault
-from slidercrank_interface.interface import RECORDER_MARGIN_S
 
 NS = "/slidercrank"
 JS, ROD, CMD = f"{NS}/joint_states", f"{NS}/rod_load", f"{NS}/actuator_command"

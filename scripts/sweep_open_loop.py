@@ -57,7 +57,7 @@ from slidercrank_analysis.offline import (
 )
 from slidercrank_analysis.optimum import Optimum
 from slidercrank_interface.cli_args import ArgumentParser, UsageError, fail, number, output_dir
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 
 def _range(text: str) -> list[float]:

@@ -16,9 +16,9 @@ from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import offline as ctl_offline
 from slidercrank_analysis.report import markdown, summary_dict
 from slidercrank_bag.reader import TopicArrays
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_model.kinematics import dx_p_dtheta
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 DT = 1e-3
 P = PlantParams()

@@ -253,8 +253,8 @@ def test_report_says_recovered_and_never_gives_a_negative_loss(tmp_path):
     from slidercrank_analysis import analysis as ana
     from slidercrank_analysis import offline
     from slidercrank_analysis.report import markdown, summary_dict
-    from slidercrank_controller.params import ControllerParams
-    from slidercrank_model.params import PlantParams
+    from slidercrank_controller.control_params import ControllerParams
+    from slidercrank_model.physical_params import PlantParams
 
     run = offline.run(PlantParams(), ControllerParams(), 2.0).data
     ns = run.namespace.rstrip("/")

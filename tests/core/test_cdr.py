@@ -13,9 +13,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from slidercrank_interface import cdr
-from slidercrank_interface.convert import ns_from_time, sample_to_msgs, time_from_ns
-from slidercrank_interface.interface import JOINT_NAMES, ROD_LOAD_FRAME
+from slidercrank_interface.contract_qos import JOINT_NAMES, ROD_LOAD_FRAME
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.sample_msgs import ns_from_time, sample_to_msgs, time_from_ns
 from slidercrank_msgs.msg import ActuatorCommand
 
 ODD = [0.0, -0.0, 1.0, -1.5e-300, 5e-324, 1.7976931348623157e308, math.nan, math.inf, -math.inf]

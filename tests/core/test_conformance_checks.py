@@ -14,7 +14,7 @@ import pytest
 from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.contract import ContractError, Status, exit_code, load_contract
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 P = PlantParams()

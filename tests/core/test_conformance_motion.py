@@ -14,7 +14,7 @@ from slidercrank_bringup.conformance.contract import load_contract
 from slidercrank_bringup.conformance.records import Geometry, JointArrays
 from slidercrank_bringup.conformance.registry import BlockedError
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 CONTRACT = load_contract()

@@ -1,5 +1,5 @@
 """Core tier: the QoS the docs state is the QoS the code uses (docs/contract.md §3 and
-docs/rig-driver.md against slidercrank_interface/interface.py)."""
+docs/rig-driver.md against slidercrank_interface/contract_qos.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best effort": ReliabilityPolicy.BEST_EFFORT}

@@ -22,11 +22,11 @@ from slidercrank_analysis.offline import (
     run,
     sweep_point,
 )
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.laws import signed_axial_load
-from slidercrank_controller.params import ControllerParams
 from slidercrank_controller.turning_points import Side
 from slidercrank_model.imperfection import ImperfectionParams
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 P = PlantParams()
 K_R = P.max_static_spring_force  # k r = 16.8 N, the nominal load (section 3: "17 N")

@@ -11,6 +11,7 @@ import pytest
 
 from slidercrank_analysis.offline import open_loop_params
 from slidercrank_controller.act_and_wait import PulseHeights, PulseLimits
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams, parameter_specs
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.laws import (
     PaperConfig,
@@ -19,11 +20,10 @@ from slidercrank_controller.laws import (
     ResonanceLaw,
     signed_axial_load,
 )
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams, parameter_specs
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.table import ParameterError, replaced, to_mapping
 from slidercrank_model import kinematics
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 R = 0.0221

@@ -12,7 +12,7 @@ from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseH
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.turning_points import Side
 from slidercrank_model import kinematics
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 P = PlantParams()

@@ -22,7 +22,7 @@ from slidercrank_interface.sample import Sample
 from slidercrank_model import kinematics
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.oscillation import oscillation_period
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 R = 0.0221

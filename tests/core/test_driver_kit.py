@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 import pytest
 
 from slidercrank_driver.command_path import PUBLISH_RING, CommandPath, stall_excuse
+from slidercrank_driver.contract_params import DriverParams, kit_table, reset_refusal
 from slidercrank_driver.device import READING_FIELDS, Device, DeviceError, check_reading
-from slidercrank_driver.params import DriverParams, kit_table, reset_refusal
 from slidercrank_driver.supervisor import DeviceSupervisor, second_commander
 from slidercrank_interface.hardware import ActuatorGuard, Fault
 from slidercrank_interface.sample import Sample

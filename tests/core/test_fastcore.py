@@ -18,7 +18,7 @@ from slidercrank_model.integrator import (
     make_split_acceleration,
     make_stepper,
 )
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_model.rod_load import make_pin_state
 

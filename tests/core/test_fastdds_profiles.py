@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from slidercrank_driver import main as driver_main
-from slidercrank_interface.interface import DEFAULT_RECORDER_MARGIN_S, NOMINAL_RATE_HZ
+from slidercrank_interface.contract_qos import DEFAULT_RECORDER_MARGIN_S, NOMINAL_RATE_HZ
 from slidercrank_interface.ros_env import (
     FASTDDS_PROFILES,
     PLANT_REALTIME_PROFILES,

@@ -18,7 +18,7 @@ from slidercrank_analysis import merit, report
 from slidercrank_analysis.analysis import analyse, run_data_from_samples
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_analysis.offline import PLANT_YAML
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION = 20.0  # rotation at ≈ 7 s, 60+ cycles after it

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from slidercrank_bringup.foxglove_layout import LAYOUT_FILE, SCRIPT_TOPIC, build_layout, layout_json
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 
 def _leaves(node):

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams, parameter_specs
 from slidercrank_controller.laws import ResonanceConfig
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams, parameter_specs
 from slidercrank_interface.table import (
     ParameterError,
     check_fields,
@@ -27,8 +27,8 @@ from slidercrank_interface.table import (
     value_of,
 )
 from slidercrank_interface.table import parameter_specs as table_specs
-from slidercrank_model.params import PlantParams
-from slidercrank_model.params import parameter_specs as plant_specs
+from slidercrank_model.physical_params import PlantParams
+from slidercrank_model.physical_params import parameter_specs as plant_specs
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,7 +12,7 @@ from slidercrank_interface.table import ParameterError, load_ros_params_yaml
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import oscillation as osc
 from slidercrank_model.imperfection import ImperfectionParams
-from slidercrank_model.params import PHYSICS_KEYS, PlantParams, parameter_specs
+from slidercrank_model.physical_params import PHYSICS_KEYS, PlantParams, parameter_specs
 
 REPO = Path(__file__).resolve().parents[2]
 PLANT_YAML = REPO / "ros_ws/src/slidercrank_plant/config/plant.yaml"

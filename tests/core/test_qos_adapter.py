@@ -1,5 +1,6 @@
-"""Core tier: the one QoS adapter (slidercrank_interface.qos), used by the recorder, the live view
-and the conformance suite. No node: rmw's own compatibility check judges every request."""
+"""Core tier: the one QoS adapter (slidercrank_interface.qos_adapter), used by the recorder,
+the live view and the conformance suite. No node: rmw's own compatibility check judges every
+request."""
 
 from __future__ import annotations
 
@@ -16,8 +17,8 @@ from rclpy.qos import (
     qos_check_compatible,
 )
 
-from slidercrank_interface import interface as itf
-from slidercrank_interface.qos import adapted_request
+from slidercrank_interface import contract_qos as itf
+from slidercrank_interface.qos_adapter import adapted_request
 
 R, BE = ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT
 TL, VOL = DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE

@@ -20,10 +20,10 @@ from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import offline
 from slidercrank_analysis.offline import rest_start
 from slidercrank_controller.act_and_wait import PulseHeights, PulseLimits
+from slidercrank_controller.control_params import ControllerParams, ParameterError
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.extremum import ExtremumConfig, ExtremumSeekingLaw
 from slidercrank_controller.laws import ResonanceConfig, ResonanceLaw
-from slidercrank_controller.params import ControllerParams, ParameterError
 from slidercrank_controller.startup import DEAD_CENTRE_ANGLE, dead_centre_speed
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.table import replaced
@@ -31,7 +31,7 @@ from slidercrank_model import dynamics as dyn
 from slidercrank_model.energy import CoastLoss
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_model.rod_load import rod_load
 

@@ -19,9 +19,9 @@ from slidercrank_analysis import analysis as ana
 from slidercrank_analysis import study as st
 from slidercrank_analysis.lockstep import run_lockstep_offline
 from slidercrank_analysis.study import run as study_run
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_model.imperfection import ImperfectionParams
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_plant.plant_config import PlantNodeParams
 
 SMALL = """

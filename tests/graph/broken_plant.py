@@ -37,7 +37,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from slidercrank_driver.node import DriverNode
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.hardware import ActuatorGuard, CommandOutcome, Fault
 from slidercrank_interface.ros_env import apply_isolation_defaults
 from slidercrank_interface.sample import Sample

@@ -26,7 +26,7 @@ from helpers import GIVE_UP_S, Process, console_script, wait_until
 from slidercrank_bag.metadata import read_metadata_yaml
 from slidercrank_bringup.conformance.contract import load_contract
 from slidercrank_bringup.graph import Graph, load_graph
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 
 pytestmark = pytest.mark.graph

@@ -49,11 +49,11 @@ from slidercrank_bag.metadata import read_metadata_yaml
 from slidercrank_bag.reader import read_bag
 from slidercrank_bringup.graph import Graph, NodeProcess, load_graph
 from slidercrank_bringup.launch import STOP_ORDER
-from slidercrank_interface import interface as itf
-from slidercrank_interface.convert import ns_from_time, time_from_ns
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.hardware import Fault
+from slidercrank_interface.sample_msgs import ns_from_time, time_from_ns
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
 

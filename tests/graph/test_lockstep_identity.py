@@ -17,7 +17,7 @@ import pytest
 
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_bag.reader import read_bag
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import ControllerParams
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_replayed_plant_topics_drive_a_fresh_controller_to_the_same_commands(
     from rclpy.qos import QoSProfile
 
     from helpers import Process, console_script, wait_until
-    from slidercrank_interface import interface as itf
+    from slidercrank_interface import contract_qos as itf
     from slidercrank_msgs.msg import ActuatorCommand
 
     specs, run_dir, _ = lockstep_run

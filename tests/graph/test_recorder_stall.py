@@ -42,7 +42,7 @@ from slidercrank_bag.reader import read_bag
 from slidercrank_bag.recorder_node import THREAD_PRIORITY
 from slidercrank_bringup.graph import Graph, load_graph
 from slidercrank_bringup.launch import STOP_ORDER
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.hardware import Fault
 from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 

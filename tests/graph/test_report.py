@@ -23,7 +23,7 @@ from helpers import LOCKSTEP_DURATION_S, LOCKSTEP_PULSES
 from slidercrank_analysis import analysis as ana
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_analysis.report import write_report
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import ControllerParams
 
 pytestmark = pytest.mark.graph
 

@@ -28,7 +28,7 @@ from test_conformance import (
 )
 
 from helpers import GIVE_UP_S, Process, console_script, wait_until
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_msgs.msg import PlantStatus
 from slidercrank_rig_example import protocol as p
 from slidercrank_rig_example.cia402 import ErrorCode, State, state_of

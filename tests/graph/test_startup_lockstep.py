@@ -20,7 +20,7 @@ from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_bag.reader import read_bag
 from slidercrank_bringup.graph import load_graph
 from slidercrank_bringup.runner import record_run
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import ControllerParams
 
 pytestmark = pytest.mark.graph
 

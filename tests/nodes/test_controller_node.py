@@ -15,14 +15,14 @@ from sensor_msgs.msg import JointState
 
 from helpers import GIVE_UP_S, wait_until
 from slidercrank_controller import controller_node
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.controller import ActAndWaitController
 from slidercrank_controller.controller_node import MIX_MIN_MESSAGES, ControllerNode
-from slidercrank_controller.params import ControllerParams
 from slidercrank_interface import cdr
-from slidercrank_interface import interface as itf
-from slidercrank_interface.convert import ns_from_time, sample_to_msgs
+from slidercrank_interface import contract_qos as itf
+from slidercrank_interface.sample_msgs import ns_from_time, sample_to_msgs
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 

@@ -20,10 +20,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from helpers import GIVE_UP_S, wait_until
+from slidercrank_driver.contract_params import DriverParams
 from slidercrank_driver.device import Device, DeviceError
 from slidercrank_driver.node import DriverNode
-from slidercrank_driver.params import DriverParams
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.hardware import Fault
 from slidercrank_interface.table import ParameterError
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus

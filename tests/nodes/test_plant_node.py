@@ -13,9 +13,9 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from helpers import GIVE_UP_S, wait_until
-from slidercrank_interface import interface as itf
-from slidercrank_interface.convert import ns_from_time
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.hardware import Fault
+from slidercrank_interface.sample_msgs import ns_from_time
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ClearFault, ResetPlant
 from slidercrank_plant.plant_node import PlantNode
@@ -124,7 +124,7 @@ def test_lockstep_runs_are_bit_identical(graph):
     ]
 
     from slidercrank_model.oscillation import rest_angle
-    from slidercrank_model.params import PlantParams
+    from slidercrank_model.physical_params import PlantParams
     from slidercrank_model.plant import PlantCore
 
     params = PlantParams()

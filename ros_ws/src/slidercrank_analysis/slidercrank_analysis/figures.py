@@ -40,7 +40,7 @@ import numpy as np
 
 from slidercrank_analysis.analysis import Analysis, RunData
 from slidercrank_model import oscillation
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 
 #: Release angles of Fig. 2 [°] (the paper does not list its own; these span both sides of the

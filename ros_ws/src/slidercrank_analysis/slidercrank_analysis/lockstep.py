@@ -15,14 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.controller import ActAndWaitController, TurningPointEvent
-from slidercrank_controller.params import ControllerParams
 from slidercrank_driver.supervisor import DeviceSupervisor
 from slidercrank_interface.hardware import ActuatorGuard
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import coerce_mapping, load_ros_params_yaml
 from slidercrank_model.imperfection import ImperfectionParams
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_plant.emulated import EmulatedDevice
 from slidercrank_plant.plant_config import PlantNodeParams
 

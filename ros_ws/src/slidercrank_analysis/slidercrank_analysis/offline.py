@@ -16,10 +16,10 @@ from typing import Any
 from slidercrank_analysis import merit
 from slidercrank_analysis.analysis import Analysis, RunData, analyse, run_data_from_samples
 from slidercrank_analysis.lockstep import LockstepRun, plant_setup, run_lockstep_offline
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.controller import TurningPointEvent
-from slidercrank_controller.params import ControllerParams
 from slidercrank_model.imperfection import ImperfectionParams
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_plant.plant_config import PlantNodeParams
 
 #: Crank speed at TDC for a start "spinning" [rad/s]: enough for the first revolution whatever

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from slidercrank_analysis.offline import SPIN_SPEED, open_loop_params, run
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_model.imperfection import ImperfectionParams
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 #: Steady window of the optimum and of the closed-loop targets: the last 41 cycles (≈ 8 s at
 #: the optimum's 5.15 Hz).

@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from slidercrank_bag.live import add_live_arguments, diagnostic_status, live_view_from
 from slidercrank_bag.recorder_node import GraphTicker, GraphTopicsParams, new_topics
 from slidercrank_bag.recording import TopicSelection
-from slidercrank_interface.qos import adapted_request
+from slidercrank_interface.qos_adapter import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_node, strip_ros_args

@@ -82,10 +82,10 @@ from slidercrank_bag.provenance import run_info
 from slidercrank_bag.qos_profiles import QosProfile
 from slidercrank_bag.recording import RecordingSink, TopicSelection, TopicStats, format_summary
 from slidercrank_bag.writer import BagWriter
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.cli_args import ArgumentParser
 from slidercrank_interface.hot_loop import IdleCollector
-from slidercrank_interface.qos import adapted_request
+from slidercrank_interface.qos_adapter import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
 from slidercrank_interface.realtime import (
     DEFAULT_THREAD_PRIORITY,

@@ -4,7 +4,7 @@
 # in step). The suite takes each clause's needs, modes, read_only and tolerances from here only.
 #
 # Names and QoS are NOT restated here: `name` and `qos` name constants of
-# slidercrank_interface.interface, the single source every node uses. Topic and service names are
+# slidercrank_interface.contract_qos, the single source every node uses. Topic and service names are
 # relative (they resolve in the driver's namespace) unless they start with '/'.
 #
 # Per clause:

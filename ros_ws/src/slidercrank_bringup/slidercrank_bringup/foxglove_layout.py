@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from slidercrank_bringup.graph import DEFAULT_GRAPH, package_file
-from slidercrank_interface import interface as itf
-from slidercrank_model.params import PlantParams
+from slidercrank_interface import contract_qos as itf
+from slidercrank_model.physical_params import PlantParams
 
 LAYOUT_FILE = DEFAULT_GRAPH.parent / "foxglove_layout.json"
 PLANT_YAML = "pkg://slidercrank_plant/config/plant.yaml"

@@ -40,8 +40,8 @@ def _plant_tables() -> tuple[type, ...]:
 
 
 def _controller_tables() -> tuple[type, ...]:
+    from slidercrank_controller.control_params import ControllerParams
     from slidercrank_controller.node_config import ControllerNodeParams
-    from slidercrank_controller.params import ControllerParams
 
     return (ControllerParams, ControllerNodeParams)
 

@@ -215,7 +215,7 @@ def run_places(specs: Mapping[str, NodeSpec]) -> dict[str, str]:
     """Where the graph file puts the run's topics: the plant's namespace and node name and the
     controller's namespace (namespaces and remaps applied); stored in the bag's custom_data
     (:data:`slidercrank_bag.provenance.PLACE_KEYS`) and given to the report."""
-    from slidercrank_interface import interface as itf
+    from slidercrank_interface import contract_qos as itf
 
     plant = specs["plant"]
     places = {

@@ -21,7 +21,7 @@ class RunMonitor:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from slidercrank_interface import interface as itf
+        from slidercrank_interface import contract_qos as itf
         from slidercrank_interface.ros_env import apply_isolation_defaults
         from slidercrank_msgs.msg import ControllerStatus, PlantStatus
 

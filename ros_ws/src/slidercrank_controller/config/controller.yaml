@@ -1,5 +1,5 @@
 # Controller parameters (ROS 2 --params-file format), declared by the node from
-# slidercrank_controller.params.ControllerParams (the control core) and
+# slidercrank_controller.control_params.ControllerParams (the control core) and
 # slidercrank_controller.node_config.ControllerNodeParams (the node). SI units.
 # Nested sub-tables, as ros2_controllers' files: each mapping is one dataclass (the law's own
 # configuration), and its keys are the parameters '<sub-table>.<name>' (e.g. -p resonance.k_load:=0.003).

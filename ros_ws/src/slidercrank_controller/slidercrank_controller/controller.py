@@ -33,6 +33,7 @@ import math
 from dataclasses import asdict, dataclass
 
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.extremum import ExtremumSeekingLaw
 from slidercrank_controller.laws import (
     LawStep,
@@ -42,7 +43,6 @@ from slidercrank_controller.laws import (
     ResonanceLaw,
     signed_axial_load,
 )
-from slidercrank_controller.params import ControllerParams
 from slidercrank_controller.seek import SeekLaw
 from slidercrank_controller.startup import EnergyStartup
 from slidercrank_controller.turning_points import (
@@ -174,12 +174,12 @@ class ActAndWaitController:
     def update_params(self, params: ControllerParams) -> None:
         """Switch to new gains, references or limits without losing the controller's state.
 
-        Only the fields that are not read-only (see :mod:`.params`) may differ; the current pulse
-        heights are kept (clipped to the new limits in closed loop).
+        Only the fields that are not read-only (see :mod:`.control_params`) may differ; the current
+        pulse heights are kept (clipped to the new limits in closed loop).
 
         :raises ValueError: a read-only field differs.
         """
-        from slidercrank_controller.params import parameter_specs
+        from slidercrank_controller.control_params import parameter_specs
         from slidercrank_interface.table import value_of
 
         changed = [

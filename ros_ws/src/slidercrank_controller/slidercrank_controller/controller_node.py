@@ -37,19 +37,12 @@ from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.controller import ActAndWaitController
-from slidercrank_controller.convert import status_msg, turning_point_msg
 from slidercrank_controller.node_config import ControllerNodeParams
-from slidercrank_controller.params import ControllerParams
-from slidercrank_interface import interface as itf
+from slidercrank_controller.output_msgs import status_msg, turning_point_msg
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.cdr import decode_joint_state, decode_wrench, encode_command
-from slidercrank_interface.convert import (
-    NS_PER_S,
-    SampleFormatError,
-    joint_values,
-    ns_from_time,
-    time_from_ns,
-)
 from slidercrank_interface.hot_loop import IdleCollector
 from slidercrank_interface.raw_spin import DrainedOnly
 from slidercrank_interface.realtime import (
@@ -65,6 +58,13 @@ from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_table_node, serve_draining, wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.sample_msgs import (
+    NS_PER_S,
+    SampleFormatError,
+    joint_values,
+    ns_from_time,
+    time_from_ns,
+)
 from slidercrank_interface.table import ParameterError
 from slidercrank_msgs.msg import ActuatorCommand, ControllerStatus, TurningPoint
 

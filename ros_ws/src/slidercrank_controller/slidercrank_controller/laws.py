@@ -146,7 +146,7 @@ class OpenLoop:
 
 
 # The laws' configurations are their sub-tables of the controller's parameters (``paper.*``,
-# ``resonance.*``; :class:`slidercrank_controller.params.ControllerParams`): gains and
+# ``resonance.*``; :class:`slidercrank_controller.control_params.ControllerParams`): gains and
 # references may change while running, they only shape the next pulse.
 @dataclass(frozen=True, slots=True)
 class PaperConfig:

@@ -1,4 +1,4 @@
-"""The controller node's own parameters (beyond the control law's :mod:`.params`)."""
+"""The controller node's own parameters (beyond the control law's :mod:`.control_params`)."""
 
 from __future__ import annotations
 

@@ -85,7 +85,7 @@ from slidercrank_interface.table import check_fields, field_meta
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import energy as model_energy
 from slidercrank_model.energy import CoastLoss
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 #: Crank angle of each dead centre [rad].
 DEAD_CENTRE_ANGLE = {Side.TDC: model_energy.TDC_ANGLE, Side.BDC: model_energy.BDC_ANGLE}

@@ -40,7 +40,6 @@ from slidercrank_interface.cdr import (
     encode_joint_state,
     encode_wrench,
 )
-from slidercrank_interface.convert import ns_from_time
 from slidercrank_interface.hardware import Fault
 from slidercrank_interface.hot_loop import IdleCollector
 from slidercrank_interface.realtime import (
@@ -53,6 +52,7 @@ from slidercrank_interface.realtime import (
     set_thread_priority,
 )
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.sample_msgs import ns_from_time
 from slidercrank_msgs.msg import ActuatorCommand
 
 if TYPE_CHECKING:
@@ -340,7 +340,7 @@ class SampleLoop:
         stamp_ns = path.stamp_ns()
         if pubs.clock is not None:
             pubs.clock.publish(encode_clock(stamp_ns))
-        # The layout of slidercrank_interface.convert.sample_to_msgs, serialized directly.
+        # The layout of slidercrank_interface.sample_msgs.sample_to_msgs, serialized directly.
         js = encode_joint_state(
             stamp_ns,
             (sample.theta, sample.x_p),

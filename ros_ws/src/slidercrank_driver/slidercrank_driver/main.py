@@ -15,10 +15,10 @@ from collections.abc import Callable, Sequence
 
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+from slidercrank_driver.contract_params import kit_table
 from slidercrank_driver.device import Device
 from slidercrank_driver.node import DriverNode
-from slidercrank_driver.params import kit_table
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.realtime import set_thread_priority
 from slidercrank_interface.ros_env import plant_profiles_mismatch, use_plant_profiles
 from slidercrank_interface.ros_main import run_table_node
@@ -82,7 +82,7 @@ def run_driver(
     plant's Fast DDS profile (asynchronous writers), chosen here before ``rclpy.init``.
 
     :param make_device: builds the device: ``make_device(*tables' values)`` (a class will do).
-    :param tables: the kit's table (:class:`~slidercrank_driver.params.DriverParams` or a
+    :param tables: the kit's table (:class:`~slidercrank_driver.contract_params.DriverParams` or a
         subclass) and the device's own tables, in the order ``make_device`` takes them.
     :param prog: the executable's name (messages, ``--help``).
     :param description: one line for ``--help``.

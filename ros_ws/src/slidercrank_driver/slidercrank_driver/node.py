@@ -22,12 +22,12 @@ from rclpy.parameter import Parameter
 from rclpy.type_support import check_is_valid_msg_type
 
 from slidercrank_driver.command_path import CommandPath
+from slidercrank_driver.contract_params import DriverParams, kit_table, reset_refusal
 from slidercrank_driver.device import Device
 from slidercrank_driver.loop import SampleLoop
-from slidercrank_driver.params import DriverParams, kit_table, reset_refusal
 from slidercrank_driver.publishers import Publishers
 from slidercrank_driver.supervisor import DeviceSupervisor
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.hardware import ActuatorGuard, Fault
 from slidercrank_interface.ros_main import wait_all_acked
 from slidercrank_interface.ros_params import check_unknown, declare_table, updated_table

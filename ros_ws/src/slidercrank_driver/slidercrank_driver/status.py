@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import State as LifecycleStateMsg
 
-from slidercrank_interface.convert import time_from_ns
 from slidercrank_interface.hardware import ActuatorGuard, Fault
 from slidercrank_interface.sample import Sample
+from slidercrank_interface.sample_msgs import time_from_ns
 from slidercrank_interface.stats import percentiles
 from slidercrank_msgs.msg import PlantStatus
 

@@ -23,7 +23,7 @@ import operator
 import struct
 from collections.abc import Callable
 
-from slidercrank_interface.interface import JOINT_NAMES, ROD_LOAD_FRAME
+from slidercrank_interface.contract_qos import JOINT_NAMES, ROD_LOAD_FRAME
 
 NS_PER_S = 1_000_000_000
 _ENCAPSULATION = 4  # bytes before the CDR body; alignment counts from there

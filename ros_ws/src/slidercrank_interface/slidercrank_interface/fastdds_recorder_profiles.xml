@@ -14,7 +14,7 @@
 
   Fast DDS profile every process of the project starts with (slidercrank_interface/ros_env.py sets
   FASTRTPS_DEFAULT_PROFILES_FILE to this file unless it is set already: a file of your own wins).
-  Only the DataWriter defaults are changed; the QoS the nodes ask for (interface.py) still win for
+  Only the DataWriter defaults are changed; the QoS the nodes ask for (contract_qos.py) still win for
   everything rmw sets (history, depth, reliability, durability). The recorder starts with
   fastdds_recorder_profiles.xml instead: the same, plus UDP only for its participant.
 

@@ -1,7 +1,7 @@
 """The graph's names: namespace, node, topic, service and joint names (docs/contract.md §2).
 
 Without rclpy, so that offline tools (the bag analysis, the report) resolve the same names as the
-nodes; :mod:`slidercrank_interface.interface` re-exports them beside the QoS profiles. Names are
+nodes; :mod:`slidercrank_interface.contract_qos` re-exports them beside the QoS profiles. Names are
 relative: they resolve in the node's namespace (``/slidercrank`` by default), so a second
 mechanism or the rig driver lives under another namespace chosen in configuration only.
 ``/diagnostics`` and ``/clock`` are global, as in every ROS 2 graph.

@@ -1,12 +1,12 @@
 """Declare parameter tables (frozen dataclasses with field metadata) as ROS 2 parameters.
 
-The one place where a parameter table (:func:`slidercrank_model.params.parameter_specs`) meets
-rclpy: every field becomes a parameter with a descriptor (description with unit, range,
-read-only flag), declared once. Overrides from ``--params-file`` / ``-p`` are validated by the
-table itself *before* declaration, so a bad file fails with the table's message (key, value,
-limit) rather than an rclpy exception, and keys that no table knows (typos) are errors too.
-A sub-table field (:func:`slidercrank_interface.table.sub_table`) is declared as its parameters
-``<field>.<name>``, as rcl names the keys of a nested parameter file.
+The one place where a parameter table (:func:`slidercrank_model.physical_params.parameter_specs`)
+meets rclpy: every field becomes a parameter with a descriptor (description with unit, range,
+read-only flag), declared once. Overrides from ``--params-file`` / ``-p`` are validated by the table
+itself *before* declaration, so a bad file fails with the table's message (key, value, limit) rather
+than an rclpy exception, and keys that no table knows (typos) are errors too. A sub-table field
+(:func:`slidercrank_interface.table.sub_table`) is declared as its parameters ``<field>.<name>``, as
+rcl names the keys of a nested parameter file.
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
 One table gives the ROS parameter descriptors (:mod:`slidercrank_interface.ros_params`), loads
 offline from the same YAML file (:func:`load_ros_params_yaml`, :func:`coerce_mapping`) and refuses
 typos naming key, value and limit (:func:`check_fields`). No rclpy, no physics: the plant's
-:class:`~slidercrank_model.params.PlantParams`, the controller's and the nodes' tables use it.
+:class:`~slidercrank_model.physical_params.PlantParams`, the controller's and the nodes'
+tables use it.
 
 A field declared with :func:`sub_table` holds another table: its fields are the parameters
 ``<field>.<name>`` (as ros2_controllers' nested parameter YAML, ``linear.x.has_velocity_limits``),
@@ -108,7 +109,7 @@ def parameter_specs(cls: type, prefix: str = "", described: str = "") -> Iterato
     A sub-table's fields come in its place, named ``<field>.<name>`` (recursively).
 
     :param cls: a dataclass whose fields carry :func:`field_meta` metadata (e.g.
-        :class:`slidercrank_model.params.PlantParams`) or are :func:`sub_table` fields.
+        :class:`slidercrank_model.physical_params.PlantParams`) or are :func:`sub_table` fields.
     :param prefix: prepended to every name (``"model."``).
     :param described: prepended to every description.
     """
@@ -195,8 +196,8 @@ def coerce_mapping(
     prefix: str = "",
 ) -> dict[str, Any]:
     """Check the keys and types of ``mapping`` against the fields of ``cls`` (see
-    :meth:`slidercrank_model.params.PlantParams.from_mapping`) and return the constructor keyword
-    arguments.
+    :meth:`slidercrank_model.physical_params.PlantParams.from_mapping`) and return the constructor
+    keyword arguments.
 
     Keys of a sub-table are ``<field>.<name>`` (or a nested mapping under ``<field>``); its
     keyword argument is the sub-table built from them (over ``base``'s sub-table if given, else

@@ -23,7 +23,7 @@ Paper inconsistencies handled here (the paper is the spec, not the truth):
     term (König's theorem). See :attr:`PlantParams.rod_tilt_inertia`.
 (b) Eq. A.3 prints the rod's translational term as ½ ((…)² + (…)²) θ̇², without m_l; Eq. 2,
     Eq. 4 and Eq. 5 all carry m_l. A.3 is a typesetting slip: Eq. 2 is implemented.
-(c) Eq. 6 is in :mod:`slidercrank_model.oscillation`; (d) F_s,max in :mod:`~.params`.
+(c) Eq. 6 is in :mod:`slidercrank_model.oscillation`; (d) F_s,max in :mod:`~.physical_params`.
 
 Gravity: V contains m_r g (r/2) sin θ + m_l g (l/2) sin φ = (m_r + m_l) g (r/2) sin θ (Eq. 1 with
 l sin φ = r sin θ): gravity acts along −y in the mechanism plane; the piston's weight is carried
@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from slidercrank_model.kinematics import Angle, a, d2x_p_dtheta2, da_dtheta, dx_p_dtheta, x_p
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 
 def mass(theta: Angle, p: PlantParams) -> Angle:

@@ -17,7 +17,7 @@ import numpy as np
 
 from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.rod_load import rod_load
 
 #: Crank angles of the dead centres [rad].

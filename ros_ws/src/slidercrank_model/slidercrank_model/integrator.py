@@ -51,7 +51,7 @@ import numpy.typing as npt
 
 from slidercrank_interface.sample import Sample
 from slidercrank_model import _fastcore
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -6,7 +6,7 @@ B = (r cos θ + a, 0); rod centre of mass G = (A + B)/2 (uniform rod, as the pap
 
 Every function takes a float or a numpy array for ``theta`` (numpy ufuncs broadcast) and any
 object with attributes ``r`` and ``l`` [m] (normally a
-:class:`~slidercrank_model.params.PlantParams`).
+:class:`~slidercrank_model.physical_params.PlantParams`).
 Derivatives are with respect to θ; multiply by θ̇ (and add θ̈ terms) for time derivatives.
 """
 

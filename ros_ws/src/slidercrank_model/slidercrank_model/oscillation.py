@@ -1,7 +1,7 @@
 """Free oscillation of the mechanism: rest angle, Eq. 5 period, small-amplitude frequency, Eq. 6–7.
 
 All for the unforced, undamped system (C = 0, F_act = 0: Eq. 4 is energy conservation), with the
-inertia convention and gravity of the given :class:`~slidercrank_model.params.PlantParams`.
+inertia convention and gravity of the given :class:`~slidercrank_model.physical_params.PlantParams`.
 
 Paper inconsistency (c): Eq. 6 prints f_crit ≈ (1/2π) √(k/(m_p + m_l)) = 5.1 Hz, but with Table 1
 that expression gives 4.85 Hz; 5.17 Hz is what k and m_p alone give, so the printed value matches
@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from slidercrank_model import dynamics as dyn
 from slidercrank_model.kinematics import Angle, dx_p_dtheta
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -21,7 +21,7 @@ from slidercrank_interface.sample import Sample
 from slidercrank_model import dynamics
 from slidercrank_model.imperfection import Imperfection, ImperfectionParams
 from slidercrank_model.integrator import make_compiled_stepper
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 
 class PlantCore:

@@ -31,7 +31,7 @@ import numpy as np
 
 from slidercrank_model import kinematics as kin
 from slidercrank_model.kinematics import Angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 
 def rod_load(

@@ -17,7 +17,7 @@ from slidercrank_model import dynamics as dyn
 from slidercrank_model import kinematics as kin
 from slidercrank_model import oscillation as osc
 from slidercrank_model.integrator import make_acceleration, make_split_acceleration
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.rod_load import make_pin_state, make_rod_load, rod_load
 
 THETA = np.linspace(-2.0 * math.pi, 2.0 * math.pi, 241) + 0.0123  # includes near-dead-centre

@@ -22,7 +22,7 @@ from slidercrank_model.integrator import (
     make_stepper,
     substeps_for,
 )
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_model.rod_load import rod_load
 

@@ -1,5 +1,5 @@
 # Plant parameters (ROS 2 --params-file format). Physics: the paper's Table 1 in SI units,
-# declared read-only by the node from slidercrank_model.params.PlantParams (one table, one place).
+# declared read-only by the node from slidercrank_model.physical_params.PlantParams (one table, one place).
 /**:
   ros__parameters:
     r: 0.0221        # crank radius [m] (22.1 mm)

@@ -15,7 +15,7 @@ from slidercrank_interface.hardware import Fault
 from slidercrank_interface.sample import Sample
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.integrator import NonFiniteStateError
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_plant.plant_config import PlantNodeParams
 

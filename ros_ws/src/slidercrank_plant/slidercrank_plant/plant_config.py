@@ -1,19 +1,24 @@
 """The emulator's node table: the kit's table plus the start state of the emulated mechanism.
 
-The physics parameters are :class:`slidercrank_model.params.PlantParams` (Table 1) and the
+The physics parameters are :class:`slidercrank_model.physical_params.PlantParams` (Table 1) and the
 imperfection model :class:`slidercrank_model.imperfection.ImperfectionParams`; what every driver
 exposes (force limit, command timeout, rates, clocks) is the kit's
-:class:`slidercrank_driver.params.DriverParams`.
+:class:`slidercrank_driver.contract_params.DriverParams`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from slidercrank_driver.params import CLOCK_MODES, THETA0_LIMIT, DriverParams, reset_refusal
+from slidercrank_driver.contract_params import (
+    CLOCK_MODES,
+    THETA0_LIMIT,
+    DriverParams,
+    reset_refusal,
+)
 from slidercrank_interface.table import field_meta
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 __all__ = ["CLOCK_MODES", "THETA0_LIMIT", "PlantNodeParams", "reset_refusal"]
 

@@ -1,6 +1,6 @@
 # The example device (slidercrank-rig-device), ROS parameter-file format so the same table
 # machinery reads it (slidercrank_rig_example.device_core.DeviceParams). Physics keys of
-# slidercrank_model.params.PlantParams may be added; absent ones are Table 1.
+# slidercrank_model.physical_params.PlantParams may be added; absent ones are Table 1.
 /**:
   ros__parameters:
     host: 127.0.0.1

@@ -1,5 +1,5 @@
 # The example rig driver (slidercrank-rig-driver): the kit's table
-# (slidercrank_driver.params.DriverParams) and the driver's own (RigParams), side by side.
+# (slidercrank_driver.contract_params.DriverParams) and the driver's own (RigParams), side by side.
 /**:
   ros__parameters:
     # --- the kit: contract behaviour and clocks

@@ -36,7 +36,7 @@ from slidercrank_interface.table import (
     coerce_mapping,
     load_ros_params_yaml,
 )
-from slidercrank_model.params import PHYSICS_KEYS, PlantParams
+from slidercrank_model.physical_params import PHYSICS_KEYS, PlantParams
 from slidercrank_rig_example import protocol as p
 from slidercrank_rig_example.device_core import DeviceCore, DeviceParams, ResetRefusal
 

@@ -20,7 +20,7 @@ from slidercrank_interface.realtime import DEFAULT_THREAD_PRIORITY, PRIORITY_MAX
 from slidercrank_interface.table import check_fields, field_meta
 from slidercrank_model.integrator import NonFiniteStateError
 from slidercrank_model.oscillation import rest_angle
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_model.plant import PlantCore
 from slidercrank_rig_example.cia402 import ErrorCode, State, StateMachine
 from slidercrank_rig_example.protocol import SampleFrame, StatusWord

@@ -15,9 +15,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TypeVar
 
+from slidercrank_driver.contract_params import DriverParams
 from slidercrank_driver.device import Device, DeviceError
 from slidercrank_driver.main import run_driver
-from slidercrank_driver.params import DriverParams
 from slidercrank_interface.table import check_fields, field_meta
 from slidercrank_rig_example import client as cl
 

@@ -30,7 +30,7 @@ from slidercrank_interface.names import (
     TOPIC_ROD_LOAD,
     TOPIC_TURNING_POINT,
 )
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 #: The plant's and the controller's topics the analysis decodes (relative to their namespace).
 PLANT_TOPICS = (TOPIC_JOINT_STATES, TOPIC_ROD_LOAD, TOPIC_PLANT_STATUS)

@@ -27,7 +27,7 @@ from slidercrank_analysis.analysis.data import (
 )
 from slidercrank_analysis.analysis.events import Passages, RotationOnset, same_side_frequency
 from slidercrank_model.oscillation import equivalent_crank_mass
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 
 @dataclass(frozen=True)

@@ -3,8 +3,8 @@
 The YAML file (``docs/studies.md`` describes it) names fixed changes (``base``), a cartesian
 product of ``axes`` (grids, value lists or named cases) and seeded ``random`` draws over the four
 parameter tables the graph is configured with: ``plant``
-(:class:`~slidercrank_model.params.PlantParams`), ``controller``
-(:class:`~slidercrank_controller.params.ControllerParams`), ``imperfection``
+(:class:`~slidercrank_model.physical_params.PlantParams`), ``controller``
+(:class:`~slidercrank_controller.control_params.ControllerParams`), ``imperfection``
 (:class:`~slidercrank_model.imperfection.ImperfectionParams`) and ``node``
 (:class:`~slidercrank_plant.plant_config.PlantNodeParams`: start state, force limit). Every
 value is checked by those tables; :mod:`.tasks` builds the tasks.
@@ -23,10 +23,10 @@ import numpy as np
 import yaml
 
 from slidercrank_analysis.analysis import Analysis
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_interface.table import ParameterError, coerce_flat, coerce_mapping
 from slidercrank_model.imperfection import ImperfectionParams
-from slidercrank_model.params import PlantParams, parameter_specs
+from slidercrank_model.physical_params import PlantParams, parameter_specs
 from slidercrank_plant.plant_config import PlantNodeParams
 
 #: Parameter sections of a study and the table that validates each.

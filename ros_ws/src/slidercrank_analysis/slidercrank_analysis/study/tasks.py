@@ -39,8 +39,8 @@ from slidercrank_analysis.study.spec import (
     parse_random,
     read_yaml,
 )
-from slidercrank_controller.params import DEFAULT_YAML as CONTROLLER_YAML
-from slidercrank_controller.params import ControllerParams
+from slidercrank_controller.control_params import DEFAULT_YAML as CONTROLLER_YAML
+from slidercrank_controller.control_params import ControllerParams
 from slidercrank_interface.table import ParameterError, coerce_flat
 
 #: The plant node's parameter file in the source tree (physics, node and imperfection tables).

@@ -20,7 +20,7 @@ from slidercrank_bringup.conformance.contract import (
 )
 from slidercrank_bringup.conformance.session import NoPlantError
 from slidercrank_bringup.conformance.suite import Suite
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.cli_args import (
     ArgumentParser,
     UsageError,

@@ -23,7 +23,7 @@ from slidercrank_bringup.conformance.probe import Policy
 from slidercrank_bringup.conformance.session import Session
 from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
 from slidercrank_bringup.runner import STOP_ORDER
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 
 #: How long the controller commands alone before a hand-over fault is cleared [s].
 HANDOVER_S = 0.2

@@ -14,7 +14,7 @@ from slidercrank_bringup.conformance.observations import Context
 from slidercrank_bringup.conformance.probe import Mark, Policy
 from slidercrank_bringup.conformance.registry import BlockedError, clause
 from slidercrank_bringup.conformance.session import FAULT_COMMAND_TIMEOUT, Session, join
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_msgs.msg import PlantStatus
 from slidercrank_msgs.srv import ResetPlant
 

@@ -1,11 +1,11 @@
 """The plant contract as data: ``config/contract.yaml`` loaded, and the report of a check run.
 
-No rclpy here. The YAML names the constants of :mod:`slidercrank_interface.interface` (topic names,
-QoS profiles) instead of restating them; :func:`resolve` looks them up, so the contract, the
-emulator and every node share one source. Results have four outcomes: ``pass``, ``fail``,
-``n/a`` (the clause does not apply: a read-only source, or the other clock) and ``blocked`` (a
-clause it needs failed, so it could not be tested); ``error`` marks a check that could not run
-(e.g. another node commands the plant). The exit status is 0 only without fail, blocked or error.
+No rclpy here. The YAML names the constants of :mod:`slidercrank_interface.contract_qos` (topic
+names, QoS profiles) instead of restating them; :func:`resolve` looks them up, so the contract, the
+emulator and every node share one source. Results have four outcomes: ``pass``, ``fail``, ``n/a``
+(the clause does not apply: a read-only source, or the other clock) and ``blocked`` (a clause it
+needs failed, so it could not be tested); ``error`` marks a check that could not run (e.g. another
+node commands the plant). The exit status is 0 only without fail, blocked or error.
 """
 
 from __future__ import annotations
@@ -95,21 +95,21 @@ class Contract:
 
 
 def _interface() -> Any:
-    # Imported lazily: interface.py builds rclpy QoS profiles, and loading the contract for its
+    # Imported lazily: contract_qos.py builds rclpy QoS profiles, and loading the contract for its
     # clause list (docs, tests) must not need a ROS environment.
-    from slidercrank_interface import interface
+    from slidercrank_interface import contract_qos
 
-    return interface
+    return contract_qos
 
 
 def resolve(constant: str) -> Any:
-    """The value of a constant of :mod:`slidercrank_interface.interface` named in the contract.
+    """The value of a constant of :mod:`slidercrank_interface.contract_qos` named in the contract.
 
     :raises ContractError: no such constant.
     """
     itf = _interface()
     if not hasattr(itf, constant):
-        raise ContractError(f"slidercrank_interface.interface has no constant {constant!r}")
+        raise ContractError(f"slidercrank_interface.contract_qos has no constant {constant!r}")
     return getattr(itf, constant)
 
 

@@ -7,7 +7,7 @@ from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.checks import JointArrays, Verdict
 from slidercrank_bringup.conformance.observations import Context, Window
 from slidercrank_bringup.conformance.registry import BlockedError, clause
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 
 JOINTS = (itf.CRANK_JOINT, itf.PISTON_JOINT)
 

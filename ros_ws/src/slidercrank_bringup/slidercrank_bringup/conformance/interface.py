@@ -16,7 +16,7 @@ from slidercrank_bringup.conformance.observations import Context
 from slidercrank_bringup.conformance.probe import NODE_NAME
 from slidercrank_bringup.conformance.registry import clause
 from slidercrank_bringup.conformance.session import Session, join
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 
 _PARAM_TYPES = {
     "double": ParameterType.PARAMETER_DOUBLE,

@@ -17,7 +17,7 @@ from slidercrank_bringup.conformance.observations import FaultHold, Motion, Puls
 from slidercrank_bringup.conformance.probe import Mark, Policy
 from slidercrank_bringup.conformance.records import NS, JointRecord, RodRecord
 from slidercrank_bringup.conformance.session import Session
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 
 JOINTS = (itf.CRANK_JOINT, itf.PISTON_JOINT)
 GIVE_UP_WALL_S = 120.0

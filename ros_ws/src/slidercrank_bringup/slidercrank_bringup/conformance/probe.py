@@ -17,8 +17,8 @@ from sensor_msgs.msg import JointState
 
 from slidercrank_bringup.conformance.observations import DiagRecord, StatusRecord
 from slidercrank_bringup.conformance.records import NS, Answer, JointRecord, RodRecord
-from slidercrank_interface import interface as itf
-from slidercrank_interface.convert import ns_from_time, time_from_ns
+from slidercrank_interface import contract_qos as itf
+from slidercrank_interface.sample_msgs import ns_from_time, time_from_ns
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 
 NODE_NAME = "slidercrank_conformance"

@@ -6,7 +6,7 @@ from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.checks import NS, Verdict
 from slidercrank_bringup.conformance.observations import Context, Window
 from slidercrank_bringup.conformance.registry import clause
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 
 
 def _js_stamps(w: Window) -> list[int]:

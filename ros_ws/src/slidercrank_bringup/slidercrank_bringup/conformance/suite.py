@@ -43,7 +43,7 @@ from slidercrank_bringup.conformance.session import (
     adapted,
     join,
 )
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_msgs.msg import ActuatorCommand, PlantStatus
 from slidercrank_msgs.srv import ResetPlant
 

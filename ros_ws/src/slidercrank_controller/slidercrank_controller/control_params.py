@@ -1,6 +1,6 @@
 """Parameters of the act-and-wait controller as one frozen, validated table (SI units).
 
-Same pattern as :class:`slidercrank_model.params.PlantParams`, through the generic table
+Same pattern as :class:`slidercrank_model.physical_params.PlantParams`, through the generic table
 helpers of :mod:`slidercrank_interface.table`: each field's metadata carries its description,
 unit, admissible range and whether a running node may change it, so the controller node declares
 the ROS parameters generically (:func:`parameter_specs`) and offline scripts load the same YAML
@@ -12,7 +12,7 @@ is its sub-table (``resonance.*`` :class:`~.laws.ResonanceConfig`, ``paper.*``
 :class:`~.laws.PaperConfig`, ``extremum.*`` :class:`~.extremum.ExtremumConfig`, ``seek.*``
 :class:`~.seek.SeekConfig`, ``energy.*``
 :class:`~.startup.EnergyConfig`), the detectors' are ``turning_points.*`` and ``rotation.*``, and
-``model.*`` is the plant's own :class:`~slidercrank_model.params.PlantParams` (same names,
+``model.*`` is the plant's own :class:`~slidercrank_model.physical_params.PlantParams` (same names,
 descriptions, ranges and Table 1 defaults; r and l among them).
 
 The defaults are the tuned values of the default law (see :mod:`slidercrank_controller.laws` and
@@ -42,7 +42,7 @@ from slidercrank_interface.table import (
     to_mapping,
 )
 from slidercrank_interface.table import parameter_specs as _table_specs
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 #: Control modes (the ``mode`` parameter).
 MODES: tuple[str, ...] = ("closed_loop", "open_loop")
@@ -76,7 +76,7 @@ def _m(
     read_only: bool = False,
     choices: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
-    # The metadata layout is the plant's (slidercrank_model.params), so one generic
+    # The metadata layout is the plant's (slidercrank_model.physical_params), so one generic
     # declaration routine in the nodes serves both tables.
     return field_meta(
         description,

@@ -11,7 +11,12 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from slidercrank_interface.interface import CRANK_JOINT, JOINT_NAMES, PISTON_JOINT, ROD_LOAD_FRAME
+from slidercrank_interface.contract_qos import (
+    CRANK_JOINT,
+    JOINT_NAMES,
+    PISTON_JOINT,
+    ROD_LOAD_FRAME,
+)
 from slidercrank_interface.sample import Sample
 
 NS_PER_S = 1_000_000_000
