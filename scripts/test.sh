@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The test command: sets up the workspace if needed, checks the lint, the import rules and the
 # types, runs the three test tiers.
-#   scripts/test.sh                 everything (core, nodes, graph)
+#   scripts/test.sh                 everything: pyproject's testpaths (tests/ and every package's test/)
 #   scripts/test.sh tests/core      one tier; any pytest arguments are passed on
 #   scripts/test.sh --busy-core ... the same while an unrelated process keeps one core busy
 #                                   (python3 -c 'while True: pass', killed when the run ends)
@@ -12,7 +12,6 @@ args=()
 for a in "$@"; do
     if [[ "$a" == "--busy-core" ]]; then busy=1; else args+=("$a"); fi
 done
-[[ ${#args[@]} -gt 0 ]] || args=(tests)
 "$repo/scripts/setup.sh"
 cd "$repo"
 echo "[test] ruff check and ruff format --check"

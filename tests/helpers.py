@@ -163,25 +163,3 @@ class Process:
 def console_script(name: str) -> str:
     """Path of a console script installed in the project's venv."""
     return str(VENV_BIN / name)
-
-
-def run_package_suite(files: Sequence[str]) -> None:
-    """The ``colcon test`` entry of one package: run its ``files`` of this suite in a child pytest.
-
-    colcon runs pytest in the package's directory; the suite lives at the repository root with its
-    shared fixtures (``tests/conftest.py``), so each package's ``test/test_<pkg>_suite.py`` calls
-    this with its part of the suite.
-
-    :raises AssertionError: a file is gone or the child pytest fails (its output tail).
-    """
-    missing = [f for f in files if not (REPO / f).is_file()]
-    assert not missing, f"test files gone: {missing}"
-    res = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *files],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=1800,
-        check=False,
-    )
-    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]

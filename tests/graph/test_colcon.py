@@ -23,9 +23,9 @@ from helpers import REPO, VENV_BIN, run_to_end
 pytestmark = pytest.mark.graph
 
 COLCON = VENV_BIN / "colcon"
-#: Packages whose own tests ``colcon test`` runs here: the model's need no ROS graph, so the test
-#: proves the mechanism (installed package, its test/ found, results collected) in seconds.
-TESTED = ("slidercrank_model",)
+#: Packages with tests of their own (``test/``): ``colcon test`` runs every one of them from the
+#: installed package, and each needs no ROS graph (the graph tiers stay in the repository's tests/).
+TESTED = tuple(sorted(p.parent.name for p in (REPO / "ros_ws" / "src").glob("*/test")))
 #: A build of the whole workspace is minutes on a loaded 2-core machine; a hang is still caught.
 COLCON_GIVE_UP_S = 1200.0
 
@@ -89,12 +89,9 @@ def test_installed_workspace_runs_from_its_setup_script(workspace: Path) -> None
     assert Path(path).is_relative_to(workspace / "install")
 
 
-def test_colcon_test_runs_a_packages_own_tests(workspace: Path) -> None:
-    _run(
-        workspace,
-        [str(COLCON), "test", "--packages-select", *TESTED, "--event-handlers", "console_direct-"],
-        "colcon test",
-    )
+def test_colcon_test_runs_every_packages_own_tests(workspace: Path) -> None:
+    assert len(TESTED) >= 8, TESTED  # every Python package but the rig example
+    _run(workspace, [str(COLCON), "test", "--event-handlers", "console_direct-"], "colcon test")
     result = subprocess.run(
         [str(COLCON), "test-result", "--all"],
         cwd=workspace,
@@ -108,7 +105,7 @@ def test_colcon_test_runs_a_packages_own_tests(workspace: Path) -> None:
     assert match, result.stdout[-2000:]
     tests, errors, failures = (int(g) for g in match.groups())
     assert errors == failures == 0, result.stdout[-4000:]
-    # Every test of the package's test/ ran, as the repository's pytest collects them.
+    # Every test of every package's test/ ran, as the repository's pytest collects them.
     collected = subprocess.run(
         [
             sys.executable,

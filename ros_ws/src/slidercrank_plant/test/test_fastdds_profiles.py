@@ -28,7 +28,8 @@ from slidercrank_interface.ros_env import (
 from slidercrank_plant import plant_node
 
 ALL_FILES = (FASTDDS_PROFILES, RECORDER_PROFILES, PLANT_REALTIME_PROFILES)
-PLANT_YAML = Path(plant_node.__file__).resolve().parents[1] / "config" / "plant.yaml"
+# The package's own file, beside this test: an installed module has no config/ beside it.
+PLANT_YAML = Path(__file__).resolve().parents[1] / "config" / "plant.yaml"
 
 NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
 

@@ -14,8 +14,8 @@ from slidercrank_model import oscillation as osc
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.physical_params import PHYSICS_KEYS, PlantParams, parameter_specs
 
-REPO = Path(__file__).resolve().parents[2]
-PLANT_YAML = REPO / "ros_ws/src/slidercrank_plant/config/plant.yaml"
+# The package's own file, beside this test in the source tree (colcon test runs it there).
+PLANT_YAML = Path(__file__).resolve().parents[1] / "config" / "plant.yaml"
 
 
 def test_defaults_are_table_1_in_si():
