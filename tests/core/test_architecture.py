@@ -155,3 +155,58 @@ print(len(mods), "modules")
     assert res.returncode == 0, res.stderr
     assert "controller_node" in {p.stem for p in (SRC / "slidercrank_controller").rglob("*.py")}
     assert int(res.stdout.split()[0]) >= 9
+
+
+def _test_dirs() -> list[Path]:
+    return sorted(p for p in SRC.glob("*/test") if p.is_dir())
+
+
+def test_every_packages_own_tests_are_collected() -> None:
+    """pyproject's testpaths hold every package's test/, so `pytest` alone runs what colcon runs."""
+    import tomllib
+
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    paths = set(cfg["tool"]["pytest"]["ini_options"]["testpaths"])
+    dirs = {str(d.relative_to(REPO)) for d in _test_dirs()}
+    assert len(dirs) >= 8
+    assert dirs <= paths, sorted(dirs - paths)
+
+
+@pytest.mark.parametrize("test_dir", _test_dirs(), ids=lambda p: p.parent.name)
+def test_a_packages_tests_need_no_checkout(test_dir: Path) -> None:
+    """No test of a package reaches into the repository's tests/ or another package's source: it
+    runs from the installed package (colcon test), with files of its own package only."""
+    files = sorted(test_dir.glob("test_*.py"))
+    assert files, test_dir
+    for f in files:
+        text = f.read_text(encoding="utf-8")
+        tree = ast.parse(text)
+        mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+        mods |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        assert not mods & {"helpers", "conftest"}, f
+        assert "parents[2]" not in text and "parents[4]" not in text, f  # the checkout's root
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_setup_py_has_one_form_and_setup_cfg_names_the_package(pkg: str) -> None:
+    """Metadata in setup.cfg (as package.xml states it), setup.py only setup() (the model's adds
+    its compiled extension)."""
+    import configparser
+
+    cfg = configparser.ConfigParser(interpolation=None)
+    cfg.read(SRC / pkg / "setup.cfg", encoding="utf-8")
+    root = ET.parse(SRC / pkg / "package.xml").getroot()
+    assert cfg["metadata"]["name"] == root.findtext("name") == pkg
+    assert cfg["metadata"]["version"] == root.findtext("version")
+    data = cfg["options.data_files"]
+    assert data["share/ament_index/resource_index/packages"].strip() == f"resource/{pkg}"
+    assert data[f"share/{pkg}"].split() == ["package.xml"]
+    tree = ast.parse((SRC / pkg / "setup.py").read_text(encoding="utf-8"))
+    calls = [
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "setup"
+    ]
+    assert len(calls) == 1 and not calls[0].args
+    allowed = {"ext_modules"} if pkg == "slidercrank_model" else set()
+    assert {k.arg for k in calls[0].keywords} == allowed
