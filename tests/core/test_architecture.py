@@ -198,6 +198,8 @@ def test_setup_py_has_one_form_and_setup_cfg_names_the_package(pkg: str) -> None
     root = ET.parse(SRC / pkg / "package.xml").getroot()
     assert cfg["metadata"]["name"] == root.findtext("name") == pkg
     assert cfg["metadata"]["version"] == root.findtext("version")
+    # colcon test runs pytest only for a package that names it (else unittest, which finds none).
+    assert cfg["options.extras_require"]["test"].split() == ["pytest"]
     data = cfg["options.data_files"]
     assert data["share/ament_index/resource_index/packages"].strip() == f"resource/{pkg}"
     assert data[f"share/{pkg}"].split() == ["package.xml"]
