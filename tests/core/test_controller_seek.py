@@ -11,15 +11,15 @@ import pytest
 from slidercrank_analysis import offline
 from slidercrank_analysis.optimum import STEADY_CYCLES, TABLE1, distance
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights, PulseLimits
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.dither import CycleCost, HalfPeriod, gradient_step
 from slidercrank_controller.extremum import ExtremumConfig
 from slidercrank_controller.laws import ResonanceConfig, ResonanceLaw
-from slidercrank_controller.params import DEFAULT_YAML, ControllerParams
 from slidercrank_controller.seek import SeekConfig, SeekLaw
 from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import replaced
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 X_MID = -1.94e-3
 

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from slidercrank_driver.params import DriverParams
+from slidercrank_driver.contract_params import DriverParams
 from slidercrank_rig_example import client as cl
 from slidercrank_rig_example.device import DeviceServer
 from slidercrank_rig_example.device_core import DeviceCore, DeviceParams

@@ -10,7 +10,6 @@ period).
 from __future__ import annotations
 
 import contextlib
-import importlib
 import os
 import shutil
 import signal
@@ -24,6 +23,7 @@ from typing import Any
 
 import yaml
 
+from slidercrank_interface.package_files import package_file as shared_package_file
 from slidercrank_interface.table import flatten
 
 PKG_PREFIX = "pkg://"
@@ -44,22 +44,9 @@ def package_file(uri: str) -> Path:
     """
     rest = uri[len(PKG_PREFIX) :]
     package, _, relative = rest.partition("/")
-    candidates: list[Path] = []
-    try:
-        module = importlib.import_module(package)
-        if module.__file__ is not None:
-            candidates.append(Path(module.__file__).resolve().parents[1] / relative)
-    except ImportError:
-        pass
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        candidates.append(Path(get_package_share_directory(package)) / relative)
-    except Exception:  # the ament index is absent or does not list the package
-        pass
-    for c in candidates:
-        if c.is_file():
-            return c
+    found = shared_package_file(package, relative)
+    if found is not None:
+        return found
     raise GraphConfigError(f"{uri}: no such file in package {package!r}")
 
 

@@ -21,7 +21,7 @@ from slidercrank_controller.turning_points import Side
 from slidercrank_interface.names import DEFAULT_NAMESPACE
 from slidercrank_interface.sample import Sample
 from slidercrank_model._fastcore import sample_columns
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]

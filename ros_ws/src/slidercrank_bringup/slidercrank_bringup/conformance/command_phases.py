@@ -27,7 +27,7 @@ from slidercrank_bringup.conformance.observations import (
 from slidercrank_bringup.conformance.probe import Policy
 from slidercrank_bringup.conformance.records import NS, JointRecord
 from slidercrank_bringup.conformance.session import Session, join
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_msgs.msg import PlantStatus
 from slidercrank_msgs.srv import ResetPlant
 

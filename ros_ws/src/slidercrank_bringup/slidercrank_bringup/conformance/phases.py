@@ -31,7 +31,7 @@ from slidercrank_bringup.conformance.observations import (
 from slidercrank_bringup.conformance.probe import NODE_NAME, Mark, Policy
 from slidercrank_bringup.conformance.records import NS, JointRecord, RodRecord
 from slidercrank_bringup.conformance.session import Session, join
-from slidercrank_interface import interface as itf
+from slidercrank_interface import contract_qos as itf
 from slidercrank_msgs.srv import ResetPlant
 
 JOINTS = (itf.CRANK_JOINT, itf.PISTON_JOINT)

@@ -30,10 +30,10 @@ from slidercrank_bringup.conformance.checks import Answer, JointRecord
 from slidercrank_bringup.conformance.contract import Contract
 from slidercrank_bringup.conformance.observations import Applied, Context, Counted, StatusRecord
 from slidercrank_bringup.conformance.probe import NODE_NAME, Mark, Policy, Probe
-from slidercrank_interface import interface as itf
-from slidercrank_interface.qos import adapted_request
+from slidercrank_interface import contract_qos as itf
+from slidercrank_interface.qos_adapter import adapted_request
 from slidercrank_interface.raw_spin import spin_draining
-from slidercrank_model.params import PlantParams
+from slidercrank_model.physical_params import PlantParams
 from slidercrank_msgs.msg import PlantStatus
 from slidercrank_msgs.srv import ClearFault
 
