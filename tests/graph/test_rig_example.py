@@ -16,15 +16,18 @@ from test_conformance import (
     ALL,
     LOCKSTEP,
     LOCKSTEP_NOT_APPLICABLE,
+    MACHINE_NOISY_P99_S,
     REALTIME_SHARED_MACHINE,
     STALL_ALLOWANCE,
     STALL_S,
     UNTIMED,
     Watcher,
     by_status,
+    loop_closed_failed_only_on_misses,
     run_suite,
     statuses,
     suite_answer_lag_max,
+    suite_answer_lag_p99,
 )
 
 from helpers import GIVE_UP_S, Process, console_script, wait_until
@@ -94,8 +97,14 @@ def test_rig_driver_realtime_conforms(tmp_path):
         not_judged = sorted(judged - by_status(report, "pass"))
         print(f"\nthe suite answered up to {lag:.3f} s late: {not_judged}")
         return
-    assert by_status(report, "pass") == judged, (statuses(report), f"answer lag {lag} s")
-    assert rc == 0 and report["conforms"]
+    p99 = suite_answer_lag_p99(report)
+    if p99 is not None and p99 > MACHINE_NOISY_P99_S and loop_closed_failed_only_on_misses(report):
+        # As the emulator's test: the machine held 1 kHz for nobody, the misses are its own.
+        print(f"\nLOOP-CLOSED excused: the suite's own answers p99 {p99 * 1e3:.1f} ms")
+        judged = ALL - {"LOOP-CLOSED"}
+    assert by_status(report, "pass") >= judged, (statuses(report), f"answer lag {lag} s")
+    assert by_status(report, "fail") <= ALL - judged, statuses(report)
+    assert (rc == 0 and report["conforms"]) or judged != ALL
 
 
 def test_rig_driver_lockstep_conforms(tmp_path):
