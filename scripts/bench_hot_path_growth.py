@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     supervisor = DeviceSupervisor(device, guard, node_params.period_ns, node_params.max_speed)
     path = CommandPath(guard, node_params.period_ns, lockstep=True)
     timing = TimingWindow()
+    from slidercrank_interface.ros_env import apply_isolation_defaults
+
+    apply_isolation_defaults()  # the controller node joins a graph: localhost, a private domain
     context = Context()
     rclpy.init(context=context)
     ctrl = ControllerNode(context=context, batched=True)
