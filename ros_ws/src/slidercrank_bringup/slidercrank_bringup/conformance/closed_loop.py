@@ -22,8 +22,10 @@ from slidercrank_bringup.graph import DEFAULT_GRAPH, Graph, load_graph
 from slidercrank_bringup.runner import STOP_ORDER
 from slidercrank_interface import contract_qos as itf
 
-#: How long the controller commands alone before a hand-over fault is cleared [s].
-HANDOVER_S = 0.2
+#: How long after the suite falls silent a hand-over fault is cleared, beyond the driver's
+#: command_timeout [s]: matched is not answering (a controller's first command came 0.86 s after
+#: its endpoints matched, on a fresh clone), and a watchdog trip in that gap is the suite's doing.
+HANDOVER_S = 2.0
 
 
 def _specs(s: Session, out: Path) -> dict[str, Any]:
@@ -87,7 +89,8 @@ def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
             # rightly have latched SECOND_COMMANDER (docs/contract.md). That fault is the suite's
             # own doing: the controller commands alone for a moment, what the hand-over latched
             # is cleared, and the loop is judged from then on.
-            s.wait_samples(s.mark(), max(1, round(HANDOVER_S * rate)))
+            handover_s = HANDOVER_S + float(s.param("command_timeout"))
+            s.wait_samples(s.mark(), max(1, round(handover_s * rate)))
             s.ensure_clear("LOOP-CLOSED (the hand-over from the suite to the controller)")
             m = s.mark()
             first = probe.js[m.js - 1].stamp_ns if m.js else 0
