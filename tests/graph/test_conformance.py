@@ -149,18 +149,24 @@ def suite_answer_lag_p99(report: dict) -> float | None:
 MACHINE_NOISY_P99_S = 0.02
 
 
-def loop_closed_failed_only_on_misses(report: dict) -> bool:
-    """LOOP-CLOSED failed, and for its deadline misses alone (rotated, no loss, no trip)."""
+def loop_closed_excused_by_the_machine(report: dict) -> set[str]:
+    """``{"LOOP-CLOSED"}`` when it failed for its deadline misses alone (rotated, no loss, no
+    trip) while the suite's own answers were later than :data:`MACHINE_NOISY_P99_S` at p99 (said
+    on stdout), else the empty set."""
+    p99 = suite_answer_lag_p99(report)
     c = next(c for c in report["clauses"] if c["id"] == "LOOP-CLOSED")
     v = c.get("values", {})
-    inc = v.get("increments", {})
-    return (
+    misses_only = (
         c["status"] == "fail"
         and "deadline misses" in c["detail"]
         and bool(v.get("rotated"))
         and not any(v.get("lost", {}).values())
-        and inc.get("command_timeouts", 1) == 0
+        and v.get("increments", {}).get("command_timeouts", 1) == 0
     )
+    if p99 is None or p99 <= MACHINE_NOISY_P99_S or not misses_only:
+        return set()
+    print(f"\nLOOP-CLOSED {c['detail']}: the suite's own answers p99 {p99 * 1e3:.1f} ms")
+    return {"LOOP-CLOSED"}
 
 
 def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
@@ -208,11 +214,7 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
         excused = {"TIME-RATE"}
     else:
         excused = set()
-    p99 = suite_answer_lag_p99(report)
-    if p99 is not None and p99 > MACHINE_NOISY_P99_S and loop_closed_failed_only_on_misses(report):
-        loop = next(c for c in report["clauses"] if c["id"] == "LOOP-CLOSED")
-        print(f"\nLOOP-CLOSED {loop['detail']}: the suite's own answers p99 {p99 * 1e3:.1f} ms")
-        excused |= {"LOOP-CLOSED"}
+    excused |= loop_closed_excused_by_the_machine(report)
     lag = suite_answer_lag_max(report)
     if lag is not None and lag > STALL_S:
         # This run cannot judge the driver's timing: only the untimed clauses are proven.

@@ -16,18 +16,16 @@ from test_conformance import (
     ALL,
     LOCKSTEP,
     LOCKSTEP_NOT_APPLICABLE,
-    MACHINE_NOISY_P99_S,
     REALTIME_SHARED_MACHINE,
     STALL_ALLOWANCE,
     STALL_S,
     UNTIMED,
     Watcher,
     by_status,
-    loop_closed_failed_only_on_misses,
+    loop_closed_excused_by_the_machine,
     run_suite,
     statuses,
     suite_answer_lag_max,
-    suite_answer_lag_p99,
 )
 
 from helpers import GIVE_UP_S, Process, console_script, wait_until
@@ -90,18 +88,13 @@ def test_rig_driver_realtime_conforms(tmp_path):
         assert drv.stop() == 0, drv.output()
         assert dev.stop() == 0, dev.output()
     assert report["header"]["clock mode"] == "realtime"
-    judged = ALL
     lag = suite_answer_lag_max(report)
     if lag is not None and lag > STALL_S:
         assert by_status(report, "pass") >= UNTIMED, (statuses(report), f"answer lag {lag} s")
-        not_judged = sorted(judged - by_status(report, "pass"))
+        not_judged = sorted(ALL - by_status(report, "pass"))
         print(f"\nthe suite answered up to {lag:.3f} s late: {not_judged}")
         return
-    p99 = suite_answer_lag_p99(report)
-    if p99 is not None and p99 > MACHINE_NOISY_P99_S and loop_closed_failed_only_on_misses(report):
-        # As the emulator's test: the machine held 1 kHz for nobody, the misses are its own.
-        print(f"\nLOOP-CLOSED excused: the suite's own answers p99 {p99 * 1e3:.1f} ms")
-        judged = ALL - {"LOOP-CLOSED"}
+    judged = ALL - loop_closed_excused_by_the_machine(report)
     assert by_status(report, "pass") >= judged, (statuses(report), f"answer lag {lag} s")
     assert by_status(report, "fail") <= ALL - judged, statuses(report)
     assert (rc == 0 and report["conforms"]) or judged != ALL
