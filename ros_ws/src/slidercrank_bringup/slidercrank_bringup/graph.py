@@ -24,10 +24,11 @@ from typing import Any
 import yaml
 
 from slidercrank_interface.package_files import package_file as shared_package_file
+from slidercrank_interface.package_files import shipped_file
 from slidercrank_interface.table import flatten
 
 PKG_PREFIX = "pkg://"
-DEFAULT_GRAPH = Path(__file__).resolve().parents[1] / "config" / "graph.yaml"
+DEFAULT_GRAPH = shipped_file("slidercrank_bringup", "config/graph.yaml", __file__)
 
 
 class GraphConfigError(ValueError):

@@ -31,7 +31,7 @@ from slidercrank_controller.extremum import EXTREMUM_COSTS, ExtremumConfig
 from slidercrank_controller.laws import LAW_NAMES, PaperConfig, ResonanceConfig
 from slidercrank_controller.seek import SeekConfig
 from slidercrank_controller.startup import EnergyConfig
-from slidercrank_interface.package_files import package_file
+from slidercrank_interface.package_files import shipped_file
 from slidercrank_interface.table import (
     ParameterError,
     ParamSpec,
@@ -323,6 +323,4 @@ def parameter_specs() -> Iterator[ParamSpec]:
 CORE_KEYS: frozenset[str] = frozenset(s.name for s in _table_specs(ControllerParams))
 
 #: The controller's default parameter file: the source tree's, else the colcon install's share.
-DEFAULT_YAML = package_file("slidercrank_controller", "config/controller.yaml", __file__) or (
-    Path(__file__).resolve().parents[1] / "config" / "controller.yaml"
-)
+DEFAULT_YAML = shipped_file("slidercrank_controller", "config/controller.yaml", __file__)

@@ -32,3 +32,14 @@ def package_file(package: str, relative: str, module_file: str | None = None) ->
     except Exception:  # the ament index is absent or does not list the package
         pass
     return next((c for c in candidates if c.is_file()), None)
+
+
+def shipped_file(package: str, relative: str, module_file: str) -> Path:
+    """A package's own default file (``config/…``) for a module constant: where
+    :func:`package_file` finds it, else the source-tree path (which then names what is missing
+    in the error of whoever opens it).
+
+    :param module_file: ``__file__`` of a module at the package's top level.
+    """
+    found = package_file(package, relative, module_file)
+    return found if found is not None else Path(module_file).resolve().parents[1] / relative

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from slidercrank_interface.package_files import package_file
+from slidercrank_interface.package_files import package_file, shipped_file
 
 
 def test_a_file_beside_the_package_in_the_source_tree_is_found() -> None:
@@ -38,3 +38,21 @@ def test_an_installed_module_finds_its_config_in_the_share_directory(
     assert package_file("demo_pkg", "config/demo.yaml", str(module)) == config
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path / "elsewhere"))
     assert package_file("demo_pkg", "config/demo.yaml", str(module)) is None
+
+
+def test_a_shipped_file_falls_back_to_the_source_path_that_names_what_is_missing(
+    tmp_path: Path,
+) -> None:
+    module = tmp_path / "demo_pkg" / "params.py"
+    assert shipped_file("demo_pkg", "config/none.yaml", str(module)) == (
+        tmp_path / "config" / "none.yaml"
+    )
+    found = shipped_file("slidercrank_interface", "package.xml", _interface_init())
+    assert found.is_file()
+
+
+def _interface_init() -> str:
+    import slidercrank_interface
+
+    assert slidercrank_interface.__file__ is not None
+    return slidercrank_interface.__file__

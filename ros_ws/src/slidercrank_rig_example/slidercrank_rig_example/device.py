@@ -30,6 +30,7 @@ from pathlib import Path
 from types import FrameType as StackFrame
 
 from slidercrank_interface.cli_args import ArgumentParser, fail
+from slidercrank_interface.package_files import shipped_file
 from slidercrank_interface.realtime import refusal_warning, set_thread_priority
 from slidercrank_interface.table import (
     ParameterError,
@@ -40,7 +41,7 @@ from slidercrank_model.physical_params import PHYSICS_KEYS, PlantParams
 from slidercrank_rig_example import protocol as p
 from slidercrank_rig_example.device_core import DeviceCore, DeviceParams, ResetRefusal
 
-DEFAULT_PARAMS = Path(__file__).resolve().parents[1] / "config" / "device.yaml"
+DEFAULT_PARAMS = shipped_file("slidercrank_rig_example", "config/device.yaml", __file__)
 RESYNC_S = 1.0  # realtime: further behind than this, the device starts a new deadline grid [s]
 LOCKSTEP_POLL_S = 0.1  # lockstep: how often the blocked loop looks at the stop flag [s]
 
