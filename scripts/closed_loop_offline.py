@@ -7,7 +7,10 @@ controller with the parameters of ``--params`` (default
 ``ros_ws/src/slidercrank_controller/config/controller.yaml``) and each law of ``--laws``. The
 loop is :func:`slidercrank_analysis.lockstep.run_lockstep_offline` (the graph's lockstep run, bit
 for bit) and the figures are the report's (:mod:`slidercrank_analysis.merit`; steady = the last
-``--cycles`` cycles), printed per law and written to ``--out/closed_loop.json``; the "best
+``--cycles`` cycles), printed per law and written to ``--out/closed_loop.json``. With
+``--late``/``--unanswered`` (random, seeded) or ``--timing-bag`` (the schedule of a realtime
+bag) the plant holds each answer when the realtime job would
+(:mod:`slidercrank_analysis.command_timing`) instead of at once as in lockstep. The "best
 window" rows show the rotating ``--window`` seconds with the lowest turning-point load. ``--plot``
 adds ``closed_loop.png`` with the paper's start-up figures per law: position errors at the
 turning points (Fig. 6b), rod load (Fig. 7), actuator force and pulse heights (Fig. 8), cycle
@@ -25,10 +28,12 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import _venv  # noqa: F401  (first: re-runs the script under .venv/bin/python)
 
 from slidercrank_analysis import merit
+from slidercrank_analysis.command_timing import CommandTiming, timing_from_run
 from slidercrank_analysis.lockstep import plant_setup
 from slidercrank_analysis.offline import PLANT_YAML, OfflineRun, run
 from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
@@ -199,6 +204,33 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=VALUE",
         help="a controller parameter on top of --params, e.g. exact_switch_off=true (repeatable)",
     )
+    ap.add_argument(
+        "--late",
+        type=number(0.0, 1.0),
+        default=0.0,
+        help="share of the answers the plant holds 1..--max-delay steps late (default 0)",
+    )
+    ap.add_argument(
+        "--unanswered",
+        type=number(0.0, 1.0),
+        default=0.0,
+        help="share of the samples left unanswered (a newer one answered; default 0)",
+    )
+    ap.add_argument(
+        "--max-delay",
+        type=number(1, 1000, integer=True),
+        default=1,
+        help="largest delay of a late answer [samples] (default 1)",
+    )
+    ap.add_argument(
+        "--timing-seed", type=number(0, 2**31, integer=True), default=0, help="(default 0)"
+    )
+    ap.add_argument(
+        "--timing-bag",
+        type=Path,
+        default=None,
+        help="take the answers' timing from this realtime bag (repeated beyond its length)",
+    )
     args = ap.parse_args(argv)
     laws = [s.strip() for s in args.laws.split(",") if s.strip()]
     for law in laws:
@@ -217,8 +249,12 @@ def main(argv: list[str] | None = None) -> int:
         existing_path(args.plant_params, "--plant-params", kind="file")
         plant, imperfection, node = plant_setup(args.plant_params)
         output_dir(args.out, "--out")
+        arg = "--timing-bag"
+        timing = _timing(args, round(args.duration * node.rate_hz) + 1)
     except (UsageError, ParameterError, OSError) as exc:
-        path = args.params if arg == "--params" else args.plant_params
+        path = {"--params": args.params, "--timing-bag": args.timing_bag}.get(
+            arg, args.plant_params
+        )
         return fail(ap.prog, f"{arg} '{path}': {exc}" if isinstance(exc, ParameterError) else exc)
     runs: dict[str, OfflineRun] = {}
     for law in laws:
@@ -230,12 +266,19 @@ def main(argv: list[str] | None = None) -> int:
             imperfection=imperfection,
             node=node,
             cycles=args.cycles,
+            timing=timing,
         )
         print(
             f"law '{law}': {args.duration:g} s simulated in {time.monotonic() - t0:.1f} s",
             flush=True,
         )
 
+    if timing is not None:
+        shares = timing.summary()
+        print(
+            f"command timing: {100 * shares['late']:.2f} % of the answers late (up to "
+            f"{shares['max_delay']:.0f} samples), {100 * shares['unanswered']:.2f} % unanswered"
+        )
     k_r = plant.max_static_spring_force
     windows = {law: best_window(r, args.window) for law, r in runs.items()}
     heads = {law: merit.headline(r.figures) for law, r in runs.items()}
@@ -280,6 +323,24 @@ def main(argv: list[str] | None = None) -> int:
         plot(runs, args.out / "closed_loop.png")
     print(f"wrote {args.out}/closed_loop.json" + (", closed_loop.png" if args.plot else ""))
     return 0
+
+
+def _timing(args: Any, samples: int) -> CommandTiming | None:
+    """The command timing of the arguments (None: lockstep)."""
+    if args.timing_bag is not None:
+        from slidercrank_analysis.analysis.bag import run_data_from_bag
+
+        existing_path(args.timing_bag, "--timing-bag", kind="dir")
+        return timing_from_run(run_data_from_bag(args.timing_bag))
+    if args.late == 0.0 and args.unanswered == 0.0:
+        return None
+    return CommandTiming.random(
+        samples,
+        late=args.late,
+        unanswered=args.unanswered,
+        max_delay=args.max_delay,
+        seed=args.timing_seed,
+    )
 
 
 def _setting(item: str) -> tuple[str, object]:

@@ -15,6 +15,7 @@ from typing import Any
 
 from slidercrank_analysis import merit
 from slidercrank_analysis.analysis import Analysis, RunData, analyse, run_data_from_samples
+from slidercrank_analysis.command_timing import CommandTiming, run_with_timing
 from slidercrank_analysis.lockstep import LockstepRun, plant_setup, run_lockstep_offline
 from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.controller import TurningPointEvent
@@ -101,6 +102,7 @@ def run(
     imperfection: ImperfectionParams | None = None,
     node: PlantNodeParams | None = None,
     cycles: int = 10,
+    timing: CommandTiming | None = None,
 ) -> OfflineRun:
     """Run the lockstep loop from (θ0, θ̇0) for ``duration`` seconds and analyse it.
 
@@ -112,13 +114,18 @@ def run(
     :param imperfection: sensor/actuator imperfection model of the plant (default none).
     :param node: the plant node's table (rate, force limit, ...; default :data:`PLANT_YAML`'s).
     :param cycles: the steady state is the last ``cycles`` cycles (as the report's).
+    :param timing: when the plant holds each answer (default: lockstep, every answer over the
+        step after its sample; :mod:`slidercrank_analysis.command_timing`).
     """
     if not duration > 0.0:
         raise ValueError(f"duration = {duration!r} s must be > 0")
     cfg = node_params(theta0, theta_dot0, node)
     steps = round(duration * cfg.rate_hz)
-    loop = run_lockstep_offline(
-        plant_params, imperfection or ImperfectionParams(), cfg, controller_params, steps
+    imperfect = imperfection or ImperfectionParams()
+    loop = (
+        run_lockstep_offline(plant_params, imperfect, cfg, controller_params, steps)
+        if timing is None
+        else run_with_timing(plant_params, imperfect, cfg, controller_params, steps, timing)
     )
     data = run_data_from_samples(loop.samples, loop.commands, loop.events, plant_params)
     return OfflineRun(

@@ -192,3 +192,55 @@ class ActAndWaitProfile:
         if phase is Phase.LAUNCH_NEGATIVE:
             return heights.negative
         return 0.0
+
+
+#: Largest share of a pulse height that a launch gives back for late work: a stall of tens of
+#: milliseconds (hundreds of mJ) must not turn one launch into its opposite or double it.
+LATE_WORK_SHARE = 0.5
+
+
+class LateWork:
+    """The work the plant applied beyond the controller's answers as sent, given back at the next
+    launch (parameter ``late_work_compensation``).
+
+    Over one step the plant holds one force, so its work there is exactly F (x_k − x_{k−1}); each
+    sample reports the force it held over the step that ended there (``Sample.force``). Where
+    that is not the answer to the previous sample (the answer came late, was never sent, or an
+    actuator delay holds an older one) the difference does (F_applied − F_answered) Δx_p of
+    work the controller did not mean: a switch-off held one step late at 1 N and 0.7 m/s is
+    0.7 mJ, ≈ 0.35 N of load at the next dead centre, and the crank keeps that energy for many
+    cycles (the damper takes ≈ 10 % per stroke) while loop 2 winds it into the pulse heights.
+    The next launch starts with its height changed by −excess / (its distance to x_mid), so
+    the crank's energy is the one the answers meant again after it. In lockstep every answer is
+    held as sent and the excess is exactly 0.
+    """
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """No excess."""
+        self.excess = 0.0
+        """Work applied beyond the answers and not given back yet [J]."""
+        self.total = 0.0
+        """|work| applied beyond the answers since start or reset [J]."""
+
+    def record(self, applied: float, answered: float, dx: float) -> None:
+        """One step: the force held [N], the controller's answer for it [N], Δx_p [m]."""
+        if applied != answered:
+            work = (applied - answered) * dx
+            self.excess += work
+            self.total += abs(work)
+
+    def launch_height(self, height: float, distance: float, limits: PulseLimits) -> float:
+        """The height of a launch of the law's ``height`` [N] over ``distance`` to x_mid [m]
+        that gives the excess back, within ±:data:`LATE_WORK_SHARE` of it and the limits."""
+        magnitude = abs(height)
+        if self.excess == 0.0 or magnitude == 0.0 or distance <= 0.0:
+            return height
+        # (an open-loop height may lie outside the limits: it is then never moved further out)
+        lo = min(magnitude, max(limits.minimum, (1.0 - LATE_WORK_SHARE) * magnitude))
+        hi = max(magnitude, min(limits.maximum, (1.0 + LATE_WORK_SHARE) * magnitude))
+        new = min(hi, max(lo, magnitude - self.excess / distance))
+        self.excess -= (magnitude - new) * distance
+        return math.copysign(new, height)

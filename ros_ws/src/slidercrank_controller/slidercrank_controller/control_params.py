@@ -231,6 +231,15 @@ class ControllerParams:
             read_only=True,
         ),
     )
+    late_work_compensation: bool = field(
+        default=True,
+        metadata=_m(
+            "give the work the plant applied beyond the answers as sent (an answer held late "
+            "or never sent, an actuator delay: the applied force each sample reports) back at "
+            "the next launch, whose height changes by that work over its distance to x_mid "
+            "(at most half the height); lockstep holds every answer as sent: no change there",
+        ),
+    )
     pulse_min: float = field(
         default=0.0,
         metadata=_m("lower limit of each pulse magnitude in closed loop", "N", 0.0, 1000.0),

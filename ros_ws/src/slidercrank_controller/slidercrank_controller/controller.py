@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
+from slidercrank_controller.act_and_wait import ActAndWaitProfile, LateWork, Phase, PulseHeights
 from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.extremum import ExtremumSeekingLaw
 from slidercrank_controller.laws import (
@@ -157,6 +157,7 @@ class ActAndWaitController:
         self._turning = TurningPointDetector(params.model.r, **asdict(params.turning_points))
         self._profile = ActAndWaitProfile(self._x_mid, exact_switch_off=params.exact_switch_off)
         self._startup = make_startup(params)
+        self._late = LateWork()
         self.reset()
 
     # ---- configuration ------------------------------------------------------------------------
@@ -220,7 +221,10 @@ class ActAndWaitController:
         self._frequency = 0.0
         self._force = 0.0
         self._t = math.nan
+        self._x_p = math.nan
         self._samples = 0
+        self._late.reset()
+        self._launch: PulseHeights | None = None  # the launch in progress, late work given back
 
     # ---- running ------------------------------------------------------------------------------
 
@@ -233,9 +237,15 @@ class ActAndWaitController:
         # The step this answer is held over, taken as the last one (lockstep: exactly dt).
         dt = sample.t - self._t if math.isfinite(self._t) else 0.0
         self._t = sample.t
+        if self._params.late_work_compensation and math.isfinite(self._x_p):
+            # sample.force: what the plant held over the step that ended here; self._force: the
+            # answer to the sample before, meant for that step.
+            self._late.record(sample.force, self._force, sample.x_p - self._x_p)
+        self._x_p = sample.x_p
         self._last_passage = self._rotation.update(sample)
         tp = self._turning.update(sample)
         if self._startup is not None and self._startup_step(sample, tp):
+            self._late.reset()  # the start-up places its launches itself (its actuator lead)
             return self._force
         observe = getattr(self._law, "observe", None)
         if observe is not None:
@@ -262,11 +272,27 @@ class ActAndWaitController:
         phase = self._profile.update(
             sample.x_p, tp.side if tp is not None else None, sample.v_p, dt
         )
+        if tp is not None:
+            self._launch = self._launch_heights(tp.side, sample.x_p, phase)
         # The exact switch-off once rotating only: the sampled one's late switch-offs add work
         # that loop 1 counts on, so the start-up keeps the default's time to rotation.
         share = self._profile.fraction if self._rotation.rotating else 1.0
-        self._force = ActAndWaitProfile.force(phase, self._heights) * share
+        heights = self._heights if self._launch is None else self._launch
+        self._force = ActAndWaitProfile.force(phase, heights) * share
         return self._force
+
+    def _launch_heights(self, side: Side, x_p: float, phase: Phase) -> PulseHeights | None:
+        """The heights of the launch starting at this turning point: the law's, with the work the
+        plant applied beyond the answers given back (:class:`~.act_and_wait.LateWork`); None:
+        the law's as they are."""
+        if self._late.excess == 0.0 or phase is Phase.WAIT:
+            return None
+        h = self._heights
+        distance = abs(self._x_mid - x_p)
+        height = self._late.launch_height(h.launched_at(side), distance, self._params.pulse_limits)
+        if side is Side.BDC:
+            return PulseHeights(height, h.negative)
+        return PulseHeights(h.positive, height)
 
     def _startup_step(self, sample: Sample, tp: TurningPoint | None) -> bool:
         """Let the start-up strategy answer ``sample``; False once the law is in charge."""
@@ -310,6 +336,11 @@ class ActAndWaitController:
         self._last_events = events
         self._force = force
         return True
+
+    @property
+    def late_work(self) -> LateWork:
+        """The work the plant applied beyond the answers (:class:`~.act_and_wait.LateWork`)."""
+        return self._late
 
     @property
     def startup(self) -> EnergyStartup | None:

@@ -1,0 +1,102 @@
+"""Late and unanswered commands (issue 28 item 7): the offline loop with the realtime job's
+command timing, and the controller giving back the work the plant applied beyond its answers,
+no ROS."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from slidercrank_analysis import offline
+from slidercrank_analysis.command_timing import (
+    UNANSWERED,
+    CommandTiming,
+    run_with_timing,
+)
+from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
+from slidercrank_analysis.optimum import STEADY_CYCLES
+from slidercrank_controller.act_and_wait import LATE_WORK_SHARE, LateWork, PulseLimits
+from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
+from slidercrank_interface.table import replaced
+from slidercrank_model.physical_params import PlantParams
+
+
+def test_on_time_is_the_lockstep_loop_bit_for_bit():
+    plant, imperfection, node = plant_setup(offline.PLANT_YAML)
+    params = ControllerParams.from_ros_yaml(DEFAULT_YAML)
+    steps = 1500
+    a = run_lockstep_offline(plant, imperfection, node, params, steps)
+    b = run_with_timing(plant, imperfection, node, params, steps, CommandTiming.on_time())
+    assert a.commands == b.commands
+    assert a.samples == b.samples
+
+
+def test_a_late_answer_is_held_later_and_an_unanswered_one_never():
+    plant, imperfection, node = plant_setup(offline.PLANT_YAML)
+    params = ControllerParams.from_ros_yaml(DEFAULT_YAML)
+    steps = 400
+    ref = run_lockstep_offline(plant, imperfection, node, params, steps)
+    # The first answer that is not 0 (the first launch): held one step late, then never sent.
+    k = next(i for i, f in enumerate(ref.commands) if f != 0.0)
+    for delay, held_from in ((1, k + 2), (UNANSWERED, k + 2)):
+        timing = CommandTiming(tuple([0] * k + [delay] + [0] * (steps + 1)))
+        run = run_with_timing(plant, imperfection, node, params, steps, timing)
+        assert run.samples[k + 1].force == 0.0  # step k -> k+1 still holds the answer to k - 1
+        assert run.samples[held_from].force == run.commands[k + 1]
+
+
+def test_random_timing_has_the_shares_asked_for():
+    timing = CommandTiming.random(200_000, late=0.05, unanswered=0.02, max_delay=3, seed=4)
+    shares = timing.summary()
+    assert shares["late"] == pytest.approx(0.05, abs=0.002)
+    assert shares["unanswered"] == pytest.approx(0.02, abs=0.002)
+    assert shares["max_delay"] == 3
+    with pytest.raises(ValueError):
+        CommandTiming((0, -2))
+
+
+def test_late_work_is_the_work_of_the_force_held_instead_of_the_answer_and_goes_back():
+    late = LateWork()
+    late.record(1.0, 1.0, 7e-4)  # held as answered: nothing
+    assert late.excess == 0.0
+    # The switch-off's share 0.25 came one step late: the full 1 N was held over 0.7 mm.
+    late.record(1.0, 0.25, 7e-4)
+    assert late.excess == pytest.approx(0.75 * 7e-4)
+    limits = PulseLimits(0.0, 5.0)
+    # The next launch (negative, 20 mm to x_mid) gives it back: |F| lower by excess / 20 mm.
+    height = late.launch_height(-1.2, 0.02, limits)
+    assert height == pytest.approx(-1.2 + 0.75 * 7e-4 / 0.02)
+    assert late.excess == pytest.approx(0.0, abs=1e-15)
+    # A stall's worth is given back at most LATE_WORK_SHARE of a height at a time.
+    late.record(2.0, 0.0, 0.05)
+    assert late.launch_height(1.0, 0.02, limits) == pytest.approx(1.0 - LATE_WORK_SHARE)
+    assert late.excess == pytest.approx(0.1 - LATE_WORK_SHARE * 0.02)
+    assert math.isclose(late.total, 0.75 * 7e-4 + 0.1)
+
+
+@pytest.fixture(scope="module")
+def seek_energy() -> ControllerParams:
+    return replaced(
+        ControllerParams.from_ros_yaml(DEFAULT_YAML),
+        {"law": "seek", "exact_switch_off": True, "startup": "energy"},
+    )
+
+
+def _tp_max(params: ControllerParams, timing: CommandTiming | None) -> float:
+    res = offline.run(PlantParams(), params, 40.0, cycles=STEADY_CYCLES, timing=timing)
+    f = res.figures
+    assert f["rotating_at_end"] and f["rotation_losses"] == 0
+    return float(f["rod_load_turning_points_max_n"])
+
+
+def test_late_answers_do_not_raise_the_turning_point_load(seek_energy):
+    # 3 % of the answers held one step late, 1 % never sent (a quiet realtime job has a few
+    # per mille; this is a busy one): with the late work given back the turning-point load of
+    # the last 41 cycles stays within 10 % of lockstep's, without it it does not.
+    timing = CommandTiming.random(40_001, late=0.03, unanswered=0.01, seed=7)
+    lockstep = _tp_max(seek_energy, None)
+    compensated = _tp_max(seek_energy, timing)
+    uncompensated = _tp_max(replaced(seek_energy, {"late_work_compensation": False}), timing)
+    assert compensated <= 1.1 * lockstep
+    assert uncompensated > 1.1 * lockstep
