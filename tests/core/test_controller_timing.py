@@ -15,10 +15,10 @@ from slidercrank_analysis.command_timing import (
     run_with_timing,
 )
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
-from slidercrank_analysis.optimum import STEADY_CYCLES
 from slidercrank_controller.act_and_wait import LATE_WORK_SHARE, LateWork, PulseLimits
 from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
 from slidercrank_interface.table import replaced
+from slidercrank_model import dynamics
 from slidercrank_model.physical_params import PlantParams
 
 
@@ -75,28 +75,49 @@ def test_late_work_is_the_work_of_the_force_held_instead_of_the_answer_and_goes_
     assert math.isclose(late.total, 0.75 * 7e-4 + 0.1)
 
 
-@pytest.fixture(scope="module")
-def seek_energy() -> ControllerParams:
-    return replaced(
+def _energies_after(run: offline.OfflineRun, t: float, n: int) -> list[float]:
+    """The crank's energy at the first ``n`` turning points after ``t`` [J]."""
+    samples = run.lockstep.samples
+    out = []
+    for e in run.events:
+        if e.turning_point.t > t and len(out) < n:
+            s = samples[round(e.turning_point.t * 1000)]
+            out.append(float(dynamics.energy(s.theta, s.theta_dot, PlantParams())))
+    return out
+
+
+def test_a_late_switch_off_does_not_stay_in_the_crank():
+    # The realtime bags' case (seek run 20261222-003256 at 34.14 s): the share of a switch-off
+    # held two steps late and its 0 one step late. The crank arrives at the next turning point
+    # with that work (~0.9 mJ, +0.5 N there) whatever the controller does; with the late work
+    # given back at the next launch it is gone from the turning point after, without it the
+    # crank keeps it for many strokes (the damper takes ~10 % per stroke).
+    params = replaced(
         ControllerParams.from_ros_yaml(DEFAULT_YAML),
-        {"law": "seek", "exact_switch_off": True, "startup": "energy"},
+        {"law": "resonance", "exact_switch_off": True, "startup": "energy"},
     )
-
-
-def _tp_max(params: ControllerParams, timing: CommandTiming | None) -> float:
-    res = offline.run(PlantParams(), params, 40.0, cycles=STEADY_CYCLES, timing=timing)
-    f = res.figures
-    assert f["rotating_at_end"] and f["rotation_losses"] == 0
-    return float(f["rod_load_turning_points_max_n"])
-
-
-def test_late_answers_do_not_raise_the_turning_point_load(seek_energy):
-    # 3 % of the answers held one step late, 1 % never sent (a quiet realtime job has a few
-    # per mille; this is a busy one): with the late work given back the turning-point load of
-    # the last 41 cycles stays within 10 % of lockstep's, without it it does not.
-    timing = CommandTiming.random(40_001, late=0.03, unanswered=0.01, seed=7)
-    lockstep = _tp_max(seek_energy, None)
-    compensated = _tp_max(seek_energy, timing)
-    uncompensated = _tp_max(replaced(seek_energy, {"late_work_compensation": False}), timing)
-    assert compensated <= 1.1 * lockstep
-    assert uncompensated > 1.1 * lockstep
+    ref = offline.run(PlantParams(), params, 12.0)
+    cmd = ref.lockstep.commands
+    k = next(
+        i
+        for i in range(10_000, len(cmd) - 1)
+        if cmd[i - 1] != 0.0 and cmd[i] != cmd[i - 1] and cmd[i + 1] == 0.0
+    )
+    delays = [0] * 12_001
+    delays[k], delays[k + 1] = 2, 1
+    timing = CommandTiming(tuple(delays))
+    lockstep = _energies_after(ref, k / 1000, 6)
+    for compensate in (True, False):
+        run = offline.run(
+            PlantParams(),
+            replaced(params, {"late_work_compensation": compensate}),
+            12.0,
+            timing=timing,
+        )
+        excess = [b - a for a, b in zip(lockstep, _energies_after(run, k / 1000, 6), strict=True)]
+        assert excess[0] > 0.5e-3  # the late work arrived at the next turning point
+        if compensate:
+            assert max(abs(e) for e in excess[1:]) < 0.1e-3
+            assert run.lockstep.controller.late_work.total > 0.5e-3  # type: ignore[union-attr]
+        else:
+            assert min(excess[1:4]) > 0.4e-3

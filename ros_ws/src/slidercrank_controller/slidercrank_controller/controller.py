@@ -30,7 +30,7 @@ Offline loop::
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, LateWork, Phase, PulseHeights
 from slidercrank_controller.control_params import ControllerParams
@@ -53,6 +53,8 @@ from slidercrank_controller.turning_points import (
     TurningPointDetector,
 )
 from slidercrank_interface.sample import Sample
+from slidercrank_model import dynamics
+from slidercrank_model.kinematics import d2x_p_dtheta2
 from slidercrank_model.kinematics import x_p as piston_position
 
 
@@ -158,6 +160,15 @@ class ActAndWaitController:
         self._profile = ActAndWaitProfile(self._x_mid, exact_switch_off=params.exact_switch_off)
         self._startup = make_startup(params)
         self._late = LateWork()
+        # ds/dE at each dead centre [N/J]: s = k r − m_p |x_p''| θ̇² and E = ½ M θ̇² there, so
+        # energy e more than the answers meant lowers s by 2 m_p |x_p''| e / M (Eq. 2's M).
+        self._load_per_joule = {
+            side: 2.0
+            * params.model.m_p
+            * abs(float(d2x_p_dtheta2(angle, params.model)))
+            / float(dynamics.mass(angle, params.model))
+            for side, angle in ((Side.TDC, 0.0), (Side.BDC, math.pi))
+        }
         self.reset()
 
     # ---- configuration ------------------------------------------------------------------------
@@ -253,7 +264,7 @@ class ActAndWaitController:
         events: tuple[TurningPointEvent, ...] = ()
         if tp is not None:
             rotating = self._rotation.rotating
-            step: LawStep = self._law.update(self._heights, tp, rotating)
+            step: LawStep = self._law.update(self._heights, self._as_meant(tp), rotating)
             self._heights = step.heights
             self._last_tp[tp.side] = tp
             if tp.frequency > 0.0:
@@ -280,6 +291,18 @@ class ActAndWaitController:
         heights = self._heights if self._launch is None else self._launch
         self._force = ActAndWaitProfile.force(phase, heights) * share
         return self._force
+
+    def _as_meant(self, tp: TurningPoint) -> TurningPoint:
+        """The turning point as the law's answers would have made it: the late work not given
+        back yet (:class:`~.act_and_wait.LateWork`) arrived here as crank energy and lowered the
+        signed load s by ``ds/dE`` × that work; the law must not integrate what it did not do
+        (one late switch-off is ≈ 0.7 N at the next dead centre)."""
+        excess = self._late.excess
+        if excess == 0.0:
+            return tp
+        shift = self._load_per_joule[tp.side] * excess  # s as meant = s measured + shift
+        rx = tp.rod_load_x + (shift if tp.side is Side.TDC else -shift)
+        return replace(tp, rod_load_x=rx, rod_load=math.hypot(rx, tp.rod_load_y))
 
     def _launch_heights(self, side: Side, x_p: float, phase: Phase) -> PulseHeights | None:
         """The heights of the launch starting at this turning point: the law's, with the work the
