@@ -15,8 +15,14 @@ from slidercrank_analysis.command_timing import (
     run_with_timing,
 )
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
-from slidercrank_controller.act_and_wait import LATE_WORK_SHARE, LateWork, PulseLimits
+from slidercrank_controller.act_and_wait import (
+    LATE_WORK_SHARE,
+    USUAL_STROKES,
+    LateWork,
+    PulseLimits,
+)
 from slidercrank_controller.control_params import DEFAULT_YAML, ControllerParams
+from slidercrank_controller.turning_points import Side
 from slidercrank_interface.table import replaced
 from slidercrank_model import dynamics
 from slidercrank_model.physical_params import PlantParams
@@ -56,23 +62,36 @@ def test_random_timing_has_the_shares_asked_for():
         CommandTiming((0, -2))
 
 
-def test_late_work_is_the_work_of_the_force_held_instead_of_the_answer_and_goes_back():
+def test_late_work_is_the_unusual_work_of_the_forces_held_instead_of_the_answers():
     late = LateWork()
-    late.record(1.0, 1.0, 7e-4)  # held as answered: nothing
-    assert late.excess == 0.0
+    limits = PulseLimits(0.0, 5.0)
+    for _ in range(USUAL_STROKES):  # strokes held as answered
+        late.record(1.0, 1.0, 7e-4)
+        late.arrive(Side.TDC)
+    assert late.excess == 0.0 and late.total == 0.0
     # The switch-off's share 0.25 came one step late: the full 1 N was held over 0.7 mm.
     late.record(1.0, 0.25, 7e-4)
+    late.arrive(Side.TDC)
     assert late.excess == pytest.approx(0.75 * 7e-4)
-    limits = PulseLimits(0.0, 5.0)
     # The next launch (negative, 20 mm to x_mid) gives it back: |F| lower by excess / 20 mm.
     height = late.launch_height(-1.2, 0.02, limits)
     assert height == pytest.approx(-1.2 + 0.75 * 7e-4 / 0.02)
     assert late.excess == pytest.approx(0.0, abs=1e-15)
     # A stall's worth is given back at most LATE_WORK_SHARE of a height at a time.
     late.record(2.0, 0.0, 0.05)
+    late.arrive(Side.TDC)
     assert late.launch_height(1.0, 0.02, limits) == pytest.approx(1.0 - LATE_WORK_SHARE)
     assert late.excess == pytest.approx(0.1 - LATE_WORK_SHARE * 0.02)
     assert math.isclose(late.total, 0.75 * 7e-4 + 0.1)
+
+
+def test_the_usual_late_work_of_a_lagging_actuator_is_not_given_back():
+    # Every stroke 3 mJ (a lag's F v_p τ): after the warm-up nothing is unusual.
+    late = LateWork()
+    for _ in range(3 * USUAL_STROKES):
+        late.record(0.5, 1.0, -6e-3)
+        late.arrive(Side.BDC)
+    assert late.excess == 0.0 and late.total == pytest.approx(3 * USUAL_STROKES * 3e-3)
 
 
 def _energies_after(run: offline.OfflineRun, t: float, n: int) -> list[float]:

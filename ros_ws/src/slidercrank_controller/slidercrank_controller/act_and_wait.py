@@ -23,6 +23,8 @@ turning point, so noise on x_p around x_mid cannot switch the pulse on again.
 from __future__ import annotations
 
 import math
+import statistics
+from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -198,6 +200,9 @@ class ActAndWaitProfile:
 #: milliseconds (hundreds of mJ) must not turn one launch into its opposite or double it.
 LATE_WORK_SHARE = 0.5
 
+#: Strokes per side whose median late work is the actuator's usual one (not given back).
+USUAL_STROKES = 9
+
 
 class LateWork:
     """The work the plant applied beyond the controller's answers as sent, given back at the next
@@ -205,32 +210,49 @@ class LateWork:
 
     Over one step the plant holds one force, so its work there is exactly F (x_k − x_{k−1}); each
     sample reports the force it held over the step that ended there (``Sample.force``). Where
-    that is not the answer to the previous sample (the answer came late, was never sent, or an
-    actuator delay holds an older one) the difference does (F_applied − F_answered) Δx_p of
-    work the controller did not mean: a switch-off held one step late at 1 N and 0.7 m/s is
-    0.7 mJ, ≈ 0.35 N of load at the next dead centre, and the crank keeps that energy for many
-    cycles (the damper takes ≈ 10 % per stroke) while loop 2 winds it into the pulse heights.
-    The next launch starts with its height changed by −excess / (its distance to x_mid), so
-    the crank's energy is the one the answers meant again after it. In lockstep every answer is
-    held as sent and the excess is exactly 0.
+    that is not the answer to the previous sample (the answer came late or was never sent) the
+    difference does (F_applied − F_answered) Δx_p of work the controller did not mean: a
+    switch-off held one step late at 1 N and 0.7 m/s is 0.7 mJ, ≈ 0.35–0.8 N of load at the next
+    dead centre, and the crank keeps that energy for many strokes (the damper takes ≈ 10 % per
+    stroke) while loop 2 winds it into the pulse heights.
+
+    Only the *unusual* part counts: an actuator's lag or transport delay does the same extra work
+    in every stroke (≈ F v_p τ), which loop 2 already settles like any model error; giving it
+    back would fight the law. So the late work of each stroke (turning point to turning point)
+    is compared with the median of the last :data:`USUAL_STROKES` strokes to the same side, and
+    only the difference becomes the *excess*. The next launch starts with its height changed by
+    −excess / (its distance to x_mid), so the crank's energy is the one the answers meant again
+    after it. In lockstep every answer is held as sent and the excess is exactly 0.
     """
 
     def __init__(self) -> None:
         self.reset()
 
     def reset(self) -> None:
-        """No excess."""
+        """No excess, no history."""
         self.excess = 0.0
-        """Work applied beyond the answers and not given back yet [J]."""
+        """Unusual work applied beyond the answers and not given back yet [J]."""
         self.total = 0.0
         """|work| applied beyond the answers since start or reset [J]."""
+        self._stroke = 0.0
+        self._usual: dict[Side, deque[float]] = {side: deque(maxlen=USUAL_STROKES) for side in Side}
 
     def record(self, applied: float, answered: float, dx: float) -> None:
         """One step: the force held [N], the controller's answer for it [N], Δx_p [m]."""
         if applied != answered:
             work = (applied - answered) * dx
-            self.excess += work
+            self._stroke += work
             self.total += abs(work)
+
+    def arrive(self, side: Side) -> None:
+        """A turning point of ``side``: the stroke that ended here adds its unusual late work."""
+        usual = self._usual[side]
+        work = self._stroke
+        self._stroke = 0.0
+        # Until half the window is there every stroke is usual (a lag shows from the first one).
+        if len(usual) > USUAL_STROKES // 2:
+            self.excess += work - statistics.median(usual)
+        usual.append(work)
 
     def launch_height(self, height: float, distance: float, limits: PulseLimits) -> float:
         """The height of a launch of the law's ``height`` [N] over ``distance`` to x_mid [m]

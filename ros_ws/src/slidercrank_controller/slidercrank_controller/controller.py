@@ -264,6 +264,7 @@ class ActAndWaitController:
         events: tuple[TurningPointEvent, ...] = ()
         if tp is not None:
             rotating = self._rotation.rotating
+            self._late.arrive(tp.side)
             step: LawStep = self._law.update(self._heights, self._as_meant(tp), rotating)
             self._heights = step.heights
             self._last_tp[tp.side] = tp
