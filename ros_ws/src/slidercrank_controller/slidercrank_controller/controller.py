@@ -248,12 +248,16 @@ class ActAndWaitController:
         # The step this answer is held over, taken as the last one (lockstep: exactly dt).
         dt = sample.t - self._t if math.isfinite(self._t) else 0.0
         self._t = sample.t
-        if self._params.late_work_compensation and math.isfinite(self._x_p):
+        self._last_passage = self._rotation.update(sample)
+        if not self._rotation.rotating:
+            # Oscillating, the strokes differ in themselves (no usual late work to judge by) and
+            # loop 1 counts on the work each launch did: nothing is given back before rotation.
+            self._late.reset()
+        elif self._params.late_work_compensation and math.isfinite(self._x_p):
             # sample.force: what the plant held over the step that ended here; self._force: the
             # answer to the sample before, meant for that step.
             self._late.record(sample.force, self._force, sample.x_p - self._x_p)
         self._x_p = sample.x_p
-        self._last_passage = self._rotation.update(sample)
         tp = self._turning.update(sample)
         if self._startup is not None and self._startup_step(sample, tp):
             self._late.reset()  # the start-up places its launches itself (its actuator lead)
