@@ -14,7 +14,7 @@
     pulse_positive: 0.5          # launch from the BDC side [N]: fixed (open loop) / initial (closed)
     pulse_negative: -0.5         # launch from the TDC side [N]: fixed (open loop) / initial (closed)
     exact_switch_off: false      # once rotating, end launches at x_mid between samples (law 'seek': true)
-    late_work_compensation: true # work the plant applied beyond the answers (late ones) given back at the next launch
+    late_work_compensation: true # with exact_switch_off: late answers' work given back at the next launch
     pulse_min: 0.0               # lower limit of each pulse magnitude, closed loop [N]
     pulse_max: 5.0               # upper limit of each pulse magnitude, closed loop [N]
     resonance:                   # law 'resonance' (laws.ResonanceConfig, docs/controller.md)

@@ -234,10 +234,12 @@ class ControllerParams:
     late_work_compensation: bool = field(
         default=True,
         metadata=_m(
-            "give the work the plant applied beyond the answers as sent (an answer held late "
-            "or never sent, an actuator delay: the applied force each sample reports) back at "
-            "the next launch, whose height changes by that work over its distance to x_mid "
-            "(at most half the height); lockstep holds every answer as sent: no change there",
+            "with exact_switch_off, once rotating: give the unusual work the plant applied "
+            "beyond the answers as sent (an answer held late or never sent: the applied force "
+            "each sample reports) back at the next launch, whose height changes by that work "
+            "over its distance to x_mid (at most half the height), and let the law see the "
+            "turning points as its answers meant them; lockstep holds every answer as sent: "
+            "no change there",
         ),
     )
     pulse_min: float = field(

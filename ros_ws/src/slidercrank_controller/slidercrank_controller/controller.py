@@ -160,6 +160,11 @@ class ActAndWaitController:
         self._profile = ActAndWaitProfile(self._x_mid, exact_switch_off=params.exact_switch_off)
         self._startup = make_startup(params)
         self._late = LateWork()
+        # The sampled switch-off varies a launch's work by up to F v_p dt itself, so the late
+        # work of an imperfect actuator differs from stroke to stroke there: given back, it
+        # raised the default law's loads with a 5 ms lag (docs/controller.md). Only a profile
+        # meant to do its work exactly gets it back.
+        self._compensate = params.late_work_compensation and params.exact_switch_off
         # ds/dE at each dead centre [N/J]: s = k r − m_p |x_p''| θ̇² and E = ½ M θ̇² there, so
         # energy e more than the answers meant lowers s by 2 m_p |x_p''| e / M (Eq. 2's M).
         self._load_per_joule = {
@@ -204,6 +209,7 @@ class ActAndWaitController:
                 f"read-only controller parameters cannot change while running: {', '.join(changed)}"
             )
         self._params = params
+        self._compensate = params.late_work_compensation and params.exact_switch_off
         old_law, self._law = self._law, make_law(params)
         if isinstance(old_law, ExtremumSeekingLaw) and isinstance(self._law, ExtremumSeekingLaw):
             self._law.take_state_from(old_law)
@@ -253,7 +259,7 @@ class ActAndWaitController:
             # Oscillating, the strokes differ in themselves (no usual late work to judge by) and
             # loop 1 counts on the work each launch did: nothing is given back before rotation.
             self._late.reset()
-        elif self._params.late_work_compensation and math.isfinite(self._x_p):
+        elif self._compensate and math.isfinite(self._x_p):
             # sample.force: what the plant held over the step that ended here; self._force: the
             # answer to the sample before, meant for that step.
             self._late.record(sample.force, self._force, sample.x_p - self._x_p)
