@@ -24,15 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from slidercrank_analysis.analysis.data import RunData
-from slidercrank_analysis.lockstep import NS_PER_S, LockstepRun
+from slidercrank_analysis.lockstep import NS_PER_S, LockstepRun, loop_parts
 from slidercrank_controller.control_params import ControllerParams
 from slidercrank_controller.controller import ActAndWaitController, TurningPointEvent
-from slidercrank_driver.supervisor import DeviceSupervisor
-from slidercrank_interface.hardware import ActuatorGuard
 from slidercrank_interface.sample import Sample
 from slidercrank_model.imperfection import ImperfectionParams
 from slidercrank_model.physical_params import PlantParams
-from slidercrank_plant.emulated import EmulatedDevice
 from slidercrank_plant.plant_config import PlantNodeParams
 
 UNANSWERED = -1
@@ -107,12 +104,7 @@ def run_with_timing(
     ``commands`` are the controller's answers to every sample, sent or not.
     """
     period_ns = node.period_ns
-    device = EmulatedDevice(plant, imperfection, node)
-    device.open()
-    device.enable()
-    guard = ActuatorGuard(node.limits)
-    guard.set_active(True, 0.0)
-    supervisor = DeviceSupervisor(device, guard, period_ns, node.max_speed, timed=False)
+    guard, supervisor = loop_parts(plant, imperfection, node)
     ctrl = ActAndWaitController(controller)
     samples: list[Sample] = []
     commands: list[float] = []

@@ -55,6 +55,19 @@ def plant_setup(plant_yaml: Path) -> tuple[PlantParams, ImperfectionParams, Plan
     return take(PlantParams), take(ImperfectionParams), take(PlantNodeParams)
 
 
+def loop_parts(
+    plant: PlantParams, imperfection: ImperfectionParams, node: PlantNodeParams
+) -> tuple[ActuatorGuard, DeviceSupervisor]:
+    """The plant node's pieces an offline loop steps: the emulated device, open and enabled,
+    behind its supervisor, and the guard, active from t = 0."""
+    device = EmulatedDevice(plant, imperfection, node)
+    device.open()
+    device.enable()
+    guard = ActuatorGuard(node.limits)
+    guard.set_active(True, 0.0)
+    return guard, DeviceSupervisor(device, guard, node.period_ns, node.max_speed, timed=False)
+
+
 def run_lockstep_offline(
     plant: PlantParams,
     imperfection: ImperfectionParams,
@@ -71,12 +84,7 @@ def run_lockstep_offline(
     :param steps: number of steps; ``steps + 1`` samples result.
     """
     period_ns = node.period_ns
-    device = EmulatedDevice(plant, imperfection, node)
-    device.open()
-    device.enable()
-    guard = ActuatorGuard(node.limits)
-    guard.set_active(True, 0.0)
-    supervisor = DeviceSupervisor(device, guard, period_ns, node.max_speed, timed=False)
+    guard, supervisor = loop_parts(plant, imperfection, node)
     ctrl = ActAndWaitController(controller)
     samples: list[Sample] = []
     commands: list[float] = []
