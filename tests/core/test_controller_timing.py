@@ -13,6 +13,7 @@ from slidercrank_analysis.command_timing import (
     UNANSWERED,
     CommandTiming,
     run_with_timing,
+    strokes,
 )
 from slidercrank_analysis.lockstep import plant_setup, run_lockstep_offline
 from slidercrank_controller.act_and_wait import (
@@ -140,3 +141,7 @@ def test_a_late_switch_off_does_not_stay_in_the_crank():
             assert run.lockstep.controller.late_work.total > 0.5e-3  # type: ignore[union-attr]
         else:
             assert min(excess[1:4]) > 0.4e-3
+            # The bag analysis finds the same stroke from the applied forces alone.
+            late = [r for r in strokes(run.data) if abs(r.late_work) > 1e-4]
+            assert len(late) == 1 and late[0].t < k / 1000
+            assert late[0].late_work == pytest.approx(excess[0], rel=0.2)

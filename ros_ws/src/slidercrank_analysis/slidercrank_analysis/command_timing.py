@@ -166,3 +166,56 @@ def timing_from_run(run: RunData, max_delay: int = 50) -> CommandTiming:
                     break
         previous = a
     return CommandTiming(tuple(int(x) for x in delays))
+
+
+@dataclass(frozen=True, slots=True)
+class Stroke:
+    """One stroke of a recorded run (turning point to turning point) and its command timing."""
+
+    t: float
+    """Time of the turning point it starts from [s]."""
+    late_work: float
+    """Work the plant applied beyond the answers over it, Σ (F_held − F_answered) Δx_p [J]
+    (an unanswered sample's answer taken as the one before)."""
+    late_answers: int
+    """Changes of the answer held one step or more late."""
+    unanswered: int
+    """Samples of the stroke without a recorded answer."""
+    next_load: float
+    """|R| at the turning point that ends it [N]."""
+
+
+def strokes(run: RunData, timing: CommandTiming | None = None) -> list[Stroke]:
+    """The strokes of a recorded run between its turning-point events, with their late work."""
+    s, c, tps = run.samples, run.commands, run.turning_points
+    if c is None or tps is None or len(s) < 2:
+        raise ValueError("the run has no commands or no turning points")
+    timing = timing if timing is not None else timing_from_run(run)
+    n = len(s)
+    dt = float(np.median(np.diff(s.t)))
+    k_cmd = np.rint(c.sample_t / dt).astype(np.int64)
+    ok = (k_cmd >= 0) & (k_cmd < n)
+    answer = np.full(n, np.nan)
+    answer[k_cmd[ok]] = c.force[ok]
+    meant = answer.copy()
+    for k in range(1, n):  # an unanswered sample: the plant is meant to go on holding
+        if np.isnan(meant[k]):
+            meant[k] = meant[k - 1]
+    held = np.append(s.force[1:], np.nan)
+    work = np.nan_to_num((held - meant) * np.append(np.diff(s.x_p), 0.0))
+    delays = np.asarray([timing.delay(k) for k in range(n)])
+    changed = np.append(False, np.diff(np.nan_to_num(meant)) != 0.0)
+    out = []
+    for j in range(len(tps.t) - 1):
+        a, b = (int(np.rint(x / dt)) for x in (tps.t[j], tps.t[j + 1]))
+        seg = slice(a, b)
+        out.append(
+            Stroke(
+                t=float(tps.t[j]),
+                late_work=float(work[seg].sum()),
+                late_answers=int(np.sum(changed[seg] & (delays[seg] > 0))),
+                unanswered=int(np.sum(np.isnan(answer[seg]))),
+                next_load=float(tps.rod_load[j + 1]),
+            )
+        )
+    return out
