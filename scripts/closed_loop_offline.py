@@ -308,6 +308,8 @@ def main(argv: list[str] | None = None) -> int:
         "duration_s": args.duration,
         "steady_cycles": args.cycles,
         "window_s": args.window,
+        "command_timing": None if timing is None else timing.summary(),
+        "timing_bag": None if args.timing_bag is None else str(args.timing_bag),
         "k_r_N": k_r,
         "laws": {
             law: {
