@@ -17,10 +17,11 @@ p99 of sample -> command per 0.1 s window (how many windows above 2 and 5 ms); d
 per 10 s and the ratio graph / floor; losses, how far the recorder fell behind, the load
 average; optionally the lockstep rate. Targets (issues 11, 28): CPU <= 1.2 x floor, p50 <=
 floor p50 + 1 ms, p99 <= 2 x floor p99 + 2 ms, misses <= 2 x floor's over the same duration, no
-window above 5 ms while the floor's stay below 2 ms (else that target is NOT JUDGED: too noisy a
-machine); one PASS / MISSED line each. The machine may be shared: only the ratios of one run
-mean anything. ``--transport-like-floor`` runs the graph on the floor's middleware set-up
-(shared memory, synchronous writers): the difference is what the graph's own transport costs.
+window above 5 ms while the floor's stay below 2 ms (a graph window above 5 ms beside a floor
+whose own reached 2 ms is NOT JUDGED: too noisy a machine); one PASS / MISSED line each. The
+machine may be shared: only the ratios of one run mean anything. ``--transport-like-floor``
+runs the graph on the floor's middleware set-up (shared memory, synchronous writers): the
+difference is what the graph's own transport costs.
 
 ``--thread-priority 0`` runs the graph's plant and controller at normal priority, as the floor
 runs by default; ``--floor-priority 50`` runs the floor's plant and controller (and their Fast DDS
@@ -51,13 +52,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import soak
 
 from slidercrank_bringup.runner import graph_env
+from slidercrank_interface.realtime import FLOOR_QUIET_WINDOW_MS, window_target
 from slidercrank_interface.ros_env import FASTDDS_PROFILES, PROFILES_ENV, PUBLICATION_MODE_ENV
 
 FLOOR_ROLES = ("recorder", "controller", "plant")
 QUANTILES = ("p50", "p99", "p99_9", "max")
 WINDOW_KEYS = ("windows", "median", "max", "over_2ms", "over_5ms")
-FLOOR_QUIET_WINDOW_MS = 2.0  # issue 28 item 6: the graph's windows are judged while the floor's
-# stay below this [ms]
 
 
 # --- the floor (one role per process) -----------------------------------------------------------
@@ -316,9 +316,10 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
             "deadline misses <= 2 x floor over the same duration (issue 28 item 6)": (
                 graph_rate <= 2 * mean(floor_rate)
             ),
-            # None: not judged (the floor's own windows reached 2 ms: too noisy a machine).
+            # None: not judged (a graph window above 5 ms while the floor's own windows reached
+            # 2 ms: too noisy a machine to blame the graph).
             "no 0.1 s window with p99 > 5 ms while the floor's stay < 2 ms (issue 28 item 6)": (
-                windows["over_5ms"] == 0 if floor_quiet else None
+                window_target(windows["over_5ms"], floor_window_max)
             ),
         },
         "windows_like_for_like": {
@@ -456,8 +457,9 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
         verdict = "PASS" if ok else "MISSED"
         if ok is None:
             verdict = (
-                f"NOT JUDGED (the floor's windows reached {ll['floor_window_max_ms']:.2f} ms: "
-                "the machine was too noisy for this target; re-run on a quieter one)"
+                f"NOT JUDGED (the graph had {ll['graph_over_5ms']} windows above 5 ms, but "
+                f"the floor's reached {ll['floor_window_max_ms']:.2f} ms: the machine was too "
+                "noisy for this target; re-run on a quieter one)"
             )
         print(f"{verdict}: {name}")
     if lockstep is not None:

@@ -9,11 +9,13 @@ import sys
 from helpers import run_to_end
 from slidercrank_interface.realtime import (
     DDS_BELOW_LOOP,
+    FLOOR_QUIET_WINDOW_MS,
     PRIORITY_MAX,
     enter_realtime,
     raise_dds_threads,
     refusal_warning,
     set_thread_priority,
+    window_target,
 )
 
 # Run in a child process: a test must not change the scheduling of the test runner itself.
@@ -188,3 +190,17 @@ def test_a_priority_for_another_thread_changes_that_thread_only() -> None:
         assert result["worker"] == [os.SCHED_FIFO, 23]
     else:
         assert result["worker"] == [os.SCHED_OTHER, 0]
+
+
+def test_the_window_target_is_met_by_a_graph_without_a_window_above_the_limit() -> None:
+    # Issue 28 item 6: the floor's noise excuses a graph window above 5 ms, it is not needed
+    # for a pass (the lead's quiet run: graph max 2.83 ms, floor 3.11 ms, printed NOT JUDGED).
+    assert window_target(0, 3.11) is True
+    assert window_target(0, 1.0) is True
+    assert window_target(0, float("nan")) is True
+    # A window above the limit beside a quiet floor: missed.
+    assert window_target(1, FLOOR_QUIET_WINDOW_MS - 0.01) is False
+    # ... beside a floor that reached 2 ms itself (or gave no figure): not judged.
+    assert window_target(3, FLOOR_QUIET_WINDOW_MS) is None
+    assert window_target(1, 44.2) is None
+    assert window_target(1, float("nan")) is None

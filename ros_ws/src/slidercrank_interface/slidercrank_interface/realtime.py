@@ -133,6 +133,34 @@ def memory_warning(reason: str) -> str:
     return f"lock_memory refused: {reason}; memory not locked (page faults possible)"
 
 
+WINDOW_LIMIT_MS = 5.0
+"""Issue 28 item 6: no 0.1 s window of the graph with sample -> command p99 above this [ms] ..."""
+FLOOR_QUIET_WINDOW_MS = 2.0
+"""... while the floor's windows, in the same run, stay below this [ms]."""
+
+
+def window_target(graph_windows_over_limit: int, floor_window_max_ms: float) -> bool | None:
+    """The verdict on issue 28 item 6's window target: "no 0.1 s window with sample -> command
+    p99 above :data:`WINDOW_LIMIT_MS` while the floor's stay below
+    :data:`FLOOR_QUIET_WINDOW_MS`".
+
+    The condition on the floor excuses a graph window only on a machine too noisy to tell: a
+    graph without any window above the limit meets the target whatever the floor did.
+
+    :param graph_windows_over_limit: the graph's windows above :data:`WINDOW_LIMIT_MS`.
+    :param floor_window_max_ms: the worst window of the floor runs beside it [ms] (NaN: no
+        floor figure).
+    :returns: true (met) when the graph had no such window; false (missed) when it had one and
+        the floor's stayed below :data:`FLOOR_QUIET_WINDOW_MS`; ``None`` (not judged) when it
+        had one and the floor's did not.
+    """
+    if graph_windows_over_limit == 0:
+        return True
+    if floor_window_max_ms < FLOOR_QUIET_WINDOW_MS:  # (False for NaN)
+        return False
+    return None
+
+
 @dataclass(frozen=True, slots=True)
 class Realtime:
     """What :func:`enter_realtime` got for the calling thread."""
