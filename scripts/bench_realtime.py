@@ -11,8 +11,9 @@ no message objects, no physics (the lead's ``rclpy_floor.py``, re-implemented he
 benchmark needs nothing outside the repo). It runs before and after the graph, each as long as
 the graph; the graph is the main job's recorded run (:func:`slidercrank_bringup.runner.record_run`,
 through ``scripts/soak.py``'s sampler and analysis). Printed: CPU per process (% of one core)
-while the plant samples (the whole run beside it), the total and the ratio graph / floor, page
-faults per second; per run p50 / p99 / p99.9 / max of the period and of sample -> command; the
+while the plant samples (the whole run beside it), the total and the ratio graph / floor, the
+graph's split per thread (main, Fast DDS's ``dds.*``, other: the plant's loop), page faults per
+second; per run p50 / p99 / p99.9 / max of the period and of sample -> command; the
 p99 of sample -> command per 0.1 s window (how many windows above 2 and 5 ms); deadline misses
 per 10 s and the ratio graph / floor; losses, how far the recorder fell behind, the load
 average; optionally the lockstep rate. Targets (issues 11, 28): CPU <= 1.2 x floor, p50 <=
@@ -295,6 +296,10 @@ def compare(floors: list[dict[str, Any]], graph: dict[str, Any]) -> dict[str, An
         "cpu_ratio": graph_total / floor_total,
         "cpu_percent_whole_run": whole_run,
         "cpu_ratio_whole_run": sum(whole_run.values()) / floor_total,
+        "thread_cpu_percent": {  # the graph's processes: main, dds.udp, dds.asyn, other ...
+            r: graph["processes"][r].get("thread_cpu_percent_while_sampling", {})
+            for r in FLOOR_ROLES
+        },
         "page_faults_per_s": {
             r: graph["processes"][r].get("page_faults_per_s_while_sampling") for r in FLOOR_ROLES
         },
@@ -378,6 +383,12 @@ def print_report(cmp: dict[str, Any], floors: list[dict[str, Any]], lockstep: An
         + ", ".join(f"{r} {w[r]:.2f}" for r in FLOOR_ROLES)
         + f", ratio {cmp['cpu_ratio_whole_run']:.2f})"
     )
+    for r, split in cmp["thread_cpu_percent"].items():
+        if split:
+            print(
+                f"graph {r} per thread while sampling: "
+                + ", ".join(f"{k} {v:.1f}" for k, v in split.items() if v >= 0.1)
+            )
     pf = cmp["page_faults_per_s"]
     print("graph page faults per s while sampling: " + ", ".join(f"{r} {pf[r]:.1f}" for r in pf))
     lat = cmp["latency_ms"]

@@ -103,6 +103,35 @@ def proc_sample(pid: int) -> tuple[float, int, int] | None:
     return cpu, rss, faults
 
 
+def thread_cpu(pid: int) -> dict[str, float]:
+    """CPU seconds per kind of thread of a process: ``main`` (the thread the process started
+    with), ``dds.udp``, ``dds.asyn``, ``dds.ev`` ... (Fast DDS's, their numbers dropped), and
+    ``other`` (any other thread, e.g. the plant's loop thread, named like its process)."""
+    out: dict[str, float] = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+        except OSError:  # (the thread ended meanwhile)
+            continue
+        comm = stat[stat.index("(") + 1 : stat.rindex(")")]
+        if int(tid) == pid:
+            kind = "main"
+        elif comm.startswith("dds."):
+            kind = ".".join(comm.split(".")[:2])
+        else:
+            kind = "other"
+        fields = stat.rsplit(")", 1)[1].split()
+        out[kind] = out.get(kind, 0.0) + (int(fields[11]) + int(fields[12])) / CLK_TCK
+    return out
+
+
+THREADS_OF = ("plant", "controller", "recorder")  # the processes whose threads are sampled
+
+
 LIVE_CLIENT = Path(__file__).resolve().parents[1] / "tests" / "live_client" / "client.mjs"
 LIVE_LINE = re.compile(r"live view on (ws://\S+)")
 
@@ -146,6 +175,7 @@ class Sampler:
         self.t0 = time.monotonic()
         self.wall0 = time.time()  # (the bag's send times are on the system clock)
         self.procs: dict[str, list[tuple[float, float, int, int]]] = {}  # (t, cpu s, rss B, faults)
+        self.threads: dict[str, list[tuple[float, dict[str, float]]]] = {}  # (t, thread_cpu)
         self.bag: list[tuple[float, int]] = []
         self.load: list[tuple[float, float]] = []
 
@@ -161,6 +191,8 @@ class Sampler:
             s = proc_sample(pid)
             if s is not None:
                 self.procs.setdefault(key, []).append((t, *s))
+                if key in THREADS_OF:
+                    self.threads.setdefault(key, []).append((t, thread_cpu(pid)))
         size = sum(f.stat().st_size for f in self.bag_dir.glob("*") if f.is_file())
         self.bag.append((t, size))
         self.load.append((t, os.getloadavg()[0]))
@@ -377,6 +409,10 @@ def analyse(run_dir: Path, sampler: Sampler, lockstep: bool, wall_s: float) -> d
             "page_faults_per_s_while_sampling": float((faults[b] - faults[a]) / (t[b] - t[a]))
             if b > a
             else float("nan"),
+            # Per kind of thread (thread_cpu), % of a core, over the same span.
+            "thread_cpu_percent_while_sampling": _thread_split(
+                sampler.threads.get(key, []), t[a], t[b]
+            ),
             "rss_mb_after_warmup": float(rss[late][0] / 2**20),
             "rss_mb_last": float(rss[-1] / 2**20),
             "rss_mb_max": float(rss.max() / 2**20),
@@ -429,6 +465,18 @@ def _live_status(bag: Path) -> dict[str, str]:
                 if st.name.endswith(": live view"):
                     last = {kv.key: kv.value for kv in st.values} | {"message": st.message}
     return last
+
+
+def _thread_split(
+    rows: list[tuple[float, dict[str, float]]], t_a: float, t_b: float
+) -> dict[str, float]:
+    """CPU per kind of thread between the samples taken at ``t_a`` and ``t_b`` [% of a core]."""
+    at = {t: cpu for t, cpu in rows}
+    if t_b <= t_a or t_a not in at or t_b not in at:
+        return {}
+    first, last = at[t_a], at[t_b]
+    split = {k: (v - first.get(k, 0.0)) / (t_b - t_a) * 100.0 for k, v in last.items()}
+    return dict(sorted(split.items(), key=lambda kv: -kv[1]))
 
 
 def _fault_onsets(fault: np.ndarray, samples: np.ndarray) -> list[tuple[int, int]]:
