@@ -147,6 +147,46 @@ def test_the_watchdog_trips_after_the_timeout_and_reports_the_fault():
     assert not v.ok and "could not clear" in v.detail
 
 
+def rt_trip(delay: float | None, tail: list[tuple[float, float]]) -> Trip:
+    """A realtime CMD-WATCHDOG of the tests' 0.5 s timeout and 0.25 s margin; ``tail`` as
+    :attr:`Trip.tail` (sent how long before the last command, the suite's lag sending it)."""
+    return Trip(
+        "commands stopped (command_timeout)", delay, 0.5, 5e-4, 0.25, TIMEOUT, tail=tuple(tail)
+    )
+
+
+#: The suite's last 300 answers, one per ms, each sent 1 ms after its sample (quiet).
+PROMPT = [((299 - k) * 1e-3, 1e-3) for k in range(300)]
+
+
+def test_a_correct_watchdog_under_delivery_delay_passes_and_an_early_one_fails():
+    """A suite behind on a busy core (session 7: its answers 142 ms late at p99) sends its last
+    answers more than half the 0.5 s timeout after their samples. A correct driver may take
+    them as stale (contract section 6) and trip 0.5 s after the last fresh one, which the suite
+    sent 60 ms before its last: 0.44 s after the last sent, "earlier than the timeout" for the
+    former judge, right by the contract. (Session 7's "0.4989 s" was the other way a correct
+    driver looked early, most likely: the suite timed its send after the publish returned, its
+    thread then waiting 1.1 ms for the CPU or the GIL; it is now timed before the publish.)"""
+    late_tail = [((299 - k) * 1e-3, 0.2 if k < 240 else 0.3) for k in range(300)]
+    v = commands.cmd_watchdog(CTX, rt_trip(0.441, late_tail))
+    assert v.ok, v.detail
+    assert v.values["early_reference_before_last_s"] == pytest.approx(0.060)
+    # Delivery delay alone makes a correct driver look late, within the margin: passes.
+    assert commands.cmd_watchdog(CTX, rt_trip(0.5 + 0.142, PROMPT)).ok
+    # A driver whose watchdog trips at 0.4 s though its command_timeout says 0.5 s fails, with
+    # a prompt tail and with the late one (measured from the last fresh command: 0.46 s).
+    v = commands.cmd_watchdog(CTX, rt_trip(0.400, PROMPT))
+    assert not v.ok and "0 N after 0.4 s, earlier than the timeout 0.5 s" in v.detail
+    v = commands.cmd_watchdog(CTX, rt_trip(0.400, late_tail))
+    assert not v.ok and "0.46 s after the last fresh one), earlier than the timeout" in v.detail
+    # Every answer of the tail late: an early trip cannot be told from a correct one.
+    all_late = [(b, 0.3) for b, _ in PROMPT]
+    with pytest.raises(BlockedError, match="cannot be told from a correct one"):
+        commands.cmd_watchdog(CTX, rt_trip(0.4, all_late))
+    # ... but a late trip is late from the last command sent whatever the tail.
+    assert not commands.cmd_watchdog(CTX, rt_trip(0.8, all_late)).ok
+
+
 def cleared(**kw: object) -> FaultCleared:
     base = FaultCleared(
         latched=True,

@@ -92,3 +92,43 @@ def test_deadline_misses_are_bounded_at_the_contracts_fraction(every, ok):
     assert v.ok is ok, v.detail
     if not ok:
         assert "2500 deadline misses in 10000 samples (allowed 1000)" in v.detail
+
+
+TRIPPED = (*_loop().statuses[:-1], _status(10_000, fault=1, command_timeouts=1))
+"""The watchdog tripped once over the loop (COMMAND_TIMEOUT latched)."""
+MISSED = tuple(_status(k, deadline_misses=k // 4) for k in range(0, 10_001, 100))
+"""One sample in four late."""
+RT = dataclasses.replace(CTX, params={"rate_hz": 1000.0, "command_timeout": 0.5})
+
+
+def test_misses_on_a_machine_that_kept_time_for_nobody_are_blocked_by_the_machine():
+    """The evidence is the run's: the suite's own answers 142 ms late at p99 (a busy core)."""
+    with pytest.raises(BlockedError, match=r"blocked by the machine: .* 142\.0 ms late at p99"):
+        loop_closed(RT, _loop(statuses=MISSED, suite_lag_p99_s=0.142))
+    # The same misses while the suite kept time: the driver's.
+    v = loop_closed(RT, _loop(statuses=MISSED, suite_lag_p99_s=0.001))
+    assert not v.ok and "2500 deadline misses" in v.detail
+    # A loss stays the driver's (or the recorder's) failure, the machine named beside it.
+    lossy = {"/joint_states": 3, "/rod_load": 0, "/actuator_command": 0}
+    v = loop_closed(RT, _loop(statuses=MISSED, suite_lag_p99_s=0.142, lost=lossy))
+    assert not v.ok and "lost in the recording" in v.detail and "the machine's" in v.detail
+
+
+def test_a_trip_after_the_controller_fell_silent_is_blocked_one_under_fresh_commands_fails():
+    # The controller sent nothing for 0.6 s (> the 0.5 s timeout): the trip was right.
+    with pytest.raises(BlockedError, match=r"controller itself sent no command for 0\.600 s"):
+        loop_closed(RT, _loop(statuses=TRIPPED, command_gap_max_s=0.6, command_age_max_s=0.01))
+    # ... or it answered a sample 0.55 s old (stale at the driver).
+    with pytest.raises(BlockedError, match="blocked by the machine"):
+        loop_closed(RT, _loop(statuses=TRIPPED, command_gap_max_s=0.002, command_age_max_s=0.55))
+    # Commands every 2 ms, none older than 10 ms: the driver tripped on its own.
+    v = loop_closed(RT, _loop(statuses=TRIPPED, command_gap_max_s=0.002, command_age_max_s=0.01))
+    assert not v.ok and "the watchdog tripped 1 time(s)" in v.detail
+    assert "fault(s) latched under the controller" in v.detail
+    # Nothing recorded of the controller's commands: no evidence, the driver's.
+    v = loop_closed(RT, _loop(statuses=TRIPPED))
+    assert not v.ok and "the watchdog tripped" in v.detail
+    # A fault other than COMMAND_TIMEOUT is never excused.
+    other = (*_loop().statuses[:-1], _status(10_000, fault=4, command_timeouts=1))
+    v = loop_closed(RT, _loop(statuses=other, command_gap_max_s=0.6))
+    assert not v.ok and "fault(s) latched" in v.detail

@@ -136,36 +136,15 @@ def suite_answer_lag_max(report: dict) -> float | None:
     return float(found.group(1)) * 1e-3 if found else None
 
 
-def suite_answer_lag_p99(report: dict) -> float | None:
-    """The suite's own measured answer lag (sample sent -> answer sent), p99, in seconds."""
-    found = re.search(r"suite answer lag .* p99 ([0-9.]+) ms", report["header"]["notes"])
-    return float(found.group(1)) * 1e-3 if found else None
-
-
-#: A suite whose own answers were this late at p99 ran on a machine that held 1 kHz for nobody
-#: (the suite is a Python process answering at 1 kHz, as the controller): the driver's deadline
-#: misses in LOOP-CLOSED are the machine's then (seen on a fresh clone: suite p99 124 ms, the
-#: plant 47 % misses, no fault, no loss, no trip). Quiet, the suite's p99 is ~1 ms.
-MACHINE_NOISY_P99_S = 0.02
-
-
-def loop_closed_excused_by_the_machine(report: dict) -> set[str]:
-    """``{"LOOP-CLOSED"}`` when it failed for its deadline misses alone (rotated, no loss, no
-    trip) while the suite's own answers were later than :data:`MACHINE_NOISY_P99_S` at p99 (said
-    on stdout), else the empty set."""
-    p99 = suite_answer_lag_p99(report)
+def loop_closed_blocked_by_the_machine(report: dict) -> set[str]:
+    """``{"LOOP-CLOSED"}`` when the suite itself reported it blocked by the machine (its own
+    answers late at p99 beyond LOOP-CLOSED's ``machine_lag_p99_s`` while the driver missed
+    deadlines, or a watchdog trip after the controller fell silent: docs/contract.md §13),
+    said on stdout; else the empty set. A failed LOOP-CLOSED is never excused here."""
     c = next(c for c in report["clauses"] if c["id"] == "LOOP-CLOSED")
-    v = c.get("values", {})
-    misses_only = (
-        c["status"] == "fail"
-        and "deadline misses" in c["detail"]
-        and bool(v.get("rotated"))
-        and not any(v.get("lost", {}).values())
-        and v.get("increments", {}).get("command_timeouts", 1) == 0
-    )
-    if p99 is None or p99 <= MACHINE_NOISY_P99_S or not misses_only:
+    if c["status"] != "blocked" or not c["detail"].startswith("blocked by the machine"):
         return set()
-    print(f"\nLOOP-CLOSED {c['detail']}: the suite's own answers p99 {p99 * 1e3:.1f} ms")
+    print(f"\nLOOP-CLOSED {c['detail']}")
     return {"LOOP-CLOSED"}
 
 
@@ -214,7 +193,7 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
         excused = {"TIME-RATE"}
     else:
         excused = set()
-    excused |= loop_closed_excused_by_the_machine(report)
+    machine = loop_closed_blocked_by_the_machine(report)
     lag = suite_answer_lag_max(report)
     if lag is not None and lag > STALL_S:
         # This run cannot judge the driver's timing: only the untimed clauses are proven.
@@ -222,11 +201,15 @@ def test_emulator_realtime_renamed_in_configuration_conforms(tmp_path):
         not_judged = sorted(ALL - by_status(report, "pass"))
         print(f"\nthe suite answered up to {lag:.3f} s late (allowance {STALL_S} s): {not_judged}")
         return
-    assert by_status(report, "pass") | excused == ALL, (
+    assert by_status(report, "pass") | excused | machine == ALL, (
         statuses(report),
         f"the suite's own answers were at most {lag} s late in this run (allowance {STALL_S} s)",
     )
-    assert (rc == 0 and report["conforms"]) or (excused and by_status(report, "fail") == excused)
+    assert (rc == 0 and report["conforms"]) or (
+        (excused or machine)
+        and by_status(report, "fail") <= excused
+        and by_status(report, "blocked") <= machine
+    )
 
 
 def test_emulator_lockstep_conforms(tmp_path):

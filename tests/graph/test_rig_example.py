@@ -22,7 +22,7 @@ from test_conformance import (
     UNTIMED,
     Watcher,
     by_status,
-    loop_closed_excused_by_the_machine,
+    loop_closed_blocked_by_the_machine,
     run_suite,
     statuses,
     suite_answer_lag_max,
@@ -94,7 +94,7 @@ def test_rig_driver_realtime_conforms(tmp_path):
         not_judged = sorted(ALL - by_status(report, "pass"))
         print(f"\nthe suite answered up to {lag:.3f} s late: {not_judged}")
         return
-    judged = ALL - loop_closed_excused_by_the_machine(report)
+    judged = ALL - loop_closed_blocked_by_the_machine(report)
     assert by_status(report, "pass") >= judged, (statuses(report), f"answer lag {lag} s")
     assert by_status(report, "fail") <= ALL - judged, statuses(report)
     assert (rc == 0 and report["conforms"]) or judged != ALL

@@ -285,5 +285,9 @@ clauses:
     needs: [CMD-RESPONSE, CMD-WATCHDOG]
     # deadline_miss_fraction: a sample sent more than one period late is a miss (section 4); the
     # emulator itself, in the main job on a quiet machine, missed 1.5-8.1 % (5 runs of 40 000
-    # samples, docs/contract.md); what would fault the main job (a trip, a fault) is judged as such
-    tolerances: {rate_rel: 0.02, deadline_miss_fraction: 0.1}
+    # samples, docs/contract.md); what would fault the main job (a trip, a fault) is judged as such.
+    # machine_lag_p99_s: the suite's own answers later than this at p99 (quiet: ~1 ms) mean the
+    # machine holds 1 kHz for no Python process: the driver's misses are then "blocked by the
+    # machine", not failed; a trip after the controller itself fell silent (or answered samples
+    # older) for command_timeout - CMD-WATCHDOG's margin is the controller's, blocked too
+    tolerances: {rate_rel: 0.02, deadline_miss_fraction: 0.1, machine_lag_p99_s: 0.02}

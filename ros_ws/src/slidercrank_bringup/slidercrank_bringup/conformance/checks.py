@@ -511,24 +511,72 @@ def stays(
     return int(np.count_nonzero(sel)), int(np.count_nonzero(np.abs(efforts[sel] - expected) > tol))
 
 
+#: A command the suite sent within this fraction of ``command_timeout`` after the sample it
+#: answers is fresh at the driver unless its delivery took longer than the rest of the timeout:
+#: the early bound of a watchdog trip is measured from the last such command.
+FRESH_LAG_FRACTION = 0.5
+
+
+def early_reference(tail: Sequence[tuple[float, float]], timeout_s: float) -> float | None:
+    """How long before the last valid command the last surely fresh one was sent [s] (0: the
+    last one is; None: none of ``tail`` is).
+
+    A driver takes a command no earlier than the suite sent it, and rejects one whose sample is
+    older than ``timeout_s`` when it arrives (contract §6, stale): so a correct watchdog trips
+    no earlier than ``timeout_s`` after the last command that surely reached it fresh. An
+    answer the suite itself sent late (its lag beyond ``FRESH_LAG_FRACTION`` × ``timeout_s``)
+    may rightly have been rejected, and is no reference for the early bound.
+
+    :param tail: (sent how long before the last valid command [s], the suite's lag sending it
+        [s]) per command, oldest first (:class:`~.observations.Trip`).
+    """
+    if not tail:
+        return 0.0
+    for before_s, lag_s in reversed(tail):
+        if lag_s <= FRESH_LAG_FRACTION * timeout_s:
+            return before_s
+    return None
+
+
 def watchdog_delay(
-    delay_s: float | None, timeout_s: float, early_s: float, margin_s: float, what: str
+    delay_s: float | None,
+    timeout_s: float,
+    early_s: float,
+    margin_s: float,
+    what: str,
+    tail: Sequence[tuple[float, float]] = (),
 ) -> Verdict:
-    """A watchdog trip ``delay_s`` after the last valid command, expected ≈ ``timeout_s``."""
+    """A watchdog trip ``delay_s`` after the last valid command sent, expected ≈ ``timeout_s``:
+    no later than ``timeout_s`` + ``margin_s`` after the last one, no earlier than ``timeout_s``
+    - ``early_s`` after the last one that surely reached the driver fresh
+    (:func:`early_reference` of ``tail``; the last one when ``tail`` is empty)."""
     values = {"delay_s": delay_s, "timeout_s": timeout_s}
     if delay_s is None:
         return Verdict(False, f"{what}: the force never dropped to 0 N", values)
-    if delay_s < timeout_s - early_s:
-        return Verdict(
-            False,
-            f"{what}: 0 N after {_fmt(delay_s)} s, earlier than the timeout {_fmt(timeout_s)} s",
-            values,
-        )
+    # The late bound from the last command sent: a driver that rejected some of the last
+    # ones as stale trips earlier, never later.
     if delay_s > timeout_s + margin_s:
         return Verdict(
             False,
             f"{what}: 0 N only after {_fmt(delay_s)} s > timeout {_fmt(timeout_s)} s + "
             f"{_fmt(margin_s)} s",
+            values,
+        )
+    before = early_reference(tail, timeout_s)
+    if before is None:
+        raise BlockedError(
+            f"{what}: 0 N after {_fmt(delay_s)} s, but every command of the last "
+            f"{_fmt(timeout_s)} s was sent more than {FRESH_LAG_FRACTION:g} x the timeout "
+            "after its sample (the suite behind: the driver may rightly have rejected them as "
+            "stale), so an early trip cannot be told from a correct one"
+        )
+    values["early_reference_before_last_s"] = before
+    if delay_s + before < timeout_s - early_s:
+        since = "" if before == 0 else f" ({_fmt(delay_s + before)} s after the last fresh one)"
+        return Verdict(
+            False,
+            f"{what}: 0 N after {_fmt(delay_s)} s{since}, earlier than the timeout "
+            f"{_fmt(timeout_s)} s",
             values,
         )
     return Verdict(

@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from slidercrank_bringup.conformance.observations import ClosedLoop
 from slidercrank_bringup.conformance.probe import Policy
 from slidercrank_bringup.conformance.session import Session
@@ -40,20 +42,42 @@ def _specs(s: Session, out: Path) -> dict[str, Any]:
     return {"recorder": rec, "controller": ctrl}
 
 
-def _lost(bag: Path, namespace: str) -> tuple[dict[str, int | None], dict[str, int]]:
+def _command_timing(run: Any, lo_ns: int, hi_ns: int) -> tuple[float | None, float | None]:
+    """The controller's largest gap between commands and oldest answered sample [s] among its
+    commands stamped in (``lo_ns``, ``hi_ns``] (None, None: none recorded)."""
+    cmd = run.commands
+    if cmd is None or not len(cmd):
+        return None, None
+    t = np.asarray(cmd.t, dtype=float)
+    origin = run.time_origin_ns * 1e-9
+    sel = (t + origin > lo_ns * 1e-9) & (t + origin <= hi_ns * 1e-9)
+    if not np.any(sel):
+        return None, None
+    ts = np.sort(t[sel])
+    gap = float(np.max(np.diff(ts))) if len(ts) > 1 else 0.0
+    age = float(np.max(t[sel] - np.asarray(cmd.sample_t, dtype=float)[sel]))
+    return gap, age
+
+
+def _lost(
+    bag: Path, namespace: str, lo_ns: int = 0, hi_ns: int = 0
+) -> tuple[dict[str, int | None], dict[str, int], tuple[float | None, float | None]]:
     """Messages lost in the recording: for the sensor topics the samples missing inside the
     recorded run of stamps (the driver ran before the recorder joined, so its own counter
     counts more than the bag can hold), for the commands the controller's ``commands_sent``
-    against the bag (the controller started after the recorder)."""
+    against the bag (the controller started after the recorder); and the controller's command
+    timing between the stamps (:func:`_command_timing`)."""
     from slidercrank_analysis.analysis import run_data_from_bag, topic_counts
 
-    counts = topic_counts(run_data_from_bag(bag, namespace=namespace))
+    run = run_data_from_bag(bag, namespace=namespace)
+    counts = topic_counts(run)
     ns = namespace.rstrip("/")
     sensors = [f"{ns}/{t}" for t in (itf.TOPIC_JOINT_STATES, itf.TOPIC_ROD_LOAD)]
     cmd = f"{ns}/{itf.TOPIC_ACTUATOR_COMMAND}"
     lost: dict[str, int | None] = {t: counts[t].gaps if t in counts else None for t in sensors}
     lost[cmd] = counts[cmd].lost if cmd in counts else None
-    return lost, {t: counts[t].recorded for t in [*sensors, cmd] if t in counts}
+    recorded = {t: counts[t].recorded for t in [*sensors, cmd] if t in counts}
+    return lost, recorded, _command_timing(run, lo_ns, hi_ns)
 
 
 def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
@@ -66,6 +90,8 @@ def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
     jst = f"{s.ns.rstrip('/')}/{itf.TOPIC_JOINT_STATES}"
     cmd = f"{s.ns.rstrip('/')}/{itf.TOPIC_ACTUATOR_COMMAND}"
     failure = ""
+    lags = s.answer_lags()
+    lag_p99 = float(np.percentile(lags, 99)) if len(lags) else None
     first = 0
     t_end = 0
     try:
@@ -115,7 +141,7 @@ def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
     crank = [r.names.index(itf.CRANK_JOINT) if itf.CRANK_JOINT in r.names else -1 for r in js]
     theta = tuple(r.position[i] for r, i in zip(js, crank, strict=True) if i >= 0)
     t_s = tuple(r.stamp_ns * 1e-9 for r, i in zip(js, crank, strict=True) if i >= 0)
-    lost, recorded = _lost(out / "bag", s.ns)
+    lost, recorded, (gap, age) = _lost(out / "bag", s.ns, first, t_end)
     return ClosedLoop(
         seconds=seconds,
         failure="",
@@ -126,4 +152,7 @@ def run_closed_loop(s: Session, seconds: float) -> ClosedLoop:
         recorded=recorded,
         bag=str(out / "bag"),
         mode=s.mode,
+        suite_lag_p99_s=lag_p99,
+        command_gap_max_s=gap,
+        command_age_max_s=age,
     )

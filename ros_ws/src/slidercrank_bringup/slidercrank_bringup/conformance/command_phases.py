@@ -144,9 +144,12 @@ def watchdog(s: Session) -> Trip:
     else:
         early, margin = 5e-4, s.tol("CMD-WATCHDOG", "realtime_margin_s")
         what = "commands stopped (command_timeout)"
-    delay, zero = s.watchdog_trip(Policy(answer=False), timeout + margin + 1.0, wall_clock=True)
+    delay, zero, tail = s.watchdog_trip(
+        Policy(answer=False), timeout + margin + 1.0, wall_clock=True
+    )
     st = s.fresh_status(zero.stamp_ns, timeout=3.0) if zero else s.last_status()
-    return Trip(what, delay, timeout, early, margin, st.fault if st is not None else None)
+    fault = st.fault if st is not None else None
+    return Trip(what, delay, timeout, early, margin, fault, tail=tail)
 
 
 def watchdog_fresh(s: Session) -> Trip:
@@ -160,7 +163,9 @@ def watchdog_fresh(s: Session) -> Trip:
     else:
         margin = s.tol("CMD-WATCHDOG-FRESH", "realtime_margin_s")
         wait_s = timeout + margin + 1.0
-    delay, zero = s.watchdog_trip(Policy(answer=True, force=math.nan), wait_s, wall_clock=False)
+    delay, zero, tail = s.watchdog_trip(
+        Policy(answer=True, force=math.nan), wait_s, wall_clock=False
+    )
     st = s.fresh_status(zero.stamp_ns, timeout=3.0) if zero is not None else s.last_status()
     s.switch(Policy(answer=True, force=s.force))
     cleared = None
@@ -176,6 +181,7 @@ def watchdog_fresh(s: Session) -> Trip:
         margin,
         st.fault if st is not None else None,
         cleared,
+        tail,
     )
 
 

@@ -135,7 +135,7 @@ def srv_reset(ctx: Context, o: Reset) -> Verdict:
 def judge_trip(o: Trip) -> Verdict:
     """The drop to 0 N after the timeout (:func:`.checks.watchdog_delay`) and the fault
     plant_status reports after it."""
-    v = watchdog_delay(o.delay_s, o.timeout_s, o.early_s, o.margin_s, o.what)
+    v = watchdog_delay(o.delay_s, o.timeout_s, o.early_s, o.margin_s, o.what, o.tail)
     problems = [] if v.ok else [v.detail]
     if o.fault is None:
         problems.append("no plant_status reports the fault")

@@ -221,7 +221,7 @@ class Trip:
 
     what: str
     delay_s: float | None
-    """From the last valid command to the first 0 N sample (None: it never came)."""
+    """From the last valid command sent to the first 0 N sample (None: it never came)."""
     timeout_s: float
     early_s: float
     margin_s: float
@@ -229,6 +229,11 @@ class Trip:
     """plant_status fault after the drop (None: no status)."""
     cleared_after: bool | None = None
     """The suite's clear_fault afterwards succeeded (None: not tried)."""
+    tail: tuple[tuple[float, float], ...] = ()
+    """Realtime: the valid commands of the last ``timeout_s`` + ``margin_s`` before the silence,
+    oldest first, each as (sent how long before the last one [s], the suite's lag in sending it:
+    the answered sample's send instant to the command's [s]); empty: not known (lockstep, where
+    only the answer to the current sample counts)."""
 
 
 @dataclass(frozen=True)
@@ -367,3 +372,12 @@ class ClosedLoop:
     recorded: dict[str, int] = field(default_factory=dict)
     bag: str = ""
     mode: str = "realtime"
+    suite_lag_p99_s: float | None = None
+    """The suite's own answer lag (sample sent -> answer sent), p99 over its phases before the
+    loop [s]: how well this machine runs a 1 kHz Python answerer (None: no answers)."""
+    command_gap_max_s: float | None = None
+    """The largest gap between two consecutive commands of the controller over the loop, by
+    their stamps (when the controller computed them) [s] (None: no commands recorded)."""
+    command_age_max_s: float | None = None
+    """The oldest sample a command of the controller answered over the loop: command stamp -
+    answered sample's stamp [s] (None: no commands recorded)."""

@@ -123,12 +123,17 @@ class Probe(Node):
                 self._send(p.stale_force, stamp + NS)  # a sample not published yet
                 self._send(p.stale_force, max(0, stamp - p.stale_old_ns))  # an old one
             force = p.queue.pop(0) if p.queue else p.force
-            self._send(force, stamp)
-            self.answers.append(Answer(stamp, force, time.monotonic_ns(), time.time_ns()))
+            # Timed before the publish: the driver may take the command during it, and a suite
+            # preempted after it (a busy core) recorded a later instant, so that a correct
+            # watchdog tripped "0.4989 s after the last command" of a 0.5 s timeout.
+            sent_wall, sent_mono = time.time_ns(), time.monotonic_ns()
+            self._send(force, stamp, sent_wall)
+            self.answers.append(Answer(stamp, force, sent_mono, sent_wall))
 
-    def _send(self, force: float, sample_stamp_ns: int) -> None:
+    def _send(self, force: float, sample_stamp_ns: int, now_wall_ns: int | None = None) -> None:
         msg = ActuatorCommand(force=force, sequence=self._sequence)
-        msg.header.stamp = time_from_ns(time.time_ns())  # wall clock, cheaper than a Clock
+        # wall clock, cheaper than a Clock
+        msg.header.stamp = time_from_ns(time.time_ns() if now_wall_ns is None else now_wall_ns)
         msg.sample_stamp = time_from_ns(sample_stamp_ns)
         self._sequence += 1
         self.cmd_pub.publish(msg)

@@ -78,9 +78,10 @@ class Answer:
     """Stamp of the sample it answered [ns]."""
     force: float
     sent_ns: int
-    """When it was sent, the suite's monotonic clock [ns]."""
+    """When it was sent (just before the publish: the earliest the driver can have it), the
+    suite's monotonic clock [ns]."""
     sent_wall_ns: int
-    """When it was sent, wall clock (comparable with DDS source timestamps) [ns]."""
+    """The same instant, wall clock (comparable with DDS source timestamps) [ns]."""
 
 
 def joint_arrays(js: Sequence[JointRecord], joints: tuple[str, str]) -> JointArrays:

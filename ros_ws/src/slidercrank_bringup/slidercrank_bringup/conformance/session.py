@@ -109,6 +109,7 @@ class Session:
         ]
         for t in self._threads:
             t.start()
+        self._service_clients: dict[tuple[Any, str], Any] = {}
         self.force = 0.0
         self.force_tol = 1e-6
         self.theta_start = 0.0
@@ -288,16 +289,23 @@ class Session:
         return round(self.tol(clause_id, "realtime_latency_s") * NS)
 
     def call(self, srv_type: Any, name: str, request: Any, timeout: float = 5.0) -> Any:
-        """Call a service; the response, or None after ``timeout`` s."""
-        client = self.clients.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                return None
-            future = client.call_async(request)
-            self.wait(future.done, timeout)
-            return future.result() if future.done() else None
-        finally:
-            self.clients.destroy_client(client)
+        """Call a service; the response, or None after ``timeout`` s.
+
+        One client per service for the whole run: a new client's endpoints must be matched
+        by the driver's before its first request is answered, and the suite calls the same
+        few services some twenty times."""
+        key = (srv_type, name)
+        client = self._service_clients.get(key)
+        if client is None:
+            client = self._service_clients[key] = self.clients.create_client(srv_type, name)
+        if not client.wait_for_service(timeout_sec=timeout):
+            return None
+        future = client.call_async(request)
+        self.wait(future.done, timeout)
+        if not future.done():
+            client.remove_pending_request(future)
+            return None
+        return future.result()
 
     # --- graph -------------------------------------------------------------------------------
     def endpoints(self, topic: str, publishers: bool) -> list[Any]:
@@ -314,17 +322,24 @@ class Session:
         return [i for i in infos if i.node_name == self.node_name and i.node_namespace == self.ns]
 
     # --- helpers of the phases -----------------------------------------------------------------
+    def answer_lags(self) -> np.ndarray:
+        """The suite's lag in answering, per answer so far: the sample's send instant to the
+        answer's [s] (its own load, not the driver's)."""
+        src = {r.stamp_ns: r.source_ns for r in self.probe.js}
+        return np.asarray(
+            [
+                (a.sent_wall_ns - src[a.sample_stamp_ns]) / NS
+                for a in self.probe.answers
+                if a.sample_stamp_ns in src
+            ],
+            dtype=float,
+        )
+
     def lag_note(self) -> str:
         """How promptly the suite answered (its own load, not the driver's)."""
-        src = {r.stamp_ns: r.source_ns for r in self.probe.js}
-        lags = [
-            (a.sent_wall_ns - src[a.sample_stamp_ns]) / NS
-            for a in self.probe.answers
-            if a.sample_stamp_ns in src
-        ]
-        if not lags:
+        arr = self.answer_lags()
+        if not len(arr):
             return "no answers sent"
-        arr = np.asarray(lags)
         text = (
             f"suite answer lag (sample sent -> answer sent) p50 {np.percentile(arr, 50) * 1e3:.2f}"
             f" ms, p99 {np.percentile(arr, 99) * 1e3:.2f} ms, max {arr.max() * 1e3:.1f} ms over "
@@ -398,25 +413,56 @@ class Session:
 
     def watchdog_trip(
         self, silence: Policy, wait_s: float, *, wall_clock: bool
-    ) -> tuple[float | None, JointRecord | None]:
+    ) -> tuple[float | None, JointRecord | None, tuple[tuple[float, float], ...]]:
         """Command ``self.force``, then answer by ``silence`` (no valid command from then on):
         how long after the last valid command the force dropped to 0 N [s] (None: it did not
-        within ``wait_s``), and the first zero-force sample (CMD-WATCHDOG, CMD-WATCHDOG-FRESH).
+        within ``wait_s``), the first zero-force sample, and (realtime) the valid commands
+        before the silence as :attr:`.observations.Trip.tail` (CMD-WATCHDOG,
+        CMD-WATCHDOG-FRESH).
 
         :param wall_clock: time the delay on the wall clock (the command's send instant, the
             sample's) in either clock mode, instead of :meth:`answer_time`/:meth:`sample_time`.
         """
         self.switch(Policy(answer=True, force=self.force))
         self.wait_samples(self.mark(), 10)
+        timeout = float(self.param("command_timeout"))
+        if self.mode == "realtime":
+            # Fall silent right after a prompt answer where the machine allows (up to 2 s):
+            # the early bound is measured from the last command that surely reached the
+            # driver fresh (:func:`.checks.early_reference`).
+            self.wait(lambda: self._last_lag_s() <= 0.1 * timeout, 2.0)
         m = self.switch(silence)
-        last = [a for a in self.probe.answers[: m.answers] if math.isfinite(a.force)][-1]
+        valid = [a for a in self.probe.answers[: m.answers] if math.isfinite(a.force)]
+        last = valid[-1]
         if wall_clock:
             ref, key = last.sent_wall_ns, _send_instant
         else:
             ref, key = self.answer_time(last), self.sample_time
+        tail: tuple[tuple[float, float], ...] = ()
+        if self.mode == "realtime":
+            src = {r.stamp_ns: r.source_ns for r in self.probe.js[max(0, m.js - 20_000) : m.js]}
+            span = (timeout + 1.0) * NS
+            tail = tuple(
+                (
+                    (last.sent_wall_ns - a.sent_wall_ns) / NS,
+                    (a.sent_wall_ns - src[a.sample_stamp_ns]) / NS,
+                )
+                for a in valid[-20_000:]
+                if last.sent_wall_ns - a.sent_wall_ns <= span and a.sample_stamp_ns in src
+            )
         zero = self.wait_effort(m, ref, 0.0, wait_s, key=key)
         delay = None if zero is None else (key(zero) - ref) / NS
-        return delay, zero
+        return delay, zero, tail
+
+    def _last_lag_s(self) -> float:
+        """The suite's lag in sending its latest answer (its sample's send instant to the
+        answer's) [s]; infinite when that sample is not the latest received."""
+        with self.probe.lock:
+            a = self.probe.answers[-1] if self.probe.answers else None
+            r = self.probe.js[-1] if self.probe.js else None
+        if a is None or r is None or a.sample_stamp_ns != r.stamp_ns:
+            return math.inf
+        return (a.sent_wall_ns - r.source_ns) / NS
 
     def timeout_latched(self) -> bool:
         """The watchdog phase left a COMMAND_TIMEOUT latched (as the next plant_status says)."""
