@@ -16,7 +16,10 @@ them:
 6. ``self-clearing``: a latched COMMAND_TIMEOUT clears itself on the next valid command;
 7. ``encoder-backwards``: the crank angle counts backwards (clockwise), its velocity does not;
 8. ``missing-counter``: rejected commands are not counted (``commands_rejected`` stays);
-9. ``diag-key``: the diagnostics key ``applied_force [N]`` is published as ``applied_force``.
+9. ``diag-key``: the diagnostics key ``applied_force [N]`` is published as ``applied_force``;
+10. ``early-watchdog``: the watchdog trips after :data:`EARLY_FACTOR` × ``command_timeout``
+    while the parameter still says ``command_timeout`` (a timeout shortened in the drive, or
+    given in other units than the parameter).
 
 Run as a process: ``python broken_plant.py [--defects a,b] --ros-args ...`` (the plant's
 parameters; the defects ``units`` and ``no-watchdog`` are 1 and 2).
@@ -60,7 +63,10 @@ DEFECTS = (
     "encoder-backwards",
     "missing-counter",
     "diag-key",
+    "early-watchdog",
 )
+EARLY_FACTOR = 0.8
+"""The early-watchdog defect's timeout, as a fraction of the ``command_timeout`` it reports."""
 
 
 class BrokenGuard(ActuatorGuard):
@@ -137,7 +143,12 @@ class BrokenPlantNode(DriverNode):
         self.defects = defects
         device = type("Device", (BrokenDevice,), {"defects": defects})
         super().__init__(device, TABLES, **kwargs)
-        guard = type("Guard", (BrokenGuard,), {"defects": defects})(self.guard.limits)
+        limits = self.guard.limits
+        if "early-watchdog" in defects:
+            limits = dataclasses.replace(
+                limits, command_timeout=EARLY_FACTOR * limits.command_timeout
+            )
+        guard = type("Guard", (BrokenGuard,), {"defects": defects})(limits)
         self.guard = self.path.guard = self.supervisor.guard = guard
 
     def create_publisher(self, msg_type: Any, topic: str, qos_profile: Any, **kw: Any) -> Any:

@@ -482,6 +482,9 @@ DEFECTS = {
     "diag-key": ("STATUS-DIAGNOSTICS", ["keys missing: ['applied_force [N]']"]),
     "no-watchdog": ("CMD-WATCHDOG", ["never dropped to 0 N"]),
     "best-effort": ("QOS-JOINT-STATES", ["best_effort"]),
+    # A watchdog that trips at 0.8 x the command_timeout it reports (realtime 0.4 s of 0.5 s,
+    # lockstep 80 ms of plant time): only NaN answers trip it early in both clocks.
+    "early-watchdog": ("CMD-WATCHDOG-FRESH", ["earlier than the timeout"]),
 }
 
 
