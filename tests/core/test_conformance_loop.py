@@ -132,3 +132,13 @@ def test_a_trip_after_the_controller_fell_silent_is_blocked_one_under_fresh_comm
     other = (*_loop().statuses[:-1], _status(10_000, fault=4, command_timeouts=1))
     v = loop_closed(RT, _loop(statuses=other, command_gap_max_s=0.6))
     assert not v.ok and "fault(s) latched" in v.detail
+
+
+def test_a_timeout_fault_without_a_counted_trip_is_never_passed():
+    # COMMAND_TIMEOUT reported while the trip counter stayed (latched before the loop's first
+    # status): with the controller's gap as evidence it is blocked, never passed.
+    latched = (*_loop().statuses[:-1], _status(10_000, fault=1))
+    with pytest.raises(BlockedError, match="blocked by the machine"):
+        loop_closed(RT, _loop(statuses=latched, command_gap_max_s=0.6))
+    v = loop_closed(RT, _loop(statuses=latched, command_gap_max_s=0.002))
+    assert not v.ok and "fault(s) latched under the controller" in v.detail

@@ -76,7 +76,7 @@ def loop_closed(ctx: Context, c: ClosedLoop) -> Verdict:
     machine = [
         why
         for key, why in excused.items()
-        if (key == "trip" and trips) or (key == "misses" and too_many)
+        if (key == "trip" and bool(trips or faults)) or (key == "misses" and too_many)
     ]
     if problems:
         also = f"; also, the machine's: {'; '.join(machine)}" if machine else ""
