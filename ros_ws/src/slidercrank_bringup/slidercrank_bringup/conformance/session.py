@@ -207,6 +207,28 @@ class Session:
         """Wait for ``n`` samples after ``since``."""
         return self.wait(lambda: len(self.probe.js) >= since.js + n, self.sample_timeout(n))
 
+    def wait_answered(self, since: Mark, n: int) -> bool:
+        """Wait for ``n`` samples after ``since`` and, in realtime, for ``n`` that the driver sent
+        after the first answer since ``since``.
+
+        After a stall the suite answers the samples queued at it in one burst; counted on
+        arrival, a phase's samples would then all precede any effect of its answers (and the
+        clauses on them be blocked for want of evidence, not for the driver's behaviour).
+        """
+        if not self.wait_samples(since, n):
+            return False
+        if self.mode == "lockstep":  # one answer per sample: the count above is the same
+            return True
+
+        def answered() -> bool:
+            answers = self.answers(since)
+            if not answers:
+                return False
+            first = answers[0].sent_wall_ns
+            return sum(1 for r in self.probe.js[since.js :] if r.source_ns > first) >= n
+
+        return self.wait(answered, self.sample_timeout(n))
+
     def sample_time(self, rec: JointRecord) -> int:
         """Time base of command timing for a sample: its stamp (lockstep, simulated time) or
         its DDS send instant (realtime, wall clock: the suite's own lag is then not counted)."""
@@ -376,14 +398,14 @@ class Session:
         (judged against ``expected``, default ``force``)."""
         m = self.switch(Policy(answer=True, force=force, **policy))
         n = samples + max(1, self.latency_ns() // self.period_ns)
-        self.wait_samples(m, n)
+        self.wait_answered(m, n)
         return self.applied(m, self.mark(), force if expected is None else expected, n), m
 
     def applied_since(self, m: Mark, samples: int = 30) -> Applied:
         """What was applied of the answers sent since ``m`` (``self.force``) over ``samples``
         samples after the allowed latency."""
         n = samples + max(1, self.latency_ns() // self.period_ns)
-        self.wait_samples(m, n)
+        self.wait_answered(m, n)
         return self.applied(m, self.mark(), self.force, n)
 
     def applied(self, m: Mark, end: Mark, expected: float, wanted: int) -> Applied:
