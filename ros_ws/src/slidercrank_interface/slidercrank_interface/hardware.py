@@ -106,19 +106,24 @@ class ActuatorGuard:
             time [s]; a command answering a future sample (< 0) or one older than the command
             timeout is stale and rejected like a non-finite one.
         """
-        self.counters.received += 1
-        stale = not (0.0 <= answered_age <= self.limits.command_timeout)
+        # Once per sample in the plant's loop and the offline loop: locals, no min/max calls.
+        counters, limits = self.counters, self.limits
+        counters.received += 1
+        stale = not (0.0 <= answered_age <= limits.command_timeout)
         if not math.isfinite(force) or stale:
-            self.counters.rejected += 1
+            counters.rejected += 1
             return CommandOutcome.REJECTED
-        limit = self.limits.force_limit
-        clamped = min(max(force, -limit), limit)
-        outcome = CommandOutcome.CLAMPED if clamped != force else CommandOutcome.APPLIED
-        if outcome is CommandOutcome.CLAMPED:
-            self.counters.clamped += 1
+        limit = limits.force_limit
+        # min(max(force, -limit), limit), signed zeros included.
+        clamped = limit if force > limit else (-limit if force < -limit else force)
+        if clamped != force:
+            counters.clamped += 1
+            outcome = CommandOutcome.CLAMPED
+        else:
+            outcome = CommandOutcome.APPLIED
         self._commanded = clamped
         if not self.active or self.fault is not Fault.NONE:
-            self.counters.ignored += 1
+            counters.ignored += 1
             return CommandOutcome.IGNORED
         self._held = clamped
         self._last_fresh = now
