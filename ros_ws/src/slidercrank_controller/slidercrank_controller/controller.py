@@ -30,6 +30,7 @@ Offline loop::
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, Phase, PulseHeights
@@ -141,6 +142,12 @@ def make_startup(params: ControllerParams) -> EnergyStartup | None:
         raise ParameterError(f"start-up 'energy' impossible with these parameters: {exc}") from exc
 
 
+def _observer(law: PulseLaw) -> Callable[[Sample], None] | None:
+    """The law's per-sample ``observe`` (the laws that measure between turning points), if any."""
+    observe: Callable[[Sample], None] | None = getattr(law, "observe", None)
+    return observe
+
+
 class ActAndWaitController:
     """Act-and-wait controller of paper section 2.2 for one mechanism.
 
@@ -153,6 +160,7 @@ class ActAndWaitController:
         self._params = params
         self._x_mid = float(piston_position(0.5 * math.pi, params.model))
         self._law = make_law(params)
+        self._observe = _observer(self._law)
         self._rotation = RotationDetector(**asdict(params.rotation))
         self._turning = TurningPointDetector(params.model.r, **asdict(params.turning_points))
         self._profile = ActAndWaitProfile(self._x_mid, exact_switch_off=params.exact_switch_off)
@@ -193,6 +201,7 @@ class ActAndWaitController:
             )
         self._params = params
         old_law, self._law = self._law, make_law(params)
+        self._observe = _observer(self._law)
         if isinstance(old_law, ExtremumSeekingLaw) and isinstance(self._law, ExtremumSeekingLaw):
             self._law.take_state_from(old_law)
         if isinstance(old_law, SeekLaw) and isinstance(self._law, SeekLaw):
@@ -233,16 +242,18 @@ class ActAndWaitController:
         # The step this answer is held over, taken as the last one (lockstep: exactly dt).
         dt = sample.t - self._t if math.isfinite(self._t) else 0.0
         self._t = sample.t
-        self._last_passage = self._rotation.update(sample)
+        rotation = self._rotation
+        self._last_passage = rotation.update(sample)
         tp = self._turning.update(sample)
         if self._startup is not None and self._startup_step(sample, tp):
             return self._force
-        observe = getattr(self._law, "observe", None)
-        if observe is not None:
-            observe(sample)
+        if self._observe is not None:
+            self._observe(sample)
         events: tuple[TurningPointEvent, ...] = ()
+        side: Side | None = None
         if tp is not None:
-            rotating = self._rotation.rotating
+            side = tp.side
+            rotating = rotation.rotating
             step: LawStep = self._law.update(self._heights, tp, rotating)
             self._heights = step.heights
             self._last_tp[tp.side] = tp
@@ -259,12 +270,11 @@ class ActAndWaitController:
                 ),
             )
         self._last_events = events
-        phase = self._profile.update(
-            sample.x_p, tp.side if tp is not None else None, sample.v_p, dt
-        )
+        profile = self._profile
+        phase = profile.update(sample.x_p, side, sample.v_p, dt)
         # The exact switch-off once rotating only: the sampled one's late switch-offs add work
         # that loop 1 counts on, so the start-up keeps the default's time to rotation.
-        share = self._profile.fraction if self._rotation.rotating else 1.0
+        share = profile.fraction if rotation.rotating else 1.0
         self._force = ActAndWaitProfile.force(phase, self._heights) * share
         return self._force
 
