@@ -82,3 +82,36 @@ def test_lockstep_bits_are_pinned(strategy: str, imperfect: bool) -> None:
     run = _run(strategy, imperfect)
     assert len(run.events) > 10  # the run reached its turning points and law updates
     assert digests(run) == PINNED[(strategy, imperfect)]
+
+
+@pytest.mark.parametrize(
+    ("force", "limit"),
+    [(f, lim) for lim in (0.0, 5.0, 1e300) for f in (0.0, -0.0, 1.0, -1.0, 5.0, -5.0, 7.0, -7.0)],
+)
+def test_guard_clamps_as_min_max(force: float, limit: float) -> None:
+    from slidercrank_interface.hardware import ActuatorGuard, ActuatorLimits, CommandOutcome
+
+    guard = ActuatorGuard(ActuatorLimits(limit, 0.1))
+    guard.set_active(True, 0.0)
+    outcome = guard.command(force, 0.0, 0.0)
+    expected = min(max(force, -limit), limit)
+    assert struct.pack("<d", guard.commanded_force) == struct.pack("<d", expected)
+    assert struct.pack("<d", guard.force_at(0.0)) == struct.pack("<d", expected)
+    clamped = expected != force
+    assert outcome is (CommandOutcome.CLAMPED if clamped else CommandOutcome.APPLIED)
+    assert guard.counters.clamped == int(clamped)
+
+
+def test_study_task_leaves_the_collector_as_it_was() -> None:
+    import gc
+
+    spec = {**TASKS["default"].spec, "steps": 200}
+    assert gc.isenabled()
+    assert "error" not in st.run_task(spec)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        assert "error" not in st.run_task(spec)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

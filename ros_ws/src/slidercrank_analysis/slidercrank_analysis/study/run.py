@@ -3,6 +3,7 @@ this process or on Dask distributed, each result written as it finishes (:mod:`.
 
 from __future__ import annotations
 
+import gc
 import itertools
 import sys
 import time
@@ -36,6 +37,11 @@ def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
     recorded with the task's parameters and the other tasks go on.
     """
     t0 = time.process_time()
+    # The run's 10^4-10^5 samples are acyclic and live until its figures are taken: the cyclic
+    # collector would only walk them again and again (about a tenth of a task's CPU). Whatever
+    # cycles the task leaves are collected once the collector is on again.
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         p = spec["params"]
         tables = {s: build_table(s, p[s]) for s in SECTIONS}
@@ -55,6 +61,9 @@ def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
             "traceback": traceback.format_exc(),
             "cpu_s": time.process_time() - t0,
         }
+    finally:
+        if collecting:
+            gc.enable()
     result["cpu_s"] = time.process_time() - t0
     return result
 
