@@ -92,7 +92,7 @@ def plot_study(study: Study, table: Any, folder: Path) -> list[Path]:
                     for iy, yp in enumerate(ypos):
                         for ix, xp in enumerate(xpos):
                             if np.isfinite(grid[iy, ix]):
-                                ax.text(
+                                label = ax.text(
                                     xp,
                                     yp,
                                     f"{grid[iy, ix]:.3g}",
@@ -101,6 +101,9 @@ def plot_study(study: Study, table: Any, folder: Path) -> list[Path]:
                                     fontsize=6,
                                     color="w",
                                 )
+                                # Inside its cell: the layout need not measure it (the same
+                                # layout, without 81 text extents per facet and pass).
+                                label.set_in_layout(False)
                 fig.colorbar(im, ax=ax, label=f"{spec.value}{_unit(spec.value or '')}")
             elif spec.kind == "scatter":
                 c = [masked(r, val(r, spec.group)) if spec.group else None for r in sub]
