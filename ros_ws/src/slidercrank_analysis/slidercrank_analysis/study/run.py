@@ -29,6 +29,9 @@ class ClusterError(RuntimeError):
 #: Tasks kept in flight per Dask worker.
 IN_FLIGHT_PER_WORKER = 4
 
+#: Dask configuration of the embedded LocalCluster's workers (no statistical profiler).
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
 
 def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
     """Run one task: the lockstep closed loop, then the report's figures of merit.
@@ -143,18 +146,22 @@ def run_dask(
     """
     import logging
 
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
     if client is None and scheduler is None:
         dashboard = ":0" if _dashboard_available() else None
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=dashboard,
-            silence_logs=logging.ERROR,
-        )
+        # The workers' statistical profiler samples the task's stack every 10 ms from a thread
+        # of its own, about 5 % of a task's CPU; the embedded cluster's dashboard goes without.
+        with dask.config.set(WORKER_CONFIG):
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=dashboard,
+                silence_logs=logging.ERROR,
+            )
         client = Client(cluster)
     elif client is None:
         client = connect(str(scheduler))
