@@ -30,6 +30,7 @@ Offline loop::
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 
 from slidercrank_controller.act_and_wait import ActAndWaitProfile, LateWork, Phase, PulseHeights
@@ -143,6 +144,12 @@ def make_startup(params: ControllerParams) -> EnergyStartup | None:
         raise ParameterError(f"start-up 'energy' impossible with these parameters: {exc}") from exc
 
 
+def _observer(law: PulseLaw) -> Callable[[Sample], None] | None:
+    """The law's per-sample ``observe`` (the laws that measure between turning points), if any."""
+    observe: Callable[[Sample], None] | None = getattr(law, "observe", None)
+    return observe
+
+
 class ActAndWaitController:
     """Act-and-wait controller of paper section 2.2 for one mechanism.
 
@@ -155,6 +162,7 @@ class ActAndWaitController:
         self._params = params
         self._x_mid = float(piston_position(0.5 * math.pi, params.model))
         self._law = make_law(params)
+        self._observe = _observer(self._law)
         self._rotation = RotationDetector(**asdict(params.rotation))
         self._turning = TurningPointDetector(params.model.r, **asdict(params.turning_points))
         self._profile = ActAndWaitProfile(self._x_mid, exact_switch_off=params.exact_switch_off)
@@ -211,6 +219,7 @@ class ActAndWaitController:
         self._params = params
         self._compensate = params.late_work_compensation and params.exact_switch_off
         old_law, self._law = self._law, make_law(params)
+        self._observe = _observer(self._law)
         if isinstance(old_law, ExtremumSeekingLaw) and isinstance(self._law, ExtremumSeekingLaw):
             self._law.take_state_from(old_law)
         if isinstance(old_law, SeekLaw) and isinstance(self._law, SeekLaw):
@@ -254,8 +263,9 @@ class ActAndWaitController:
         # The step this answer is held over, taken as the last one (lockstep: exactly dt).
         dt = sample.t - self._t if math.isfinite(self._t) else 0.0
         self._t = sample.t
-        self._last_passage = self._rotation.update(sample)
-        if not self._rotation.rotating:
+        rotation = self._rotation
+        self._last_passage = rotation.update(sample)
+        if not rotation.rotating:
             # Oscillating, the strokes differ in themselves (no usual late work to judge by) and
             # loop 1 counts on the work each launch did: nothing is given back before rotation.
             self._late.reset()
@@ -268,13 +278,14 @@ class ActAndWaitController:
         if self._startup is not None and self._startup_step(sample, tp):
             self._late.reset()  # the start-up places its launches itself (its actuator lead)
             return self._force
-        observe = getattr(self._law, "observe", None)
-        if observe is not None:
-            observe(sample)
+        if self._observe is not None:
+            self._observe(sample)
         events: tuple[TurningPointEvent, ...] = ()
+        side: Side | None = None
         if tp is not None:
-            rotating = self._rotation.rotating
-            self._late.arrive(tp.side)
+            side = tp.side
+            rotating = rotation.rotating
+            self._late.arrive(side)
             step: LawStep = self._law.update(self._heights, self._as_meant(tp), rotating)
             self._heights = step.heights
             self._last_tp[tp.side] = tp
@@ -291,14 +302,13 @@ class ActAndWaitController:
                 ),
             )
         self._last_events = events
-        phase = self._profile.update(
-            sample.x_p, tp.side if tp is not None else None, sample.v_p, dt
-        )
-        if tp is not None:
-            self._launch = self._launch_heights(tp.side, sample.x_p, phase)
+        profile = self._profile
+        phase = profile.update(sample.x_p, side, sample.v_p, dt)
+        if side is not None:
+            self._launch = self._launch_heights(side, sample.x_p, phase)
         # The exact switch-off once rotating only: the sampled one's late switch-offs add work
         # that loop 1 counts on, so the start-up keeps the default's time to rotation.
-        share = self._profile.fraction if self._rotation.rotating else 1.0
+        share = profile.fraction if rotation.rotating else 1.0
         heights = self._heights if self._launch is None else self._launch
         self._force = ActAndWaitProfile.force(phase, heights) * share
         return self._force

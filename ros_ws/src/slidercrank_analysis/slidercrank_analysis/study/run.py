@@ -3,6 +3,7 @@ this process or on Dask distributed, each result written as it finishes (:mod:`.
 
 from __future__ import annotations
 
+import gc
 import itertools
 import sys
 import time
@@ -28,6 +29,9 @@ class ClusterError(RuntimeError):
 #: Tasks kept in flight per Dask worker.
 IN_FLIGHT_PER_WORKER = 4
 
+#: Dask configuration of the embedded LocalCluster's workers (no statistical profiler).
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
 
 def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
     """Run one task: the lockstep closed loop, then the report's figures of merit.
@@ -36,6 +40,11 @@ def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
     recorded with the task's parameters and the other tasks go on.
     """
     t0 = time.process_time()
+    # The run's 10^4-10^5 samples are acyclic and live until its figures are taken: the cyclic
+    # collector would only walk them again and again (about a tenth of a task's CPU). Whatever
+    # cycles the task leaves are collected once the collector is on again.
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         p = spec["params"]
         tables = {s: build_table(s, p[s]) for s in SECTIONS}
@@ -55,6 +64,9 @@ def run_task(spec: Mapping[str, Any]) -> dict[str, Any]:
             "traceback": traceback.format_exc(),
             "cpu_s": time.process_time() - t0,
         }
+    finally:
+        if collecting:
+            gc.enable()
     result["cpu_s"] = time.process_time() - t0
     return result
 
@@ -134,18 +146,22 @@ def run_dask(
     """
     import logging
 
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
     if client is None and scheduler is None:
         dashboard = ":0" if _dashboard_available() else None
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=dashboard,
-            silence_logs=logging.ERROR,
-        )
+        # The workers' statistical profiler samples the task's stack every 10 ms from a thread
+        # of its own, about 5 % of a task's CPU; the embedded cluster's dashboard goes without.
+        with dask.config.set(WORKER_CONFIG):
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=dashboard,
+                silence_logs=logging.ERROR,
+            )
         client = Client(cluster)
     elif client is None:
         client = connect(str(scheduler))
