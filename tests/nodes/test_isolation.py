@@ -181,14 +181,15 @@ def test_tools_without_a_graph_never_join_one(name, tmp_path):
 
 
 def test_scripts_that_start_ros_set_isolation():
-    """scripts/ and the packages: every file calling rclpy.init sets the discovery range."""
+    """scripts/ and the packages: every file calling rclpy.init sets the discovery range (itself,
+    or through ``runner.graph_env``, which applies the isolation defaults)."""
     files = [*REPO.glob("scripts/*.py"), *REPO.glob("ros_ws/src/*/*/*.py")]
     offenders = [
         str(f.relative_to(REPO))
         for f in files
         if re.search(r"rclpy\.init\(", f.read_text(encoding="utf-8"))
         and not re.search(
-            r"apply_isolation_defaults\(|isolated_env\(|ROS_AUTOMATIC_DISCOVERY_RANGE",
+            r"apply_isolation_defaults\(|isolated_env\(|graph_env\(|ROS_AUTOMATIC_DISCOVERY_RANGE",
             f.read_text(encoding="utf-8"),
         )
     ]

@@ -41,8 +41,12 @@ def test_a_realtime_read_never_waits_for_the_drives_next_sample(device, monkeypa
     waits: list[float] = []
     real_select = select.select
 
+    reader = threading.get_ident()
+
     def spy(r, w, x, timeout=None):  # type: ignore[no-untyped-def]
-        waits.append(timeout)
+        # The drive's own thread (the same process, the same select module) waits for its ticks.
+        if threading.get_ident() == reader:
+            waits.append(timeout)
         return real_select(r, w, x, timeout)
 
     monkeypatch.setattr(cl.select, "select", spy)
