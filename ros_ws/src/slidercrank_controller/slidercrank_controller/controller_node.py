@@ -44,7 +44,7 @@ from slidercrank_controller.output_msgs import status_msg, turning_point_msg
 from slidercrank_interface import contract_qos as itf
 from slidercrank_interface.cdr import decode_joint_state, decode_wrench, encode_command
 from slidercrank_interface.hot_loop import IdleCollector
-from slidercrank_interface.raw_spin import DrainedOnly
+from slidercrank_interface.raw_spin import DrainedOnly, raw_publisher
 from slidercrank_interface.realtime import enter_realtime, raise_dds_threads
 from slidercrank_interface.ros_env import use_recorder_profiles
 from slidercrank_interface.ros_main import run_table_node, serve_draining, wait_all_acked
@@ -133,6 +133,7 @@ class ControllerNode(Node):
         self._pub_cmd = self.create_publisher(
             ActuatorCommand, itf.TOPIC_ACTUATOR_COMMAND, itf.COMMAND_QOS
         )
+        self._send_command = raw_publisher(self._pub_cmd)
         self._pub_tp = self.create_publisher(TurningPoint, itf.TOPIC_TURNING_POINT, itf.EVENT_QOS)
         self._pub_status = self.create_publisher(
             ControllerStatus, itf.TOPIC_CONTROLLER_STATUS, itf.STATUS_QOS
@@ -248,28 +249,35 @@ class ControllerNode(Node):
         if self.mixed_sources:  # two plants: refuse to command (see _check_sources)
             return
         self.received += 1
-        if self._last_ns is not None:
+        last_ns = self._last_ns
+        if last_ns is not None:
             # The plant restarted (stamps from the start again after it was lost) or the stream
             # has a hole longer than sample_timeout: the mechanism did not continue where the
             # core left it, so the core starts afresh. Decided on the stamps, not on wall time,
             # so a stall of this process alone (samples queued, none lost) restarts nothing.
-            gap = stamp - self._last_ns
+            gap = stamp - last_ns
             if (gap <= 0 and self._stale) or gap > self.cfg.sample_timeout * 1e9:
                 self.get_logger().warn("the plant's samples restarted: the controller restarts")
                 self.core.reset()
                 self.restarts += 1
-                self._last_ns = None
+                self._last_ns = last_ns = None
                 self._answer, self._unanswered = None, 0
         self._last_wall = time.monotonic()
         self._stale = False
         theta, theta_dot, x_p, v_p, force = js
-        sample = Sample(stamp / NS_PER_S, theta, theta_dot, x_p, v_p, wrench[0], wrench[1], force)
-        if not _finite(sample) or (self._last_ns is not None and stamp <= self._last_ns):
+        rod_x, rod_y = wrench
+        t = stamp / NS_PER_S
+        # The sum of finite floats is finite except on overflow (then a false "not finite": the
+        # values are beyond any mechanism anyway); NaN or inf anywhere makes it non-finite.
+        if not math.isfinite(t + theta + theta_dot + x_p + v_p + rod_x + rod_y) or (
+            last_ns is not None and stamp <= last_ns
+        ):
             self.dropped += 1
             return
         self._last_ns = stamp
-        self._prune(stamp)
-        force = self.core.step(sample)
+        if self._unpaired_js or self._unpaired_wrench:  # (in step, both are empty here)
+            self._prune(stamp)
+        force = self.core.step(Sample(t, theta, theta_dot, x_p, v_p, rod_x, rod_y, force))
         self._answer = (stamp, force)
         self._unanswered += 1
         if self.core.last_events:
@@ -291,7 +299,7 @@ class ControllerNode(Node):
         # The node's clock (simulated time in lockstep); rclpy's Clock.now() costs ~25 us, so
         # the system clock it would return anyway is read directly when no /clock drives it.
         now = self._node_clock.now().nanoseconds if self._sim_time else time.time_ns()
-        self._pub_cmd.publish(encode_command(now, stamp, self._sequence, force))
+        self._send_command(encode_command(now, stamp, self._sequence, force))
         self._sequence += 1
         self.sent += 1
 
@@ -425,20 +433,6 @@ def waiting_message(
         seen = f"published by {', '.join(publishers)}, but no sample arrives"
     since = "a sample" if received == 0 else f"the next sample (after {received})"
     return f"waiting {waited_s:.0f} s for {since} on {' and '.join(topics)}: {seen}"
-
-
-def _finite(sample: Sample) -> bool:
-    # The sum of finite floats is finite except on overflow (then a false "not finite": the
-    # values are beyond any mechanism anyway); NaN or inf anywhere makes it non-finite.
-    return math.isfinite(
-        sample.t
-        + sample.theta
-        + sample.theta_dot
-        + sample.x_p
-        + sample.v_p
-        + sample.rod_load_x
-        + sample.rod_load_y
-    )
 
 
 def _serve(node: ControllerNode, stop: threading.Event) -> int:

@@ -334,8 +334,8 @@ class SampleLoop:
         node, pubs = self.node, self._out()
         path = node.path
         stamp_ns = path.stamp_ns()
-        if pubs.clock is not None:
-            pubs.clock.publish(encode_clock(stamp_ns))
+        if pubs.send_clock is not None:
+            pubs.send_clock(encode_clock(stamp_ns))
         # The layout of slidercrank_interface.sample_msgs.sample_to_msgs, serialized directly.
         js = encode_joint_state(
             stamp_ns,
@@ -346,8 +346,8 @@ class SampleLoop:
         wrench = encode_wrench(stamp_ns, (sample.rod_load_x, sample.rod_load_y, 0.0))
         # Taken before sending: an answer may be received (clock read) before publish() returns.
         now = time.monotonic()
-        pubs.js.publish(js)
-        pubs.rod.publish(wrench)
+        pubs.send_js(js)
+        pubs.send_rod(wrench)
         path.published(now)
         self.timing.published(now)
         self.counters.samples_published += 1

@@ -16,6 +16,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from slidercrank_interface import contract_qos as itf
+from slidercrank_interface.raw_spin import raw_publisher
 from slidercrank_msgs.msg import PlantStatus
 
 
@@ -35,6 +36,10 @@ class Publishers:
         self.clock: Any = (
             node.create_publisher(Clock, itf.TOPIC_CLOCK, itf.CLOCK_QOS) if lockstep else None
         )
+        # The loop thread's sends of pre-serialized samples, on the handles.
+        self.send_js = raw_publisher(self.js)
+        self.send_rod = raw_publisher(self.rod)
+        self.send_clock = None if self.clock is None else raw_publisher(self.clock)
 
     def samples(self) -> Iterator[Any]:
         """The publishers whose every message a recorder must get (joint states, rod load,

@@ -93,7 +93,10 @@ class _Layout:
     def done(self) -> _Layout:
         self.struct = struct.Struct(self._fmt)
         assert self.struct.size == self.size
-        self._constant_pairs = list(zip(self._constant_index, self.constants, strict=True))
+        # unpack compares every constant in one C call (itemgetter of one index returns the
+        # item, of several a tuple; the reference is shaped alike).
+        self._constants_of = operator.itemgetter(*self._constant_index)
+        self._expected = tuple(self.constants) if len(self.constants) > 1 else self.constants[0]
         self._fields = operator.itemgetter(*self._field_index)
         # pack(v0, v1, ...) as one call of the struct with the constants in place (a loop
         # merging them per call cost as much as the packing).
@@ -113,9 +116,8 @@ class _Layout:
         if len(data) != self.size:
             return None
         values = self.struct.unpack(data)
-        for i, constant in self._constant_pairs:
-            if values[i] != constant:
-                return None
+        if self._constants_of(values) != self._expected:
+            return None
         return self._fields(values)
 
 
@@ -151,6 +153,10 @@ JOINT_STATE = _joint_state_layout()
 WRENCH = _wrench_layout()
 COMMAND = _command_layout()
 CLOCK = _clock_layout()
+# (module globals: the encoders below look them up once per call, not layout then attribute)
+_pack_joint_state = JOINT_STATE.pack
+_pack_wrench = WRENCH.pack
+_pack_command = COMMAND.pack
 
 
 # --- encoders -------------------------------------------------------------------------------------
@@ -161,7 +167,10 @@ def encode_joint_state(
     effort: tuple[float, float],
 ) -> bytes:
     """``serialize_message`` of the plant's JointState (joints :data:`JOINT_NAMES`, frame "")."""
-    return JOINT_STATE.pack(*_stamp(stamp_ns), *position, *velocity, *effort)
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return _pack_joint_state(
+        sec, nanosec, position[0], position[1], velocity[0], velocity[1], effort[0], effort[1]
+    )
 
 
 def encode_wrench(
@@ -170,12 +179,15 @@ def encode_wrench(
     torque: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> bytes:
     """``serialize_message`` of the plant's WrenchStamped (frame :data:`ROD_LOAD_FRAME`)."""
-    return WRENCH.pack(*_stamp(stamp_ns), *force, *torque)
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return _pack_wrench(sec, nanosec, force[0], force[1], force[2], torque[0], torque[1], torque[2])
 
 
 def encode_command(stamp_ns: int, sample_stamp_ns: int, sequence: int, force: float) -> bytes:
     """``serialize_message`` of an ActuatorCommand with an empty frame id."""
-    return COMMAND.pack(*_stamp(stamp_ns), *_stamp(sample_stamp_ns), sequence, force)
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    s_sec, s_nanosec = divmod(sample_stamp_ns, NS_PER_S)
+    return _pack_command(sec, nanosec, s_sec, s_nanosec, sequence, force)
 
 
 def encode_clock(ns: int) -> bytes:
@@ -209,6 +221,9 @@ def _after_header(data: bytes) -> tuple[int, int]:
 def decode_wrench(data: bytes) -> tuple[int, tuple[float, ...]] | None:
     """Stamp [ns] and ``(fx, fy, fz, tx, ty, tz)`` of a little-endian WrenchStamped of any frame
     id; ``None`` when it is not little-endian CDR or too short."""
+    exact = WRENCH.unpack(data)  # the emulator's layout (frame ROD_LOAD_FRAME): one call
+    if exact is not None:
+        return exact[0] * NS_PER_S + exact[1], exact[2:]  # type: ignore[operator,return-value]
     if not _little_endian(data):
         return None
     try:

@@ -29,6 +29,7 @@ from typing import Any
 from rclpy.callback_groups import CallbackGroup
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 
 MAX_TAKE_PER_WAKE = 1000
@@ -51,6 +52,25 @@ class DrainedOnly(CallbackGroup):
 
     def ending_execution(self, entity: object) -> None:
         pass
+
+
+def raw_publisher(publisher: Publisher) -> Callable[[bytes], None]:
+    """``publisher.publish`` for pre-serialized CDR ``bytes`` only, on the handle itself.
+
+    :meth:`rclpy.publisher.Publisher.publish` tests the message's type twice and looks up the
+    handle on every call; a hot path that publishes only bytes skips that (docs/realtime.md).
+
+    :param publisher: a publisher of the node; the returned callable must not outlive it.
+    :returns: ``publish(data)``: the same ``publish_raw`` under the handle's guard.
+    """
+    handle = publisher.handle
+    publish_raw = handle.publish_raw
+
+    def publish(data: bytes) -> None:
+        with handle:
+            publish_raw(data)
+
+    return publish
 
 
 def _wants_info(callback: Callable[..., object]) -> bool:
