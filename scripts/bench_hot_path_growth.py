@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(context=context)
     ctrl = ControllerNode(context=context, batched=True)
     sent: list[bytes] = []
-    ctrl._pub_cmd.publish = sent.append  # type: ignore[method-assign]  (no middleware)
+    ctrl._send_command = sent.append  # (no middleware)
     collections: dict[int, list[float]] = {0: [], 1: [], 2: []}
     started = [0.0]
 
