@@ -93,10 +93,7 @@ class _Layout:
     def done(self) -> _Layout:
         self.struct = struct.Struct(self._fmt)
         assert self.struct.size == self.size
-        # unpack compares every constant in one C call (itemgetter of one index returns the
-        # item, of several a tuple; the reference is shaped alike).
-        self._constants_of = operator.itemgetter(*self._constant_index)
-        self._expected = tuple(self.constants) if len(self.constants) > 1 else self.constants[0]
+        self._constant_pairs = list(zip(self._constant_index, self.constants, strict=True))
         self._fields = operator.itemgetter(*self._field_index)
         # pack(v0, v1, ...) as one call of the struct with the constants in place (a loop
         # merging them per call cost as much as the packing).
@@ -116,8 +113,9 @@ class _Layout:
         if len(data) != self.size:
             return None
         values = self.struct.unpack(data)
-        if self._constants_of(values) != self._expected:
-            return None
+        for i, constant in self._constant_pairs:
+            if values[i] != constant:
+                return None
         return self._fields(values)
 
 
@@ -221,9 +219,6 @@ def _after_header(data: bytes) -> tuple[int, int]:
 def decode_wrench(data: bytes) -> tuple[int, tuple[float, ...]] | None:
     """Stamp [ns] and ``(fx, fy, fz, tx, ty, tz)`` of a little-endian WrenchStamped of any frame
     id; ``None`` when it is not little-endian CDR or too short."""
-    exact = WRENCH.unpack(data)  # the emulator's layout (frame ROD_LOAD_FRAME): one call
-    if exact is not None:
-        return exact[0] * NS_PER_S + exact[1], exact[2:]  # type: ignore[operator,return-value]
     if not _little_endian(data):
         return None
     try:
