@@ -151,6 +151,10 @@ JOINT_STATE = _joint_state_layout()
 WRENCH = _wrench_layout()
 COMMAND = _command_layout()
 CLOCK = _clock_layout()
+# (module globals: the encoders below look them up once per call, not layout then attribute)
+_pack_joint_state = JOINT_STATE.pack
+_pack_wrench = WRENCH.pack
+_pack_command = COMMAND.pack
 
 
 # --- encoders -------------------------------------------------------------------------------------
@@ -161,7 +165,10 @@ def encode_joint_state(
     effort: tuple[float, float],
 ) -> bytes:
     """``serialize_message`` of the plant's JointState (joints :data:`JOINT_NAMES`, frame "")."""
-    return JOINT_STATE.pack(*_stamp(stamp_ns), *position, *velocity, *effort)
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return _pack_joint_state(
+        sec, nanosec, position[0], position[1], velocity[0], velocity[1], effort[0], effort[1]
+    )
 
 
 def encode_wrench(
@@ -170,12 +177,15 @@ def encode_wrench(
     torque: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> bytes:
     """``serialize_message`` of the plant's WrenchStamped (frame :data:`ROD_LOAD_FRAME`)."""
-    return WRENCH.pack(*_stamp(stamp_ns), *force, *torque)
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return _pack_wrench(sec, nanosec, force[0], force[1], force[2], torque[0], torque[1], torque[2])
 
 
 def encode_command(stamp_ns: int, sample_stamp_ns: int, sequence: int, force: float) -> bytes:
     """``serialize_message`` of an ActuatorCommand with an empty frame id."""
-    return COMMAND.pack(*_stamp(stamp_ns), *_stamp(sample_stamp_ns), sequence, force)
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    s_sec, s_nanosec = divmod(sample_stamp_ns, NS_PER_S)
+    return _pack_command(sec, nanosec, s_sec, s_nanosec, sequence, force)
 
 
 def encode_clock(ns: int) -> bytes:
