@@ -226,10 +226,14 @@ class LateWork:
     """
 
     def __init__(self) -> None:
+        self._dirty = True
         self.reset()
 
     def reset(self) -> None:
         """No excess, no history."""
+        if not self._dirty:  # the controller resets every step before rotation: no allocation
+            return
+        self._dirty = False
         self.excess = 0.0
         """Unusual work applied beyond the answers and not given back yet [J]."""
         self.total = 0.0
@@ -240,12 +244,14 @@ class LateWork:
     def record(self, applied: float, answered: float, dx: float) -> None:
         """One step: the force held [N], the controller's answer for it [N], Δx_p [m]."""
         if applied != answered:
+            self._dirty = True
             work = (applied - answered) * dx
             self._stroke += work
             self.total += abs(work)
 
     def arrive(self, side: Side) -> None:
         """A turning point of ``side``: the stroke that ended here adds its unusual late work."""
+        self._dirty = True
         usual = self._usual[side]
         work = self._stroke
         self._stroke = 0.0
