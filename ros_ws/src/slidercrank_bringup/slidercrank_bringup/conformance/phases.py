@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from rclpy.node import NodeNameNonExistentError
 
 from slidercrank_bringup.conformance import checks as chk
 from slidercrank_bringup.conformance.contract import resolve
@@ -319,7 +320,12 @@ def served(s: Session) -> Served:
     }
 
     def now() -> Served:
-        by_node = s.probe.get_service_names_and_types_by_node(s.node_name, s.ns)
+        try:
+            by_node = s.probe.get_service_names_and_types_by_node(s.node_name, s.ns)
+        except NodeNameNonExistentError:
+            # rcl's graph names no such node at this instant (a second plant of the same name
+            # discovered or leaving, seen on a fresh clone): none of its services seen yet.
+            by_node = []
         return Served(names, {n: tuple(types) for n, types in by_node})
 
     s.wait(lambda: not missing_services(s.ctx, now()), s.args.discovery_timeout)

@@ -226,6 +226,7 @@ class Suite:
             self._refuse_other_commanders()
             for cid in ("IF-STATUS-TOPICS", "QOS-STATUS"):
                 self.on_graph(cid)
+            self.refuse_crowded()  # a second plant of the same name discovered meanwhile
             self.check("IF-SERVICES", lambda: phases.served(s))
         js_offers = [i.qos_profile for i in s.own(s.endpoints(itf.TOPIC_JOINT_STATES, True))]
         rod_offers = [i.qos_profile for i in s.own(s.endpoints(itf.TOPIC_ROD_LOAD, True))]
