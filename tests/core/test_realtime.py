@@ -8,6 +8,7 @@ import sys
 
 from helpers import run_to_end
 from slidercrank_interface.realtime import (
+    ASYNC_SENDER_BELOW_LOOP,
     DDS_BELOW_LOOP,
     FLOOR_QUIET_WINDOW_MS,
     PRIORITY_MAX,
@@ -84,21 +85,22 @@ def test_granted_the_thread_runs_fifo_at_that_priority() -> None:
 
 
 _DDS_CHILD = """
-import json, os, threading
+import json, os, sys, threading
 from slidercrank_interface.realtime import raise_dds_threads
+names = ("dds.shm.7411", "dds.asyn.0.3", "worker")
 ready, done, tids = threading.Event(), threading.Event(), []
 def worker(name):
     tid = threading.get_native_id()
     with open(f"/proc/self/task/{tid}/comm", "w") as f:
         f.write(name)  # as Fast DDS names its threads
     tids.append((name, tid))
-    if len(tids) == 2:
+    if len(tids) == len(names):
         ready.set()
     done.wait()
-for name in ("dds.shm.7411", "worker"):
+for name in names:
     threading.Thread(target=worker, args=(name,), daemon=True).start()
 ready.wait(30)
-raised = raise_dds_threads(23)
+raised = raise_dds_threads(int(sys.argv[1]))
 policy = {name: [os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority]
           for name, tid in tids}
 done.set()
@@ -108,14 +110,27 @@ print(json.dumps({"raised": raised, "policy": policy, "main": os.sched_getschedu
 
 def test_fast_dds_threads_follow_the_hot_loop_and_only_they() -> None:
     assert raise_dds_threads(0) == []
-    result = _json_of(_DDS_CHILD)
+    result = _json_of(_DDS_CHILD, "23")
     assert result["policy"]["worker"] == [os.SCHED_OTHER, 0] and result["main"] == os.SCHED_OTHER
     if result["raised"]:  # granted (root, CAP_SYS_NICE or rtprio >= 23)
-        assert result["raised"] == ["dds.shm.7411"]
+        assert sorted(result["raised"]) == ["dds.asyn.0.3", "dds.shm.7411"]
         # at the hot loop's 23 less DDS_BELOW_LOOP
         assert result["policy"]["dds.shm.7411"] == [os.SCHED_FIFO, 23 - DDS_BELOW_LOOP]
+        # the asynchronous sender below the executor thread (23 - 1): a holder of a writer's
+        # mutex always preempts it (ASYNC_SENDER_BELOW_LOOP)
+        assert result["policy"]["dds.asyn.0.3"] == [os.SCHED_FIFO, 23 - ASYNC_SENDER_BELOW_LOOP]
+        assert 23 - ASYNC_SENDER_BELOW_LOOP < 23 - 1
     else:
         assert result["policy"]["dds.shm.7411"] == [os.SCHED_OTHER, 0]
+
+
+def test_the_asynchronous_sender_keeps_normal_scheduling_under_a_low_hot_loop() -> None:
+    # Hot loop at 2, executor at 1: no FIFO priority is left below the executor.
+    result = _json_of(_DDS_CHILD, "2")
+    assert result["policy"]["dds.asyn.0.3"] == [os.SCHED_OTHER, 0]
+    assert "dds.asyn.0.3" not in result["raised"]
+    if result["raised"]:
+        assert result["policy"]["dds.shm.7411"] == [os.SCHED_FIFO, 2 - DDS_BELOW_LOOP]
 
 
 _ENTER_CHILD = """

@@ -46,33 +46,50 @@ DDS_BELOW_LOOP = 0
 94 ms against 3.3-3.6 ms before; kept at 0 until the quiet machine's figures decide."""
 
 
+ASYNC_SENDER_BELOW_LOOP = 2
+"""How far below the hot loop's priority Fast DDS's asynchronous senders (``dds.asyn.*``) run:
+below the executor thread too (the hot loop's less one, :func:`slidercrank_driver.main.serve`).
+A sender finding a writer's mutex taken retries at once without sleeping (Fast DDS 2.14,
+``FlowControllerImpl::run``, ``try_lock`` then loop): at or above the holder's priority it
+preempted the holder and spun until the holder ran again, which on two cores with a second such
+process (two plants, or a plant beside the controller and the recorder under ``SCHED_FIFO``)
+never happened: the whole process stood still, its loop and receive threads included (CI,
+tests/graph/test_second_plant.py, issue 24's stalled suites). Below every thread that may hold
+that mutex, a holder always preempts it. Under 1: normal scheduling."""
+
+
 def raise_dds_threads(priority: int) -> list[str]:
     """Put this process's Fast DDS threads (named ``dds.*``) under ``SCHED_FIFO`` too, at the
-    hot loop's priority less :data:`DDS_BELOW_LOOP` (at least 1).
+    hot loop's priority less :data:`DDS_BELOW_LOOP` (at least 1); its asynchronous senders
+    (``dds.asyn.*``) at the hot loop's less :data:`ASYNC_SENDER_BELOW_LOOP`, or at normal
+    scheduling when that is under 1.
 
     A sample or a command reaches the hot loop through Fast DDS's receive threads (``dds.shm.*``,
     ``dds.udp.*``), which wake its wait set; at normal priority on a busy machine they waited
     behind every other process (0.5 s once, a command timeout), so a real-time hot loop alone
-    did not help. (Why below the loop might be better: at the same priority a FIFO thread is
-    never preempted by another, so on two cores the plant's loop can wake at its deadline behind
-    its own asynchronous sender, ``dds.asyn.*``, ~14 % of a core here, and the controller's
-    threads.) Call it after the node exists and again once the graph is matched (Fast DDS may
-    add threads). Silently leaves a thread alone when refused (the caller has
-    warned).
+    did not help. Call it after the node exists and again once the graph is matched (Fast DDS
+    may add threads). Silently leaves a thread alone when refused (the caller has warned).
 
     :param priority: the hot loop's priority (0: nothing is changed).
     :returns: the names of the threads now under ``SCHED_FIFO``.
     """
     if priority == 0:
         return []
-    param = os.sched_param(max(1, priority - DDS_BELOW_LOOP))
+    receive = os.sched_param(max(1, priority - DDS_BELOW_LOOP))
+    sender_priority = priority - ASYNC_SENDER_BELOW_LOOP
+    sender = os.sched_param(max(0, sender_priority))
+    sender_policy = os.SCHED_FIFO if sender_priority >= 1 else os.SCHED_OTHER
     raised = []
     for tid in os.listdir("/proc/self/task"):
         try:
             with open(f"/proc/self/task/{tid}/comm", encoding="utf-8") as f:
                 name = f.read().strip()
-            if name.startswith("dds."):
-                os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+            if name.startswith("dds.asyn"):
+                os.sched_setscheduler(int(tid), sender_policy, sender)
+                if sender_policy == os.SCHED_FIFO:
+                    raised.append(name)
+            elif name.startswith("dds."):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, receive)
                 raised.append(name)
         except OSError:  # gone meanwhile, or refused
             continue
