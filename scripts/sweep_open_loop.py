@@ -23,7 +23,8 @@ grid of ``--positive`` x ``--negative`` started spinning, then Nelder-Mead from 
 once for the cycle-peak max and once for the turning-point load max over the last 41 cycles;
 writes ``optimum.json`` and ``optimum_map.png`` (the grid's cycle-peak max over the plane with
 the searches' points and both optima). ``--exact-switch-off`` runs the profile of law ``seek``,
-``--plant k=798`` (repeatable) a mechanism other than Table 1, ``--rig-noise`` the "1x" noise.
+``--plant k=798`` (repeatable) a mechanism other than Table 1, ``--rig-noise`` the "1x" noise,
+``--spin-speeds`` the start speeds of each pair's runs (the better orbit counts).
 
 Example::
 
@@ -55,7 +56,7 @@ from slidercrank_analysis.offline import (
     sweep_point,
     sweep_row,
 )
-from slidercrank_analysis.optimum import Optimum
+from slidercrank_analysis.optimum import SPIN_SPEEDS, Optimum
 from slidercrank_interface.cli_args import ArgumentParser, UsageError, fail, number, output_dir
 from slidercrank_model.physical_params import PlantParams
 
@@ -280,6 +281,13 @@ def main(argv: list[str] | None = None) -> int:
         help="--optimise: comma-separated objectives (default cycle_peak,turning_points)",
     )
     ap.add_argument(
+        "--spin-speeds",
+        default=",".join(f"{v:g}" for v in SPIN_SPEEDS),
+        metavar="W,...",
+        help="--optimise: start speeds of each pair's runs, the better orbit counts [rad/s] "
+        f"(default {','.join(f'{v:g}' for v in SPIN_SPEEDS)})",
+    )
+    ap.add_argument(
         "--evaluations",
         type=number(3, 1000, integer=True),
         default=40,
@@ -356,7 +364,7 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
     """``--optimise``: the grid, then both Nelder-Mead searches; print and write the optimum."""
     from dataclasses import asdict
 
-    from slidercrank_analysis.optimum import OBJECTIVES, find_optimum, steady_figures
+    from slidercrank_analysis.optimum import OBJECTIVES, best_orbit, find_optimum
     from slidercrank_interface.table import ParameterError, replaced
     from slidercrank_model.imperfection import ImperfectionParams
 
@@ -369,6 +377,12 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
         start_at = (sp, sn)
     elif args.negative is None:
         ap.error("argument --optimise: needs the grid's --negative (or --start)")
+    try:
+        speeds = tuple(float(x) for x in args.spin_speeds.split(",") if x.strip())
+    except ValueError:
+        ap.error(f"argument --spin-speeds: expected speeds in rad/s, got {args.spin_speeds!r}")
+    if not speeds or any(v <= 0.0 for v in speeds):
+        ap.error(f"argument --spin-speeds: expected positive speeds, got {args.spin_speeds!r}")
     try:
         changes: dict[str, object] = {}
         for item in args.plant:
@@ -384,7 +398,15 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
     grid: list[dict[str, Any]] = []
     for p in args.positive if start_at is None else []:
         for n in args.negative:
-            f = steady_figures(plant, p, n, imperfection=imperfection, exact_switch_off=exact)
+            f = best_orbit(
+                plant,
+                p,
+                n,
+                "cycle_peak",
+                spin_speeds=speeds,
+                imperfection=imperfection,
+                exact_switch_off=exact,
+            )
             grid.append({"pulse_positive_N": p, "pulse_negative_N": n, **_brief(f)})
             print(f"grid {time.monotonic() - t0:6.1f} s  F+={p:.3f} F-={n:.3f}  {grid[-1]}")
     searched: dict[str, list[tuple[float, float, float]]] = {}
@@ -413,6 +435,7 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
             imperfection=imperfection,
             seeds=args.noise_seeds,
             exact_switch_off=exact,
+            spin_speeds=speeds,
             progress=_recorder(objective, points, t0),
         )
     doc = {
@@ -420,6 +443,7 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
         "rig_noise": bool(args.rig_noise),
         "noise_seeds": args.noise_seeds if args.rig_noise else 0,
         "exact_switch_off": exact,
+        "spin_speeds_rad_s": list(speeds),
         "optima": {k: asdict(v) for k, v in optima.items()},
         "grid": grid,
         "searched": searched,
@@ -433,7 +457,7 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
             f"optimum ({name}): F+={o.pulse_positive:.4f} N F-={o.pulse_negative:.4f} N "
             f"f={o.frequency:.4f} Hz  cycle peak max/mean={o.cycle_peak_max:.3f}/"
             f"{o.cycle_peak_mean:.3f} N  TP load max/mean={o.tp_load_max:.3f}/"
-            f"{o.tp_load_mean:.3f} N  ({o.evaluations} runs)"
+            f"{o.tp_load_mean:.3f} N  ({o.evaluations} pairs, from {o.start_speed:g} rad/s)"
         )
     print(f"wrote {args.out}/optimum.json" + ("" if args.no_plot else ", optimum_map.png"))
     return 0

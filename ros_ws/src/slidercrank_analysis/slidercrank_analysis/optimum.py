@@ -8,7 +8,9 @@ as its *max* over the steady window (the last :data:`STEADY_CYCLES` cycles ≈ 8
 window of the closed-loop targets) of an open-loop run started spinning (:func:`.offline.
 sweep_point`). The valley is narrow along F+ + |F−| (the energy per cycle, i.e. the
 frequency) and wide across it, so :func:`find_optimum` refines a coarse grid cell with
-Nelder–Mead in the coordinates (sum, difference).
+Nelder–Mead in the coordinates (sum, difference). At the same heights two stable orbits can
+coexist (the energy split between the dead centres differs), so each pair is run from every start
+speed of :data:`SPIN_SPEEDS` and the better orbit counts.
 
 :data:`TABLE1` stores the result for Table 1 (``scripts/sweep_open_loop.py --optimise``
 recomputes it; the figures and the date are in ``docs/controller.md``); :func:`distance` says
@@ -32,6 +34,11 @@ from slidercrank_model.physical_params import PlantParams
 #: Steady window of the optimum and of the closed-loop targets: the last 41 cycles (≈ 8 s at
 #: the optimum's 5.15 Hz).
 STEADY_CYCLES = 41
+
+#: Start speeds of the open-loop runs [rad/s]: a fast spin, and one just below resonance (the
+#: speed a closed loop reaches the orbit from). A fast spin alone misses the better orbit of a
+#: pair (docs/controller.md: Table 1's cycle-peak optimum 2.583 N instead of 2.302 N).
+SPIN_SPEEDS: tuple[float, ...] = (SPIN_SPEED, 30.0)
 
 #: Objectives: name -> the figure of merit (:func:`.merit.figures` key) it minimises.
 OBJECTIVES: dict[str, str] = {
@@ -62,6 +69,8 @@ class Optimum:
     """[N]"""
     evaluations: int = 0
     """Open-loop runs the search took (0: stored)."""
+    start_speed: float = SPIN_SPEED
+    """Start speed of the run that reached this orbit [rad/s] (:data:`SPIN_SPEEDS`)."""
 
     @property
     def value(self) -> float:
@@ -70,17 +79,19 @@ class Optimum:
 
 
 #: The optima for Table 1 with the profile of law ``seek`` (``exact_switch_off``:
-#: ``scripts/sweep_open_loop.py --optimise --exact-switch-off``; docs/controller.md).
+#: ``scripts/sweep_open_loop.py --optimise --exact-switch-off``, both start speeds; the
+#: commands and the date in docs/controller.md).
 TABLE1: dict[str, Optimum] = {
     "cycle_peak": Optimum(
-        "cycle_peak", 0.96642, -1.269822, 5.20626, 2.58301, 2.58122, 1.88229, 1.52159, 40
+        "cycle_peak", 0.906023, -1.318627, 5.19674, 2.30231, 2.30003, 2.00692, 1.43646, 38, 30.0
     ),
     "turning_points": Optimum(
-        "turning_points", 0.972388, -1.25397, 5.14580, 3.18656, 3.18498, 0.60277, 0.58511, 31
+        "turning_points", 0.884734, -1.326716, 5.14139, 2.74896, 2.74880, 0.59775, 0.58323, 40, 30.0
     ),
 }
 
-#: The same with the launches ended at the first sample past mid-stroke (the other laws).
+#: The same with the launches ended at the first sample past mid-stroke (the other laws), from
+#: the fast spin only (computed before :data:`SPIN_SPEEDS`; docs/controller.md).
 TABLE1_SAMPLED: dict[str, Optimum] = {
     "cycle_peak": Optimum(
         "cycle_peak", 1.005703, -1.197109, 5.16958, 2.95296, 2.72579, 2.28166, 1.00393, 40
@@ -113,11 +124,13 @@ def steady_figures(
     duration: float = 30.0,
     imperfection: ImperfectionParams | None = None,
     exact_switch_off: bool = False,
+    theta_dot0: float = SPIN_SPEED,
 ) -> dict[str, Any]:
     """The figures of merit of the open-loop orbit with fixed pulses, started spinning.
 
     :param exact_switch_off: the controller's ``exact_switch_off`` (launches end at x_mid
         between samples).
+    :param theta_dot0: the start speed at TDC [rad/s].
     """
     base = ControllerParams(exact_switch_off=exact_switch_off)
     result = run(
@@ -125,7 +138,7 @@ def steady_figures(
         open_loop_params(positive, negative, base),
         duration,
         theta0=0.0,
-        theta_dot0=SPIN_SPEED,
+        theta_dot0=theta_dot0,
         imperfection=imperfection,
         cycles=STEADY_CYCLES,
     )
@@ -141,6 +154,7 @@ def seed_mean_figures(
     *,
     duration: float = 30.0,
     exact_switch_off: bool = False,
+    theta_dot0: float = SPIN_SPEED,
 ) -> dict[str, Any]:
     """:func:`steady_figures` under noise: each numeric figure's mean over ``seeds`` noise seeds.
 
@@ -157,6 +171,7 @@ def seed_mean_figures(
             duration=duration,
             imperfection=replace(imperfection, seed=imperfection.seed + i),
             exact_switch_off=exact_switch_off,
+            theta_dot0=theta_dot0,
         )
         for i in range(seeds)
     ]
@@ -167,6 +182,54 @@ def seed_mean_figures(
     out["rotating_at_end"] = all(bool(r["rotating_at_end"]) for r in runs)
     out["seeds"] = seeds
     return out
+
+
+def best_orbit(
+    plant: PlantParams,
+    positive: float,
+    negative: float,
+    objective: str,
+    *,
+    spin_speeds: tuple[float, ...] = SPIN_SPEEDS,
+    imperfection: ImperfectionParams | None = None,
+    seeds: int = 1,
+    duration: float = 30.0,
+    exact_switch_off: bool = False,
+) -> dict[str, Any]:
+    """The steady figures of the better orbit of fixed pulses over the start speeds: the rotating
+    run with the lowest figure of ``objective`` (:data:`OBJECTIVES`); the first run if none
+    rotates. ``start_speed_rad_s`` says which start it was.
+
+    :param seeds: with ``imperfection``, each start's figures are the mean over this many noise
+        seeds (:func:`seed_mean_figures`).
+    """
+    key = OBJECTIVES[objective]
+    runs: list[dict[str, Any]] = []
+    for speed in spin_speeds:
+        if imperfection is not None and seeds > 1:
+            f = seed_mean_figures(
+                plant,
+                positive,
+                negative,
+                imperfection,
+                seeds,
+                duration=duration,
+                exact_switch_off=exact_switch_off,
+                theta_dot0=speed,
+            )
+        else:
+            f = steady_figures(
+                plant,
+                positive,
+                negative,
+                duration=duration,
+                imperfection=imperfection,
+                exact_switch_off=exact_switch_off,
+                theta_dot0=speed,
+            )
+        runs.append({**f, "start_speed_rad_s": speed})
+    rotating = [f for f in runs if f["rotating_at_end"]]
+    return min(rotating, key=lambda f: float(f[key])) if rotating else runs[0]
 
 
 def _optimum(objective: str, p: float, n: float, f: dict[str, Any], evals: int) -> Optimum:
@@ -180,6 +243,7 @@ def _optimum(objective: str, p: float, n: float, f: dict[str, Any], evals: int) 
         tp_load_max=float(f["rod_load_turning_points_max_n"]),
         tp_load_mean=float(f["rod_load_turning_points_n"]),
         evaluations=evals,
+        start_speed=float(f.get("start_speed_rad_s", SPIN_SPEED)),
     )
 
 
@@ -196,6 +260,7 @@ def find_optimum(
     seeds: int = 1,
     duration: float = 30.0,
     exact_switch_off: bool = False,
+    spin_speeds: tuple[float, ...] = SPIN_SPEEDS,
     progress: Callable[[float, float, float], None] | None = None,
 ) -> Optimum:
     """Nelder–Mead on the steady figure of ``objective`` from ``start`` (F+, F−) [N].
@@ -205,6 +270,8 @@ def find_optimum(
     :param tolerance: stop when the simplex is this small in both coordinates [N].
     :param seeds: with ``imperfection``, the value of a pair is its mean over this many noise
         seeds (:func:`seed_mean_figures`).
+    :param spin_speeds: start speeds of each pair's runs; the better orbit counts
+        (:func:`best_orbit`).
     :param progress: called with (F+, F−, value) after every pair.
     """
     from scipy.optimize import minimize
@@ -221,25 +288,17 @@ def find_optimum(
         if p < 0.0 or n > 0.0:
             return math.inf
         if (p, n) not in cache:
-            if imperfection is not None and seeds > 1:
-                f = seed_mean_figures(
-                    plant,
-                    p,
-                    n,
-                    imperfection,
-                    seeds,
-                    duration=duration,
-                    exact_switch_off=exact_switch_off,
-                )
-            else:
-                f = steady_figures(
-                    plant,
-                    p,
-                    n,
-                    duration=duration,
-                    imperfection=imperfection,
-                    exact_switch_off=exact_switch_off,
-                )
+            f = best_orbit(
+                plant,
+                p,
+                n,
+                objective,
+                spin_speeds=spin_speeds,
+                imperfection=imperfection,
+                seeds=seeds,
+                duration=duration,
+                exact_switch_off=exact_switch_off,
+            )
             cache[(p, n)] = f
             value = float(f[key]) if f["rotating_at_end"] else math.inf
             if progress is not None:
