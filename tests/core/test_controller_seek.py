@@ -102,6 +102,23 @@ def test_seek_finds_the_minimum_of_a_measured_cost_and_holds():
     assert amplitudes[-1] == 0.0 and max(amplitudes) == config.dither
 
 
+def test_seek_settles_the_two_dead_centres_against_each_other_once_per_cycle():
+    # Inner loops off (k_load, k_position 0): only the differential step acts, at TDC, on
+    # s_TDC - s_BDC = 0.4 - (-0.6) = 1 N: F+ up and |F-| down by 0.005 x 1 N.
+    inner = ResonanceLaw(ResonanceConfig(k_load=0.0, k_position=0.0), PulseLimits(0.0, 5.0))
+    law = SeekLaw(inner, SeekConfig(differential_gain=0.005))
+    h = PulseHeights(0.9, -1.3)
+    h = law.update(h, _tp(Side.BDC, 0.0, 0.8, -0.6), rotating=True).heights
+    assert h == PulseHeights(0.9, -1.3)  # the BDC side only records its load
+    step = law.update(h, _tp(Side.TDC, 0.1, 0.7, 0.4), rotating=True)
+    assert step.heights.positive == pytest.approx(0.905)
+    assert step.heights.negative == pytest.approx(-1.295)
+    assert step.load_term_positive == pytest.approx(0.005)
+    # Not rotating: nothing, and the last BDC load is forgotten.
+    assert law.update(h, _tp(Side.TDC, 0.2, 0.7, 0.4), rotating=False).heights == h
+    assert law.update(h, _tp(Side.TDC, 0.3, 0.7, 0.4), rotating=True).heights == h
+
+
 def _sample(load: float) -> Sample:
     return Sample(0.0, 0.0, 30.0, 0.0, 0.0, load, 0.0, 0.0)
 
@@ -175,6 +192,23 @@ def test_seek_converges_and_holds_on_table1(seek_base):
     assert abs(d["frequency_error"]) <= 0.007
     # Held: the steady cycle peak barely varies (the launch-work jitter is gone).
     assert f["rod_load_cycle_peak_max_n"] - f["rod_load_cycle_peak_n"] < 0.1
+
+
+def test_seek_with_the_laws_start_up_holds_within_0_7_percent_of_the_optimums_frequency():
+    # Without the differential step the search began, and the reference was held, with the two
+    # dead centres 0.26 N apart: held at 5.153 Hz, -0.84 % (docs/controller.md).
+    params = replaced(
+        ControllerParams.from_ros_yaml(DEFAULT_YAML), {"law": "seek", "exact_switch_off": True}
+    )
+    res = offline.run(PlantParams(), params, 40.0, cycles=STEADY_CYCLES)
+    law = res.lockstep.controller.law  # type: ignore[union-attr]
+    assert isinstance(law, SeekLaw) and law.holding
+    f = res.figures
+    assert f["rotating_at_end"] and f["rotation_losses"] == 0
+    d = distance(f, TABLE1["cycle_peak"])
+    assert abs(d["frequency_error"]) <= 0.007
+    assert f["rod_load_turning_points_max_n"] <= 1.2
+    assert d["cycle_peak_max_ratio"] <= 1.15
 
 
 def test_seek_converges_on_a_stiffer_heavier_mechanism(seek_base):

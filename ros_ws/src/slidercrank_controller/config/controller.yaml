@@ -41,6 +41,7 @@
     seek:                        # law 'seek' (seek.SeekConfig; inner loop: resonance.*)
       initial_reference: -0.5    # initial signed dead-centre load reference [N]
       turning_point_weight: 0.6  # cost = cycle peak + this x the cycle's larger turning-point load
+      differential_gain: 0.005   # per cycle F+ up, |F-| down by this x (s_TDC - s_BDC) [-]
       dither: 0.5                # first square-wave dither amplitude on the reference [N]
       decay: 0.5                 # dither amplitude factor per period (+ - - +)
       dither_off: 0.1            # below this the dither stops and the reference is held [N]

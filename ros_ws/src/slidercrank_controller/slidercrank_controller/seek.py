@@ -15,6 +15,11 @@ so this law finds it from the measurement:
   starts once the inner loop has settled (mean |s − ŝ| < ``settled_load``);
 * after each full period, g = (J₊ − J₋) / 2a and ŝ ← ŝ − clip(γ g, ±max_step · a / a₀): near
   the minimum J ≈ J* + ½ κ (s − s*)² with κ ≈ 0.7 N/N², so γ ≈ 1/κ is a Newton step;
+* the inner loop's differential mode (one pulse against the other, ≈ 50 cycles in the
+  ``resonance`` law) is settled directly: once per cycle F+ rises and |F−| falls by
+  ``differential_gain`` × (s_TDC − s_BDC). Without it the ``law`` start-up's search began, and
+  the reference was held, with the two dead centres still apart, and the search's first
+  gradients measured that transient;
 * the dither decays, a ← ``decay`` · a per period from a₀ = ``dither``; once it is below
   ``dither_off`` it is switched off and ŝ is held: the law then *is* the ``resonance`` law at
   the found reference, without any search cost left.
@@ -34,7 +39,7 @@ from dataclasses import dataclass, field, replace
 from slidercrank_controller import dither as search
 from slidercrank_controller.act_and_wait import PulseHeights
 from slidercrank_controller.laws import LawStep, ResonanceLaw, signed_axial_load
-from slidercrank_controller.turning_points import TurningPoint
+from slidercrank_controller.turning_points import Side, TurningPoint
 from slidercrank_interface.sample import Sample
 from slidercrank_interface.table import check_fields, field_meta
 
@@ -91,6 +96,17 @@ class SeekConfig:
             0.0,
             1000.0,
             min_inclusive=False,
+            read_only=False,
+        ),
+    )
+    differential_gain: float = field(
+        default=0.005,
+        metadata=field_meta(
+            "law 'seek': once per cycle (at the TDC side) F+ rises and |F−| falls by this × "
+            "(s_TDC − s_BDC): the inner loop's slow differential mode settled directly",
+            "",
+            0.0,
+            1.0,
             read_only=False,
         ),
     )
@@ -153,6 +169,7 @@ class SeekLaw:
         self._amplitude = self.config.dither
         self.history: list[SeekPeriod] = []
         """Every completed dither period, in order."""
+        self._last_s: dict[Side, float] = {}
         self._restart_period()
 
     def take_state_from(self, other: SeekLaw) -> None:
@@ -160,6 +177,7 @@ class SeekLaw:
         self._estimate = search.clip_reference(self.config, other._estimate)
         self._amplitude = other._amplitude
         self.history = other.history
+        self._last_s = dict(other._last_s)
         self._warm, self._sign, self._error = other._warm, other._sign, other._error
         self._step_cost.copy_from(other._step_cost)
         self._quarter = other._quarter
@@ -209,7 +227,26 @@ class SeekLaw:
             self._measure(tp)
         c = self.inner.config
         law = replace(self.inner, config=replace(c, reference_load=self.reference))
-        return law.update(heights, tp, rotating)
+        step = law.update(heights, tp, rotating)
+        s = signed_axial_load(tp)
+        if not rotating:
+            self._last_s.clear()
+            return step
+        other = self._last_s.get(Side.BDC)
+        self._last_s[tp.side] = s
+        gain = self.config.differential_gain
+        if gain == 0.0 or tp.side is not Side.TDC or other is None:
+            return step
+        # One pulse up, the other down by u: ds/du ≈ (−16, +4) N/N (the law module's matrix),
+        # so s_TDC − s_BDC contracts by 1 − 20 × gain per cycle; the sum, the energy of a cycle
+        # and so the frequency, stays.
+        u = max(-c.max_step, min(c.max_step, gain * (s - other)))
+        return replace(
+            step,
+            heights=self.inner.limits.add(step.heights, u, -u),
+            load_term_positive=step.load_term_positive + u,
+            load_term_negative=step.load_term_negative - u,
+        )
 
     def _measure(self, tp: TurningPoint) -> None:
         cost = self._cost.at(tp)
