@@ -105,14 +105,15 @@ TABLE1_SAMPLED: dict[str, Optimum] = {
 #: The cycle-peak optima (exact switch-off) of the mechanisms of the robustness studies
 #: (``config/studies/seek_robustness*.yaml``): (k factor, m_p factor) -> {noise level: cycle-peak
 #: max [N]}; "0": noise-free, "1x": the studies' 1x sensor noise, the best constant heights'
-#: mean over three noise seeds (:func:`seed_mean_figures`). Each the best pair a Nelder–Mead
-#: search evaluated (an upper bound of the optimum); heights, frequencies, commands and date in
-#: docs/controller.md.
+#: mean over three noise seeds (:func:`seed_mean_figures`). Each the best pair the Nelder–Mead
+#: searches evaluated (an upper bound of the optimum), since session 9 with both start speeds
+#: (:data:`SPIN_SPEEDS`) and the fast-spin-only searches' values kept where lower; heights,
+#: frequencies, commands and date in docs/controller.md.
 PERTURBED: dict[tuple[float, float], dict[str, float]] = {
-    (0.95, 0.95): {"0": 2.5556, "1x": 3.0802},
-    (0.95, 1.05): {"0": 2.5736, "1x": 3.0760},
-    (1.05, 0.95): {"0": 2.7880, "1x": 3.1332},
-    (1.05, 1.05): {"0": 2.7115, "1x": 3.1822},
+    (0.95, 0.95): {"0": 2.2569, "1x": 2.8513},
+    (0.95, 1.05): {"0": 2.5701, "1x": 3.0760},
+    (1.05, 0.95): {"0": 2.2991, "1x": 2.8636},
+    (1.05, 1.05): {"0": 2.3690, "1x": 2.9293},
 }
 
 
