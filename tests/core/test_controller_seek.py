@@ -178,37 +178,26 @@ def seek_base() -> ControllerParams:
     )
 
 
-def test_seek_converges_and_holds_on_table1(seek_base):
-    res = offline.run(PlantParams(), seek_base, 40.0, cycles=STEADY_CYCLES)
+@pytest.mark.parametrize("startup", ["law", "energy"])
+def test_seek_converges_and_holds_on_table1(seek_base, startup):
+    # Without the differential step the `law` start-up's search began, and the reference was
+    # held, with the two dead centres 0.26 N apart: held at 5.153 Hz, -0.84 % of the optimum's
+    # frequency (docs/controller.md).
+    res = offline.run(
+        PlantParams(), replaced(seek_base, {"startup": startup}), 40.0, cycles=STEADY_CYCLES
+    )
     law = res.lockstep.controller.law  # type: ignore[union-attr]
     assert isinstance(law, SeekLaw) and law.holding
     f = res.figures
     assert f["rotating_at_end"] and f["rotation_losses"] == 0
     d = distance(f, TABLE1["cycle_peak"])
-    # Issue 27's 1.07 x is missed against the optimum of both start speeds (2.302 N: 1.124 x,
-    # docs/controller.md); the turning-point and frequency rows hold.
-    assert d["cycle_peak_max_ratio"] <= 1.15
-    assert f["rod_load_turning_points_max_n"] <= 1.2
     assert abs(d["frequency_error"]) <= 0.007
+    assert f["rod_load_turning_points_max_n"] <= 1.2
+    # Issue 27's 1.07 x is missed against the optimum of both start speeds (2.302 N: 1.136 x /
+    # 1.126 x, docs/controller.md).
+    assert d["cycle_peak_max_ratio"] <= 1.15
     # Held: the steady cycle peak barely varies (the launch-work jitter is gone).
     assert f["rod_load_cycle_peak_max_n"] - f["rod_load_cycle_peak_n"] < 0.1
-
-
-def test_seek_with_the_laws_start_up_holds_within_0_7_percent_of_the_optimums_frequency():
-    # Without the differential step the search began, and the reference was held, with the two
-    # dead centres 0.26 N apart: held at 5.153 Hz, -0.84 % (docs/controller.md).
-    params = replaced(
-        ControllerParams.from_ros_yaml(DEFAULT_YAML), {"law": "seek", "exact_switch_off": True}
-    )
-    res = offline.run(PlantParams(), params, 40.0, cycles=STEADY_CYCLES)
-    law = res.lockstep.controller.law  # type: ignore[union-attr]
-    assert isinstance(law, SeekLaw) and law.holding
-    f = res.figures
-    assert f["rotating_at_end"] and f["rotation_losses"] == 0
-    d = distance(f, TABLE1["cycle_peak"])
-    assert abs(d["frequency_error"]) <= 0.007
-    assert f["rod_load_turning_points_max_n"] <= 1.2
-    assert d["cycle_peak_max_ratio"] <= 1.15
 
 
 def test_seek_converges_on_a_stiffer_heavier_mechanism(seek_base):
