@@ -381,8 +381,8 @@ def optimise(args: argparse.Namespace, ap: ArgumentParser) -> int:
         speeds = tuple(float(x) for x in args.spin_speeds.split(",") if x.strip())
     except ValueError:
         ap.error(f"argument --spin-speeds: expected speeds in rad/s, got {args.spin_speeds!r}")
-    if not speeds or any(v <= 0.0 for v in speeds):
-        ap.error(f"argument --spin-speeds: expected positive speeds, got {args.spin_speeds!r}")
+    if not speeds or any(v == 0.0 for v in speeds):
+        ap.error(f"argument --spin-speeds: expected non-zero speeds, got {args.spin_speeds!r}")
     try:
         changes: dict[str, object] = {}
         for item in args.plant:

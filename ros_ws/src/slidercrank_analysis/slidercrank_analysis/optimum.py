@@ -8,9 +8,11 @@ as its *max* over the steady window (the last :data:`STEADY_CYCLES` cycles ≈ 8
 window of the closed-loop targets) of an open-loop run started spinning (:func:`.offline.
 sweep_point`). The valley is narrow along F+ + |F−| (the energy per cycle, i.e. the
 frequency) and wide across it, so :func:`find_optimum` refines a coarse grid cell with
-Nelder–Mead in the coordinates (sum, difference). At the same heights two stable orbits can
-coexist (the energy split between the dead centres differs), so each pair is run from every start
-speed of :data:`SPIN_SPEEDS` and the better orbit counts.
+Nelder–Mead in the coordinates (sum, difference). The mechanism is not symmetric in the
+direction of rotation (the rod's weight): at the same heights the clockwise orbit's cycle peak
+can be 11 % below the counter-clockwise one's, so each pair is run in both directions
+(:data:`SPIN_SPEEDS`) and the better orbit counts; :data:`TABLE1_DIRECTIONS` keeps the optimum
+of each direction, the one a run is measured against (:func:`for_direction`).
 
 :data:`TABLE1` stores the result for Table 1 (``scripts/sweep_open_loop.py --optimise``
 recomputes it; the figures and the date are in ``docs/controller.md``); :func:`distance` says
@@ -35,10 +37,10 @@ from slidercrank_model.physical_params import PlantParams
 #: the optimum's 5.15 Hz).
 STEADY_CYCLES = 41
 
-#: Start speeds of the open-loop runs [rad/s]: a fast spin, and one just below resonance (the
-#: speed a closed loop reaches the orbit from). A fast spin alone misses the better orbit of a
-#: pair (docs/controller.md: Table 1's cycle-peak optimum 2.583 N instead of 2.302 N).
-SPIN_SPEEDS: tuple[float, ...] = (SPIN_SPEED, 30.0)
+#: Start speeds of the open-loop runs [rad/s]: counter-clockwise (θ rising, the report's
+#: direction +1) and clockwise. Counter-clockwise alone misses the better orbit
+#: (docs/controller.md: Table 1's cycle-peak optimum 2.583 N instead of 2.302 N).
+SPIN_SPEEDS: tuple[float, ...] = (SPIN_SPEED, -SPIN_SPEED)
 
 #: Objectives: name -> the figure of merit (:func:`.merit.figures` key) it minimises.
 OBJECTIVES: dict[str, str] = {
@@ -73,21 +75,44 @@ class Optimum:
     """Start speed of the run that reached this orbit [rad/s] (:data:`SPIN_SPEEDS`)."""
 
     @property
+    def direction(self) -> int:
+        """Direction of rotation of the orbit: +1 counter-clockwise, −1 clockwise."""
+        return 1 if self.start_speed > 0.0 else -1
+
+    @property
     def value(self) -> float:
         """The minimised figure [N]."""
         return self.cycle_peak_max if self.objective == "cycle_peak" else self.tp_load_max
 
 
 #: The optima for Table 1 with the profile of law ``seek`` (``exact_switch_off``:
-#: ``scripts/sweep_open_loop.py --optimise --exact-switch-off``, both start speeds; the
-#: commands and the date in docs/controller.md).
+#: ``scripts/sweep_open_loop.py --optimise --exact-switch-off``, both directions; the commands
+#: and the date in docs/controller.md): clockwise, the better direction.
 TABLE1: dict[str, Optimum] = {
     "cycle_peak": Optimum(
-        "cycle_peak", 0.906023, -1.318627, 5.19674, 2.30231, 2.30003, 2.00692, 1.43646, 38, 30.0
+        "cycle_peak", 0.905963, -1.318669, 5.19674, 2.30204, 2.30009, 2.00160, 1.42891, 38, -60.0
     ),
     "turning_points": Optimum(
-        "turning_points", 0.884734, -1.326716, 5.14139, 2.74896, 2.74880, 0.59775, 0.58323, 40, 30.0
+        "turning_points",
+        0.884482,
+        -1.326918,
+        5.14139,
+        2.74981,
+        2.74979,
+        0.59997,
+        0.58358,
+        40,
+        -60.0,
     ),
+}
+
+#: Table 1's cycle-peak optimum (exact switch-off) per direction of rotation (+1
+#: counter-clockwise, −1 clockwise): the reference of a run that turns that way.
+TABLE1_DIRECTIONS: dict[int, Optimum] = {
+    1: Optimum(
+        "cycle_peak", 0.974227, -1.262735, 5.20326, 2.58029, 2.57761, 1.87932, 1.47012, 20, 60.0
+    ),
+    -1: TABLE1["cycle_peak"],
 }
 
 #: The same with the launches ended at the first sample past mid-stroke (the other laws), from
@@ -103,17 +128,17 @@ TABLE1_SAMPLED: dict[str, Optimum] = {
 
 
 #: The cycle-peak optima (exact switch-off) of the mechanisms of the robustness studies
-#: (``config/studies/seek_robustness*.yaml``): (k factor, m_p factor) -> {noise level: cycle-peak
-#: max [N]}; "0": noise-free, "1x": the studies' 1x sensor noise, the best constant heights'
-#: mean over three noise seeds (:func:`seed_mean_figures`). Each the best pair the Nelder–Mead
-#: searches evaluated (an upper bound of the optimum), since session 9 with both start speeds
-#: (:data:`SPIN_SPEEDS`) and the fast-spin-only searches' values kept where lower; heights,
-#: frequencies, commands and date in docs/controller.md.
-PERTURBED: dict[tuple[float, float], dict[str, float]] = {
-    (0.95, 0.95): {"0": 2.2569, "1x": 2.8513},
-    (0.95, 1.05): {"0": 2.5701, "1x": 3.0760},
-    (1.05, 0.95): {"0": 2.2991, "1x": 2.8636},
-    (1.05, 1.05): {"0": 2.3690, "1x": 2.9293},
+#: (``config/studies/seek_robustness*.yaml``): (k factor, m_p factor) -> {noise level:
+#: {direction: cycle-peak max [N]}}; "0": noise-free, "1x": the studies' 1x sensor noise, the
+#: best constant heights' mean over three noise seeds (:func:`seed_mean_figures`); direction +1
+#: counter-clockwise (session 8's searches), −1 clockwise (session 9's). Each the best pair a
+#: Nelder–Mead search evaluated (an upper bound of the optimum); heights, frequencies, commands
+#: and date in docs/controller.md.
+PERTURBED: dict[tuple[float, float], dict[str, dict[int, float]]] = {
+    (0.95, 0.95): {"0": {1: 2.5556, -1: 2.2571}, "1x": {1: 3.0802, -1: 2.8733}},
+    (0.95, 1.05): {"0": {1: 2.5736, -1: 2.3382}, "1x": {1: 3.0760, -1: 3.0487}},
+    (1.05, 0.95): {"0": {1: 2.7880, -1: 2.2836}, "1x": {1: 3.1332, -1: 2.8431}},
+    (1.05, 1.05): {"0": {1: 2.7115, -1: 2.3526}, "1x": {1: 3.1822, -1: 2.9262}},
 }
 
 
@@ -346,8 +371,16 @@ def distance(figures: dict[str, Any], optimum: Optimum) -> dict[str, float]:
     }
 
 
+def for_direction(figures: dict[str, Any]) -> Optimum:
+    """Table 1's cycle-peak optimum (exact switch-off) in the direction the run rotates
+    (``rotation_direction`` of :func:`.merit.figures`; the better direction's if it has none)."""
+    direction = figures.get("rotation_direction")
+    return TABLE1_DIRECTIONS.get(direction, TABLE1["cycle_peak"])  # type: ignore[arg-type]
+
+
 def report_entry(figures: dict[str, Any], plant: PlantParams) -> dict[str, Any] | None:
-    """The stored Table 1 optima and the run's distance from them (None: another mechanism).
+    """The stored Table 1 optima and the run's distance from them (None: another mechanism);
+    with the exact switch-off the optimum of the run's direction (:func:`for_direction`).
 
     :param figures: the run's :func:`.merit.figures`.
     :param plant: the run's mechanism (the optimum is stored for Table 1 only).
@@ -366,7 +399,7 @@ def report_entry(figures: dict[str, Any], plant: PlantParams) -> dict[str, Any] 
             **distance(figures, o),
         }
         for name, o in (
-            ("exact_switch_off", TABLE1["cycle_peak"]),
+            ("exact_switch_off", for_direction(figures)),
             ("sampled_switch_off", TABLE1_SAMPLED["cycle_peak"]),
         )
     }

@@ -30,7 +30,7 @@ axes:
     relative: true
     values: [0.95, 1.05]
 outputs: [startup_success, rotating_at_end, time_to_rotation_s, startup_peak_N, steady_frequency_Hz,
-          tp_load_mean_N, tp_load_max_N, cycle_peak_mean_N, cycle_peak_max_N]
+          tp_load_mean_N, tp_load_max_N, cycle_peak_mean_N, cycle_peak_max_N, rotation_direction]
 plots:
   - {kind: heatmap, x: k_factor, y: m_p_factor, value: cycle_peak_max_N, facet: strategy,
      mask: startup_success, file: seek-noise-cycle-peak-max.png,

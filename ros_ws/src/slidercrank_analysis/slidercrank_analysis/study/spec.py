@@ -86,6 +86,9 @@ FIGURES: dict[str, tuple[Callable[[Analysis], Any], str, str]] = {
     "energy_abs_J": _fig(lambda a: a.actuator.energy_abs, "J", "∫ |F v_p| dt, whole run"),
     "energy_startup_J": _fig(lambda a: a.actuator.energy_startup, "J", "∫ |F v_p| dt to onset"),
     "revolutions": _fig(lambda a: a.onset.revolutions, "rev", "net revolutions"),
+    "rotation_direction": _fig(
+        lambda a: a.onset.direction, "", "at onset: +1 counter-clockwise, -1 clockwise, 0 none"
+    ),
 }
 
 
