@@ -15,6 +15,7 @@ The ros2/demos Jazzy pattern, with two changes.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import signal
 import sys
 import threading
@@ -62,6 +63,9 @@ def run_node(
     :param errors: further exceptions that mean "bad configuration": message and exit 1.
     :returns: 0 on a clean stop, 1 on invalid parameters or when the node reports ``crashed``.
     """
+    # A native crash (rcl, Fast DDS, a device library) would leave only exit code -11 in a log:
+    # with the handler the log holds every thread's Python stack at the crash.
+    faulthandler.enable(all_threads=True)
     apply_isolation_defaults()
     try:
         check_domain_env()
