@@ -68,6 +68,16 @@ def start_driver(tmp_path: Path, port: int, *ros_args: str) -> Process:
     )
 
 
+def stop_both(drv: Process, dev: Process) -> None:
+    """Stop the driver and the device, both whatever the other's end (a failed driver stop once
+    left the realtime device running at SCHED_FIFO under the rest of the suite), then require
+    clean exits."""
+    drv_rc = drv.stop()
+    dev_rc = dev.stop()
+    assert drv_rc == 0, drv.output()
+    assert dev_rc == 0, dev.output()
+
+
 def inject(port: int, kind: p.InjectKind, code: int = 0) -> None:
     """Send the device an INJECT frame from a socket of the test (it takes them from anyone)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -85,8 +95,7 @@ def test_rig_driver_realtime_conforms(tmp_path):
         # and recorder), which a read waiting for the drive's clock failed (docs/rig-example.md).
         rc, report = run_suite(tmp_path, "realtime", "--window", "2", *STALL_ALLOWANCE)
     finally:
-        assert drv.stop() == 0, drv.output()
-        assert dev.stop() == 0, dev.output()
+        stop_both(drv, dev)
     assert report["header"]["clock mode"] == "realtime"
     lag = suite_answer_lag_max(report)
     if lag is not None and lag > STALL_S:
@@ -106,8 +115,7 @@ def test_rig_driver_lockstep_conforms(tmp_path):
     try:
         rc, report = run_suite(tmp_path, "lockstep", "--window", "2")
     finally:
-        assert drv.stop() == 0, drv.output()
-        assert dev.stop() == 0, dev.output()
+        stop_both(drv, dev)
     assert report["header"]["clock mode"] == "lockstep"
     assert by_status(report, "n/a") == LOCKSTEP_NOT_APPLICABLE, statuses(report)
     assert by_status(report, "pass") == ALL - LOCKSTEP_NOT_APPLICABLE, statuses(report)
